@@ -12,7 +12,8 @@ import numpy as np
 
 from models import comfort as C
 from models import metrics as M
-from models.plant import modal_analysis
+from models.plant import ground_equilibrium_state, modal_analysis
+from models.stability import assess
 from models.reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE6
 from models.runway import PAPER_BUMPS
 from models.simulation import TimeGrid, simulate
@@ -86,13 +87,23 @@ def comfort_summary(result) -> dict:
     return comfort
 
 
+def initial_state(gear, runway) -> np.ndarray:
+    """Static equilibrium on the profile under the wheels at t = 0, the controller at rest.
+    A random or measured profile does not start at zero (class E, seeds 1–20: −126 to +67 mm);
+    starting on flat ground there would be a step input at t = 0 (lift-off in the first 0.5 s)."""
+    x0 = np.zeros(gear.system.n_states)
+    x0[:12] = ground_equilibrium_state(gear.parameters, runway.elevation(np.zeros(1))[0])
+    return x0
+
+
 def run_case(scenario: Scenario, gear, runway=None, integrator: str | None = None):
-    """Simulate a GearModel on the scenario's runway (or another); returns the SimulationResult."""
+    """Simulate a GearModel on the scenario's runway (or another), from static equilibrium on the
+    profile under the wheels at t = 0; returns the SimulationResult."""
     sim = scenario.simulation
     runway = runway or scenario.runway
     return simulate(gear.system, gear.signal(runway), gear.parameters, scenario.grid,
-                    integrator or sim["integrator"], max_step=sim["max_step"], jit=sim["jit"],
-                    breakpoints=runway.breakpoints())
+                    integrator or sim["integrator"], x0=initial_state(gear, runway), max_step=sim["max_step"],
+                    jit=sim["jit"], breakpoints=runway.breakpoints())
 
 
 def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: str, gear=None) -> dict:
@@ -109,6 +120,7 @@ def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: 
     out["runway"] = scenario.runway.describe()
     if gear is not None:
         out["gear"] = gear.description
+        out["stability"] = assess(gear.system, gear.parameters, result, parameters)
     out["solver"] = dict(result.solver)
     return out
 

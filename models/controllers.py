@@ -73,11 +73,19 @@ class PidGains:
         return {g: {"kp": self.kp[i], "ki": self.ki[i], "kd": self.kd[i]} for i, g in enumerate(GEARS)}
 
 
+SERVO_FORMS = ("quadratic", "linear")
+_PID_STRUCTURE: dict = {}  # system name -> (coupling, valve_lag, servo form), filled by pid_system
+
+
 @lru_cache(maxsize=None)
-def pid_system(coupling: str = "consistent", valve_lag: bool = True) -> System:
+def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str = "quadratic") -> System:
     """The closed loop. States: plant (12), integral terms I (3), derivative filters v (3) and, with
     `valve_lag`, valve strokes l (3). Inputs w: runway elevation (3, m) and strut reference r (3, m).
-    Parameters: the plant's (SYMBOL_NAMES) then CONTROLLER_PARAMETER_NAMES."""
+    Parameters: the plant's (SYMBOL_NAMES) then CONTROLLER_PARAMETER_NAMES.
+    `servo`: `quadratic` is the servo law F = G l|l|; `linear` is F = G l, the twin used for the
+    describing-function linearisation (its servo_gain entries then hold N(A), N per valve unit)."""
+    if servo not in SERVO_FORMS:
+        raise ValueError(f"servo must be one of {SERVO_FORMS}, got {servo!r}")
     plant, plant_out = plant_function(coupling), plant_output_function(coupling)
     n_ctrl = 6 + (3 if valve_lag else 0)
     x = ca.SX.sym("x", N_STATES + n_ctrl)
@@ -102,7 +110,7 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True) -> System:
     valve_target = ca.fmax(-stroke_limit, ca.fmin(stroke_limit, valve_cmd))
     achieved = sign * valve_target
     valve = x[N_STATES + 6:] if valve_lag else valve_target
-    force = servo_force(valve, gain)
+    force = servo_force(valve, gain) if servo == "quadratic" else gain * valve
 
     xdot = ca.vertcat(
         plant(x_plant, ground, ground_rate, force, p_plant),
@@ -112,7 +120,8 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True) -> System:
         (valve_target - valve) / tau_v if valve_lag else ca.SX(0, 1),
     )
     y = ca.vertcat(plant_out(x_plant, ground, ground_rate, force, p_plant), valve, valve_cmd, integral)
-    name = f"pid_{coupling}_{'lag' if valve_lag else 'nolag'}"
+    name = f"pid_{coupling}_{'lag' if valve_lag else 'nolag'}" + ("" if servo == "quadratic" else "_linear")
+    _PID_STRUCTURE[name] = (coupling, valve_lag, servo)
     ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [xdot])
     outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(y)])
     return System(name, ode, outputs, x.numel(), 6, p.numel(),
@@ -128,6 +137,41 @@ def pid_parameter_vector(params: AircraftParameters, gains: PidGains, actuator: 
                                  actuator.effective_valve_limit(),
                                  [derivative_filter, actuator.valve_lag, actuator.valve_sign, tracking_time]])
     return np.concatenate([params.vector(), np.asarray(controller, dtype=float)])
+
+
+def _slot(name: str) -> int:
+    return len(SYMBOL_NAMES) + CONTROLLER_PARAMETER_NAMES.index(name)
+
+
+def integral_mode_count(system: System) -> int:
+    """Exact zero eigenvalues of a PID loop's linearisation: one per gear. With ki > 0 the gear
+    conserves I + ki·s while its valve is inside its limit (İ = ki(ṙ − ṡ)); with ki = 0 its I stays
+    at its initial value. Either way that eigenvalue is the free constant of the integral term, not
+    a mode that can grow, and the verdict sets it aside."""
+    return 3 if system.name in _PID_STRUCTURE else 0
+
+
+def describing_function_twin(system: System, vector: np.ndarray, amplitude) -> tuple[System, np.ndarray] | None:
+    """The PID loop with each gear's F = G l|l| replaced by its describing-function slope
+    N(A) = 8·G·A/(3π) at valve amplitude A (valve units, per gear), as a linear-servo System and
+    its parameter vector; None for systems that are not a quadratic-servo PID loop. The quadratic
+    law has zero slope at l = 0, so the small-signal linearisation cannot see what the loop does at
+    a finite valve stroke (a negative spring from ki with valve sign −1, for one)."""
+    structure = _PID_STRUCTURE.get(system.name)
+    if structure is None or structure[2] != "quadratic":
+        return None
+    twin = pid_system(structure[0], structure[1], "linear")
+    out = np.array(vector, dtype=float)
+    gains = slice(_slot("servo_gain_nose"), _slot("servo_gain_nose") + 3)
+    out[gains] = 8.0 * out[gains] * np.broadcast_to(np.asarray(amplitude, float), (3,)) / (3.0 * np.pi)
+    return twin, out
+
+
+def valve_stroke_limit(system: System, vector: np.ndarray) -> np.ndarray | None:
+    """The effective valve stroke limit per gear of a PID loop's parameter vector (None otherwise)."""
+    if system.name not in _PID_STRUCTURE:
+        return None
+    return np.asarray(vector, float)[_slot("valve_stroke_limit_nose"):_slot("valve_stroke_limit_nose") + 3].copy()
 
 
 def system_for(actuator: ActuatorSettings) -> System:

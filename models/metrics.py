@@ -60,13 +60,28 @@ def window_metrics(result: SimulationResult, windows: dict, event_starts: dict |
     return out
 
 
+# Body displacements: their RMS is taken about the record's mean. On a random runway the aircraft
+# rides the profile's mean elevation over the record (a datum: seed 1 of the class-E runway sits
+# 29 mm low), which is not a vibration. Accelerations and strut deflections are plain RMS: both
+# have zero mean about equilibrium, and a non-zero mean is a drift that the stability verdict
+# (models.stability) reports.
+DISPLACEMENTS_ABOUT_MEAN = ("bounce", "pitch", "roll")
+
+
+def rms_about_mean(values: np.ndarray) -> float:
+    return rms(np.asarray(values) - np.mean(values))
+
+
 def record_metrics(result: SimulationResult) -> dict:
-    """RMS over the whole record and the peaks the report and limits need."""
+    """RMS over the whole record (displacements about their mean, `mean` gives it) and the peaks
+    the report and limits need."""
     return {
         "rms": {
-            **{c: rms(result[c]) for c in ("bounce_acc", "bounce", "pitch_acc", "roll_acc", "pitch", "roll")},
+            **{c: rms(result[c]) for c in ("bounce_acc", "pitch_acc", "roll_acc")},
+            **{c: rms_about_mean(result[c]) for c in DISPLACEMENTS_ABOUT_MEAN},
             "strut": {g: rms(result[f"strut_{g}"]) for g in GEARS},
         },
+        "mean": {c: float(np.mean(result[c])) for c in DISPLACEMENTS_ABOUT_MEAN},
         "peaks": {
             "tyre_force_min": {g: float(np.min(result[f"tyre_force_{g}"])) for g in GEARS},
             "strut_abs_max": {g: float(np.max(np.abs(result[f"strut_{g}"]))) for g in GEARS},

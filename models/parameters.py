@@ -46,11 +46,27 @@ SYMBOLS = (
     Symbol("e", "m", "CG to right main gear (lateral)", "length"),
 )
 SYMBOL_NAMES = tuple(s.name for s in SYMBOLS)
-SYMBOL_BY_NAME = {s.name: s for s in SYMBOLS}
+
+# Per-gear data that do not enter the equations of motion (so not in the CasADi parameter vector):
+# the total shock-strut stroke, against which every result's strut travel is judged.
+LIMIT_SYMBOLS = (
+    Symbol("stroke1", "m", "nose shock-strut total stroke", "length"),
+    Symbol("stroke2", "m", "left main shock-strut total stroke", "length"),
+    Symbol("stroke3", "m", "right main shock-strut total stroke", "length"),
+)
+LIMIT_NAMES = tuple(s.name for s in LIMIT_SYMBOLS)
+SYMBOL_BY_NAME = {s.name: s for s in SYMBOLS + LIMIT_SYMBOLS}
+# Default stroke (m). The paper gives none. Currey, "Aircraft Landing Gear Design: Principles and
+# Practices" (AIAA, 1988), ch. 5, sizes the stroke as S = V²/(2 g η N) for the limit sink speed
+# V = 3.05 m/s (10 ft/s, FAR 25.473), an oleo-pneumatic efficiency η = 0.8 and a gear load factor
+# N = 1.5: S = 0.395 m; rounded to 0.40 m for every gear.
+DEFAULT_STROKE = 0.40
+STROKE_SOURCE = ("stroke: Currey (1988), Aircraft Landing Gear Design, ch. 5: V²/(2gηN) at V = 3.05 m/s, "
+                 "η = 0.8, N = 1.5 (0.395 m, rounded)")
 
 FOKKER_PAPER = {
     "source": "Sivakumar & Haran (2015), J. Vibration and Control 21(2), Table 1 (Fokker aircraft); "
-              "ct = 2·0.1·sqrt(kt·m2) per the paper's §3",
+              "ct = 2·0.1·sqrt(kt·m2) per the paper's §3; " + STROKE_SOURCE,
     "values": {
         "M": 22000.0, "Iyy": 100e3, "Ixx": 65e3,
         "m1": 130.0, "m2": 260.0, "m3": 260.0,
@@ -59,6 +75,7 @@ FOKKER_PAPER = {
         "kt1": 1.59e6, "kt2": 1.59e6, "kt3": 1.59e6,
         "ct1": 4066.0, "ct2": 4066.0, "ct3": 4066.0,
         "a": 7.76, "b": 1.94, "d": 3.8425, "e": 3.8425,
+        "stroke1": DEFAULT_STROKE, "stroke2": DEFAULT_STROKE, "stroke3": DEFAULT_STROKE,
     },
 }
 PRESETS = {"fokker_paper": FOKKER_PAPER}
@@ -86,6 +103,14 @@ class AircraftParameters:
     def vector(self) -> np.ndarray:
         """Values in the order of SYMBOLS: the parameter vector of the CasADi plant."""
         return np.array([self.values[n] for n in SYMBOL_NAMES], dtype=float)
+
+    def strut_travel(self) -> dict:
+        """Travel (m) available from static equilibrium, per gear (nose, left, right): `extension`
+        until the linear strut spring is unloaded (its static compression N_i/ks_i: the strut tops
+        out there, it cannot pull) and `compression` until it bottoms out (stroke − N_i/ks_i)."""
+        static = self.static_state()["strut_compression"]
+        stroke = np.array([self.values[n] for n in LIMIT_NAMES])
+        return {"stroke": stroke, "extension": static, "compression": stroke - static}
 
     def static_state(self) -> dict:
         """Static strut loads N_i (N), strut compressions N_i/ks_i (m), tyre loads N_i + m_i g (N)
@@ -127,11 +152,19 @@ def load_parameters(preset: str = "fokker_paper", overrides: dict | None = None,
     errors = []
     for name, value in overrides.items():
         if name not in SYMBOL_BY_NAME:
-            errors.append(f"{key}.overrides.{name}: unknown parameter (allowed: {', '.join(SYMBOL_NAMES)})")
+            errors.append(f"{key}.overrides.{name}: unknown parameter (allowed: {', '.join(SYMBOL_NAMES + LIMIT_NAMES)})")
         else:
             errors += _check_value(name, value, f"{key}.overrides.{name}")
     if errors:
         raise ParameterError(errors)
     values = dict(PRESETS[preset]["values"])
     values.update({n: float(v) for n, v in overrides.items()})
-    return AircraftParameters(values=values, preset=preset, source=PRESETS[preset]["source"])
+    params = AircraftParameters(values=values, preset=preset, source=PRESETS[preset]["source"])
+    travel = params.strut_travel()
+    for i, name in enumerate(LIMIT_NAMES):
+        if travel["compression"][i] <= 0:
+            errors.append(f"{key}.overrides.{name}: the stroke ({values[name]:g} m) must exceed the strut's static "
+                          f"compression N/ks ({travel['extension'][i]:.4g} m)")
+    if errors:
+        raise ParameterError(errors)
+    return params

@@ -142,6 +142,18 @@ def numeric_matrices(params: AircraftParameters, coupling: str = "consistent") -
     return {name: np.array(value) for name, value in f.call({"p": params.vector()}).items()}
 
 
+def ground_equilibrium_state(plant_vector: np.ndarray, ground: np.ndarray) -> np.ndarray:
+    """The plant state (12) of static equilibrium on ground elevations `ground` (m, nose, left,
+    right): every wheel on its ground (u_i = u_g,i), the fuselage the rigid body through the three
+    gear attachments (T [u, θ, φ] = u_g), so that no strut or tyre is deflected from its static
+    state and nothing moves. Three gears fix the three body coordinates exactly, so this is the
+    equilibrium for any coupling and any law whose force is zero at rest. `plant_vector`: the plant
+    parameters in SYMBOL_NAMES order (the head of any System's parameter vector)."""
+    ground = np.asarray(ground, dtype=float).reshape(3)
+    T = np.array(matrices_function()(np.asarray(plant_vector, float)[:len(SYMBOL_NAMES)])[5])
+    return np.concatenate([np.linalg.solve(T, ground), ground, np.zeros(N_COORDS)])
+
+
 def modal_analysis(params: AircraftParameters) -> list[dict]:
     """Eigen-analysis of the passive first-order system A = [0 I; −M⁻¹K −M⁻¹C].
 

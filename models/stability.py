@@ -1,0 +1,190 @@
+"""The stability verdict of one simulated result: is it a result at all?
+
+An active loop can latch (a strut runs away until the valve limit holds it), drift, or use more
+stroke than the strut has, and still give a small acceleration number. Every result carries:
+
+- the closed loop linearised at static equilibrium (the System's own Jacobian): its spectral
+  abscissa, with the exact zero eigenvalue of every integral term set aside (I + ki·s is conserved,
+  see `models.controllers.integral_mode_count`);
+- for a quadratic servo (F = G l|l|, zero slope at l = 0, so the small-signal loop is the passive
+  one), the same loop with the servo replaced by its describing function at the valve amplitude the
+  record reached, and at full valve (the latter a warning only: the record never went there);
+- whether the record returns to equilibrium: mean offset and drift rate (least-squares slope) of
+  every strut deflection and of the bounce relative to the ground under the wheels, over the last
+  END_FRACTION of the record, against RETURN_TOLERANCE × that signal's peak-to-peak;
+- strut travel against the travel the strut has (`AircraftParameters.strut_travel`);
+- the fraction of the record with the valve command at its limit.
+
+`stable` is true only if the linearised loops are stable, the record returns to equilibrium and no
+strut exceeds its travel; `reasons` says why not, in words. Pure NumPy/CasADi on a result: no I/O.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from .controllers import describing_function_twin, integral_mode_count, valve_stroke_limit
+from .plant import numeric_matrices
+
+GEARS = ("nose", "left", "right")
+END_FRACTION = 0.2  # last fifth of the record judges the return to equilibrium
+MIN_END_S = 0.2  # s, at least this long
+# A record has returned to equilibrium when, over its end window, both |mean offset| and
+# |drift rate × window length| are within this fraction of the signal's own peak-to-peak over the
+# record (for the struts: of the largest strut peak-to-peak, so a quiet gear is not judged on its
+# own round-off). A latched strut sits at ≈ its whole excursion (fraction ≈ 1); a stable record on a
+# random runway keeps its end-window mean within ≈ 1/20 of its peak-to-peak.
+RETURN_TOLERANCE = 0.2
+ROUND_OFF = 1e-12  # m: offsets below this are zero whatever the scale
+
+
+@lru_cache(maxsize=None)
+def _jacobian_function(system) -> ca.Function:
+    x = ca.SX.sym("x", system.n_states)
+    w = ca.SX.sym("w", system.n_inputs)
+    p = ca.SX.sym("p", system.n_parameters)
+    xdot = system.ode(x, w, ca.SX.zeros(system.n_inputs), p)
+    return ca.Function(f"{system.name}_state_jacobian", [x, w, p], [ca.jacobian(xdot, x)])
+
+
+def linearised_eigenvalues(system, vector: np.ndarray) -> np.ndarray:
+    """Eigenvalues (1/s) of ∂ẋ/∂x at static equilibrium on flat ground (x = 0, w = 0)."""
+    jac = np.array(_jacobian_function(system)(np.zeros(system.n_states), np.zeros(system.n_inputs),
+                                               np.asarray(vector, float)))
+    return np.linalg.eigvals(jac)
+
+
+def spectral_abscissa(eigenvalues: np.ndarray, neutral: int = 0) -> tuple[float, int]:
+    """Largest real part, after setting aside up to `neutral` eigenvalues at zero (to round-off of the
+    spectral radius). Returns (abscissa, how many were set aside)."""
+    eigenvalues = np.asarray(eigenvalues)
+    scale = max(1.0, float(np.max(np.abs(eigenvalues)))) if eigenvalues.size else 1.0
+    order = np.argsort(np.abs(eigenvalues))
+    drop = [i for i in order[:neutral] if abs(eigenvalues[i]) <= 1e-9 * scale]
+    kept = np.delete(eigenvalues, drop)
+    return (float(np.max(kept.real)) if kept.size else float("-inf")), len(drop)
+
+
+def _end_window(t: np.ndarray) -> np.ndarray:
+    span = max(MIN_END_S, END_FRACTION * (t[-1] - t[0]))
+    mask = t >= t[-1] - span - 1e-12
+    return mask if np.count_nonzero(mask) >= 3 else np.arange(t.size) >= t.size - 3
+
+
+def _offset_and_drift(t: np.ndarray, y: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
+    tt, yy = t[mask], y[mask]
+    slope = np.polyfit(tt - tt.mean(), yy, 1)[0] if tt.size >= 2 else 0.0
+    return float(yy.mean()), float(slope)
+
+
+def return_to_equilibrium(result, parameters) -> dict:
+    """End offset (m) and drift rate (m/s) of each strut and of the bounce relative to the rigid-body
+    equilibrium on the ground under the wheels, and whether each is within tolerance."""
+    t = result.t
+    mask = _end_window(t)
+    window = float(t[mask][-1] - t[mask][0])
+    T = numeric_matrices(parameters)["T"]
+    ground = np.column_stack([result[f"ug_{g}"] for g in GEARS])
+    bounce_rel = result["bounce"] - np.linalg.solve(T, ground.T)[0]
+    struts = {g: result[f"strut_{g}"] for g in GEARS}
+    strut_scale = max(float(np.ptp(s)) for s in struts.values())
+    signals = {"bounce": (bounce_rel, float(np.ptp(bounce_rel))), **{f"strut_{g}": (s, strut_scale) for g, s in struts.items()}}
+    out, failing = {}, []
+    for name, (y, scale) in signals.items():
+        offset, drift = _offset_and_drift(t, y, mask)
+        limit = RETURN_TOLERANCE * scale + ROUND_OFF
+        ok = abs(offset) <= limit and abs(drift) * window <= limit
+        out[name] = {"offset": offset, "drift_rate": drift, "limit": limit, "returned": bool(ok)}
+        if not ok:
+            failing.append(name)
+    return {"window_s": [float(t[mask][0]), float(t[-1])], "signals": out, "returned": not failing,
+            "failing": failing}
+
+
+def stroke_check(result, parameters) -> dict:
+    """Per gear: the largest extension and compression from static (m) against the travel the strut
+    has, and the fraction of it used (> 1: the strut would top or bottom out)."""
+    travel = parameters.strut_travel()
+    out = {}
+    for i, g in enumerate(GEARS):
+        s = result[f"strut_{g}"]
+        extension, compression = float(max(0.0, np.max(s))), float(max(0.0, -np.min(s)))
+        used = max(extension / travel["extension"][i], compression / travel["compression"][i])
+        out[g] = {"extension_max": extension, "compression_max": compression,
+                  "extension_travel": float(travel["extension"][i]), "compression_travel": float(travel["compression"][i]),
+                  "stroke": float(travel["stroke"][i]), "used": float(used), "within": bool(used <= 1.0)}
+    return out
+
+
+def valve_at_limit_fraction(system, vector, result) -> dict | None:
+    """Fraction of the output samples with |valve command| at or beyond the valve stroke limit."""
+    limit = valve_stroke_limit(system, vector)
+    if limit is None or f"valve_cmd_{GEARS[0]}" not in result.columns:
+        return None
+    return {g: float(np.mean(np.abs(result[f"valve_cmd_{g}"]) >= limit[i] * (1 - 1e-12)))
+            for i, g in enumerate(GEARS)}
+
+
+def _eig_summary(system, vector) -> dict:
+    eigenvalues = linearised_eigenvalues(system, vector)
+    abscissa, neutral = spectral_abscissa(eigenvalues, integral_mode_count(system))
+    return {"spectral_abscissa": abscissa, "neutral_integral_modes": neutral,
+            "eigenvalues": [[float(e.real), float(e.imag)] for e in sorted(eigenvalues, key=lambda e: -e.real)]}
+
+
+def assess(system, vector, result, parameters) -> dict:
+    """The verdict of one result (module docstring). `system`, `vector`: the simulated System and its
+    parameter vector; `result`: its SimulationResult; `parameters`: the AircraftParameters."""
+    reasons, warnings = [], []
+    small = _eig_summary(system, vector)
+    if small["spectral_abscissa"] >= 0:
+        reasons.append(f"unstable at equilibrium: linearised spectral abscissa {small['spectral_abscissa']:+.3g} 1/s")
+    describing = []
+    limit = valve_stroke_limit(system, vector)
+    if limit is not None:
+        peak = np.array([float(np.max(np.abs(result[f"valve_{g}"]))) if f"valve_{g}" in result.columns else 0.0
+                         for g in GEARS])
+        for label, amplitude in (("record peak", peak), ("full valve", limit)):
+            if not np.any(amplitude > 0) or not np.all(np.isfinite(amplitude)):
+                continue
+            twin = describing_function_twin(system, vector, amplitude)
+            if twin is None:
+                continue
+            entry = {"at": label, "amplitude": dict(zip(GEARS, map(float, amplitude))), **_eig_summary(*twin)}
+            describing.append(entry)
+            if entry["spectral_abscissa"] >= 0:
+                text = (f"unstable loop at the {label} valve amplitude (describing function of l|l|): spectral "
+                        f"abscissa {entry['spectral_abscissa']:+.3g} 1/s")
+                (reasons if label == "record peak" else warnings).append(text)
+    ret = return_to_equilibrium(result, parameters)
+    for name in ret["failing"]:
+        s = ret["signals"][name]
+        reasons.append(f"does not return to equilibrium: {name} ends {1e3 * s['offset']:+.3g} mm from it, drifting "
+                       f"{1e3 * s['drift_rate']:+.3g} mm/s (limit {1e3 * s['limit']:.3g} mm over the last "
+                       f"{ret['window_s'][1] - ret['window_s'][0]:.3g} s)")
+    stroke = stroke_check(result, parameters)
+    for g, s in stroke.items():
+        if not s["within"]:
+            reasons.append(f"over-stroke: the {g} strut uses {100 * s['used']:.0f} % of its travel "
+                           f"(extension {1e3 * s['extension_max']:.1f} of {1e3 * s['extension_travel']:.1f} mm, "
+                           f"compression {1e3 * s['compression_max']:.1f} of {1e3 * s['compression_travel']:.1f} mm)")
+    stable = not reasons
+    return {
+        "stable": stable,
+        "accepted": stable,  # the same verdict, under the name rankings read
+        "reasons": reasons,
+        "warnings": warnings,
+        "spectral_abscissa": small["spectral_abscissa"],
+        "linearised": small,
+        "describing_function": describing,
+        "end_offset": {"bounce": ret["signals"]["bounce"]["offset"],
+                       "strut": {g: ret["signals"][f"strut_{g}"]["offset"] for g in GEARS}},
+        "drift_rate": {"bounce": ret["signals"]["bounce"]["drift_rate"],
+                       "strut": {g: ret["signals"][f"strut_{g}"]["drift_rate"] for g in GEARS}},
+        "return_to_equilibrium": ret,
+        "valve_at_limit_fraction": valve_at_limit_fraction(system, vector, result),
+        "stroke_used": {g: s["used"] for g, s in stroke.items()},
+        "stroke": stroke,
+    }
