@@ -17,19 +17,50 @@ from models.controllers import GAIN_PRESETS  # noqa: E402
 from models.metrics import GEARS  # noqa: E402
 from models.reference import SOURCE  # noqa: E402
 
+from . import roundoff  # noqa: E402
+
 GEAR_COLOURS = {"nose": "tab:blue", "left": "tab:orange", "right": "tab:green"}
 
 
 def _shade_windows(ax, windows):
+    """Shade the windows and name each inside the axes, just under the top edge (above it, the
+    names would collide with the panel's title)."""
     for i, (name, (start, end)) in enumerate((windows or {}).items()):
         ax.axvspan(start, end, color="0.93" if i % 2 else "0.97", zorder=0)
-        ax.text((start + end) / 2, 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
-                fontsize=8, color="0.4")
+        ax.text((start + end) / 2, 0.97, name, transform=ax.get_xaxis_transform(), ha="center", va="top",
+                fontsize=7, color="0.4", zorder=1)
 
 
-def _save(fig, path: Path) -> str:
+ACCELERATION_COLUMNS = ("bounce_acc", "pitch_acc", "roll_acc")
+
+
+def roundoff_columns(results, columns=ACCELERATION_COLUMNS) -> dict:
+    """Per column of one family, whether it is round-off in every result (activegear.roundoff:
+    ≤ 1e-9 × the family's peak over the same results) and its largest magnitude."""
+    results = list(results)
+    peaks = {c: max(float(np.max(np.abs(r[c]))) for r in results) for c in columns}
+    scale = roundoff.scale_of(peaks.values())
+    return {c: {"roundoff": roundoff.is_roundoff(peaks[c], scale), "peak": peaks[c], "scale": scale}
+            for c in columns}
+
+
+def plot_or_roundoff(ax, t, y, info: dict, unit: str, **style) -> None:
+    """Plot y, or — if the column is round-off — a zero line and a note saying so (1e-11 spikes of a
+    symmetric case's roll are the arithmetic's noise, not a signal)."""
+    if info["roundoff"]:
+        ax.plot(t, np.zeros_like(t), **style)
+        ax.text(0.5, 0.72, f"zero to round-off (|peak| {info['peak']:.1g} {unit} ≤ 1e-9 × the record's largest "
+                "acceleration): not plotted", transform=ax.transAxes, ha="center", va="center", fontsize=8,
+                color="0.3")
+        ax.set_ylim(-1, 1)
+    else:
+        ax.plot(t, y, **style)
+
+
+def _save(fig, path: Path, layout: bool = True) -> str:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    if layout:
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return f"figures/{path.name}"
@@ -42,18 +73,17 @@ def simulate_figures(out: Path, result, windows: dict, runway=None) -> dict:
     figures = {}
 
     fig, ax = plt.subplots(figsize=(8, 3.2))
-    for g in GEARS:
-        ax.plot(t, result[f"ug_{g}"], label=g, color=GEAR_COLOURS[g])
-    ax.set(xlabel="time (s)", ylabel="runway elevation u_g (m)", title="Runway input per gear (cf. Figs 11-12)")
-    ax.legend(loc="upper right")
+    title = runway_input_plot(ax, t, result)
+    ax.set(xlabel="time (s)", ylabel="runway elevation u_g (m)", title=f"Runway input per gear (cf. Figs 11-12){title}")
     _shade_windows(ax, windows)
     figures["Runway input per gear"] = _save(fig, fig_dir / "runway_input.png")
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    for ax, column, label, fig_no in zip(axes, ("bounce_acc", "pitch_acc", "roll_acc"),
-                                         ("bounce acc. (m/s²)", "pitch acc. (rad/s²)", "roll acc. (rad/s²)"),
-                                         (13, 14, 15)):
-        ax.plot(t, result[column], color="k", lw=0.9)
+    flat = roundoff_columns([result])
+    for ax, column, label, fig_no, unit in zip(axes, ACCELERATION_COLUMNS,
+                                               ("bounce acc. (m/s²)", "pitch acc. (rad/s²)", "roll acc. (rad/s²)"),
+                                               (13, 14, 15), ("m/s²", "rad/s²", "rad/s²")):
+        plot_or_roundoff(ax, t, result[column], flat[column], unit, color="k", lw=0.9)
         ax.set_ylabel(label)
         ax.set_title(f"cf. Fig. {fig_no}", fontsize=8, loc="right")
         _shade_windows(ax, windows)
@@ -85,6 +115,21 @@ def simulate_figures(out: Path, result, windows: dict, runway=None) -> dict:
     return figures
 
 
+def runway_input_plot(ax, t, result) -> str:
+    """The runway input of each gear; when all three see the same profile, one trace and a note in
+    the legend (three overlaid traces with a three-entry legend look like a plotting error).
+    Returns a suffix for the title."""
+    inputs = [np.asarray(result[f"ug_{g}"]) for g in GEARS]
+    if all(np.array_equal(inputs[0], u) for u in inputs[1:]):
+        ax.plot(t, inputs[0], color="k", lw=0.9, label="nose, left, right: all three gears see the same profile")
+        ax.legend(loc="upper right", fontsize=8)
+        return " — all three gears see the same profile"
+    for g, u in zip(GEARS, inputs):
+        ax.plot(t, u, label=g, color=GEAR_COLOURS[g], lw=0.9)
+    ax.legend(loc="upper right", fontsize=8)
+    return ""
+
+
 def third_octave_figure(path: Path, comforts: dict, title: str) -> str:
     """1/3-octave RMS of the bounce acceleration per case against the older ISO 2631 fatigue-decreased
     proficiency lines (1, 4, 8, 24 h), as the paper's Figs 18 and 24."""
@@ -105,11 +150,15 @@ def third_octave_figure(path: Path, comforts: dict, title: str) -> str:
 
 
 def comfort_section(comforts: dict, level: str = "##") -> list[str]:
-    """ISO 2631-1 figures per case (weighted RMS, MTVV, VDV, crest factor, point total)."""
+    """ISO 2631-1 figures per case (weighted RMS, MTVV, VDV, crest factor, point total). Weighted
+    values at round-off against the largest of the table (a symmetric case's roll) print as 0."""
+    scale = roundoff.scale_of(v for c in comforts.values()
+                              for v in (c["axes"]["z"]["a_w"], c["axes"]["pitch"]["k_a_w"], c["axes"]["roll"]["k_a_w"]))
     rows = []
     for label, c in comforts.items():
         z, pitch, roll = c["axes"]["z"], c["axes"]["pitch"], c["axes"]["roll"]
-        rows.append([label, z["a_w"], z["mtvv"], z["vdv"], z["crest_factor"], pitch["k_a_w"], roll["k_a_w"],
+        rows.append([label, roundoff.clean(z["a_w"], scale), z["mtvv"], z["vdv"], z["crest_factor"],
+                     roundoff.clean(pitch["k_a_w"], scale), roundoff.clean(roll["k_a_w"], scale),
                      c["total"]["a_v"], ", ".join(c["total"]["comfort_reaction"]),
                      f"{c['third_octave']['longest_exposure_met_h']} h" if c["third_octave"]["longest_exposure_met_h"]
                      else "none"])
@@ -135,9 +184,22 @@ def _fmt(value, digits=4):
     return str(value)
 
 
+def cell(text: str) -> str:
+    """A table cell's text: a `|` would end the cell (GFM), so it is escaped; a newline would end
+    the row, so it becomes a space."""
+    return str(text).replace("\\|", "|").replace("|", "\\|").replace("\n", " ")
+
+
 def table(header: list[str], rows: list[list]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(_fmt(c) if not isinstance(c, str) else c for c in row) + " |" for row in rows]
+    """A GFM table; every row has the header's number of cells (a short row is padded)."""
+    width = len(header)
+    lines = ["| " + " | ".join(cell(h) for h in header) + " |", "|" + "---|" * width]
+    for row in rows:
+        cells = [cell(_fmt(c) if not isinstance(c, str) else c) for c in row]
+        if len(cells) > width:
+            raise ValueError(f"table row has {len(cells)} cells, header {width}: {row!r}")
+        cells += [""] * (width - len(cells))
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -158,12 +220,21 @@ def static_and_modes(metrics: dict) -> list[str]:
     return parts
 
 
+def reproduction_kind(rep: dict) -> str:
+    """'table4' or 'table6': the block's `kind` field, or (blocks written before it existed) its
+    structure — never its display title."""
+    if rep.get("kind") in ("table4", "table6"):
+        return rep["kind"]
+    return "table6" if "sigma_m" in rep else "table4"
+
+
 def reproduction_section(metrics: dict) -> list[str]:
     rep = metrics.get("reproduction")
     if not rep:
         return []
+    column = rep.get("column", "passive")
     parts = [f"## Reproduction of the paper's {rep['table']}", "", f"Source: {SOURCE}.", ""]
-    if rep["table"].startswith("Table 4"):
+    if reproduction_kind(rep) == "table4":
         rows = []
         for key, r in rep["rows"].items():
             quantity, window = key.split(".")
@@ -190,8 +261,13 @@ def reproduction_section(metrics: dict) -> list[str]:
         parts += [f"Runway: class E shaping filter, σ = {rep['sigma_m']} m (Table 5's 32 mm read as a standard "
                   f"deviation), seed {rep['seed']}, gears see it as `{rep['mapping']}`. 'suspension travel' is "
                   "the mean over the three gears of the strut deflection RMS.", "",
-                  table(["RMS quantity", "paper (passive)", "model", "difference"], rows), ""]
-        if rep.get("sigma_equivalent_m"):
+                  table(["RMS quantity", f"paper ({column})", "model", "difference"], rows), ""]
+        gear_type = metrics.get("gear", {}).get("type", "passive")
+        if column != "passive" or gear_type != "passive":
+            parts += ["No σ equivalence for this case: every RMS of the passive model scales with σ because the "
+                      "passive model is linear; an active gear with a quadratic servo and valve limits is not, so "
+                      "no σ follows from its RMS.", ""]
+        elif rep.get("sigma_equivalent_m"):
             rows = [[m, v["bounce_acc"], v["bounce"]] for m, v in rep["sigma_equivalent_m"].items()]
             ratios = [rep["rows"][q]["model"] / rep["rows"][q]["paper"] for q in ("bounce_acc", "bounce")]
             own = rep["sigma_equivalent_m"][rep["mapping"]]
@@ -213,22 +289,49 @@ def reproduction_section(metrics: dict) -> list[str]:
     return parts
 
 
+def _family_scales(summary: dict) -> dict:
+    """Per family (activegear.roundoff), the largest seed-mean magnitude among the summary's keys."""
+    scales = {}
+    for key, entry in summary.items():
+        fam = roundoff.family(key)
+        scales[fam] = max(scales.get(fam, 0.0), abs(entry["mean"]), abs(entry["max"]), abs(entry["min"]))
+    return scales
+
+
+def spread_rows(summary: dict) -> list[list]:
+    """Mean, std, min, max, CV per quantity, with round-off (against the largest value of the same
+    family over the seeds) printed as 0 and its CV as '–'."""
+    scales = _family_scales(summary)
+    rows = []
+    for key, e in summary.items():
+        scale = scales[roundoff.family(key)]
+        cv = roundoff.cv_pct(e["mean"], e["std"], scale)
+        rows.append([key] + [roundoff.clean(e[k], scale) for k in ("mean", "std", "min", "max")]
+                    + ["– (zero to round-off)" if roundoff.is_roundoff(e["mean"], scale) and e["mean"] != 0
+                       else ("–" if cv is None else f"{cv:.1f} %")])
+    return rows
+
+
 def variability_section(metrics: dict) -> list[str]:
     var = metrics.get("variability")
     if not var:
         return []
-    rows = [[k, s["mean"], s["std"], s["min"], s["max"], "–" if s["cv_pct"] is None else f"{s['cv_pct']:.1f} %"]
-            for k, s in var["summary"].items()]
+    rows = spread_rows(var["summary"])
     parts = [f"## Spread over {len(var['seeds'])} seeds", "",
              f"Seeds {var['seeds'][0]}–{var['seeds'][-1]}, `{var['integrator']}` path, {var['wall_s']:.2f} s in all "
              f"(every mapping). A single seed proves little: compare the paper's numbers with this spread.", "",
              f"Gear mapping `{var['mapping']}`:", "",
              table(["RMS", "mean", "std", "min", "max", "coefficient of variation"], rows), ""]
     if len(var["mappings"]) > 1:
-        rows = [[m, e["summary"]["bounce_acc"]["mean"], e["summary"]["bounce_acc"]["std"],
-                 e["summary"]["bounce"]["mean"], e["summary"]["strut_mean"]["mean"],
-                 e["summary"]["pitch_acc"]["mean"], e["summary"]["roll_acc"]["mean"],
-                 f"{e['lift_off_seeds']} of {len(var['seeds'])}"] for m, e in var["mappings"].items()]
+        rows = []
+        for m, e in var["mappings"].items():
+            sc = _family_scales(e["summary"])
+            acc, disp = sc.get("acceleration", 0.0), sc.get("displacement", 0.0)
+            summary = e["summary"]
+            rows.append([m, roundoff.clean(summary["bounce_acc"]["mean"], acc), roundoff.clean(summary["bounce_acc"]["std"], acc),
+                         roundoff.clean(summary["bounce"]["mean"], disp), roundoff.clean(summary["strut_mean"]["mean"], disp),
+                         roundoff.clean(summary["pitch_acc"]["mean"], acc), roundoff.clean(summary["roll_acc"]["mean"], acc),
+                         f"{e['lift_off_seeds']} of {len(var['seeds'])}"])
         parts += ["How the three gears see the runway changes the answer (seed means):", "",
                   table(["mapping", "bounce acc RMS", "std", "bounce RMS", "strut RMS (mean of gears)",
                          "pitch acc RMS", "roll acc RMS", "seeds with lift-off"], rows), "",
@@ -241,10 +344,14 @@ def windows_section(metrics: dict) -> list[str]:
     if not metrics.get("windows"):
         return []
     rows = []
+    acc = roundoff.scale_of(w[q] for w in metrics["windows"].values() for q in ("bounce_acc_p2p", "pitch_acc_p2p", "roll_acc_p2p"))
+    disp = roundoff.scale_of([w["bounce_p2p"] for w in metrics["windows"].values()]
+                             + [v for w in metrics["windows"].values() for v in w["strut_p2p"].values()])
     for name, w in metrics["windows"].items():
-        rows.append([name, f"{w['t'][0]:g}–{w['t'][1]:g}", w["bounce_acc_p2p"], w["bounce_p2p"], w["pitch_acc_p2p"],
-                     w["roll_acc_p2p"], w["strut_p2p"]["nose"], w["strut_p2p"]["left"], w["strut_p2p"]["right"],
-                     w["settling_time"]])
+        rows.append([name, f"{w['t'][0]:g}–{w['t'][1]:g}", roundoff.clean(w["bounce_acc_p2p"], acc),
+                     roundoff.clean(w["bounce_p2p"], disp), roundoff.clean(w["pitch_acc_p2p"], acc),
+                     roundoff.clean(w["roll_acc_p2p"], acc)]
+                    + [roundoff.clean(w["strut_p2p"][g], disp) for g in GEARS] + [w["settling_time"]])
     w0 = next(iter(metrics["windows"].values()))
     return ["## Windows (peak-to-peak)", "",
             table(["window", "t (s)", "bounce acc (m/s²)", "bounce (m)", "pitch acc (rad/s²)", "roll acc (rad/s²)",
@@ -255,12 +362,75 @@ def windows_section(metrics: dict) -> list[str]:
 
 def record_section(metrics: dict) -> list[str]:
     r, p = metrics["rms"], metrics["peaks"]
+    acc = roundoff.scale_of([r["bounce_acc"], r["pitch_acc"], r["roll_acc"]])
     rows = [[g, r["strut"][g], p["strut_abs_max"][g], p["tyre_force_min"][g],
              "**LIFT-OFF**" if metrics["lift_off"][g] else "none"] for g in GEARS]
     return ["## Whole record", "",
             f"RMS bounce acceleration {_fmt(r['bounce_acc'])} m/s², bounce {_fmt(r['bounce'])} m, pitch acceleration "
-            f"{_fmt(r['pitch_acc'])} rad/s², roll acceleration {_fmt(r['roll_acc'])} rad/s².", "",
+            f"{_fmt(roundoff.clean(r['pitch_acc'], acc))} rad/s², roll acceleration "
+            f"{_fmt(roundoff.clean(r['roll_acc'], acc))} rad/s² (values ≤ 1e-9 × the largest are round-off: 0).", "",
             table(["gear", "strut RMS (m)", "strut max |s| (m)", "min total tyre force (N)", "lift-off"], rows), ""]
+
+
+def _valve_fraction(stab: dict) -> dict | None:
+    return stab.get("valve_at_limit_fraction", stab.get("valve_limit_time_fraction"))
+
+
+def _mm(value) -> str:
+    return "–" if value is None else f"{1e3 * value:+.3g}"
+
+
+def stability_section(stabilities: dict, level: str = "##") -> list[str]:
+    """The stability verdict of each active case (metrics["stability"], models.stability.assess):
+    accepted or rejected with the reasons, the linearised loop's spectral abscissa, the return to
+    equilibrium (end offset and drift of bounce and struts), time at the valve limit, and strut
+    travel against the strut's stroke."""
+    stabilities = {k: v for k, v in stabilities.items() if v}
+    if not stabilities:
+        return []
+    parts = [f"{level} Stability", "",
+             "A result is accepted only if the closed loop linearised at equilibrium is stable (spectral abscissa "
+             "< 0, the integral terms' exact zero eigenvalues set aside), the loop with the quadratic servo replaced "
+             "by its describing function at the valve amplitude the record reached is stable too, the record "
+             "returns to equilibrium (end offset and drift of bounce and every strut over the end of the record "
+             "within tolerance) and no strut travels beyond its stroke.", ""]
+    rows = []
+    for label, st in stabilities.items():
+        describing = [d for d in st.get("describing_function", []) if d.get("at") == "record peak"]
+        valve = _valve_fraction(st) or {}
+        stroke = st.get("stroke", {})
+        used = max((v.get("used", 0.0) for v in stroke.values()), default=None) if stroke else \
+            max(st.get("stroke_used", {}).values(), default=None)
+        rows.append([label, "accepted" if st.get("accepted") else "**rejected**",
+                     _fmt(st.get("spectral_abscissa")),
+                     _fmt(describing[0]["spectral_abscissa"]) if describing else "–",
+                     _mm(st.get("end_offset", {}).get("bounce")),
+                     _mm(max(st.get("end_offset", {}).get("strut", {}).values(), key=abs, default=None)),
+                     _mm(max(st.get("drift_rate", {}).get("strut", {}).values(), key=abs, default=None)),
+                     "–" if not valve else f"{100 * max(valve.values()):.1f} %",
+                     "–" if used is None else f"{100 * used:.1f} %"])
+    parts += [table(["case", "verdict", "spectral abscissa at equilibrium (1/s)",
+                     "spectral abscissa, describing function at the record's valve peak (1/s)",
+                     "bounce end offset (mm)", "largest strut end offset (mm)", "largest strut drift (mm/s)",
+                     "time at valve limit (largest gear)", "strut travel used (largest gear, of its stroke)"], rows), ""]
+    for label, st in stabilities.items():
+        if st.get("reasons"):
+            parts += [f"`{label}` is rejected:", ""] + [f"- {r}" for r in st["reasons"]] + [""]
+        for w in st.get("warnings", []):
+            parts += [f"`{label}` warning: {w}", ""]
+        stroke = st.get("stroke")
+        if stroke:
+            valve = _valve_fraction(st) or {}
+            offsets = st.get("end_offset", {}).get("strut", {})
+            drifts = st.get("drift_rate", {}).get("strut", {})
+            rows = [[g, 1e3 * e["extension_max"], 1e3 * e["extension_travel"], 1e3 * e["compression_max"],
+                     1e3 * e["compression_travel"], f"{100 * e['used']:.1f} %", _mm(offsets.get(g)), _mm(drifts.get(g)),
+                     "–" if g not in valve else f"{100 * valve[g]:.1f} %"] for g, e in stroke.items()]
+            parts += [f"`{label}` per gear (strut travel from static equilibrium against the travel the strut has):", "",
+                      table(["gear", "max extension (mm)", "extension travel (mm)", "max compression (mm)",
+                             "compression travel (mm)", "stroke used", "end offset (mm)", "drift (mm/s)",
+                             "time at valve limit"], rows), ""]
+    return parts
 
 
 def write_simulate_report(out: Path, study, result, metrics: dict) -> None:
@@ -276,6 +446,8 @@ def write_simulate_report(out: Path, study, result, metrics: dict) -> None:
     parts += variability_section(metrics)
     parts += windows_section(metrics)
     parts += record_section(metrics)
+    if study.data["gear"]["type"] != "passive":
+        parts += stability_section({study.data["gear"]["type"]: metrics.get("stability")})
     parts += comfort_section({study.data["gear"]["type"]: metrics["comfort"]})
     figures["1/3-octave bounce acceleration against the exposure lines"] = third_octave_figure(
         out / "figures" / "third_octave.png", {study.data["gear"]["type"]: metrics["comfort"]},
@@ -338,6 +510,7 @@ def write_zn_report(out: Path, study, result, metrics: dict) -> None:
               + ", ".join(f"{g} {s}" for g, s in zn["gain_source"].items()) + ".", ""]
     parts += windows_section(metrics)
     parts += record_section(metrics)
+    parts += stability_section({"resimulation": metrics.get("stability")})
     parts += ["## Figures", ""]
     for title, rel in figures.items():
         parts += [f"### {title}", "", f"![{title}]({rel})", ""]
@@ -379,6 +552,7 @@ def write_optimize_report(out: Path, study, results: dict, metrics: dict, optimi
     parts += ["## Checked on the CVODES re-simulation of the optimum", "",
               table(["check", "value", "limit", "satisfied", "meaning"], rows), ""]
     parts += record_section(metrics)
+    parts += stability_section({"optimized": metrics.get("stability")})
     parts += [f"![candidates]({overlay})", ""]
     for title, rel in figures.items():
         parts += [f"### {title}", "", f"![{title}]({rel})", ""]

@@ -11,11 +11,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from models.metrics import GEARS  # noqa: E402
-from models.reference import SOURCE, TABLE4  # noqa: E402
+import numpy as np  # noqa: E402
 
-from .report import (_fmt, _save, _shade_windows, comfort_section, reproduction_section,  # noqa: E402
-                     static_and_modes, table, third_octave_figure, variability_section)
+from models.metrics import GEARS  # noqa: E402
+from models.reference import SOURCE, TABLE4, TABLE6  # noqa: E402
+
+from .report import (_fmt, _save, _shade_windows, comfort_section, plot_or_roundoff, reproduction_section,  # noqa: E402
+                     roundoff_columns, runway_input_plot, stability_section, static_and_modes, table,
+                     third_octave_figure, variability_section)
 
 QUANTITY_LABELS = {"bounce_acc_p2p": "bounce acceleration p-p (m/s²)", "bounce_p2p": "bounce p-p (m)",
                    "pitch_acc_p2p": "pitch acceleration p-p (rad/s²)", "roll_acc_p2p": "roll acceleration p-p (rad/s²)",
@@ -37,17 +40,22 @@ def overlay_figures(out: Path, scenario, results: dict, case_names: list[str]) -
     t = first.t
 
     fig, ax = plt.subplots(figsize=(8, 3.0))
-    for g in GEARS:
-        ax.plot(t, first[f"ug_{g}"], label=g)
-    ax.set(xlabel="time (s)", ylabel="u_g (m)", title=f"{prefix}: runway input per gear")
-    ax.legend(loc="upper right")
+    note = runway_input_plot(ax, t, first)
+    ax.set(xlabel="time (s)", ylabel="u_g (m)", title=f"{prefix}: runway input per gear{note}")
     figures[f"{prefix}: runway input"] = _save(fig, fig_dir / f"{prefix}_runway_input.png")
 
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    for ax, column, label in zip(axes, ("bounce_acc", "pitch_acc", "roll_acc", "bounce"),
-                                 ("bounce acc. (m/s²)", "pitch acc. (rad/s²)", "roll acc. (rad/s²)", "bounce (m)")):
-        for name in case_names:
-            ax.plot(t, results[(scenario.name, name)][column], lw=0.9, label=name)
+    case_results = [results[(scenario.name, name)] for name in case_names]
+    flat = roundoff_columns(case_results)
+    for ax, column, label, unit in zip(axes, ("bounce_acc", "pitch_acc", "roll_acc", "bounce"),
+                                       ("bounce acc. (m/s²)", "pitch acc. (rad/s²)", "roll acc. (rad/s²)", "bounce (m)"),
+                                       ("m/s²", "rad/s²", "rad/s²", "m")):
+        info = flat.get(column)
+        if info and info["roundoff"]:
+            plot_or_roundoff(ax, t, None, info, unit, color="0.3", lw=0.9)
+        else:
+            for name, r in zip(case_names, case_results):
+                ax.plot(t, r[column], lw=0.9, label=name)
         ax.set_ylabel(label)
         _shade_windows(ax, scenario.windows)
     axes[0].legend(loc="upper right", fontsize=8)
@@ -55,46 +63,110 @@ def overlay_figures(out: Path, scenario, results: dict, case_names: list[str]) -
     fig.suptitle(f"{prefix}: body response (cf. Figs 13–16, 21–23)")
     figures[f"{prefix}: body response"] = _save(fig, fig_dir / f"{prefix}_body_response.png")
 
-    fig, axes = plt.subplots(2, 3, figsize=(10, 5.5), sharex=True)
+    fig, axes = plt.subplots(2, 3, figsize=(10, 5.5), sharex=True, sharey="row")
     for j, g in enumerate(GEARS):
-        for name in case_names:
-            r = results[(scenario.name, name)]
+        for name, r in zip(case_names, case_results):
             axes[0, j].plot(t, 1e3 * r[f"strut_{g}"], lw=0.8, label=name)
             axes[1, j].plot(t, 1e-3 * r[f"force_{g}"], lw=0.8, label=name)
         axes[0, j].set_title(g)
         axes[1, j].set_xlabel("time (s)")
+    peaks = {g: max(float(np.max(np.abs(r[f"force_{g}"]))) for r in case_results) for g in GEARS}
+    largest = max(peaks.values())
+    for j, g in enumerate(GEARS):
+        if 0 < peaks[g] < 0.02 * largest:
+            axes[1, j].text(0.5, 0.85, f"peak {peaks[g]:.2g} N: {peaks[g] / largest:.1e} of the largest gear's,\n"
+                            "too small to see on this shared scale", transform=axes[1, j].transAxes,
+                            ha="center", va="top", fontsize=7, color="0.3")
     axes[0, 0].set_ylabel("strut deflection (mm)")
     axes[1, 0].set_ylabel("active force (kN)")
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"{prefix}: strut strokes and active forces (cf. Fig. 17)")
+    fig.suptitle(f"{prefix}: strut strokes and active forces, one scale per row (cf. Fig. 17)")
     figures[f"{prefix}: struts and forces"] = _save(fig, fig_dir / f"{prefix}_struts_forces.png")
     return figures
 
 
+REJECTED_MARKER = "X"
+
+
+def _axis_points(curve: dict, value) -> tuple:
+    """(factors, values, accepted) of a curve's G > 0 points that have a value."""
+    pts = [p for p in curve["points"] if p["factor"] > 0 and value(p) is not None]
+    return [p["factor"] for p in pts], [value(p) for p in pts], [p["accepted"] for p in pts]
+
+
 def sweep_figure(out: Path, sweep: dict, scenario) -> str:
+    """Score (the paper's metric, %) and the underlying values against G on a log axis; G = 0 (the
+    passive gear, every curve's base) is the horizontal line. Accepted points are dots, rejected
+    points (unstable, drifting, over-stroke, lift-off) a large X; scores off the panel's scale sit
+    on its edge as triangles."""
     curves = sweep["curves"]
-    windowed = "windows" in curves[0]["points"][0]
-    panels = list(curves[0]["points"][0]["windows"]) if windowed else ["record"]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
-    for ax, panel in zip(axes[0], panels):
+    windowed = "windows" in next((p for p in curves[0]["points"] if "windows" in p), curves[0]["points"][0])
+    panels = (list(next(p for p in curves[0]["points"] if "windows" in p)["windows"]) if windowed else ["record"])
+    n = 1 + len(panels)
+    cols = 2
+    rows = (n + 1) // 2
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.2 + 3.2 * rows), squeeze=False, layout="constrained")
+    flat = list(axes.ravel())
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    score_ax = flat[0]
+    accepted_scores = [p["score"] for c in curves for p in c["points"] if p["factor"] > 0 and p["accepted"]
+                       and p.get("score") is not None]
+    low = min([-60.0] + [v - 10 for v in accepted_scores])
+    high = max([30.0] + [v + 10 for v in accepted_scores])
+    colours = {}
+    for curve in curves:
+        label = f"{curve['coupling']}, sign {curve['valve_sign']:+d}"
+        factors, values, ok = _axis_points(curve, lambda p: p.get("score"))
+        clipped = [min(max(v, low), high) for v in values]
+        line, = score_ax.plot(factors, clipped, lw=1.2, label=label)
+        colours[label] = line.get_color()
+        _markers(score_ax, factors, clipped, ok, line.get_color(), off=[v != c for v, c in zip(values, clipped)])
+    score_ax.axhline(0.0, color="0.3", lw=1, label="G = 0 (passive gear)")
+    claim = -49.7 if windowed else -47.6
+    score_ax.axhline(claim, color="k", ls="--", lw=1, label=f"paper's claim {claim:+.1f} %")
+    score_ax.set_ylim(low - 2, high + 2)
+    score_ax.set_xscale("log")
+    score_ax.set(xlabel="G / G_default (log)", ylabel="score (%)",
+                 title="score: mean of per-window % changes" if windowed else "score: % change of RMS")
+    score_ax.legend(fontsize=7, loc="best")
+    for ax, panel in zip(flat[1:n], panels):
         for curve in curves:
-            factors = [p["factor"] for p in curve["points"]]
-            values = [p["windows"][panel]["bounce_acc_p2p"] if windowed else p["rms"]["bounce_acc"]
-                      for p in curve["points"]]
-            lifted = [p["lift_off"] for p in curve["points"]]
-            line, = ax.plot(factors, values, marker="o", ms=3, label=f"{curve['coupling']}, sign {curve['valve_sign']:+d}")
-            ax.plot([f for f, l in zip(factors, lifted) if l], [v for v, l in zip(values, lifted) if l], "x",
-                    color=line.get_color(), ms=8)
-        if windowed and panel in TABLE4["active"]["bounce_acc_p2p"]:
-            ax.axhline(TABLE4["active"]["bounce_acc_p2p"][panel], color="k", ls="--", lw=1, label="paper, active")
-            ax.axhline(TABLE4["passive"]["bounce_acc_p2p"][panel], color="0.5", ls=":", lw=1, label="paper, passive")
-        ax.set_xscale("symlog", linthresh=0.25)
+            label = f"{curve['coupling']}, sign {curve['valve_sign']:+d}"
+            value = ((lambda p, w=panel: p["windows"][w]["bounce_acc_p2p"] if "windows" in p else None) if windowed
+                     else (lambda p: p["rms"]["bounce_acc"] if "rms" in p else None))
+            factors, values, ok = _axis_points(curve, value)
+            ax.plot(factors, values, lw=1.2, color=colours[label])
+            _markers(ax, factors, values, ok, colours[label])
+        base = next(p for p in curves[0]["points"] if p["factor"] == 0)
+        if not base.get("diverged"):
+            ax.axhline(base["windows"][panel]["bounce_acc_p2p"] if windowed else base["rms"]["bounce_acc"],
+                       color="0.3", lw=1, label="G = 0 (passive gear)")
+        reference = (TABLE4["active"]["bounce_acc_p2p"].get(panel), TABLE4["passive"]["bounce_acc_p2p"].get(panel)) \
+            if windowed else (TABLE6["active"]["bounce_acc"], TABLE6["passive"]["bounce_acc"])
+        if reference[0] is not None and (windowed or scenario.is_paper_random()):
+            ax.axhline(reference[0], color="k", ls="--", lw=1, label="paper, active")
+            ax.axhline(reference[1], color="k", ls=":", lw=1, label="paper, passive")
+        ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set(xlabel="G / G_default", title=panel,
+        ax.set(xlabel="G / G_default (log)", title=f"window {panel}" if windowed else "whole record",
                ylabel="bounce acc. p-p (m/s²)" if windowed else "bounce acc. RMS (m/s²)")
-    axes[0][0].legend(fontsize=7)
-    fig.suptitle(f"{scenario.name}: servo-gain sweep of case {sweep['case']} (× = tyre lift-off)")
-    return _save(fig, out / "figures" / f"{scenario.name}_servo_gain_sweep.png")
+        ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"{scenario.name}: servo-gain sweep of case {sweep['case']}\n"
+                 f"dots accepted, {REJECTED_MARKER} rejected (unstable, drifting, over-stroke or tyre lift-off), "
+                 "triangles off scale", fontsize=10)
+    return _save(fig, out / "figures" / f"{scenario.name}_servo_gain_sweep.png", layout=False)
+
+
+def _markers(ax, factors, values, accepted, colour, off=None):
+    off = off or [False] * len(factors)
+    for f, v, ok, o in zip(factors, values, accepted, off):
+        if o:
+            ax.plot(f, v, "^" if v > 0 else "v", color=colour, ms=7, mfc="none")
+        elif ok:
+            ax.plot(f, v, "o", color=colour, ms=4)
+        else:
+            ax.plot(f, v, REJECTED_MARKER, color=colour, ms=8)
 
 
 def comparison_tables(entry: dict) -> list[str]:
@@ -117,10 +189,25 @@ def comparison_tables(entry: dict) -> list[str]:
     return parts
 
 
-def reproduction_tables(rep: dict) -> list[str]:
+CLAIM_LABELS = {
+    "acceleration_p2p_change_pct": ("peak-to-peak bounce acceleration", "bump_acceleration_p2p_change_pct"),
+    "displacement_p2p_change_pct": ("peak-to-peak bounce", "bump_displacement_p2p_change_pct"),
+    "settling_time_change_pct": ("settling time", "settling_time_change_pct"),
+    "acceleration_rms_change_pct": ("RMS bounce acceleration", "random_acceleration_rms_change_pct")}
+
+
+def _verdict_text(stability: dict | None) -> str:
+    if not stability:
+        return "–"
+    return "accepted" if stability.get("accepted") else "**rejected** (" + "; ".join(
+        short_reason(r) for r in stability.get("reasons", [])) + ")"
+
+
+def reproduction_tables(rep: dict, stabilities: dict | None = None) -> list[str]:
     active = rep["active_cases"]
     base = rep["passive_case"]
-    header = ["quantity"] + (["window"] if rep["table"] == "Table 4" else []) + \
+    stabilities = stabilities or {}
+    header = ["quantity"] + (["window"] if rep["kind"] == "table4" else []) + \
         ["paper passive", f"model {base}", "diff"] + ["paper active"] + [f"model {n}" for n in active] + \
         [f"diff {n}" for n in active]
     rows = []
@@ -133,16 +220,13 @@ def reproduction_tables(rep: dict) -> list[str]:
         rows.append(row)
     parts = [table(header, rows), ""]
     claim_rows = []
-    labels = {"acceleration_p2p_change_pct": ("average peak-to-peak bounce acceleration", "bump_acceleration_p2p_change_pct"),
-              "displacement_p2p_change_pct": ("average peak-to-peak bounce", "bump_displacement_p2p_change_pct"),
-              "settling_time_change_pct": ("settling time (mean of windows)", "settling_time_change_pct"),
-              "acceleration_rms_change_pct": ("RMS bounce acceleration", "random_acceleration_rms_change_pct")}
     for name, claims in rep["claims"].items():
         for key, value in claims.items():
-            label, paper_key = labels[key]
-            claim_rows.append([label, name, _pct(rep["paper_claims"].get(paper_key)), _pct(value)])
-    parts += ["Active against passive, the paper's claims beside the model's:", "",
-              table(["change", "case", "paper", "model"], claim_rows), ""]
+            label, paper_key = CLAIM_LABELS[key]
+            claim_rows.append([label, rep.get("metrics", {}).get(key, ""), name, _pct(rep["paper_claims"].get(paper_key)),
+                               _pct(value), _verdict_text(stabilities.get(name))])
+    parts += ["Active against passive, the paper's claims beside the model's, each on the paper's own metric:", "",
+              table(["change", "metric", "case", "paper", "model", "stability verdict"], claim_rows), ""]
     return parts
 
 
@@ -170,24 +254,26 @@ def write_compare_report(out: Path, study, scenarios, results: dict, top: dict) 
     for scenario in scenarios:
         entry = top["scenarios"][scenario.name]
         names = entry["cases"]
+        case_metrics = {n: top["cases"][_folder(scenario, n, len(scenarios))] for n in names}
+        stabilities = {n: m.get("stability") for n, m in case_metrics.items()
+                       if m.get("gear", {}).get("type", "passive") != "passive"}
         parts += [f"## Scenario `{scenario.name}`: {scenario.runway_data['type']} at {scenario.runway_data['speed']:g} m/s, "
                   f"{scenario.grid.duration:g} s", ""]
         if "reproduction" in entry:
             rep = entry["reproduction"]
             parts += [f"### The paper's {rep['table']} rebuilt", ""]
-            parts += reproduction_tables(rep)
-        passive = next((top["cases"][_folder(scenario, n, len(scenarios))] for n in names
-                        if "reproduction" in top["cases"][_folder(scenario, n, len(scenarios))]), None)
+            parts += reproduction_tables(rep, stabilities)
+        passive = next((m for m in case_metrics.values() if "reproduction" in m), None)
         if passive is not None:
             parts += demote(reproduction_section(passive) + variability_section(passive))
         parts += ["### Side by side", ""]
         parts += comparison_tables(entry)
-        lifted = {n: [g for g, v in top["cases"][_folder(scenario, n, len(scenarios))]["lift_off"].items() if v]
-                  for n in names}
+        lifted = {n: [g for g, v in m["lift_off"].items() if v] for n, m in case_metrics.items()}
         if any(lifted.values()):
             parts += ["**Tyre lift-off** (total tyre force ≤ 0, outside what the linear model represents): "
                       + "; ".join(f"{n}: {', '.join(g)}" for n, g in lifted.items() if g), ""]
-        comforts = {n: top["cases"][_folder(scenario, n, len(scenarios))]["comfort"] for n in names}
+        parts += stability_section(stabilities, level="###")
+        comforts = {n: m["comfort"] for n, m in case_metrics.items()}
         parts += comfort_section(comforts, level="###")
         rel = third_octave_figure(out / "figures" / f"{scenario.name}_third_octave.png", comforts,
                                   f"{scenario.name}: 1/3-octave bounce acceleration (cf. Figs 18, 24)")
@@ -197,11 +283,14 @@ def write_compare_report(out: Path, study, scenarios, results: dict, top: dict) 
         if "servo_gain_sweep" in entry:
             sweep = entry["servo_gain_sweep"]
             rel = sweep_figure(out, sweep, scenario)
-            factors = ", ".join(f"{p['factor']:g}" for p in sweep["curves"][0]["points"])
+            listed = ", ".join(f"{p['factor']:g}" for p in sweep["curves"][0]["points"] if not p.get("extended"))
             parts += ["### Servo-gain sweep", "",
-                      f"Case `{sweep['case']}` with its G scaled ({factors} ×), "
-                      f"for each valve sign and actuator coupling, `{sweep['integrator']}` path, {sweep['wall_s']:.1f} s. "
-                      "Dashed: the paper's active value; dotted: its passive value.", "", f"![servo-gain sweep]({rel})", ""]
+                      f"Case `{sweep['case']}` with its G scaled ({listed} ×, and further where a curve was still "
+                      f"improving), for each valve sign and actuator coupling, `{sweep['integrator']}` path, "
+                      f"{sweep['wall_s']:.1f} s. Score: {sweep['metric']}. First panel: the score, with the paper's "
+                      "claim dashed; the others: the peak-to-peak (or RMS) bounce acceleration itself, with the paper's "
+                      "active value dashed and its passive value dotted. The horizontal line is G = 0.", "",
+                      f"![servo-gain sweep]({rel})", ""]
             parts += sweep_summary(sweep)
             rep = entry.get("reproduction")
             change = None
@@ -210,6 +299,9 @@ def write_compare_report(out: Path, study, scenarios, results: dict, top: dict) 
                 change = claims.get("acceleration_p2p_change_pct", claims.get("acceleration_rms_change_pct"))
             main_load = study.parameters.static_state()["strut_load"][1]
             parts += sweep_verdict(sweep, rep, change, main_load)
+            parts += sweep_points_table(sweep)
+        if entry.get("coupling_audit"):
+            parts += coupling_audit_section(entry["coupling_audit"], study.parameters)
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
 
@@ -219,8 +311,15 @@ def demote(lines: list[str]) -> list[str]:
     return ["#" + line if line.startswith("#") else line for line in lines]
 
 
+def _best_curve(sweep: dict, coupling: str):
+    curves = [c for c in sweep["curves"] if c["coupling"] == coupling]
+    accepted = [c for c in curves if c["best"] is not None]
+    return curves, (min(accepted, key=lambda c: c["best"]["score"]) if accepted else None)
+
+
 def summary(study, scenarios, top: dict) -> list[str]:
-    """The findings first: passive agreement, active claims against the model, the sweep's best."""
+    """The findings first: passive agreement, active claims against the model, the sweep's best
+    accepted point (or that none is accepted)."""
     lines = []
     for scenario in scenarios:
         entry = top["scenarios"][scenario.name]
@@ -233,23 +332,36 @@ def summary(study, scenarios, top: dict) -> list[str]:
                      "column (largest difference)." if worst < 10 else
                      f"- `{scenario.name}` ({rep['table']}): passive gear differs from the paper's passive column by up "
                      f"to {worst:.0f} % (see below).")
+        short = rep.get("metric_short", "")
         for name, claims in rep["claims"].items():
             for key, value in claims.items():
-                paper_key = {"acceleration_p2p_change_pct": "bump_acceleration_p2p_change_pct",
-                             "displacement_p2p_change_pct": "bump_displacement_p2p_change_pct",
-                             "settling_time_change_pct": "settling_time_change_pct",
-                             "acceleration_rms_change_pct": "random_acceleration_rms_change_pct"}[key]
-                lines.append(f"  - `{name}` {key.replace('_change_pct', '').replace('_', ' ')}: model "
-                             f"{_pct(value)}, paper {_pct(rep['paper_claims'][paper_key])}")
+                label, paper_key = CLAIM_LABELS[key]
+                lines.append(f"  - `{name}`, {label}: model {_pct(value)}, paper {_pct(rep['paper_claims'][paper_key])} "
+                             f"({short})")
         sweep = entry.get("servo_gain_sweep")
         if sweep:
             for coupling in ("consistent", "paper"):
-                curves = [c for c in sweep["curves"] if c["coupling"] == coupling and c["best"]]
-                if curves:
-                    best = min(curves, key=lambda c: c["best"]["score"])
-                    lines.append(f"  - best of the servo-gain sweep under `{coupling}` coupling: "
+                curves, best = _best_curve(sweep, coupling)
+                if not curves:
+                    continue
+                if best is None:
+                    lines.append(f"  - servo-gain sweep under `{coupling}` coupling: no point with G > 0 is accepted "
+                                 "(every one unstable, drifting, over-stroke or lifting a tyre): no best")
+                elif best["best"]["change_pct"] >= 0:
+                    lines.append(f"  - servo-gain sweep under `{coupling}` coupling: no accepted point improves on the "
+                                 f"passive gear (the smallest change is {_pct(best['best']['change_pct'])}, valve sign "
+                                 f"{best['valve_sign']:+d}, G × {best['best']['factor']:g}; {sweep['metric_short']})")
+                else:
+                    lines.append(f"  - best accepted point of the servo-gain sweep under `{coupling}` coupling: "
                                  f"{_pct(best['best']['change_pct'])} (valve sign {best['valve_sign']:+d}, "
-                                 f"G × {best['best']['factor']:g})")
+                                 f"G × {best['best']['factor']:g}; {sweep['metric_short']})")
+        audit = (entry.get("coupling_audit") or {}).get("audited")
+        if audit:
+            lines.append(f"  - the `paper` coupling's actuators put a net external vertical force of up to "
+                         f"{audit['net_force']['peak_N'] / 1e3:.1f} kN ({100 * audit['net_force']['peak_over_weight']:.0f} % "
+                         f"of the weight) on the aircraft; the same forces with their reaction give "
+                         f"{_pct(audit['replay_consistent']['score'])} instead of {_pct(audit['closed_loop_score'])} "
+                         f"(G × {audit['factor']:g}, valve sign {audit['valve_sign']:+d})")
     return (["## Summary", ""] + lines + [""]) if lines else []
 
 
@@ -257,42 +369,159 @@ def _folder(scenario, name, n_scenarios):
     return name if n_scenarios == 1 else f"{scenario.name}-{name}"
 
 
+SHORT_REASONS = (("unstable loop at the record", "unstable (describing function)"),
+                 ("unstable at equilibrium", "unstable at equilibrium"),
+                 ("does not return", "does not return to equilibrium"), ("over-stroke", "over-stroke"),
+                 ("tyre lift-off", "tyre lift-off"), ("diverged", "diverged"))
+
+
+def short_reason(reason: str) -> str:
+    for prefix, short in SHORT_REASONS:
+        if reason.startswith(prefix):
+            return short
+    return reason.split(":")[0]
+
+
+def point_verdict(point: dict) -> str:
+    if point["accepted"]:
+        return "accepted"
+    shorts = list(dict.fromkeys(short_reason(r) for r in point["reasons"]))
+    return "**rejected**: " + ", ".join(shorts)
+
+
+def _force_peak(point: dict):
+    values = [v for v in point["force_abs_max"].values() if v is not None]
+    return max(values) if values else None
+
+
 def sweep_summary(sweep: dict) -> list[str]:
     rows = []
     for curve in sweep["curves"]:
-        best = curve["best"]
+        best, end = curve["best"], curve.get("ends", {})
+        ends = {"turned": f"score turns at × {end.get('factor', 0):g}",
+                "rejected": f"rejected from × {end.get('factor', 0):g}",
+                "max_factor": f"still improving at max_factor × {end.get('factor', 0):g}",
+                }.get(end.get("reason"), f"still improving at × {end.get('factor', 0):g}")
+        n_rejected = sum(1 for p in curve["points"] if p["factor"] > 0 and not p["accepted"])
+        n_points = sum(1 for p in curve["points"] if p["factor"] > 0)
         if best is None:
-            rows.append([curve["coupling"], f"{curve['valve_sign']:+d}", "–", "–", "–", "–"])
+            rows.append([curve["coupling"], f"{curve['valve_sign']:+d}", "none accepted", "–", "–", "–",
+                         f"{n_rejected} of {n_points}", ends])
             continue
-        rows.append([curve["coupling"], f"{curve['valve_sign']:+d}", f"{best['factor']:g}", _fmt(best["score"]),
-                     _pct(best["change_pct"]), _fmt(max(best["force_abs_max"].values())),
-                     "**yes**" if best["lift_off"] else "no"])
-    return ["Best point of each curve, among those that keep tyre contact where any does (score: mean over "
-            "windows of peak-to-peak bounce acceleration, or its RMS without windows; G = 0 is the passive gear):", "",
-            table(["coupling", "valve sign", "G factor", "score (m/s²)", "vs G = 0", "peak |force| (N)", "lift-off"],
-                  rows), ""]
+        rows.append([curve["coupling"], f"{curve['valve_sign']:+d}", f"{best['factor']:g}", _pct(best["score"]),
+                     _pct(best.get("displacement_change_pct")), _fmt(max(best["force_abs_max"].values())),
+                     f"{n_rejected} of {n_points}", ends])
+    return [f"Best accepted point of each curve (score: {sweep['metric']}; G = 0 is the passive gear; rejected "
+            "points — unstable, not returning to equilibrium, over-stroke, tyre lift-off or diverged — are never a "
+            "best):", "",
+            table(["coupling", "valve sign", "G factor", "score (bounce acc.)", "same metric, bounce",
+                   "peak |force| (N)", "rejected points", "improvement ends"], rows), ""]
+
+
+def sweep_points_table(sweep: dict) -> list[str]:
+    """Every point of the sweep with its verdict; the full reasons of each curve's first rejected point."""
+    rows, first = [], []
+    for curve in sweep["curves"]:
+        seen = False
+        for p in curve["points"]:
+            rows.append([curve["coupling"], f"{curve['valve_sign']:+d}", f"{p['factor']:g}" + (" (ext.)" if p.get("extended") else ""),
+                         _pct(p.get("score")), _pct(p.get("displacement_score")), _fmt(_force_peak(p)),
+                         "–" if p.get("lift_off") is None else ("**yes**" if p["lift_off"] else "no"), point_verdict(p)])
+            if not p["accepted"] and not seen:
+                seen = True
+                first.append(f"- `{curve['coupling']}`, sign {curve['valve_sign']:+d}, G × {p['factor']:g}: "
+                             + "; ".join(p["reasons"]))
+    parts = ["#### Every point of the sweep, with its verdict", "",
+             table(["coupling", "valve sign", "G factor", "score (bounce acc.)", "same metric, bounce", "peak |force| (N)",
+                    "lift-off", "verdict"], rows), ""]
+    if first:
+        parts += ["The first rejected point of each curve, in full:", ""] + first + [""]
+    return parts
 
 
 def sweep_verdict(sweep: dict, rep: dict | None, default_change: float | None, static_load: float) -> list[str]:
-    """Plain statement of what the sweep shows against the paper's claimed reduction."""
+    """Plain statement of what the sweep shows against the paper's claimed reduction, on its metric,
+    from accepted points only."""
     if rep is None:
         return []
-    claim_key = "bump_acceleration_p2p_change_pct" if rep["table"] == "Table 4" else "random_acceleration_rms_change_pct"
+    claim_key = "bump_acceleration_p2p_change_pct" if rep["kind"] == "table4" else "random_acceleration_rms_change_pct"
     claim = rep["paper_claims"][claim_key]
-    measure = "mean peak-to-peak" if rep["table"] == "Table 4" else "RMS"
-    lines = [f"**Verdict ({rep['table']}).** With the paper's gains and the default actuator the active gear changes "
-             f"the {measure} bounce acceleration by {_pct(default_change)} (paper: {_pct(claim)})."]
+    lines = [f"**Verdict ({rep['table']}; {sweep['metric']}).** With the paper's gains and the default actuator "
+             f"the active gear changes the bounce acceleration by {_pct(default_change)} (paper: {_pct(claim)})."]
     for coupling in ("consistent", "paper"):
-        curves = [c for c in sweep["curves"] if c["coupling"] == coupling and c["best"] is not None]
+        curves, best = _best_curve(sweep, coupling)
         if not curves:
             continue
-        best = min(curves, key=lambda c: c["best"]["score"])
+        if best is None:
+            lines.append(f"Under `{coupling}` coupling no point with G > 0 is accepted: the sweep has no result to set "
+                         f"against the paper's {_pct(claim)}.")
+            continue
         b = best["best"]
         force = max(b["force_abs_max"].values())
         reached = b["change_pct"] is not None and b["change_pct"] <= claim
-        lines.append(f"Under `{coupling}` coupling the best of the sweep is {_pct(b['change_pct'])} (valve sign "
+        lines.append(f"Under `{coupling}` coupling the best accepted point is {_pct(b['change_pct'])}"
+                     + (" — no improvement on the passive gear" if b["change_pct"] >= 0 else "") + " (valve sign "
                      f"{best['valve_sign']:+d}, G × {b['factor']:g}, peak force {force / 1e3:.1f} kN = "
-                     f"{force / static_load:.2f} × the main gear's static load"
-                     + (", with tyre lift-off" if b["lift_off"] else "") + f"): the paper's {_pct(claim)} is "
-                     + ("reached." if reached else "not reached by any G of the sweep."))
+                     f"{force / static_load:.2f} × the main gear's static load): the paper's {_pct(claim)} is "
+                     + ("reached." if reached else "not reached by any accepted point of the sweep."))
+        beyond = [p for c in curves for p in c["points"] if not p["accepted"] and p.get("score") is not None
+                  and p["score"] < b["change_pct"]]
+        if beyond:
+            p = min(beyond, key=lambda p: p["score"])
+            lines.append(f"(A rejected point goes to {_pct(p['score'])} at G × {p['factor']:g}: "
+                         f"{', '.join(dict.fromkeys(short_reason(r) for r in p['reasons']))} — not a result.)")
     return [" ".join(lines), ""]
+
+
+def coupling_audit_section(audit: dict, parameters) -> list[str]:
+    """What the paper's coupling is, in numbers from this run (kinds.compare.coupling_audit)."""
+    parts = ["### What the paper's coupling does", "",
+             "`coupling: paper` is eqs 1–12 as printed: gear i's actuator force enters the i-th body equation "
+             "(−F_nose in bounce, −F_left and −F_right as moments in pitch and roll) and +F in each wheel's. With "
+             "B_a = [−I; I] the translational rows (bounce and the three wheels) sum to F_left + F_right: the "
+             "actuators push on the aircraft-and-gears system from outside. `consistent` (B_a = [Tᵀ; −I]) is an "
+             "internal force between fuselage and wheel, whose translational rows sum to zero.", ""]
+    signs = audit.get("signs", {})
+    plus, minus = signs.get("+1"), signs.get("-1")
+    if plus is not None:
+        first = plus.get("first_rejected")
+        if first is not None:
+            parts += [f"With the valve sign the equations print (+1 in this project's convention: Q = F, l from eqs "
+                      f"19–21) the `paper` loop is rejected from G × {first['factor']:g} on — it is unstable and "
+                      "grows until the valve limit, the strut travel or tyre lift-off bounds it — "
+                      + "; ".join(first["reasons"]) + f". Rejected factors: "
+                      + ", ".join(f"{f:g}" for f in plus["rejected_factors"])
+                      + (f"; unstable (or diverged) at " + ", ".join(f"{f:g}" for f in plus["unstable_factors"])
+                         if plus["unstable_factors"] else "") + ".", ""]
+        else:
+            parts += ["With the valve sign the equations print (+1) every `paper` point of the sweep is accepted.", ""]
+    if minus is not None and minus.get("best"):
+        parts += [f"The reduction needs the strut-extending sign of the paper's §4 text (−1 here): best accepted "
+                  f"point {_pct(minus['best']['score'])} at G × {minus['best']['factor']:g}.", ""]
+    audited = audit.get("audited")
+    if not audited:
+        parts += ["No `paper`-coupling point of the sweep is accepted: nothing to audit.", ""]
+        return parts
+    net, cons = audited["net_force"], audited["net_force_if_consistent"]
+    parts += [f"Audited point: `paper` coupling, valve sign {audited['valve_sign']:+d}, G × {audited['factor']:g} "
+              f"(closed loop {_pct(audited['closed_loop_score'])}; {audit['metric']}).", "",
+              table(["quantity", "value"], [
+                  ["peak actuator force, largest gear (N)", net["actuator_force_peak_N"]],
+                  ["net external vertical force on aircraft and gears, peak (N)", net["peak_N"]],
+                  ["the same, RMS over the record (N)", net["rms_N"]],
+                  ["weight M·g + unsprung weights (N)", net["weight_N"]],
+                  ["peak net force / weight", f"{100 * net['peak_over_weight']:.1f} %"],
+                  ["net force of the same actuator forces under `consistent` coupling, peak (N)", cons["peak_N"]]]), "",
+              "The same force histories replayed open loop, as prescribed inputs of the plant:", "",
+              table(["replay", "score (bounce acc.)", "same metric, bounce", "what it shows"], [
+                  ["`paper` coupling (as the closed loop)", _pct(audited["replay_paper"]["score"]),
+                   _pct(audited["replay_paper"]["displacement_score"]), "the replay reproduces the closed loop"],
+                  ["`consistent` coupling (the forces with their reaction)", _pct(audited["replay_consistent"]["score"]),
+                   _pct(audited["replay_consistent"]["displacement_score"]),
+                   "what these forces do as a physical actuator"]]), ""]
+    gap = audited.get("reduction_from_missing_reaction_pct_points")
+    if gap is not None:
+        parts += [f"Of the closed loop's {_pct(audited['closed_loop_score'])}, {abs(gap):.1f} percentage points "
+                  f"{'come from' if gap > 0 else 'are lost through'} the missing reaction: with it the same forces give "
+                  f"{_pct(audited['replay_consistent']['score'])}.", ""]
+    return parts

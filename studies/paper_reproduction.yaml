@@ -28,7 +28,7 @@ simulation:
   integrator: cvodes
 servo_gain_sweep:
   enabled: true
-  factors: [0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0]
+  factors: [0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0]
   valve_signs: [1, -1]
   couplings: [consistent, paper]
   integrator: fixed

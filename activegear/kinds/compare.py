@@ -13,13 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
+from models import coupling_audit as CA
 from models import metrics as M
 from models.controllers import CONTROLLER_PARAMETER_NAMES, pid_system
+from models.errors import RunFailure
 from models.parameters import SYMBOL_NAMES
 from models.plant import COUPLINGS
 from models.reference import TABLE4, TABLE6
+from models.stability import assess
 
-from .. import report_compare
+from .. import report_compare, roundoff
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, build_gear
 from ..scenario import (Scenario, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
@@ -41,11 +44,15 @@ SCENARIO = Section(fields={
     "variability": Section(fields={k: type(v)(**{**v.__dict__, "default": None})
                                    for k, v in COMMON_FIELDS["variability"].fields.items()}),
 })
+DEFAULT_FACTORS = [0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]
 SWEEP = Section(fields={
     "enabled": Flag(False),
     "case": Text(None, doc="the pid case whose servo gain is swept; default: the first pid case"),
-    "factors": ListOf([0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0], item=Number(ge=0), min_length=1,
-                      doc="multiples of the case's G"),
+    "factors": ListOf(DEFAULT_FACTORS, item=Number(ge=0), min_length=1,
+                      doc="multiples of the case's G (G = 0, the passive gear, is always run: it is the base)"),
+    "extend": Flag(True, doc="past the last factor, keep doubling G while the curve still improves on "
+                             "accepted points (until the score turns, a point is rejected, or max_factor)"),
+    "max_factor": Number(1024.0, gt=0, doc="the largest G factor `extend` goes to"),
     "valve_signs": ListOf([1, -1], item=Choice(options=(1, -1)), min_length=1),
     "couplings": ListOf(list(COUPLINGS), item=Choice(options=COUPLINGS), min_length=1),
     "integrator": Choice("fixed", options=("cvodes", "fixed")),
@@ -120,35 +127,68 @@ def case_folder(scenario: Scenario, case: str, single: bool) -> str:
     return case if single else f"{scenario.name}-{case}"
 
 
-def _change_pct(value, reference):
-    if value is None or reference is None or reference == 0:
-        return None
-    return 100.0 * (value - reference) / reference
+def _change_pct(value, reference, scale=None):
+    """% change of value against reference, round-off values taken as zero (activegear.roundoff)."""
+    return roundoff.change_pct(value, reference, scale)
+
+
+WINDOW_QUANTITIES = ("bounce_acc_p2p", "bounce_p2p", "pitch_acc_p2p", "roll_acc_p2p", "settling_time")
+RMS_QUANTITIES = ("bounce_acc", "bounce", "pitch_acc", "roll_acc")
 
 
 def comparison(per_case: dict, reference: str) -> dict:
-    """Per window and for the record's RMS: each case's value and its change against the reference."""
+    """Per window and for the record's RMS: each case's value and its change against the reference.
+    A value at round-off against its family's scale (the largest acceleration, or displacement, of
+    the same table over every case) is zero, and a change between round-off values is None."""
     ref = per_case[reference]
-    out = {"reference": reference, "windows": {}, "rms": {}}
+    out = {"reference": reference, "windows": {}, "rms": {}, "roundoff_relative": roundoff.RELATIVE}
+    window_scale = {}
+    for quantity in WINDOW_QUANTITIES:
+        fam = roundoff.family(quantity)
+        members = [q for q in WINDOW_QUANTITIES if fam and roundoff.family(q) == fam] or [quantity]
+        window_scale[quantity] = roundoff.scale_of(
+            m["windows"][w][q] for m in per_case.values() for w in m.get("windows", {}) for q in members)
     for window in ref.get("windows", {}):
         out["windows"][window] = {}
-        for quantity in ("bounce_acc_p2p", "bounce_p2p", "pitch_acc_p2p", "roll_acc_p2p", "settling_time"):
+        for quantity in WINDOW_QUANTITIES:
+            scale = window_scale[quantity] if roundoff.family(quantity) else None
             r = ref["windows"][window][quantity]
             out["windows"][window][quantity] = {
-                name: {"value": m["windows"][window][quantity], "change_pct": _change_pct(m["windows"][window][quantity], r)}
+                name: {"value": roundoff.clean(m["windows"][window][quantity], scale) if scale else m["windows"][window][quantity],
+                       "change_pct": _change_pct(m["windows"][window][quantity], r, scale)}
                 for name, m in per_case.items()}
-    for quantity in ("bounce_acc", "bounce", "pitch_acc", "roll_acc"):
-        r = ref["rms"][quantity]
-        out["rms"][quantity] = {name: {"value": m["rms"][quantity], "change_pct": _change_pct(m["rms"][quantity], r)}
-                                for name, m in per_case.items()}
     strut = {name: float(np.mean(list(m["rms"]["strut"].values()))) for name, m in per_case.items()}
-    out["rms"]["strut_mean"] = {name: {"value": v, "change_pct": _change_pct(v, strut[reference])}
-                                for name, v in strut.items()}
+    rms_values = {q: {name: m["rms"][q] for name, m in per_case.items()} for q in RMS_QUANTITIES}
+    rms_values["strut_mean"] = strut
+    for quantity, values in rms_values.items():
+        fam = roundoff.family(quantity)
+        scale = roundoff.scale_of(v for q, vals in rms_values.items() if roundoff.family(q) == fam for v in vals.values())
+        out["rms"][quantity] = {name: {"value": roundoff.clean(v, scale),
+                                       "change_pct": _change_pct(v, values[reference], scale)}
+                                for name, v in values.items()}
     return out
 
 
 PAPER_CLAIMS = {"bump_displacement_p2p_change_pct": -21.0, "bump_acceleration_p2p_change_pct": -49.7,
                 "settling_time_change_pct": -33.0, "random_acceleration_rms_change_pct": -47.6}
+# The paper's own definition of its bump-case claims: the mean over the three windows of each
+# window's % change (its Table 4 gives −42.2, −55.1, −52.1 % → −49.8 %). Every number set against the
+# paper's uses it; the change of the mean peak-to-peak is a different average and is not used.
+BUMP_METRIC = "mean over the windows of the per-window % change of peak-to-peak {quantity} (the paper's definition)"
+RANDOM_METRIC = "% change of the RMS {quantity} over the record"
+PAPER_WINDOWS = ("nose", "right", "left")
+BUMP_SHORT = "mean of the per-window % changes, the paper's definition"
+RANDOM_SHORT = "% change of the record's RMS"
+
+
+def mean_window_change(values: dict, reference: dict, windows=None) -> float | None:
+    """The paper's metric: mean over windows of 100 (value_w − reference_w)/reference_w. None if any
+    window's change is undefined."""
+    windows = list(windows or reference)
+    changes = [_change_pct(values[w], reference[w]) for w in windows]
+    if not changes or any(c is None for c in changes):
+        return None
+    return float(np.mean(changes))
 
 
 def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, reference: str) -> dict | None:
@@ -161,20 +201,29 @@ def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, r
     rows = []
     if scenario.is_paper_bumps():
         for quantity in ("bounce_acc_p2p", "bounce_p2p"):
-            for window in ("nose", "right", "left"):
+            for window in PAPER_WINDOWS:
                 rows.append({"quantity": quantity, "window": window,
                              "paper_passive": TABLE4["passive"][quantity][window],
                              "paper_active": TABLE4["active"][quantity][window],
                              "model": {n: per_case[n]["windows"][window][quantity] for n in [base] + active}})
         claims = {}
+
+        def per_window(name, quantity):
+            return {w: per_case[name]["windows"][w][quantity] for w in PAPER_WINDOWS}
+
         for name in active:
-            acc = np.mean([_change_pct(per_case[name]["windows"][w]["bounce_acc_p2p"], per_case[base]["windows"][w]["bounce_acc_p2p"]) for w in ("nose", "right", "left")])
-            disp = np.mean([_change_pct(per_case[name]["windows"][w]["bounce_p2p"], per_case[base]["windows"][w]["bounce_p2p"]) for w in ("nose", "right", "left")])
-            settle = [_change_pct(per_case[name]["windows"][w]["settling_time"], per_case[base]["windows"][w]["settling_time"]) for w in ("nose", "right", "left")]
+            acc = mean_window_change(per_window(name, "bounce_acc_p2p"), per_window(base, "bounce_acc_p2p"))
+            disp = mean_window_change(per_window(name, "bounce_p2p"), per_window(base, "bounce_p2p"))
+            settle = [_change_pct(per_case[name]["windows"][w]["settling_time"], per_case[base]["windows"][w]["settling_time"])
+                      for w in PAPER_WINDOWS]
             settle = [s for s in settle if s is not None]
             claims[name] = {"acceleration_p2p_change_pct": acc, "displacement_p2p_change_pct": disp,
                             "settling_time_change_pct": float(np.mean(settle)) if settle else None}
-        return {"table": "Table 4", "passive_case": base, "active_cases": active, "rows": rows, "claims": claims,
+        metrics = {"acceleration_p2p_change_pct": BUMP_METRIC.format(quantity="bounce acceleration"),
+                   "displacement_p2p_change_pct": BUMP_METRIC.format(quantity="bounce"),
+                   "settling_time_change_pct": "mean over the windows of the per-window % change of the settling time"}
+        return {"kind": "table4", "table": "Table 4", "passive_case": base, "active_cases": active, "rows": rows,
+                "claims": claims, "metrics": metrics, "metric_short": BUMP_SHORT,
                 "paper_claims": {k: v for k, v in PAPER_CLAIMS.items() if k.startswith(("bump", "settling"))}}
     for quantity, key in (("bounce_acc", "bounce_acc"), ("bounce", "bounce"), ("suspension_travel", None)):
         model = {n: (per_case[n]["rms"][key] if key else float(np.mean(list(per_case[n]["rms"]["strut"].values()))))
@@ -183,77 +232,253 @@ def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, r
                      "paper_active": TABLE6["active"][quantity], "model": model})
     claims = {n: {"acceleration_rms_change_pct": _change_pct(per_case[n]["rms"]["bounce_acc"], per_case[base]["rms"]["bounce_acc"])}
               for n in active}
-    return {"table": "Table 6", "passive_case": base, "active_cases": active, "rows": rows, "claims": claims,
+    return {"kind": "table6", "table": "Table 6", "passive_case": base, "active_cases": active, "rows": rows,
+            "claims": claims, "metrics": {"acceleration_rms_change_pct": RANDOM_METRIC.format(quantity="bounce acceleration")},
+            "metric_short": RANDOM_SHORT,
             "paper_claims": {"random_acceleration_rms_change_pct": PAPER_CLAIMS["random_acceleration_rms_change_pct"]}}
 
 
-def sweep_score(point: dict) -> float:
-    """Mean over windows of peak-to-peak bounce acceleration, or its RMS without windows (m/s²)."""
+def sweep_metric(windowed: bool) -> str:
+    return ((BUMP_METRIC if windowed else RANDOM_METRIC).format(quantity="bounce acceleration")
+            + ", against G = 0 (the passive gear)")
+
+
+def point_score(point: dict, base: dict) -> float | None:
+    """The sweep's score of a point, in % against the G = 0 point `base`: with windows the paper's
+    metric (mean of the per-window % changes of peak-to-peak bounce acceleration), else the % change
+    of the RMS bounce acceleration. None for a point without metrics (it diverged)."""
+    if point.get("diverged") or base.get("diverged"):
+        return None
     if "windows" in point:
-        return float(np.mean([w["bounce_acc_p2p"] for w in point["windows"].values()]))
-    return point["rms"]["bounce_acc"]
+        return mean_window_change({w: v["bounce_acc_p2p"] for w, v in point["windows"].items()},
+                                  {w: v["bounce_acc_p2p"] for w, v in base["windows"].items()})
+    return _change_pct(point["rms"]["bounce_acc"], base["rms"]["bounce_acc"])
+
+
+def displacement_score(point: dict, base: dict) -> float | None:
+    """As point_score, for the bounce (the paper's −21 %)."""
+    if point.get("diverged") or base.get("diverged"):
+        return None
+    if "windows" in point:
+        return mean_window_change({w: v["bounce_p2p"] for w, v in point["windows"].items()},
+                                  {w: v["bounce_p2p"] for w, v in base["windows"].items()})
+    return _change_pct(point["rms"]["bounce"], base["rms"]["bounce"])
 
 
 def best_point(points: list[dict]) -> dict | None:
-    """The lowest-score point that keeps tyre contact (if none does, the lowest, flagged), with its
-    change against G = 0 (the passive gear)."""
-    base = next((p for p in points if p["factor"] == 0), None)
-    candidates = [p for p in points if not p["lift_off"]] or points
-    best = min(candidates, key=sweep_score)
-    change = None if base is None else 100 * (sweep_score(best) - sweep_score(base)) / sweep_score(base)
-    return {"factor": best["factor"], "score": sweep_score(best), "change_pct": change,
-            "force_abs_max": best["force_abs_max"], "lift_off": best["lift_off"]}
+    """The accepted point (G > 0) with the lowest score, or None if no such point is accepted.
+    Rejected points — unstable, drifting, over-stroke, tyre lift-off, diverged — are never a best."""
+    candidates = [p for p in points if p["factor"] > 0 and p["accepted"] and p.get("score") is not None]
+    if not candidates:
+        return None
+    best = min(candidates, key=lambda p: p["score"])
+    return {"factor": best["factor"], "score": best["score"], "change_pct": best["score"],
+            "displacement_change_pct": best.get("displacement_score"),
+            "force_abs_max": best["force_abs_max"], "lift_off": best["lift_off"], "accepted": True}
 
 
 def passive_reproduction(scenario: Scenario, metrics: dict, result) -> None:
     """A passive case on the paper's scenario gets the simulate kind's reproduction block: the
-    strut-travel evidence (Table 4) or the σ equivalence over its seeds (Table 6)."""
+    strut-travel evidence (Table 4) or the σ equivalence over its seeds (Table 6). Only a passive
+    (linear) gear: the σ scaling does not hold for a saturating loop."""
     reproduction = paper_reproduction(scenario, metrics, result, "passive")
     if reproduction is None:
         return
-    if reproduction["table"].startswith("Table 6") and "variability" in metrics:
+    reproduction["kind"] = "table4" if scenario.is_paper_bumps() else "table6"
+    if reproduction["kind"] == "table6" and "variability" in metrics:
         reproduction["sigma_equivalent_m"] = sigma_equivalence(reproduction, metrics["variability"],
                                                                reproduction["sigma_m"])
     metrics["reproduction"] = reproduction
 
 
+STABILITY_KEYS = ("accepted", "stable", "reasons", "warnings", "spectral_abscissa", "end_offset", "drift_rate",
+                  "valve_at_limit_fraction", "stroke_used")
+
+
+def _finite(result) -> float | None:
+    """The first output time at which a state column is not finite (None if all are)."""
+    bad = np.zeros(result.t.size, dtype=bool)
+    for column in ("bounce", "pitch", "roll", "strut_nose", "strut_left", "strut_right"):
+        bad |= ~np.isfinite(result[column])
+    return float(result.t[np.argmax(bad)]) if bad.any() else None
+
+
+def sweep_point(scenario: Scenario, model, params, factor: float, integrator: str) -> tuple[dict, object]:
+    """Simulate one point and give its metrics and verdict (without the score, which needs G = 0)."""
+    gain_slice = _gain_slice()
+    point = {"factor": float(factor), "servo_gain": dict(zip(M.GEARS, model.parameters[gain_slice]))}
+    try:
+        result = run_case(scenario, model, integrator=integrator)
+    except RunFailure as exc:
+        result = None
+        diverged = f"diverged: {exc}"
+    else:
+        at = _finite(result)
+        diverged = None if at is None else f"diverged: non-finite state at t = {at:.3f} s"
+    if diverged:
+        point.update({"diverged": True, "accepted": False, "reasons": [diverged], "lift_off": None,
+                      "force_abs_max": {g: None for g in M.GEARS}, "stability": {"accepted": False, "reasons": [diverged]}})
+        return point, None
+    if scenario.windows:
+        w = M.window_metrics(result, scenario.windows, scenario.event_starts())
+        point["windows"] = {k: {"bounce_acc_p2p": v["bounce_acc_p2p"], "bounce_p2p": v["bounce_p2p"]} for k, v in w.items()}
+    rec = M.record_metrics(result)
+    point["rms"] = {"bounce_acc": rec["rms"]["bounce_acc"], "bounce": rec["rms"]["bounce"]}
+    lifted = [g for g, v in rec["lift_off"].items() if v]
+    point["lift_off"] = bool(lifted)
+    point["force_abs_max"] = rec["peaks"]["force_abs_max"]
+    verdict = assess(model.system, model.parameters, result, params)
+    point["stability"] = {k: verdict.get(k) for k in STABILITY_KEYS if k in verdict}
+    reasons = list(verdict["reasons"])
+    if lifted:
+        reasons.append(f"tyre lift-off ({', '.join(lifted)}): total tyre force ≤ 0, outside what the linear model "
+                       "represents")
+    point["accepted"] = not reasons
+    point["reasons"] = reasons
+    return point, result
+
+
+def _gain_slice() -> slice:
+    offset = len(SYMBOL_NAMES)
+    return slice(offset + CONTROLLER_PARAMETER_NAMES.index("servo_gain_nose"),
+                 offset + CONTROLLER_PARAMETER_NAMES.index("servo_gain_right") + 1)
+
+
+def _sweep_model(gear, system, factor: float, sign: int):
+    vector = gear.parameters.copy()
+    vector[_gain_slice()] *= factor
+    vector[len(SYMBOL_NAMES) + CONTROLLER_PARAMETER_NAMES.index("valve_sign")] = sign
+    return type(gear)(system, vector, gear.description)
+
+
+def sweep_factors(sweep: dict) -> list[float]:
+    """The listed factors, sorted, with G = 0 (the base of every score) first."""
+    return sorted({0.0, *map(float, sweep["factors"])})
+
+
 def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
-    """Peak-to-peak per window (or RMS) against multiples of the case's G, for each valve sign and
-    coupling: one closed-loop System per (coupling, lag) structure, parameters varied per point."""
+    """The paper's metric (or the RMS change without windows) against multiples of the case's G,
+    for each valve sign and coupling: one closed-loop System per (coupling, lag) structure,
+    parameters varied per point. Every point carries its stability verdict; rejected points are
+    kept, with their reasons, and never chosen as a curve's best. With `extend`, a curve goes on
+    doubling G past the last factor while it still improves on accepted points."""
     sweep = study.data["servo_gain_sweep"]
     name, params, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
-    offset = len(SYMBOL_NAMES)
-    gain_slice = slice(offset + CONTROLLER_PARAMETER_NAMES.index("servo_gain_nose"),
-                       offset + CONTROLLER_PARAMETER_NAMES.index("servo_gain_right") + 1)
-    sign_index = offset + CONTROLLER_PARAMETER_NAMES.index("valve_sign")
     case_data = next(c for c in study.data["cases"] if c["name"] == name)
     start = time.perf_counter()
     curves = []
     lag = case_data["gear"]["actuator"]["tau_v"] > 0
+    factors = sweep_factors(sweep)
     for coupling in sweep["couplings"]:
         system = pid_system(coupling, lag)
         for sign in sweep["valve_signs"]:
             points = []
-            for factor in progress.iterate(sweep["factors"], f"G sweep ({scenario.name}, {coupling}, sign {sign:+d})"):
-                vector = gear.parameters.copy()
-                vector[gain_slice] *= factor
-                vector[sign_index] = sign
-                model = type(gear)(system, vector, gear.description)
-                result = run_case(scenario, model, integrator=sweep["integrator"])
-                point = {"factor": factor, "servo_gain": dict(zip(M.GEARS, vector[gain_slice]))}
-                if scenario.windows:
-                    w = M.window_metrics(result, scenario.windows, scenario.event_starts())
-                    point["windows"] = {k: {"bounce_acc_p2p": v["bounce_acc_p2p"], "bounce_p2p": v["bounce_p2p"]}
-                                        for k, v in w.items()}
-                rec = M.record_metrics(result)
-                point["rms"] = {"bounce_acc": rec["rms"]["bounce_acc"], "bounce": rec["rms"]["bounce"]}
-                point["lift_off"] = any(rec["lift_off"].values())
-                point["force_abs_max"] = rec["peaks"]["force_abs_max"]
-                points.append(point)
-            curves.append({"coupling": coupling, "valve_sign": sign, "points": points, "best": best_point(points)})
+            for factor in progress.iterate(factors, f"G sweep ({scenario.name}, {coupling}, sign {sign:+d})"):
+                points.append(sweep_point(scenario, _sweep_model(gear, system, factor, sign), params, factor,
+                                          sweep["integrator"])[0])
+            base = points[0]
+            for p in points:
+                p["score"], p["displacement_score"] = point_score(p, base), displacement_score(p, base)
+            end = curve_end(points) or {"reason": "still improving at the last listed factor",
+                                        "factor": points[-1]["factor"]}
+            if sweep["extend"]:
+                end = _extend(points, base, scenario, gear, system, params, sign, sweep)
+            curves.append({"coupling": coupling, "valve_sign": sign, "points": points, "best": best_point(points),
+                           "ends": end})
     return {"case": name, "scenario": scenario.name, "integrator": sweep["integrator"],
-            "base_servo_gain": dict(zip(M.GEARS, gear.parameters[gain_slice])), "curves": curves,
+            "metric": sweep_metric(bool(scenario.windows)), "score_unit": "%",
+            "metric_short": BUMP_SHORT if scenario.windows else RANDOM_SHORT,
+            "base_servo_gain": dict(zip(M.GEARS, gear.parameters[_gain_slice()])), "curves": curves,
             "wall_s": time.perf_counter() - start}
+
+
+def curve_end(points: list[dict]) -> dict | None:
+    """Where a curve's run of improvement ends, walking up in G from G = 0: at the first point that
+    is rejected ('rejected') or whose score is no better than the previous point's ('turned').
+    None if neither happens within the points (the curve was still improving at its last point)."""
+    previous = points[0]
+    for p in points[1:]:
+        if not p["accepted"]:
+            return {"reason": "rejected", "factor": p["factor"], "detail": "; ".join(p["reasons"])}
+        if p["score"] is None or previous["score"] is None or p["score"] >= previous["score"]:
+            return {"reason": "turned", "factor": p["factor"]}
+        previous = p
+    return None
+
+
+def _extend(points, base, scenario, gear, system, params, sign, sweep) -> dict:
+    """Double G past the last point until the run of improvement ends (curve_end) or max_factor."""
+    while (stop := curve_end(points)) is None:
+        factor = points[-1]["factor"] * 2 if points[-1]["factor"] > 0 else 1.0
+        if factor > sweep["max_factor"]:
+            return {"reason": "max_factor", "factor": points[-1]["factor"]}
+        point = sweep_point(scenario, _sweep_model(gear, system, factor, sign), params, factor, sweep["integrator"])[0]
+        point["score"], point["displacement_score"] = point_score(point, base), displacement_score(point, base)
+        point["extended"] = True
+        points.append(point)
+    return stop
+
+
+def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None:
+    """For the paper-coupling point of the sweep that the paper's claim rests on (the best accepted
+    point of the `paper` curves): the net external force its actuators put on the aircraft, and the
+    same force histories replayed open loop under both couplings (MODEL.md §2; models.coupling_audit)."""
+    paper_curves = [c for c in sweep["curves"] if c["coupling"] == "paper"]
+    if not paper_curves:
+        return None
+    name, params, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
+    out = {"metric": sweep["metric"], "signs": {}}
+    for curve in paper_curves:
+        rejected = [p for p in curve["points"] if p["factor"] > 0 and not p["accepted"]]
+        accepted = [p for p in curve["points"] if p["factor"] > 0 and p["accepted"]]
+        out["signs"][f"{curve['valve_sign']:+d}"] = {
+            "valve_sign": curve["valve_sign"], "best": curve["best"],
+            "accepted_factors": [p["factor"] for p in accepted], "rejected_factors": [p["factor"] for p in rejected],
+            "first_rejected": (None if not rejected else {"factor": rejected[0]["factor"], "reasons": rejected[0]["reasons"]}),
+            "unstable_factors": [p["factor"] for p in rejected
+                                 if any(r.startswith("unstable") for r in p["reasons"]) or p.get("diverged")]}
+    chosen = [c for c in paper_curves if c["best"] is not None]
+    if not chosen:
+        out["audited"] = None
+        return out
+    curve = min(chosen, key=lambda c: c["best"]["score"])
+    factor = curve["best"]["factor"]
+    lag = next(c for c in study.data["cases"] if c["name"] == name)["gear"]["actuator"]["tau_v"] > 0
+    closed = _sweep_model(gear, pid_system("paper", lag), factor, curve["valve_sign"])
+    result = run_case(scenario, closed, integrator=sweep["integrator"])
+    forces = result.gear("force")
+    base_point = curve["points"][0]
+    audited = {"coupling": "paper", "valve_sign": curve["valve_sign"], "factor": factor,
+               "closed_loop_score": curve["best"]["score"],
+               "net_force": CA.net_force_summary(forces, params, "paper"),
+               "net_force_if_consistent": CA.net_force_summary(forces, params, "consistent")}
+    x0 = _initial_plant_state(gear, scenario)
+    sim = scenario.simulation
+    for coupling in ("consistent", "paper"):
+        replayed = CA.replay(scenario.runway, forces, result.t, params, scenario.grid, coupling,
+                             integrator="fixed", max_step=sim["max_step"], jit=sim["jit"], x0=x0)
+        point = {"factor": factor}
+        if scenario.windows:
+            w = M.window_metrics(replayed, scenario.windows, scenario.event_starts())
+            point["windows"] = {k: {"bounce_acc_p2p": v["bounce_acc_p2p"], "bounce_p2p": v["bounce_p2p"]} for k, v in w.items()}
+        point["rms"] = {"bounce_acc": M.rms(replayed["bounce_acc"]), "bounce": M.rms(replayed["bounce"])}
+        audited[f"replay_{coupling}"] = {"score": point_score(point, base_point),
+                                         "displacement_score": displacement_score(point, base_point),
+                                         "net_force": CA.net_force_summary(forces, params, coupling)}
+    closed_score, physical = audited["closed_loop_score"], audited["replay_consistent"]["score"]
+    audited["reduction_from_missing_reaction_pct_points"] = (None if closed_score is None or physical is None
+                                                            else physical - closed_score)
+    out["audited"] = audited
+    return out
+
+
+def _initial_plant_state(gear, scenario):
+    """The plant part of the state the sweep's runs start from (the same as run_case's)."""
+    from .. import scenario as S
+
+    if hasattr(S, "initial_state"):
+        return np.asarray(S.initial_state(gear, scenario.runway), float)[:12]
+    return None
 
 
 def run(study: Study, out: Path, progress) -> int:
@@ -288,6 +513,9 @@ def run(study: Study, out: Path, progress) -> int:
         if study.data["servo_gain_sweep"]["enabled"] and (scenario.is_paper_bumps() or scenario.is_paper_random()
                                                           or len(scenarios) == 1):
             entry["servo_gain_sweep"] = servo_gain_sweep(study, scenario, progress)
+            audit = coupling_audit(study, scenario, entry["servo_gain_sweep"])
+            if audit is not None:
+                entry["coupling_audit"] = audit
         top["scenarios"][scenario.name] = entry
     write_json(out / "metrics.json", top)
     report_compare.write_compare_report(out, study, scenarios, results, top)

@@ -1,0 +1,94 @@
+"""What the paper's actuator coupling does that a physical actuator cannot (MODEL.md §2, §5).
+
+An actuator between fuselage and gear i is an internal force: it pushes the fuselage one way and the
+gear's unsprung mass the other, so the aircraft-and-gears system feels no net external force from
+it. With B_a = [Tᵀ; −I] (`consistent`) the translational rows of B_a·F — bounce (row 0) and the
+three wheel masses (rows 3–5) — sum to ΣF − ΣF = 0. Eqs 1–12 as printed (`paper`, B_a = [−I; I])
+put gear i's force in the i-th body equation instead: the bounce row gets −F_nose and the pitch and
+roll rows get −F_left and −F_right as *moments*, while the wheels get +F each, so the translational
+rows sum to F_left + F_right, an external vertical force on the aircraft from nowhere.
+
+This module measures that force on a record and replays a record's force histories open loop, as an
+exogenous input of the plant, under either coupling: replayed with their reaction (`consistent`),
+the same forces show how much of a paper-coupling reduction the missing reaction supplies; replayed
+under `paper`, they reproduce the closed loop (a check on the replay). No file I/O.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from .parameters import GRAVITY, AircraftParameters
+from .plant import N_STATES, PLANT_OUTPUT_NAMES, numeric_matrices, plant_function, plant_output_function
+from .simulation import System, TimeGrid, simulate
+
+TRANSLATIONAL_ROWS = (0, 3, 4, 5)  # bounce, wheel nose, wheel left, wheel right
+
+
+def net_external_force(forces: np.ndarray, params: AircraftParameters, coupling: str) -> np.ndarray:
+    """Net vertical force (N) the actuator forces `forces` (N × 3, nose, left, right) put on the
+    aircraft-and-gears system: the sum of the translational rows of B_a·F at each sample."""
+    b_active = numeric_matrices(params, coupling)["B_a"]
+    forces = np.atleast_2d(np.asarray(forces, dtype=float))
+    return forces @ b_active[list(TRANSLATIONAL_ROWS)].sum(axis=0)
+
+
+def system_weight(params: AircraftParameters) -> float:
+    """Weight (N) of the aircraft and its three unsprung gear masses, (M + m1 + m2 + m3)·g."""
+    v = params.values
+    return (v["M"] + v["m1"] + v["m2"] + v["m3"]) * GRAVITY
+
+
+def net_force_summary(forces: np.ndarray, params: AircraftParameters, coupling: str) -> dict:
+    """Peak and RMS of the net external force, and the peak as a fraction of the system weight."""
+    net = net_external_force(forces, params, coupling)
+    weight = system_weight(params)
+    peak = float(np.max(np.abs(net))) if net.size else 0.0
+    return {"coupling": coupling, "peak_N": peak, "rms_N": float(np.sqrt(np.mean(net ** 2))) if net.size else 0.0,
+            "mean_N": float(np.mean(net)) if net.size else 0.0, "weight_N": weight, "peak_over_weight": peak / weight,
+            "actuator_force_peak_N": float(np.max(np.abs(forces))) if np.size(forces) else 0.0}
+
+
+@lru_cache(maxsize=None)
+def forced_system(coupling: str = "consistent") -> System:
+    """The plant with the active forces as exogenous inputs: w = runway elevation under nose, left,
+    right (m), then the actuator force of each gear (N). Built from `plant_function` exactly as
+    `models.simulation.passive_system` is, with F_a taken from w instead of zero."""
+    plant, out = plant_function(coupling), plant_output_function(coupling)
+    x = ca.SX.sym("x", N_STATES)
+    w, w_rate = ca.SX.sym("w", 6), ca.SX.sym("w_rate", 6)
+    p = ca.SX.sym("p", plant.size1_in(4))
+    ode = ca.Function(f"forced_{coupling}_ode", [x, w, w_rate, p], [plant(x, w[:3], w_rate[:3], w[3:], p)])
+    y = ca.Function(f"forced_{coupling}_outputs", [x, w, w_rate, p], [out(x, w[:3], w_rate[:3], w[3:], p)])
+    return System(f"forced_{coupling}", ode, y, N_STATES, 6, p.numel(),
+                  ("ug_nose", "ug_left", "ug_right", "replayed_force_nose", "replayed_force_left",
+                   "replayed_force_right"), PLANT_OUTPUT_NAMES)
+
+
+def force_signal(elevation, t_samples: np.ndarray, forces: np.ndarray):
+    """w(t) = [runway elevation(t), the force histories linearly interpolated between their samples]."""
+    t_samples = np.asarray(t_samples, float)
+    forces = np.asarray(forces, float)
+
+    def signal(t):
+        t = np.atleast_1d(np.asarray(t, float))
+        replay = np.column_stack([np.interp(t, t_samples, forces[:, i]) for i in range(3)])
+        return np.hstack([np.asarray(elevation(t), float).reshape(t.size, 3), replay])
+
+    return signal
+
+
+def replay(runway, forces: np.ndarray, t_samples: np.ndarray, params: AircraftParameters, grid: TimeGrid,
+           coupling: str, integrator: str = "fixed", max_step: float | None = None, jit: bool = True,
+           x0: np.ndarray | None = None):
+    """Simulate the plant under `coupling` on `runway` with the actuator forces prescribed open loop
+    (`forces`: N × 3 at `t_samples`). The forces kink at every sample, so the fixed path is the one
+    to use (CVODES would restart at every output interval). `x0`: the plant's initial state (12),
+    that of the record being replayed (default: static equilibrium on flat ground)."""
+    kwargs = {} if max_step is None else {"max_step": max_step}
+    breakpoints = runway.breakpoints() if integrator == "cvodes" else None
+    return simulate(forced_system(coupling), force_signal(runway.elevation, t_samples, forces), params.vector(),
+                    grid, integrator, x0=None if x0 is None else np.asarray(x0, float)[:N_STATES], jit=jit,
+                    breakpoints=breakpoints, **kwargs)
