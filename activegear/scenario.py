@@ -187,12 +187,11 @@ def _summary(rows: list[dict], keys) -> dict:
 SPREAD_KEYS = ("bounce_acc", "bounce", "pitch_acc", "roll_acc", "strut_mean")
 
 
-SPREAD_KEYS = ("bounce_acc", "bounce", "pitch_acc", "roll_acc", "strut_mean")
-
-
-def seed_spread(scenario: Scenario, gear, progress) -> dict:
+def seed_spread(scenario: Scenario, gear, progress, parameters=None) -> dict:
     """RMS metrics over `variability.seeds` seeds (the scenario's seed first), same simulator, for
-    its gear mapping and each of `variability.mappings`."""
+    its gear mapping and each of `variability.mappings`; each seed with its lift-off and stability
+    verdict (models.stability; `parameters`: the case's aircraft, default the scenario's)."""
+    parameters = parameters or scenario.parameters
     var = scenario.variability
     first = scenario.runway_data["seed"]
     seeds = list(range(first, first + var["seeds"]))
@@ -204,12 +203,16 @@ def seed_spread(scenario: Scenario, gear, progress) -> dict:
         rows = []
         for seed in progress.iterate(seeds, f"seeds ({mapping})"):
             runway = scenario.rebuild_runway(seed=seed, mapping=mapping)
-            rec = M.record_metrics(run_case(scenario, gear, runway, var["integrator"]))
+            result = run_case(scenario, gear, runway, var["integrator"])
+            rec = M.record_metrics(result)
+            verdict = assess(gear.system, gear.parameters, result, parameters)
             rows.append({"seed": seed, **{k: rec["rms"][k] for k in SPREAD_KEYS[:-1]},
                          "strut_mean": float(np.mean(list(rec["rms"]["strut"].values()))),
-                         "lift_off": any(rec["lift_off"].values())})
+                         "lift_off": any(rec["lift_off"].values()), "stable": verdict["stable"],
+                         "reasons": verdict["reasons"]})
         by_mapping[mapping] = {"per_seed": rows, "summary": _summary(rows, SPREAD_KEYS),
-                               "lift_off_seeds": sum(r["lift_off"] for r in rows)}
+                               "lift_off_seeds": sum(r["lift_off"] for r in rows),
+                               "unstable_seeds": sum(not r["stable"] for r in rows)}
     own = by_mapping[own_mapping]
     return {"seeds": seeds, "integrator": var["integrator"], "mapping": own_mapping,
             "per_seed": own["per_seed"], "summary": own["summary"], "mappings": by_mapping,

@@ -155,8 +155,9 @@ def assess(system, vector, result, parameters) -> dict:
             entry = {"at": label, "amplitude": dict(zip(GEARS, map(float, amplitude))), **_eig_summary(*twin)}
             describing.append(entry)
             if entry["spectral_abscissa"] >= 0:
-                text = (f"unstable loop at the {label} valve amplitude (describing function of l|l|): spectral "
-                        f"abscissa {entry['spectral_abscissa']:+.3g} 1/s")
+                text = (f"the loop linearised at the {label} valve amplitude is unstable (describing function of "
+                        f"l|l|; spectral abscissa {entry['spectral_abscissa']:+.3g} 1/s): a disturbance that large "
+                        "or larger runs away")
                 (reasons if label == "record peak" else warnings).append(text)
     ret = return_to_equilibrium(result, parameters)
     for name in ret["failing"]:

@@ -17,11 +17,44 @@ import numpy as np
 from models.controllers import CONTROLLER_PARAMETER_NAMES
 from models.parameters import SYMBOL_NAMES
 from models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
+from models.stability import END_FRACTION, MIN_END_S
 
 GAIN_ORDER = ("kp_nose", "ki_nose", "kd_nose", "kp_main", "ki_main", "kd_main")
+# Return to equilibrium in the NLP: over the end window of models.stability (the last END_FRACTION
+# of the record), each strut's mean offset and its drift (least-squares slope × window) beyond
+# ±END_LIMIT is penalised quadratically, END_WEIGHT per m² (1 mm beyond costs as much as
+# 0.1 m/s² of RMS acceleration). Without it the optimum latches: with valve sign −1 the ki term is a
+# negative spring, and the lowest acceleration is a strut held at its valve limit (issue 8). A
+# penalty, not a constraint: a constraint Jacobian would JIT-compile six more derivative blocks of
+# the RK4 map (minutes of gcc); the stability verdict on the CVODES re-simulation decides anyway.
+END_LIMIT = 1e-3  # m
+END_WEIGHT = 1e4  # (m/s²)² per m²
 # tol on the scaled problem (objective ~0.1–1 m²/s⁴); 'acceptable' ends L-BFGS's slow tail.
 DEFAULT_IPOPT = {"max_iter": 60, "tol": 1e-6, "acceptable_tol": 1e-4, "acceptable_iter": 3,
                  "hessian_approximation": "limited-memory", "print_level": 0, "sb": "yes"}
+
+
+# Valve sign −1 turns the loop's ki term into a spring of stiffness −N·ki on each strut and its kp
+# term into a damper of −N·kp (N = 8·G·A/(3π), the describing gain of F = G l|l| at valve amplitude
+# A). Past ks/N and cs/N the strut's net static stiffness or damping is negative at that amplitude
+# and the strut latches at the valve limit (issue 8: the first optimum had ki_main = 76 > ks/N = 22).
+# The upper bounds are capped at this fraction of those limits, at full valve: necessary, not
+# sufficient; the stability verdict on the re-simulation decides.
+NEGATIVE_SPRING_MARGIN = 0.9
+
+
+def sign_minus_caps(parameters, servo_gain, valve_limit, valve_sign: int) -> dict:
+    """{gain name of GAIN_ORDER: cap} for valve sign −1 (empty for +1): ki ≤ margin·ks/N, kp ≤
+    margin·cs/N per gear group, N = 8·G·l_max/(3π) (N per valve unit), the mains' smallest."""
+    if valve_sign != -1:
+        return {}
+    gain = 8.0 * np.asarray(servo_gain, float) * np.asarray(valve_limit, float) / (3.0 * np.pi)
+    ks = np.array([parameters[f"ks{i}"] for i in (1, 2, 3)])
+    cs = np.array([parameters[f"cs{i}"] for i in (1, 2, 3)])
+    with np.errstate(divide="ignore"):
+        ki_cap, kp_cap = NEGATIVE_SPRING_MARGIN * ks / gain, NEGATIVE_SPRING_MARGIN * cs / gain
+    return {"ki_nose": float(ki_cap[0]), "ki_main": float(min(ki_cap[1:])),
+            "kp_nose": float(kp_cap[0]), "kp_main": float(min(kp_cap[1:]))}
 
 
 def gain_indices() -> dict:
@@ -58,11 +91,14 @@ class PidProblem:
     objective: ca.Function
     scale: np.ndarray
     upper: np.ndarray
+    end_offsets: ca.Function | None = None  # z -> struts' end mean and drift (m), nose, left, right
 
 
 def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: TimeGrid, scale: np.ndarray,
-                  upper: np.ndarray, max_step: float = DEFAULT_MAX_STEP, ipopt: dict | None = None) -> PidProblem:
-    """One NLP for one scenario: the input cubics `coeffs` are numbers, the gains symbolic."""
+                  upper: np.ndarray, max_step: float = DEFAULT_MAX_STEP, ipopt: dict | None = None,
+                  x0: np.ndarray | None = None) -> PidProblem:
+    """One NLP for one scenario: the input cubics `coeffs` and the initial state `x0` (default 0,
+    static equilibrium on flat ground) are numbers, the gains symbolic."""
     scale = np.asarray(scale, dtype=float)
     z = ca.MX.sym("z", len(GAIN_ORDER))
     gains = z * ca.DM(scale)
@@ -72,13 +108,28 @@ def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: Ti
             entries[index] = gains[i]
     parameters = ca.vertcat(*entries)
     integrate = fixed_integrator(system, grid, max_step, True)
-    _, outputs = integrate(ca.DM.zeros(system.n_states), ca.DM(coeffs), parameters)
+    x0 = np.zeros(system.n_states) if x0 is None else np.asarray(x0, dtype=float)
+    _, outputs = integrate(ca.DM(x0), ca.DM(coeffs), parameters)
     acceleration = outputs[system.output_names.index("bounce_acc"), :]
     mean_square = ca.sumsqr(acceleration) / acceleration.numel()
+    t = grid.times[:-1]  # outputs are at the start of each interval
+    window = t >= t[-1] - max(MIN_END_S, END_FRACTION * t[-1]) - 1e-12
+    centred = t[window] - t[window].mean()
+    mean_weights = np.where(window, 1.0 / window.sum(), 0.0)
+    drift_weights = np.zeros_like(t)
+    drift_weights[window] = centred / np.sum(centred ** 2) * (centred[-1] - centred[0])
+    end = []
+    for g in ("nose", "left", "right"):
+        strut = outputs[system.output_names.index(f"strut_{g}"), :]
+        end += [ca.mtimes(strut, ca.DM(mean_weights)), ca.mtimes(strut, ca.DM(drift_weights))]
+    end = ca.vertcat(*end)
+    excess = ca.fmax(0, ca.fabs(end) - END_LIMIT)
+    penalised = mean_square + END_WEIGHT * ca.sumsqr(excess)
     options = {"ipopt": {**DEFAULT_IPOPT, **(ipopt or {})}, "print_time": False}
-    solver = ca.nlpsol("pid_gains", "ipopt", {"x": z, "f": mean_square}, options)
+    solver = ca.nlpsol("pid_gains", "ipopt", {"x": z, "f": penalised}, options)
     objective = ca.Function("pid_objective", [z], [mean_square])
-    return PidProblem(solver, objective, scale, np.asarray(upper, dtype=float))
+    end_values = ca.Function("pid_end_offsets", [z], [end])
+    return PidProblem(solver, objective, scale, np.asarray(upper, dtype=float), end_values)
 
 
 def solve(problem: PidProblem, start: np.ndarray) -> dict:
@@ -88,6 +139,9 @@ def solve(problem: PidProblem, start: np.ndarray) -> dict:
                             ubx=problem.upper / problem.scale)
     stats = problem.solver.stats()
     gains = np.array(result["x"]).ravel() * problem.scale
-    return {"gains": gains, "objective_rms": float(np.sqrt(float(result["f"]))), "status": stats["return_status"],
+    z = np.array(result["x"]).ravel()
+    return {"gains": gains, "objective_rms": float(np.sqrt(float(problem.objective(z)))),
+            "penalised_objective": float(result["f"]), "status": stats["return_status"],
+            "end_offsets_m": [float(v) for v in np.array(problem.end_offsets(z)).ravel()],
             "success": bool(stats["success"]), "iterations": int(stats["iter_count"]),
             "wall_s": time.perf_counter() - began}

@@ -14,13 +14,14 @@ import numpy as np
 from models import metrics as M
 from models.controllers import GAIN_PRESETS
 from models.simulation import input_cubics, passive_system
+from models.stability import assess
 from models.tuning import zn_gains
-from optimize.pid import GAIN_ORDER, build_problem, gains_table, solve, with_gains
+from optimize.pid import END_LIMIT, GAIN_ORDER, build_problem, gains_table, sign_minus_caps, solve, with_gains
 
 from .. import report
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, GearModel, build_gear
-from ..scenario import case_metrics, run_case
+from ..scenario import case_metrics, initial_state, run_case
 from ..schema import Integer, ListOf, Number, Section, Text
 from ..study import Study
 from . import Kind
@@ -81,23 +82,40 @@ def run(study: Study, out: Path, progress) -> int:
         starts.append((name, gains))
     bounds = settings["upper_bounds"]
     upper = np.array([bounds[k.split("_")[0]] for k in GAIN_ORDER])
+    d = gear.description
+    caps = sign_minus_caps(study.parameters, list(d["servo_gain"].values()), list(d["valve_stroke_limit"].values()),
+                           d["valve_sign"])
+    for i, name in enumerate(GAIN_ORDER):
+        if name in caps and caps[name] < upper[i]:
+            upper[i] = caps[name]
+            progress.stage(f"{name} bounded by {caps[name]:.4g}: with valve sign -1 a larger value is a negative "
+                           f"{'spring' if name.startswith('ki') else 'damper'} at full valve")
     first = starts[0][1] if starts else preset_gains("zn_paper")
-    scale = np.where(first > 0, first, 1e-2 * upper)
+    scale = np.where(first > 0, np.minimum(first, upper), 1e-2 * upper)
     coeffs = input_cubics(study.grid, gear.signal(scenario.runway))
     problem = build_problem(gear.system, gear.parameters, coeffs, study.grid, scale, upper,
-                            study.data["simulation"]["max_step"], {"max_iter": settings["max_iter"]})
-    progress.stage("NLP built (fixed path, exact gradients)")
-    runs = []
-    for name, gains in progress.iterate(starts, "starts"):
-        outcome = solve(problem, np.clip(gains, 0, upper))
-        runs.append({"start": name, "start_gains": gains_table(gains), **outcome})
-        progress.stage(f"start {name}: {outcome['status']} after {outcome['iterations']} iterations, "
-                       f"RMS {outcome['objective_rms']:.4g} m/s²")
-    best = min(runs, key=lambda r: r["objective_rms"]) if runs else None
+                            study.data["simulation"]["max_step"], {"max_iter": settings["max_iter"]},
+                            x0=initial_state(gear, scenario.runway))
+    progress.stage(f"NLP built (fixed path, exact gradients; struts' end offset and drift within ±{1e3 * END_LIMIT:g} mm)")
 
     def resimulate(vector, system=None):
         model = GearModel(system or gear.system, vector, gear.description)
         return run_case(scenario, model, integrator="cvodes")
+
+    runs = []
+    for name, gains in progress.iterate(starts, "starts"):
+        outcome = solve(problem, np.clip(gains, 0, upper))
+        vector = with_gains(gear.parameters, outcome["gains"])
+        verdict = assess(gear.system, vector, resimulate(vector), study.parameters)
+        outcome["stability"] = {k: verdict[k] for k in ("stable", "reasons", "spectral_abscissa", "end_offset",
+                                                        "drift_rate", "stroke_used")}
+        runs.append({"start": name, "start_gains": gains_table(gains), **outcome})
+        progress.stage(f"start {name}: {outcome['status']} after {outcome['iterations']} iterations, "
+                       f"RMS {outcome['objective_rms']:.4g} m/s², "
+                       + ("stable" if verdict["stable"] else "REJECTED: " + "; ".join(verdict["reasons"])))
+    # Only a stable optimum is a result: the others stay listed in solver.starts with their reasons.
+    accepted = [r for r in runs if r["stability"]["stable"]]
+    best = min(accepted, key=lambda r: r["objective_rms"]) if accepted else None
 
     evaluated = {}
     results = {}
@@ -118,6 +136,9 @@ def run(study: Study, out: Path, progress) -> int:
     }
     optimization = {
         "gains": gains_table(best["gains"]) if best else None,
+        "upper_bounds": dict(zip(GAIN_ORDER, map(float, upper))),
+        "rejected_starts": [{"start": r["start"], "reasons": r["stability"]["reasons"]} for r in runs
+                            if not r["stability"]["stable"]],
         "objective": {"name": "rms_bounce_acc", "unit": "m/s²", **evaluated},
         "resimulated_objective": evaluated["optimized"],
         "nlp_objective": best["objective_rms"] if best else None,
@@ -127,7 +148,15 @@ def run(study: Study, out: Path, progress) -> int:
                    "starts": [{k: (gains_table(v) if k == "gains" else v) for k, v in r.items()} for r in runs]},
         "scenario": scenario.runway.describe(),
     }
-    metrics = case_metrics(scenario, final, study.parameters, study.name, "optimize_pid", gear)
+    if best:
+        table = gains_table(best["gains"])
+        final_gear = GearModel(gear.system, with_gains(gear.parameters, best["gains"]),
+                               {**gear.description, "gains": {"nose": table["nose"], "left": table["main"],
+                                                              "right": table["main"]}})
+    else:
+        final_gear = gear
+    metrics = case_metrics(scenario, final, study.parameters, study.name, "optimize_pid", final_gear)
+    optimization["stability"] = metrics["stability"]
     metrics["optimization"] = {k: optimization[k] for k in ("gains", "objective", "solver")}
     write_timeseries(out / "timeseries.csv", final)
     write_json(out / "metrics.json", metrics)
@@ -136,6 +165,10 @@ def run(study: Study, out: Path, progress) -> int:
     progress.stage(f"wrote {out}")
     if not runs or not any(r["success"] for r in runs):
         progress.always("error: IPOPT did not converge from any start (see optimization.json solver.starts)")
+        return 1
+    if best is None:
+        progress.always("error: no start gave a stable optimum (every one is rejected; see optimization.json "
+                        "rejected_starts)")
         return 1
     return 0
 
