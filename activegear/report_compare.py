@@ -105,7 +105,7 @@ def sweep_figure(out: Path, sweep: dict, scenario) -> str:
     n = 1 + len(panels)
     cols = 2
     rows = (n + 1) // 2
-    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.2 + 3.2 * rows), squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 1.0 + 3.4 * rows), squeeze=False, layout="constrained")
     flat = list(axes.ravel())
     for ax in flat[n:]:
         ax.set_visible(False)
@@ -369,17 +369,17 @@ def _folder(scenario, name, n_scenarios):
     return name if n_scenarios == 1 else f"{scenario.name}-{name}"
 
 
-SHORT_REASONS = (("unstable loop at the record", "unstable (describing function)"),
-                 ("unstable at equilibrium", "unstable at equilibrium"),
-                 ("does not return", "does not return to equilibrium"), ("over-stroke", "over-stroke"),
-                 ("tyre lift-off", "tyre lift-off"), ("diverged", "diverged"))
+SHORT_REASONS = (("diverged", "diverged"), ("unstable", "unstable"), ("equilibrium", "does not return to equilibrium"),
+                 ("over-stroke", "over-stroke"), ("travel", "over-stroke"), ("lift-off", "tyre lift-off"))
 
 
 def short_reason(reason: str) -> str:
-    for prefix, short in SHORT_REASONS:
-        if reason.startswith(prefix):
+    """A few words for a verdict's reason (models.stability's sentences, the sweep's lift-off)."""
+    text = reason.lower()
+    for key, short in SHORT_REASONS:
+        if key in text:
             return short
-    return reason.split(":")[0]
+    return reason.split(":")[0][:60]
 
 
 def point_verdict(point: dict) -> str:
@@ -486,13 +486,15 @@ def coupling_audit_section(audit: dict, parameters) -> list[str]:
     if plus is not None:
         first = plus.get("first_rejected")
         if first is not None:
+            unstable = plus["unstable_factors"]
             parts += [f"With the valve sign the equations print (+1 in this project's convention: Q = F, l from eqs "
-                      f"19–21) the `paper` loop is rejected from G × {first['factor']:g} on — it is unstable and "
-                      "grows until the valve limit, the strut travel or tyre lift-off bounds it — "
-                      + "; ".join(first["reasons"]) + f". Rejected factors: "
-                      + ", ".join(f"{f:g}" for f in plus["rejected_factors"])
-                      + (f"; unstable (or diverged) at " + ", ".join(f"{f:g}" for f in plus["unstable_factors"])
-                         if plus["unstable_factors"] else "") + ".", ""]
+                      f"19–21) the `paper` loop is rejected from G × {first['factor']:g} on ("
+                      + ", ".join(dict.fromkeys(short_reason(r) for r in first["reasons"])) + "). Rejected factors: "
+                      + ", ".join(f"{f:g}" for f in plus["rejected_factors"]) + "."
+                      + (" The verdict finds the loop unstable (or diverging) at G × " + ", ".join(f"{f:g}" for f in unstable)
+                         + ": it grows until the valve limit, the strut travel or tyre lift-off bounds it." if unstable
+                         else ""), "",
+                      "In full, at the first rejected factor:", ""] + [f"- {r}" for r in first["reasons"]] + [""]
         else:
             parts += ["With the valve sign the equations print (+1) every `paper` point of the sweep is accepted.", ""]
     if minus is not None and minus.get("best"):

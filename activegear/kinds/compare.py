@@ -436,7 +436,7 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
             "accepted_factors": [p["factor"] for p in accepted], "rejected_factors": [p["factor"] for p in rejected],
             "first_rejected": (None if not rejected else {"factor": rejected[0]["factor"], "reasons": rejected[0]["reasons"]}),
             "unstable_factors": [p["factor"] for p in rejected
-                                 if any(r.startswith("unstable") for r in p["reasons"]) or p.get("diverged")]}
+                                 if any("unstable" in r for r in p["reasons"]) or p.get("diverged")]}
     chosen = [c for c in paper_curves if c["best"] is not None]
     if not chosen:
         out["audited"] = None
