@@ -232,12 +232,14 @@ def sigma_equivalence(reproduction: dict, variability: dict, sigma: float) -> di
 def paper_reproduction(scenario: Scenario, metrics: dict, result, column: str = "passive") -> dict | None:
     """Table 4 or Table 6 (the given column) beside this case, when the scenario is the paper's."""
     if scenario.is_paper_bumps():
-        out = {"table": f"Table 4 ({column})", "column": column, "rows": table4_comparison(metrics["windows"], column)}
+        out = {"kind": "table4", "table": f"Table 4 ({column})", "column": column,
+               "rows": table4_comparison(metrics["windows"], column)}
         if column == "passive":
             out["strut_travel"] = strut_travel_evidence(result, scenario.windows)
         return out
     if scenario.is_paper_random():
-        return {"table": f"Table 6 ({column})", "column": column, "rows": table6_comparison(metrics["rms"], column),
+        return {"kind": "table6", "table": f"Table 6 ({column})", "column": column,
+                "rows": table6_comparison(metrics["rms"], column),
                 "sigma_m": scenario.runway.describe().get("sigma_m"),
                 "mapping": scenario.runway_data["mapping"], "seed": scenario.runway_data["seed"]}
     return None
