@@ -173,6 +173,7 @@ def bump_pair(request, fokker):
     return request.param, act, result, oracle
 
 
+@pytest.mark.slow
 def test_paper_bump_closed_loop_matches_oracle(bump_pair):
     """Every compared column within 1e-6 of its peak (the requirement is 1e-5). Measured, worst
     column: default 2.3e-8 (roll_acc), sign −1 with the paper's coupling 1.8e-8 (valve_cmd_nose),
@@ -186,6 +187,7 @@ def test_paper_bump_closed_loop_matches_oracle(bump_pair):
     assert np.max(np.abs(oracle["force_left"])) > 500.0  # the actuator acts
 
 
+@pytest.mark.slow
 def test_saturating_case_exercises_the_limit_and_the_anti_windup(bump_pair):
     """In the saturating case the mains' commands go well past the 0.2 limit (so sat and the
     back-calculation term are on the trajectory), the valves sit at the limit and the force at
@@ -205,5 +207,43 @@ def test_saturating_case_exercises_the_limit_and_the_anti_windup(bump_pair):
         assert commanded < stroke[1]
 
 
-def test_controller_parameter_layout_is_what_the_oracle_assumes():
-    assert CONTROLLER_PARAMETER_NAMES[-4:] == ("derivative_filter", "valve_lag", "valve_sign", "tracking_time")
+# A distinct value for every named controller slot (and τ_d, T_t off their defaults), by meaning.
+NAMED_SETTINGS = {"kp": (0.3, 1.7, 2.9), "ki": (4.0, 120.0, 75.0), "kd": (0.004, 0.0007, 0.0019),
+                  "servo_gain": (9.0e3, 2.1e4, 2.6e4), "valve_stroke_limit": (0.35, 0.25, 0.3)}
+
+
+@pytest.mark.parametrize("coupling, lag", [("consistent", 0.006), ("paper", 0.003), ("consistent", 0.0)])
+def test_every_named_controller_parameter_is_read_as_its_name_says(fokker, coupling, lag):
+    """zn_tune and the NLP write values into the parameter vector by name (CONTROLLER_PARAMETER_NAMES).
+    With every slot filled by its name from NAMED_SETTINGS, the ODE of pid_system equals the oracle's
+    given the same values by meaning (gains, G, stroke, τ_d, τ_v, σ, T_t), at random states, some
+    past the limit; and pid_parameter_vector builds exactly that vector."""
+    tau_d, sign, tracking = 0.0031, -1.0, 0.083
+    by_name = {f"{k}_{g}": v[i] for k, v in NAMED_SETTINGS.items() for i, g in enumerate(GEARS)}
+    by_name.update(derivative_filter=tau_d, valve_lag=lag, valve_sign=sign, tracking_time=tracking)
+    assert set(by_name) == set(CONTROLLER_PARAMETER_NAMES)
+    vector = np.concatenate([fokker.vector(), [by_name[name] for name in CONTROLLER_PARAMETER_NAMES]])
+    gains = PidGains(kp=NAMED_SETTINGS["kp"], ki=NAMED_SETTINGS["ki"], kd=NAMED_SETTINGS["kd"])
+    act = ActuatorSettings(servo_gain=NAMED_SETTINGS["servo_gain"], valve_limit=NAMED_SETTINGS["valve_stroke_limit"],
+                           valve_lag=lag, valve_sign=int(sign), coupling=coupling)
+    np.testing.assert_array_equal(pid_parameter_vector(fokker, gains, act, tau_d, tracking), vector)
+    oracle_act = {"servo_gain": NAMED_SETTINGS["servo_gain"], "stroke_limit": NAMED_SETTINGS["valve_stroke_limit"],
+                  "valve_lag": lag, "valve_sign": sign, "coupling": coupling, "derivative_filter": tau_d,
+                  "tracking_time": tracking}
+    system = pid_system(coupling, lag > 0)
+    rng = np.random.default_rng(13)
+    saturated = 0
+    for x in random_states(rng, system.n_states, 30):
+        ground, ground_rate = rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.5
+        expected = oracle_closed_loop_rhs(0.0, x, fokker.values, ConstantRunway(ground, ground_rate),
+                                          {k: NAMED_SETTINGS[k] for k in ("kp", "ki", "kd")}, oracle_act)
+        w, w_rate = np.concatenate([ground, np.zeros(3)]), np.concatenate([ground_rate, np.zeros(3)])
+        command = np.array(system.outputs(x, w, w_rate, vector)).ravel()[
+            CLOSED_LOOP_OUTPUT_NAMES.index("valve_cmd_nose"):][:3]
+        saturated += int(np.any(np.abs(command) > NAMED_SETTINGS["valve_stroke_limit"]))
+        got = np.array(system.ode(x, w, w_rate, vector)).ravel()
+        for block in (slice(0, 12), slice(12, 15), slice(15, 18), slice(18, None)):
+            if got[block].size:
+                np.testing.assert_allclose(got[block], expected[block], rtol=0,
+                                           atol=1e-12 * np.max(np.abs(expected[block])))
+    assert 0 < saturated < 30, saturated

@@ -48,11 +48,38 @@ def bump_grid():
     return TimeGrid(10.0, 1e-3)
 
 
+class HandBumps:
+    """The paper's §7 input written out here, independently of models.runway: one-minus-cosine bumps
+    u = (H/2)(1 − cos 2π(t − t0)/T) on [t0, t0 + T] — 40 mm under the nose from 0.2 s, 60 mm under the
+    right main from 2.6 s, 100 mm under the left main from 5.0 s, each 0.8 s long."""
+
+    bumps = ((0, 0.040, 0.2, 0.8), (2, 0.060, 2.6, 0.8), (1, 0.100, 5.0, 0.8))  # gear column, H, t0, T
+
+    def elevation(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((t.size, 3))
+        for column, height, start, length in self.bumps:
+            inside = (t >= start) & (t <= start + length)
+            out[inside, column] = 0.5 * height * (1.0 - np.cos(2.0 * np.pi * (t[inside] - start) / length))
+        return out
+
+    def elevation_rate(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((t.size, 3))
+        for column, height, start, length in self.bumps:
+            inside = (t >= start) & (t <= start + length)
+            out[inside, column] = np.pi * height / length * np.sin(2.0 * np.pi * (t[inside] - start) / length)
+        return out
+
+    def breakpoints(self):
+        return np.array(sorted(x for _, _, start, length in self.bumps for x in (start, start + length)))
+
+
 @pytest.fixture(scope="module")
 def bump_oracle(fokker, bump_grid):
-    """The paper bump case from the oracle: Radau, rtol 1e-10, atol 1e-12, split at the bump ends, 1 ms
-    output (≈ 7 s, the slowest step of this file)."""
-    return oracle_simulate(fokker.values, PaperBumps(), bump_grid.times, method="Radau", rtol=1e-10, atol=1e-12)
+    """The paper bump case from the oracle on the hand-written bumps: Radau, rtol 1e-10, atol 1e-12,
+    split at the bump ends, 1 ms output (≈ 7 s, the slowest step of this file)."""
+    return oracle_simulate(fokker.values, HandBumps(), bump_grid.times, method="Radau", rtol=1e-10, atol=1e-12)
 
 
 @pytest.fixture(scope="module")
@@ -104,13 +131,21 @@ def test_plant_function_matches_oracle_rhs(coupling, parameter_set):
 
 # ---------------------------------------------------------------- time response against the oracle
 
+@pytest.mark.slow
 def test_paper_bump_response_matches_oracle(bump_cvodes, bump_oracle):
     # Measured: worst 2.0e-8 of peak (pitch_acc, roll_acc), displacements ≤ 2.3e-9; DOP853 at the same
     # tolerances is worse on this stiff plant (1e-5 on the accelerations), hence Radau in the oracle.
     errors = {c: peak_error(bump_cvodes[c], bump_oracle[c]) for c in RESPONSE_COLUMNS}
     assert max(errors.values()) < 1e-6, errors
-    for gear in GEARS:
-        np.testing.assert_array_equal(bump_cvodes[f"ug_{gear}"], bump_oracle[f"ug_{gear}"])
+    # the runway the CasADi path saw is the paper's, by the closed form (not by models.runway twice)
+    hand = HandBumps().elevation(bump_cvodes.t)
+    for i, gear in enumerate(GEARS):
+        np.testing.assert_allclose(bump_cvodes[f"ug_{gear}"], hand[:, i], rtol=0, atol=1e-15)
+    peaks = {gear: (bump_cvodes.t[np.argmax(bump_cvodes[f"ug_{gear}"])], np.max(bump_cvodes[f"ug_{gear}"]))
+             for gear in GEARS}
+    assert peaks == {"nose": (pytest.approx(0.6), pytest.approx(0.040, abs=1e-15)),
+                     "right": (pytest.approx(3.0), pytest.approx(0.060, abs=1e-15)),
+                     "left": (pytest.approx(5.4), pytest.approx(0.100, abs=1e-15))}
 
 
 # ---------------------------------------------------------------- modal analysis
@@ -312,6 +347,7 @@ def test_fixed_matches_cvodes_on_every_column(fokker, bump_grid, bump_cvodes):
     assert max(peak_error(fixed[c], bump_cvodes[c]) for c in bump_cvodes.columns) < 1e-4
 
 
+@pytest.mark.slow
 def test_fixed_at_1ms_step_misses_the_bound(fokker, bump_grid, bump_cvodes):
     # At h = 1 ms (h·|λ_max| ≈ 2.7, at RK4's stability edge) the run is stable but measured worst
     # 6.9e-4 of peak (roll_acc; pitch_acc 2.4e-4, strut_rate_left 1.7e-4, bounce_acc 5.3e-5): over the
@@ -325,6 +361,7 @@ def test_fixed_at_1ms_step_misses_the_bound(fokker, bump_grid, bump_cvodes):
 
 # ---------------------------------------------------------------- no zero-order hold in the inputs
 
+@pytest.mark.slow
 def test_inputs_are_not_held(fokker, bump_oracle):
     """cvodes at output_dt 2 ms and 1 ms agrees with the exact-input oracle to ~1e-8 of peak at both
     (measured 1.1e-8 and 2.0e-8: the solver tolerances, no Δt dependence), whereas the oracle with
@@ -337,7 +374,7 @@ def test_inputs_are_not_held(fokker, bump_oracle):
                           TimeGrid(10.0, dt), "cvodes")
         np.testing.assert_allclose(result.t[::stride], bump_oracle["t"][::2], rtol=0, atol=1e-12)
         cubic[dt] = {c: peak_error(result[c][::stride], exact[c]) for c in RESPONSE_COLUMNS}
-        zoh = oracle_simulate_held(fokker.values, PaperBumps(), dt, 10.0)
+        zoh = oracle_simulate_held(fokker.values, HandBumps(), dt, 10.0)
         held[dt] = {c: peak_error(zoh[c][::stride], exact[c]) for c in RESPONSE_COLUMNS}
     for dt in cubic:
         assert max(cubic[dt].values()) < 1e-6, (dt, cubic[dt])

@@ -1,9 +1,11 @@
 """Ziegler–Nichols ultimate gain: a loop with a known answer, the rules, and the aircraft's loops."""
 import numpy as np
 import pytest
+from scipy import optimize
 
 from models.parameters import load_parameters
 from models.tuning import describing_gain, gear_loop, ultimate_gain, zn_gains
+from tests.oracle import oracle_matrices
 
 
 def third_order_lag_loop(k):
@@ -66,6 +68,70 @@ def test_aircraft_loop_with_the_papers_sign_has_one_that_scales_with_the_servo()
     one = ultimate_gain(gear_loop(p, "left", 2e4, 1.0, 0.004, valve_sign=-1))
     two = ultimate_gain(gear_loop(p, "left", 4e4, 1.0, 0.004, valve_sign=-1))
     half_amplitude = ultimate_gain(gear_loop(p, "left", 2e4, 0.5, 0.004, valve_sign=-1))
-    assert one.finite and 0.1 < one.pu < 5.0
+    assert one.finite
     assert two.ku == pytest.approx(one.ku / 2, rel=1e-6) and two.pu == pytest.approx(one.pu, rel=1e-6)
     assert half_amplitude.ku == pytest.approx(2 * one.ku, rel=1e-6)
+    assert half_amplitude.pu == pytest.approx(one.pu, rel=1e-6)
+
+
+# ---------------------------------------------------------------- an independent oracle: Nyquist
+
+def nyquist_ultimate(values: dict, gear: str, servo_gain: float, amplitude: float, valve_lag: float,
+                     valve_sign: int, coupling: str = "consistent"):
+    """(Ku, ωu) of the same P loop by the Nyquist criterion, from tests/oracle.py's matrices and
+    nothing of models.tuning or models.plant: with H(s) = s·c·(M s² + C s + K)⁻¹ B_a,i the strut
+    rate per newton of gear i, c = [T_i, −e_i], and the describing gain N = 8GA/(3π), the loop is
+    1 + k L0(s) = 0, L0(s) = σ N H(s) / (1 + τ_v s). Ku is the smallest −1/L0(jω) over the
+    frequencies where L0(jω) crosses the negative real axis (Im L0 = 0 by brentq on a log grid;
+    L0(0) = 0, so no real pole crosses at ω = 0). None where it never crosses there."""
+    mass, damping, stiffness, _, b_active = oracle_matrices(values, coupling)
+    a, b, d, e = values["a"], values["b"], values["d"], values["e"]
+    attachment = np.array([[1.0, -a, -(d - e)], [1.0, b, -d], [1.0, b, e]])
+    i = ("nose", "left", "right").index(gear)
+    c = np.concatenate([attachment[i], -np.eye(3)[i]])
+    describing = 8.0 * servo_gain * amplitude / (3.0 * np.pi)
+
+    def open_loop(w):
+        s = 1j * w
+        return valve_sign * describing * s * (c @ np.linalg.solve(mass * s * s + damping * s + stiffness,
+                                                                   b_active[:, i])) / (1.0 + valve_lag * s)
+
+    w = np.logspace(-1, 5, 3001)
+    imag = np.array([open_loop(x).imag for x in w])
+    best = None
+    for j in np.nonzero(np.sign(imag[:-1]) * np.sign(imag[1:]) < 0)[0]:
+        crossing = optimize.brentq(lambda x: open_loop(x).imag, w[j], w[j + 1], xtol=1e-13, rtol=1e-14)
+        real = open_loop(crossing).real
+        if real < 0 and (best is None or -1.0 / real < best[0]):
+            best = (-1.0 / real, crossing)
+    return best
+
+
+# Measured agreement of the eigenvalue bisection with the Nyquist crossing: ≤ 5e-10 in Ku and Pu.
+# With G = 2e4 N and A = 1, Ku (Pu) is: nose 8.651 (0.0476 s) without lag, 8.865 (0.341 s) with the
+# 4-ms lag; left 37.02 (0.807 s), 36.96 (0.918 s). The lag moves Pu by 14–600 %.
+NYQUIST_CASES = [(gear, lag, sign, coupling) for gear in ("nose", "left") for lag in (0.0, 0.004)
+                 for sign, coupling in ((-1, "consistent"), (1, "paper"), (-1, "paper"))]
+
+
+@pytest.mark.parametrize("gear, valve_lag, valve_sign, coupling", NYQUIST_CASES)
+def test_ultimate_gain_and_period_equal_the_nyquist_crossing(gear, valve_lag, valve_sign, coupling):
+    p = load_parameters()
+    expected = nyquist_ultimate(p.values, gear, 2e4, 1.0, valve_lag, valve_sign, coupling)
+    result = ultimate_gain(gear_loop(p, gear, 2e4, 1.0, valve_lag, valve_sign, coupling))
+    if expected is None:  # the left main under the paper's coupling and sign −1: no crossing
+        assert not result.finite, result
+        return
+    ku, omega = expected
+    assert result.finite, result.reason
+    assert result.ku == pytest.approx(ku, rel=1e-7)
+    assert result.omega == pytest.approx(omega, rel=1e-7)
+    assert result.pu == pytest.approx(2 * np.pi / omega, rel=1e-7)
+
+
+@pytest.mark.parametrize("valve_lag", [0.0, 0.004])
+def test_damping_sign_has_no_nyquist_crossing_either(valve_lag):
+    """The independent check of test_aircraft_loops_have_no_ultimate_gain_with_the_damping_sign."""
+    p = load_parameters()
+    for gear in ("nose", "left"):
+        assert nyquist_ultimate(p.values, gear, 2e4, 1.0, valve_lag, 1) is None

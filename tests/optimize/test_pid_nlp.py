@@ -7,12 +7,16 @@ import numpy as np
 import pytest
 
 from activegear.cli import main
+from activegear.gear import build_gear
+from activegear.schema import Checker
 from activegear.study import load_study
-from models.simulation import input_cubics
+from models.simulation import input_cubics, simulate
 from optimize.pid import GAIN_ORDER, build_problem, with_gains
+from tests.oracle import oracle_closed_loop_rhs
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "studies" / "optimize_pid_right_bump.yaml"
+GEARS = ("nose", "left", "right")
 
 
 @pytest.fixture(scope="module")
@@ -25,6 +29,7 @@ def problem():
     return built, start, gear
 
 
+@pytest.mark.slow
 def test_gradient_is_exact(problem):
     """AD through mapaccum against central differences on the scaled variables, at the paper's gains
     (z = 1), where the valve stays off its limit (at the limit the objective has kinks)."""
@@ -41,12 +46,70 @@ def test_gradient_is_exact(problem):
     np.testing.assert_allclose(exact, numeric, rtol=1e-4, atol=1e-5 * np.max(np.abs(exact)))
 
 
-def test_gains_land_where_the_controller_reads_them(problem):
-    _, start, gear = problem
-    vector = with_gains(gear.parameters, np.arange(1.0, 7.0))
-    changed = np.nonzero(vector != gear.parameters)[0]
-    assert len(changed) == 9  # kp, ki, kd on nose, left and right
-    assert sorted(vector[changed]) == [1, 2, 3, 4, 4, 5, 5, 6, 6]
+# The NLP's six variables in their documented order (optimize/pid.py, README): nose kp, ki, kd, then
+# main kp, ki, kd (both mains). Typed here, not read from GAIN_ORDER, and all distinct, so a swapped
+# entry of the mapping changes the closed loop.
+TRIAL_GAINS = np.array([0.7, 11.0, 0.013, 3.1, 170.0, 0.0042])
+TRIAL_TABLE = {"nose": {"kp": 0.7, "ki": 11.0, "kd": 0.013}, "main": {"kp": 3.1, "ki": 170.0, "kd": 0.0042}}
+
+
+class ConstantRunway:
+    def __init__(self, ground, ground_rate):
+        self.ground, self.ground_rate = ground, ground_rate
+
+    def elevation(self, t):
+        return np.tile(self.ground, (np.size(t), 1))
+
+    def elevation_rate(self, t):
+        return np.tile(self.ground_rate, (np.size(t), 1))
+
+
+def test_gains_land_where_the_controller_reads_them():
+    """with_gains writes each gain where the closed loop reads it: the CasADi ODE with the written
+    vector equals the independent NumPy closed loop (tests/oracle.py) given the gains per gear, at
+    random states off the valve limit. Measured: ≤ 1e-15 of the largest rate."""
+    study = load_study(STUDY)
+    gear = study.built["gear"]
+    vector = with_gains(gear.parameters, TRIAL_GAINS)
+    gains = {k: (TRIAL_TABLE["nose"][k], TRIAL_TABLE["main"][k], TRIAL_TABLE["main"][k]) for k in ("kp", "ki", "kd")}
+    d, section = gear.description, study.data["gear"]
+    actuator = {"servo_gain": [d["servo_gain"][g] for g in GEARS],
+                "stroke_limit": [d["valve_stroke_limit"][g] for g in GEARS], "valve_lag": d["valve_lag_s"],
+                "valve_sign": d["valve_sign"], "coupling": d["coupling"],
+                "derivative_filter": section["derivative_filter"], "tracking_time": section["tracking_time"]}
+    rng = np.random.default_rng(2)
+    n = gear.system.n_states
+    scale = np.concatenate([[0.02, 0.005, 0.005], [0.01] * 3, [0.02, 0.005, 0.005], [0.02] * 3, [0.005] * 3,
+                            [0.005] * 3, [0.05] * (n - 18)])
+    for _ in range(20):
+        x = rng.normal(size=n) * scale
+        ground, ground_rate = rng.normal(size=3) * 0.01, rng.normal(size=3) * 0.1
+        expected = oracle_closed_loop_rhs(0.0, x, study.parameters.values, ConstantRunway(ground, ground_rate),
+                                          gains, actuator)
+        got = np.array(gear.system.ode(x, np.concatenate([ground, np.zeros(3)]),
+                                       np.concatenate([ground_rate, np.zeros(3)]), vector)).ravel()
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.max(np.abs(expected)))
+
+
+@pytest.mark.slow
+def test_objective_reads_the_gains_in_the_documented_order(problem):
+    """The NLP objective at the trial gains equals the mean-square bounce acceleration of a CVODES run
+    of the gear built the ordinary way (study gains table → PidGains → parameter vector), not through
+    the NLP's mapping. The objective averages the samples at the ends of the output intervals (t = 0
+    is not one of them). Measured: 2.2e-7 relative (fixed path against CVODES)."""
+    built, _, gear = problem
+    study = load_study(STUDY)
+    section = {**study.data["gear"], "gains": TRIAL_TABLE}
+    checker = Checker("test")
+    reference_gear = build_gear(section, study.parameters, checker)
+    checker.raise_if_any()
+    result = simulate(reference_gear.system, reference_gear.signal(study.runway), reference_gear.parameters,
+                      study.grid, "cvodes", breakpoints=study.runway.breakpoints())
+    expected = float(np.mean(result["bounce_acc"][1:] ** 2))
+    got = float(built.objective(TRIAL_GAINS / built.scale))
+    assert got == pytest.approx(expected, rel=1e-5)
+    # and the trial point is not a degenerate one where the gains would not matter
+    assert float(built.objective(np.ones(len(GAIN_ORDER)))) != pytest.approx(got, rel=1e-2)
 
 
 @pytest.mark.slow
