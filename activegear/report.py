@@ -529,14 +529,23 @@ def write_optimize_report(out: Path, study, results: dict, metrics: dict, optimi
     figures = simulate_figures(out, results.get("optimized", results["zn_paper"]), study.data.get("windows"), None)
     objective = optimization["objective"]
     passive = objective["passive"]
+    verdicts = optimization.get("candidate_stability", {})
+
+    def verdict(name):
+        v = verdicts.get(name)
+        return "–" if v is None else ("stable" if v["stable"] else "**rejected**: " + "; ".join(v["reasons"]))
+
     rows = [[name, objective[name], "–" if objective[name] is None or not passive else
-             f"{100 * (objective[name] - passive) / passive:+.1f} %"] for name in ("optimized", "zn_paper", "zn_model", "passive")]
+             f"{100 * (objective[name] - passive) / passive:+.1f} %", verdict(name)]
+            for name in ("optimized", "zn_paper", "zn_model", "passive")]
     parts = [f"# {study.name}", "", study.data.get("description") or "", "",
              "PID gains minimising the RMS bounce acceleration on the study's runway: IPOPT on the fixed-step "
              "path with exact gradients (AD through `mapaccum`), limited-memory Hessian; every candidate below "
              "re-simulated with CVODES on the same scenario.", "",
              "## Objective (RMS bounce acceleration, m/s²)", "",
-             table(["gains", "RMS", "vs passive"], rows), "",
+             table(["gains", "RMS", "vs passive", "stability verdict"], rows), "",
+             "A rejected candidate's RMS is not a result: its loop latches, drifts or over-strokes "
+             "(docs/model.md, stability verdict).", "",
              f"NLP objective at the optimum (fixed path): {_fmt(optimization['nlp_objective'])} m/s²; "
              f"re-simulated with CVODES: {_fmt(optimization['resimulated_objective'])} m/s².", ""]
     gains = optimization["gains"]

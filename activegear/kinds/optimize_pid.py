@@ -125,6 +125,16 @@ def run(study: Study, out: Path, progress) -> int:
     results["passive"] = resimulate(study.parameters.vector(), passive_system())
     for name in ("optimized", "zn_paper", "zn_model", "passive"):
         evaluated[name] = M.rms(results[name]["bounce_acc"]) if name in results else None
+    # every candidate with its verdict: a lower RMS from a latching loop is not a better result
+    vectors = {"optimized": with_gains(gear.parameters, best["gains"]) if best else None,
+               "zn_paper": with_gains(gear.parameters, candidates["zn_paper"]),
+               "zn_model": with_gains(gear.parameters, zn_model) if zn_model is not None else None}
+    verdicts = {}
+    for name, vector in vectors.items():
+        if vector is not None and name in results:
+            v = assess(gear.system, vector, results[name], study.parameters)
+            verdicts[name] = {"stable": v["stable"], "reasons": v["reasons"]}
+    verdicts["passive"] = {"stable": True, "reasons": []}
 
     final = results.get("optimized", results["zn_paper"])
     limits = np.array(list(gear.description["valve_stroke_limit"].values()))
@@ -140,6 +150,7 @@ def run(study: Study, out: Path, progress) -> int:
         "rejected_starts": [{"start": r["start"], "reasons": r["stability"]["reasons"]} for r in runs
                             if not r["stability"]["stable"]],
         "objective": {"name": "rms_bounce_acc", "unit": "m/s²", **evaluated},
+        "candidate_stability": verdicts,
         "resimulated_objective": evaluated["optimized"],
         "nlp_objective": best["objective_rms"] if best else None,
         "constraints": constraints,
