@@ -37,21 +37,36 @@ def _per_gear_table(checker, key, value, item_check):
 class GainsSpec(Spec):
     """A preset name, or per-gear {kp, ki, kd} (each ≥ 0; a missing gain is 0)."""
 
+    @staticmethod
+    def expand(value, keys=()):
+        """The table a preset name stands for, so that `--set gear.gains.nose.kp=1` changes one
+        gain and keeps the preset's others: {nose, main} as the preset defines it, or {nose, left,
+        right} when the override names left or right. None if `value` is not a preset."""
+        if not isinstance(value, str) or value not in GAIN_PRESETS:
+            return None
+        preset = GAIN_PRESETS[value]
+        rows = {gear: dict(zip(GAIN_NAMES, map(float, preset[gear]))) for gear in ("nose", "main")}
+        if {"left", "right"} & set(keys):
+            rows = {"nose": rows["nose"], "left": dict(rows["main"]), "right": dict(rows["main"])}
+        return rows
+
     def check(self, checker, key, value):
+        from .schema import short_repr
+
         allowed = ", ".join(GAIN_PRESETS)
         if isinstance(value, str):
             if value not in GAIN_PRESETS:
-                checker.error(key, f"unknown value {value!r} (allowed: {allowed}, or a mapping "
+                checker.error(key, f"unknown value {short_repr(value)} (allowed: {allowed}, or a mapping "
                                    "{nose: {kp, ki, kd}, main: {kp, ki, kd}})")
                 return None
             return value
         if not isinstance(value, dict):
-            checker.error(key, f"expected a preset ({allowed}) or a mapping of gains, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected a preset ({allowed}) or a mapping of gains, got {_describe_type(value)} {short_repr(value)}")
             return None
 
         def row(sub, entry):
             if not isinstance(entry, dict):
-                checker.error(sub, f"expected a mapping {{kp, ki, kd}}, got {entry!r}")
+                checker.error(sub, f"expected a mapping {{kp, ki, kd}}, got {short_repr(entry)}")
                 return None
             out = {}
             for name in entry:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import math
 import re
+import reprlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -17,13 +18,48 @@ import yaml
 
 REQUIRED = object()
 
+VALUE_LIMIT = 80
+"""Longest value, as its repr, that a message embeds; longer ones are cut and end in '…'."""
+LINE_LIMIT = 1000
+"""Longest error line, whatever it holds (a last guard: values are cut to VALUE_LIMIT before)."""
+MAX_NAME_LENGTH = 100
+"""Longest study (and case) name: it becomes a folder name (runs/<name>)."""
+
+_REPR = reprlib.Repr()  # bounded: never walks more than a few items of a huge or aliased value
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict, _REPR.maxset = 3, 8, 8, 8, 8
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = VALUE_LIMIT, VALUE_LIMIT, VALUE_LIMIT
+
+
+def cut(text: str, limit: int = VALUE_LIMIT) -> str:
+    """`text`, cut to `limit` characters ending in '…' when longer."""
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def short_repr(value, limit: int = VALUE_LIMIT) -> str:
+    """repr(value) for a message: at most `limit` characters, built without walking all of a large
+    (or YAML-aliased) value."""
+    try:
+        text = _REPR.repr(value)
+    except Exception:  # a value whose repr fails is still named by its type
+        text = f"<{type(value).__name__}>"
+    return cut(text, limit)
+
+
+def check_name(name) -> str | None:
+    """What is wrong with a study or case name's length (None if nothing): it names a folder."""
+    if isinstance(name, str) and len(name) > MAX_NAME_LENGTH:
+        return f"must be at most {MAX_NAME_LENGTH} characters (it names a folder), got {len(name)}"
+    return None
+
 
 class StudyError(Exception):
-    """Invalid input; `lines` are complete messages '<file>: <key>: <problem>'."""
+    """Invalid input; `lines` are complete messages '<file>: <key>: <problem>' (each at most
+    LINE_LIMIT characters)."""
 
     def __init__(self, lines: list[str]):
+        lines = [cut(str(line), LINE_LIMIT) for line in lines]
         super().__init__("\n".join(lines))
-        self.lines = list(lines)
+        self.lines = lines
 
 
 class Checker:
@@ -43,7 +79,8 @@ class Checker:
 
     def error(self, key: str, message: str) -> None:
         self.failed_keys.append(key)
-        self.errors.append(f"{self.origin(key)}: {key}: {message}" if key else f"{self.source}: {message}")
+        line = f"{self.origin(key)}: {key}: {message}" if key else f"{self.source}: {message}"
+        self.errors.append(cut(line, LINE_LIMIT))
 
     def failed(self, section: str) -> bool:
         """Whether an error has been recorded at `section` or at a key under it."""
@@ -55,7 +92,10 @@ class Checker:
 
 
 def _describe_type(value) -> str:
-    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(type(value), type(value).__name__)
+    for kind, text in ((bool, "a boolean"), (dict, "a mapping"), (list, "a list"), (str, "a string")):
+        if isinstance(value, kind):
+            return text
+    return type(value).__name__
 
 
 @dataclass
@@ -76,14 +116,14 @@ class Number(Spec):
 
     def check(self, checker, key, value):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            checker.error(key, f"expected a number{self._range()}, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected a number{self._range()}, got {_describe_type(value)} {short_repr(value)}")
             return None
         value = float(value)
         if not math.isfinite(value):
-            checker.error(key, f"must be finite, got {value!r}")
+            checker.error(key, f"must be finite, got {short_repr(value)}")
         elif (self.gt is not None and value <= self.gt) or (self.ge is not None and value < self.ge) \
                 or (self.le is not None and value > self.le):
-            checker.error(key, f"must be{self._range()}, got {value!r}")
+            checker.error(key, f"must be{self._range()}, got {short_repr(value)}")
         return value
 
     def _range(self):
@@ -104,10 +144,10 @@ class Integer(Spec):
 
     def check(self, checker, key, value):
         if isinstance(value, bool) or not isinstance(value, int):
-            checker.error(key, f"expected an integer, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected an integer, got {_describe_type(value)} {short_repr(value)}")
             return None
         if self.ge is not None and value < self.ge:
-            checker.error(key, f"must be >= {self.ge}, got {value!r}")
+            checker.error(key, f"must be >= {self.ge}, got {short_repr(value)}")
         return value
 
 
@@ -117,17 +157,21 @@ class Choice(Spec):
 
     def check(self, checker, key, value):
         if value not in self.options or isinstance(value, bool):
-            checker.error(key, f"unknown value {value!r} (allowed: {', '.join(map(str, self.options))})")
+            checker.error(key, f"unknown value {short_repr(value)} (allowed: {', '.join(map(str, self.options))})")
             return None
         return value
 
 
 @dataclass
 class Text(Spec):
+    max_length: int | None = None
+
     def check(self, checker, key, value):
         if not isinstance(value, str):
-            checker.error(key, f"expected a string, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected a string, got {_describe_type(value)} {short_repr(value)}")
             return None
+        if self.max_length is not None and len(value) > self.max_length:
+            checker.error(key, f"must be at most {self.max_length} characters, got {len(value)}")
         return value
 
 
@@ -135,7 +179,7 @@ class Text(Spec):
 class Flag(Spec):
     def check(self, checker, key, value):
         if not isinstance(value, bool):
-            checker.error(key, f"expected true or false, got {value!r}")
+            checker.error(key, f"expected true or false, got {short_repr(value)}")
             return None
         return value
 
@@ -146,7 +190,7 @@ class Free(Spec):
 
     def check(self, checker, key, value):
         if not isinstance(value, dict):
-            checker.error(key, f"expected a mapping, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected a mapping, got {_describe_type(value)} {short_repr(value)}")
             return None
         return dict(value)
 
@@ -158,7 +202,7 @@ class Pair(Spec):
     def check(self, checker, key, value):
         if (not isinstance(value, (list, tuple)) or len(value) != 2
                 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
-            checker.error(key, f"expected [start, end] in s, got {value!r}")
+            checker.error(key, f"expected [start, end] in s, got {short_repr(value)}")
             return None
         start, end = float(value[0]), float(value[1])
         if not start < end:
@@ -182,7 +226,7 @@ class Section(Spec):
         if value is None:
             value = {}
         if not isinstance(value, dict):
-            checker.error(key, f"expected a mapping, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected a mapping, got {_describe_type(value)} {short_repr(value)}")
             return None
         fields = dict(self.fields)
         if self.variant_key:
@@ -192,13 +236,19 @@ class Section(Spec):
         out = {}
         for name, item in value.items():
             if name not in fields:
-                checker.error(_join(key, str(name)), f"unknown key (allowed: {', '.join(fields)})")
+                checker.error(_join(key, cut(str(name))), f"unknown key (allowed: {', '.join(fields)})")
         for name, spec in fields.items():
             sub = _join(key, name)
-            if name in value and value[name] is None and spec.default is None:
+            if name in value and isinstance(value[name], Overlay):
+                entry = _resolve_overlay(checker, sub, spec, value[name])
+                if entry is not _FAILED:
+                    out[name] = spec.check(checker, sub, entry)
+                else:
+                    out[name] = None
+            elif name in value and value[name] is None and spec.default is None:
                 out[name] = None  # an optional key written out as null
             elif name in value:
-                out[name] = spec.check(checker, sub, value[name])
+                out[name] = spec.check(checker, sub, value[name] if isinstance(spec, Section) else _plain(value[name]))
             elif spec.default is REQUIRED:
                 checker.error(sub, "missing (required)")
             else:
@@ -214,7 +264,7 @@ class ListOf(Spec):
 
     def check(self, checker, key, value):
         if not isinstance(value, list):
-            checker.error(key, f"expected a list, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected a list, got {_describe_type(value)} {short_repr(value)}")
             return None
         if len(value) < self.min_length:
             checker.error(key, f"needs at least {self.min_length} item(s)")
@@ -231,7 +281,7 @@ class MapOf(Spec):
         if value is None:
             return {}
         if not isinstance(value, dict):
-            checker.error(key, f"expected a mapping, got {_describe_type(value)} {value!r}")
+            checker.error(key, f"expected a mapping, got {_describe_type(value)} {short_repr(value)}")
             return None
         return {str(k): self.item.check(checker, _join(key, str(k)), v) for k, v in value.items()}
 
@@ -241,11 +291,103 @@ def _join(prefix: str, name: str) -> str:
 
 
 # ----------------------------------------------------------------------------------------------
+# Dotted overrides into values that are not mappings yet
+
+_MISSING = object()
+_FAILED = object()
+
+
+class Overlay(dict):
+    """The entries a dotted `--set` wrote under a key whose value was not a mapping: missing
+    (`base` is _MISSING) or a scalar such as a preset name (`base` is that value). Section.check
+    resolves it with the key's spec: a spec with `expand(value, keys)` turns the base (or, when
+    missing, its default) into the mapping it stands for, and the overlay's entries are set into it
+    (`gear.gains.nose.kp=1` on the preset `zn_paper` keeps every other gain of the preset)."""
+
+    def __init__(self, base=_MISSING, set_keys=()):
+        super().__init__()
+        self.base = base
+        self.set_keys = tuple(set_keys)
+
+
+def _resolve_overlay(checker, key: str, spec, overlay: Overlay):
+    """The value `spec` checks for a key holding an Overlay (or _FAILED after an error)."""
+    expand = getattr(spec, "expand", None)
+    base = spec.default if overlay.base is _MISSING else overlay.base
+    if expand is not None and base is not REQUIRED and base is not None:
+        expanded = expand(base, tuple(overlay))
+        if isinstance(expanded, dict):
+            merged = _merge(expanded, overlay)
+            return merged if isinstance(spec, Section) else _plain(merged)
+    if overlay.base is _MISSING:  # a new mapping: a Section resolves its own entries
+        return dict(overlay) if isinstance(spec, Section) else _plain(overlay)
+    checker.error(key, f"is {short_repr(overlay.base)}, not a mapping: cannot set "
+                       f"{', '.join(overlay.set_keys)}")
+    return _FAILED
+
+
+def _merge(base: dict, overlay: dict) -> dict:
+    """A copy of `base` with the entries of `overlay` set into it, recursively."""
+    out = copy.deepcopy(base)
+    for name, value in overlay.items():
+        under = out.get(name)
+        out[name] = _merge(under, value) if isinstance(value, Overlay) and isinstance(under, dict) else value
+    return out
+
+
+def _plain(value):
+    """`value` with every Overlay in its mappings turned into a plain dict (lists are not entered:
+    --set reaches only through mappings)."""
+    if not isinstance(value, dict):
+        return value
+    if isinstance(value, Overlay):
+        return {k: _plain(v) for k, v in value.items()}
+    for k, v in value.items():
+        if isinstance(v, dict):
+            value[k] = _plain(v)
+    return value
+
+
+# ----------------------------------------------------------------------------------------------
 # Reading files and applying --set
+
+MAX_STUDY_BYTES = 1 << 20
+"""Largest study file read (1 MiB); a bigger one is refused unread."""
+MAX_YAML_NODES = 1_000_000
+"""Most values a study may hold with every YAML alias expanded (an 'alias bomb' of nested anchors
+holds billions in a few hundred bytes); more is refused before anything is built from it."""
+
 
 class StudyLoader(yaml.SafeLoader):
     """yaml.safe_load's YAML 1.1, except that 1e5 and 4.5e5 are floats (as in YAML 1.2 and JSON):
-    YAML 1.1 wants a dot and a signed exponent (4.5e+5) and reads 4.5e5 as a string."""
+    YAML 1.1 wants a dot and a signed exponent (4.5e+5) and reads 4.5e5 as a string. A key given
+    twice in one mapping is an error (YAML says keys are unique; PyYAML keeps the last silently),
+    and a document whose aliases expand beyond MAX_YAML_NODES values, or refer to themselves, is
+    refused."""
+
+    def get_single_data(self):
+        node = self.get_single_node()
+        if node is None:
+            return None
+        _check_expanded_size(node)
+        return self.construct_document(node)
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            first = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+                    continue
+                key = self.construct_object(key_node)
+                try:
+                    seen = first.setdefault(key, key_node)
+                except TypeError:  # unhashable: the base constructor says so
+                    continue
+                if seen is not key_node:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {short_repr(key)} (first at line {seen.start_mark.line + 1})",
+                        key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
 
 
 StudyLoader.add_implicit_resolver(  # copies SafeLoader's resolvers first; SafeLoader is unchanged
@@ -254,18 +396,67 @@ StudyLoader.add_implicit_resolver(  # copies SafeLoader's resolvers first; SafeL
     list("-+0123456789."))
 
 
+def _check_expanded_size(root) -> None:
+    """Count the values under `root` as if every alias were copied out (each node once, memoised,
+    so this is linear in the document); raise a YAMLError past MAX_YAML_NODES or on a cycle."""
+    sizes: dict[int, int] = {}
+    active: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        ident = id(node)
+        if done:
+            active.discard(ident)
+            children = _children(node)
+            sizes[ident] = 1 + sum(sizes[id(c)] for c in children)
+            if sizes[ident] > MAX_YAML_NODES:
+                raise yaml.YAMLError(f"more than {MAX_YAML_NODES:,} values once its aliases are expanded")
+            continue
+        if ident in sizes:
+            continue
+        if ident in active:
+            raise yaml.YAMLError("an alias refers to a value that contains it (a recursive structure)")
+        active.add(ident)
+        stack.append((node, True))
+        for child in _children(node):
+            if id(child) in active:
+                raise yaml.YAMLError("an alias refers to a value that contains it (a recursive structure)")
+            if id(child) not in sizes:
+                stack.append((child, False))
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return []
+
+
 def load_yaml(text: str):
-    """Parse YAML text as study files and --set values are read (StudyLoader)."""
-    return yaml.load(text, Loader=StudyLoader)
+    """Parse YAML text as study files and --set values are read (StudyLoader). Raises
+    yaml.YAMLError on invalid, duplicate-keyed, recursive or over-large input, also for nesting
+    too deep for the parser."""
+    try:
+        return yaml.load(text, Loader=StudyLoader)
+    except RecursionError:
+        raise yaml.YAMLError("nested too deeply") from None
 
 
 def read_yaml(path, checker: Checker):
-    """Parse a study file; YAML errors become one line with the position."""
+    """Parse a study file (at most MAX_STUDY_BYTES); YAML errors become one line with the position."""
     try:
-        text = open(path, encoding="utf-8").read()
+        with open(path, "rb") as f:
+            raw = f.read(MAX_STUDY_BYTES + 1)
     except OSError as exc:
         checker.error("", f"cannot read study file ({exc.strerror or exc})")
         checker.raise_if_any()
+    if len(raw) > MAX_STUDY_BYTES:
+        checker.error("", f"the study file is larger than {MAX_STUDY_BYTES // 1024} KiB; a study is a short "
+                          "text file (data such as runway profiles goes in the files it names)")
+        checker.raise_if_any()
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         checker.error("", f"cannot read study file (not UTF-8 text: {exc.reason} at byte {exc.start})")
         checker.raise_if_any()
@@ -274,8 +465,8 @@ def read_yaml(path, checker: Checker):
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        checker.error("", f"{where}invalid YAML ({problem})")
+        problem = getattr(exc, "problem", None) or (str(exc).splitlines() or ["unreadable"])[0]
+        checker.error("", f"{where}invalid YAML ({cut(problem, 200)})")
         checker.raise_if_any()
     if data is None:
         data = {}
@@ -292,15 +483,15 @@ def parse_set(assignments: list[str]) -> list[tuple[str, Any]]:
         key, sep, raw = text.partition("=")
         key = key.strip()
         if not key or any(not part for part in key.split(".")):
-            errors.append(f"--set: {text!r}: expected KEY=VALUE with a dotted KEY (e.g. runway.seed=7)")
+            errors.append(f"--set: {short_repr(text)}: expected KEY=VALUE with a dotted KEY (e.g. runway.seed=7)")
             continue
         if not sep:
-            errors.append(f"--set: {key}: expected KEY=VALUE, got no '=' (e.g. runway.seed=7)")
+            errors.append(f"--set: {cut(key)}: expected KEY=VALUE, got no '=' (e.g. runway.seed=7)")
             continue
         try:
             value = load_yaml(raw) if raw.strip() else None
         except yaml.YAMLError:
-            errors.append(f"--set: {key}: cannot read {raw!r} as a YAML value")
+            errors.append(f"--set: {cut(key)}: cannot read {short_repr(raw)} as a YAML value")
             continue
         out.append((key, value))
     if errors:
@@ -309,7 +500,12 @@ def parse_set(assignments: list[str]) -> list[tuple[str, Any]]:
 
 
 def apply_set(data: dict, assignments: list[tuple[str, Any]]) -> dict:
-    """Write each override into a copy of `data`, creating intermediate mappings."""
+    """Write each override into a copy of `data`, changing only the entry it names.
+
+    Intermediate mappings that are missing are created; under a key whose value is a string (a
+    preset name such as `gains: zn_paper`) the entries go into an Overlay, which validation expands
+    with the key's spec (`expand`) so that the preset's other entries are kept. A number, a list
+    or a top-level string (kind, name) cannot hold entries: that is an error here."""
     data = copy.deepcopy(data)
     errors = []
     for key, value in assignments:
@@ -318,10 +514,14 @@ def apply_set(data: dict, assignments: list[tuple[str, Any]]) -> dict:
         for depth, part in enumerate(parts[:-1]):
             nxt = node.get(part) if isinstance(node, dict) else None
             if nxt is None:
-                nxt = node[part] = {}
+                nxt = node[part] = Overlay(set_keys=(key,))
+            elif isinstance(nxt, str) and depth > 0:
+                nxt = node[part] = Overlay(nxt, set_keys=(key,))
             if not isinstance(nxt, dict):
                 errors.append(f"--set: {'.'.join(parts[:depth + 1])}: is not a mapping, cannot set {key}")
                 break
+            if isinstance(nxt, Overlay) and key not in nxt.set_keys:
+                nxt.set_keys += (key,)
             node = nxt
         else:
             node[parts[-1]] = value

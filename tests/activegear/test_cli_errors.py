@@ -196,6 +196,26 @@ CASES = {
     "set_into_a_scalar": (
         VALID, {}, ["kind.name=x"],
         [("--set", "kind: ", "is not a mapping")]),
+    "set_into_an_unknown_gain_preset": (
+        "kind: simulate\ngear: {type: pid, gains: zn_fast}\n", {}, ["gear.gains.nose.kp=1"],
+        [("--set", "gear.gains: ", "is 'zn_fast', not a mapping: cannot set gear.gains.nose.kp")]),
+    "duplicate_key": (
+        "kind: simulate\nrunway:\n  type: random\n  seed: 1\n  seed: 2\n", {}, [],
+        [(FILE, "line 5, column 3: ", "invalid YAML (duplicate key 'seed' (first at line 4))")]),
+    "duplicate_top_level_key": (
+        "kind: simulate\nname: a\nkind: compare\n", {}, [],
+        [(FILE, "line 3, column 1: ", "duplicate key 'kind' (first at line 1)")]),
+    "alias_bomb": (
+        "kind: simulate\na: &a [x, x, x, x, x, x, x, x, x, x]\n"
+        + "".join(f"{c}: &{c} [{', '.join([f'*{p}'] * 10)}]\n" for p, c in zip("abcdefg", "bcdefgh"))
+        + "description: *h\n", {}, [],
+        [(FILE, "invalid YAML", "more than 1,000,000 values once its aliases are expanded")]),
+    "long_value": (
+        "kind: simulate\nsimulation: {integrator: " + "x" * 100_000 + "}\n", {}, [],
+        [(FILE, "simulation.integrator: ", "unknown value 'xxx")]),
+    "study_file_too_big": (
+        "kind: simulate\n" + "# padding\n" * 110_000, {}, [],
+        [(FILE, "the study file is larger than 1024 KiB", "")]),
     "several_errors": (
         "kind: simulate\n"
         "foo: 1\n"
@@ -237,6 +257,7 @@ def assert_invalid(code: int, stdout: str, stderr: str, out: Path, expected) -> 
     assert "Traceback" not in stderr
     assert stdout == ""
     lines = stderr.splitlines()
+    assert all(len(line) < 400 for line in lines), "an error line embeds a long value"
     assert lines and all(line.startswith("error: ") for line in lines), stderr
     assert len(lines) == len(expected), stderr  # one line per error, every error of the file
     for origin, head, fragment in expected:
@@ -321,3 +342,61 @@ def test_set_value_as_exponent_float(cli, tmp_path):
     study.write_text("kind: simulate\naircraft:\n  overrides: {cs2: 5e5}\n")
     code, stdout, stderr = cli("validate", study, "--set", "aircraft.overrides.ks2=4.5e5")
     assert code == 0, stderr
+
+
+# --- validate several files (issue 8, item 9) --------------------------------------------------
+
+def test_validate_several_files(cli, tmp_path):
+    good, bad, worse = tmp_path / "good.yaml", tmp_path / "bad.yaml", tmp_path / "worse.yaml"
+    good.write_text(VALID)
+    bad.write_text("kind: simulate\nfoo: 1\n")
+    worse.write_text("kind: simulate\nfoo: 1\nsimulation: {duration: 0}\n")
+    code, stdout, stderr = cli("validate", good, bad, BUMP_STUDY, worse, tmp_path / "missing.yaml")
+    assert code == 2
+    assert stdout == f"ok: {good} (simulate)\nok: {BUMP_STUDY} (simulate)\n"
+    assert stderr.splitlines() == [
+        f"error: {bad}: foo: unknown key (allowed: name, kind, description, aircraft, runway, simulation, windows, "
+        "settling, variability, activegear_version, gear)",
+        f"error: {worse}: foo: unknown key (allowed: name, kind, description, aircraft, runway, simulation, windows, "
+        "settling, variability, activegear_version, gear)",
+        f"error: {worse}: simulation.duration: must be > 0 s, got 0.0",
+        f"error: {tmp_path / 'missing.yaml'}: cannot read study file (No such file or directory)"]
+
+
+def test_validate_every_shipped_study_at_once(cli):
+    studies = sorted(STUDIES.glob("*.yaml"))
+    code, stdout, stderr = cli("validate", *studies)
+    assert (code, stderr) == (0, "")
+    assert [line.split(" ")[1] for line in stdout.splitlines()] == [str(s) for s in studies]
+
+
+def test_validate_bad_set_is_reported_once(cli, tmp_path):
+    (tmp_path / "a.yaml").write_text(VALID)
+    code, stdout, stderr = cli("validate", tmp_path / "a.yaml", tmp_path / "a.yaml", "--set", "runway.seed")
+    assert code == 2 and stdout == ""
+    assert stderr == "error: --set: runway.seed: expected KEY=VALUE, got no '=' (e.g. runway.seed=7)\n"
+
+
+def test_validate_needs_a_file(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["validate"])
+    assert exc.value.code == 2 and capsys.readouterr().err.startswith("error: ")
+
+
+# --- --set into a mapping (issue 8, item 15) ---------------------------------------------------
+
+def test_set_one_gain_validates(cli, tmp_path):
+    study = tmp_path / "pid.yaml"
+    study.write_text("kind: simulate\ngear: {type: pid}\n")
+    code, stdout, stderr = cli("validate", study, "--set", "gear.gains.nose.kp=1")
+    assert (code, stderr) == (0, "") and stdout == f"ok: {study} (simulate)\n"
+
+
+def test_set_one_gain_keeps_the_files_others(cli, tmp_path):
+    study = tmp_path / "pid.yaml"
+    study.write_text("kind: simulate\ngear:\n  type: pid\n  gains:\n    nose: {kp: 0.2, ki: 2.0, kd: 0.003}\n"
+                     "    main: {kp: 0.7, ki: 150.0, kd: 0.0002}\n")
+    from activegear.study import load_study
+
+    gains = load_study(study, ["gear.gains.main.ki=5"]).data["gear"]["gains"]
+    assert gains == {"nose": {"kp": 0.2, "ki": 2.0, "kd": 0.003}, "main": {"kp": 0.7, "ki": 5, "kd": 0.0002}}

@@ -299,3 +299,198 @@ def test_study_file_exponent_float_reaches_the_parameters(tmp_path):
     study = load_study(path, ["aircraft.overrides.ks3=4.5e5"])
     assert study.parameters["ks2"] == 4.5e5 and study.parameters["cs2"] == 5e5 and study.parameters["ks3"] == 4.5e5
     assert study.data["aircraft"]["overrides"] == {"ks2": 4.5e5, "cs2": 5e5, "ks3": 4.5e5}
+
+
+# --- hostile input: duplicate keys, alias bombs, long values, size (issue 8, item 20) -----------
+
+def test_duplicate_key_is_an_error_naming_the_key_and_both_lines():
+    with pytest.raises(yaml.YAMLError) as exc:
+        load_yaml("kind: simulate\nrunway:\n  seed: 1\n  type: random\n  seed: 2\n")
+    assert exc.value.problem == "duplicate key 'seed' (first at line 3)"
+    assert exc.value.problem_mark.line + 1 == 5
+
+
+def test_duplicate_key_in_a_study_file_is_one_line(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("kind: simulate\nname: a\nname: b\n")
+    with pytest.raises(StudyError) as exc:
+        read_yaml(path, Checker(str(path)))
+    assert exc.value.lines == [f"{path}: line 3, column 1: invalid YAML (duplicate key 'name' (first at line 2))"]
+
+
+@pytest.mark.parametrize("text", ["a: 1\nb: {a: 1, b: 2}\n", "base: &b {x: 1}\nc:\n  <<: *b\n  x: 2\n",
+                                  "a: [1, 1]\n"])
+def test_no_duplicate_is_not_an_error(text):
+    load_yaml(text)  # keys unique per mapping; a merge key's entries may be overridden
+
+
+def _alias_bomb(levels=9, width=9) -> str:
+    lines = ["l0: &l0 [" + ", ".join(["lol"] * width) + "]"]
+    for i in range(1, levels):
+        lines.append(f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * width) + "]")
+    return "kind: simulate\n" + "\n".join(lines) + f"\ndescription: *l{levels - 1}\n"
+
+
+def test_alias_bomb_is_refused_before_it_is_expanded(tmp_path):
+    path = tmp_path / "bomb.yaml"
+    path.write_text(_alias_bomb())  # 9^9 = 387 million strings once expanded, 400 bytes written
+    assert len(path.read_text()) < 1000
+    with pytest.raises(StudyError) as exc:
+        read_yaml(path, Checker(str(path)))
+    assert exc.value.lines == [f"{path}: invalid YAML (more than 1,000,000 values once its aliases are expanded)"]
+
+
+def test_aliases_below_the_limit_are_fine_and_their_errors_short(tmp_path):
+    path = tmp_path / "aliases.yaml"
+    path.write_text(_alias_bomb(levels=5, width=9))  # 9^5 = 59049 values: allowed
+    with pytest.raises(StudyError) as exc:
+        load_study(path)
+    line = next(line for line in exc.value.lines if line.startswith(f"{path}: description: "))
+    assert line.startswith(f"{path}: description: expected a string, got a list [[[")
+    assert len(line) <= len(str(path)) + 130 and line.endswith("…")
+
+
+def test_recursive_alias_is_refused():
+    with pytest.raises(yaml.YAMLError, match="recursive"):
+        load_yaml("a: &x [1, *x]\n")
+    with pytest.raises(yaml.YAMLError, match="recursive"):
+        load_yaml("a: &x {b: *x}\n")
+
+
+def test_deep_nesting_is_a_yaml_error_not_a_crash():
+    with pytest.raises(yaml.YAMLError, match="nested too deeply"):
+        load_yaml("a: " + "[" * 5000 + "]" * 5000)
+
+
+def test_study_file_larger_than_the_limit_is_refused_unread(tmp_path):
+    from activegear.schema import MAX_STUDY_BYTES
+
+    path = tmp_path / "big.yaml"
+    path.write_text("kind: simulate\n" + "#" * MAX_STUDY_BYTES + "\n")
+    with pytest.raises(StudyError) as exc:
+        read_yaml(path, Checker(str(path)))
+    assert len(exc.value.lines) == 1 and "larger than 1024 KiB" in exc.value.lines[0]
+    path.write_text("kind: simulate\n" + "#" * (MAX_STUDY_BYTES - 100) + "\n")  # just below: read
+    assert read_yaml(path, Checker(str(path))) == {"kind": "simulate"}
+
+
+def test_an_endless_file_is_read_only_up_to_the_limit():
+    with pytest.raises(StudyError) as exc:
+        read_yaml("/dev/zero", Checker("/dev/zero"))
+    assert "larger than" in exc.value.lines[0]
+
+
+@pytest.mark.parametrize("spec, value", [
+    (Number(gt=0), "x" * 10_000), (Integer(), "y" * 10_000), (Choice(options=("a",)), "z" * 10_000),
+    (Text(), list(range(10_000))), (Flag(), "w" * 10_000), (Free(), "v" * 10_000), (Pair(), list(range(10_000))),
+    (Section(fields={"a": Number()}), "u" * 10_000), (ListOf(item=Number()), "t" * 10_000),
+    (MapOf(item=Number()), [1] * 10_000), (Number(gt=0), -1e300),
+])
+def test_messages_never_embed_a_long_value(spec, value):
+    _, errors = check(spec, value)
+    assert len(errors) == 1 and len(errors[0]) < 200, errors[0]
+
+
+def test_unknown_key_with_a_long_name_is_cut():
+    _, errors = check(Section(fields={"a": Number(1.0)}), {"k" * 5000: 1}, "runway")
+    assert len(errors) == 1 and len(errors[0]) < 200 and "…" in errors[0]
+
+
+def test_short_repr_and_line_limit():
+    from activegear.schema import LINE_LIMIT, VALUE_LIMIT, short_repr
+
+    assert short_repr("abc") == "'abc'"
+    assert len(short_repr("x" * 1000)) <= VALUE_LIMIT and short_repr("x" * 1000).endswith("'")  # reprlib: '…'
+    nested = [[[[[[1] * 1000] * 1000] * 1000]]]  # 1e9 items: never walked
+    assert len(short_repr(nested)) <= VALUE_LIMIT
+    assert len(short_repr({"k" * 500: "v" * 500})) <= VALUE_LIMIT
+    checker = Checker("s.yaml")
+    checker.error("x", "y" * 10_000)
+    assert len(checker.errors[0]) == LINE_LIMIT and checker.errors[0].endswith("…")
+    assert len(StudyError(["z" * 10_000]).lines[0]) == LINE_LIMIT
+
+
+def test_set_messages_cut_long_values():
+    with pytest.raises(StudyError) as exc:
+        parse_set(["x" * 5000, "runway.speed=[" + "1," * 5000])
+    assert all(len(line) < 200 for line in exc.value.lines), exc.value.lines
+
+
+def test_name_length_helper_and_text_limit():
+    from activegear.schema import MAX_NAME_LENGTH, check_name
+
+    assert check_name("a" * MAX_NAME_LENGTH) is None and check_name("paper_bumps") is None
+    assert check_name("a" * 300) == f"must be at most {MAX_NAME_LENGTH} characters (it names a folder), got 300"
+    assert check(Text(max_length=5), "abcdef")[1] == ["s.yaml: x: must be at most 5 characters, got 6"]
+    assert check(Text(max_length=5), "abcde") == ("abcde", [])
+
+
+# --- --set into a mapping changes that entry only (issue 8, item 15) ----------------------------
+
+PID = "kind: simulate\ngear: {type: pid}\n"
+
+
+def _gains(tmp_path, text, sets):
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    return load_study(path, sets).data["gear"]["gains"]
+
+
+def test_set_one_gain_of_the_default_preset(tmp_path):
+    gains = _gains(tmp_path, PID, ["gear.gains.nose.kp=1"])
+    assert gains == {"nose": {"kp": 1, "ki": 1.0, "kd": 0.0025}, "main": {"kp": 0.6, "ki": 190.0, "kd": 0.0001}}
+
+
+def test_set_one_gain_of_a_named_preset(tmp_path):
+    gains = _gains(tmp_path, "kind: simulate\ngear: {type: pid, gains: zn_paper_pi}\n", ["gear.gains.main.kd=0.5"])
+    assert gains == {"nose": {"kp": 0.1, "ki": 1.0, "kd": 0.0}, "main": {"kp": 0.6, "ki": 190.0, "kd": 0.5}}
+
+
+def test_set_one_side_splits_the_main_gear(tmp_path):
+    gains = _gains(tmp_path, PID, ["gear.gains.left.ki=5"])
+    assert gains == {"nose": {"kp": 0.1, "ki": 1.0, "kd": 0.0025}, "left": {"kp": 0.6, "ki": 5, "kd": 0.0001},
+                     "right": {"kp": 0.6, "ki": 190.0, "kd": 0.0001}}
+
+
+def test_set_into_the_files_gain_mapping_keeps_its_other_entries(tmp_path):
+    text = ("kind: simulate\ngear:\n  type: pid\n  gains:\n    nose: {kp: 0.2, ki: 2.0, kd: 0.003}\n"
+            "    main: {kp: 0.7, ki: 150.0, kd: 0.0002}\n")
+    gains = _gains(tmp_path, text, ["gear.gains.main.ki=5"])
+    assert gains == {"nose": {"kp": 0.2, "ki": 2.0, "kd": 0.003}, "main": {"kp": 0.7, "ki": 5, "kd": 0.0002}}
+
+
+def test_several_sets_into_one_preset(tmp_path):
+    gains = _gains(tmp_path, PID, ["gear.gains.nose.kp=1", "gear.gains.main.kp=2", "gear.gains.nose.kd=0"])
+    assert gains["nose"] == {"kp": 1, "ki": 1.0, "kd": 0} and gains["main"] == {"kp": 2, "ki": 190.0, "kd": 0.0001}
+
+
+def test_set_gain_reaches_the_gear_model(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(PID)
+    gear = load_study(path, ["gear.gains.nose.kp=1"]).built["gear"]
+    assert gear.description["gains"]["nose"]["kp"] == 1.0 and gear.description["gains"]["left"]["ki"] == 190.0
+
+
+def test_set_into_an_unknown_preset_or_a_scalar_is_an_error(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("kind: simulate\ngear: {type: pid, gains: zn_fast}\n")
+    with pytest.raises(StudyError) as exc:
+        load_study(path, ["gear.gains.nose.kp=1"])
+    assert exc.value.lines == ["--set: gear.gains: is 'zn_fast', not a mapping: cannot set gear.gains.nose.kp"]
+    path.write_text("kind: simulate\nsimulation: {integrator: fixed}\n")
+    with pytest.raises(StudyError) as exc:
+        load_study(path, ["simulation.integrator.x=1"])
+    assert exc.value.lines == ["--set: simulation.integrator: is 'fixed', not a mapping: cannot set simulation.integrator.x"]
+
+
+def test_overlay_expansion_is_general():
+    """Any spec with expand(value, keys) gets the same treatment, not only the gains."""
+    class Preset(Free):
+        def expand(self, value, keys=()):
+            return {"small": {"a": 1.0, "b": 2.0}}.get(value)
+
+    spec = Section(fields={"part": Section(fields={"shape": Preset("small")})})
+    data = apply_set({"part": {"shape": "small"}}, [("part.shape.b", 5.0)])
+    assert check(spec, data, "") == ({"part": {"shape": {"a": 1.0, "b": 5.0}}}, [])
+    assert check(spec, apply_set({}, [("part.shape.a", 0.0)]), "") == ({"part": {"shape": {"a": 0.0, "b": 2.0}}}, [])
+    assert type(check(spec, data, "")[0]["part"]["shape"]) is dict  # no trace of the override's bookkeeping
