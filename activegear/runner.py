@@ -103,6 +103,8 @@ def check_out(out) -> Path:
     if out is None or str(out).strip() == "":
         raise OutputFolderError("--out", "is empty; give a folder (e.g. --out runs/my_study)")
     given = str(out)
+    if "\0" in given:
+        raise OutputFolderError(cut(repr(given)), "holds a NUL character")
     path = Path(os.path.abspath(os.path.expanduser(given)))
     if os.path.islink(path):
         if not os.path.exists(path):

@@ -22,8 +22,6 @@ VALUE_LIMIT = 80
 """Longest value, as its repr, that a message embeds; longer ones are cut and end in '…'."""
 LINE_LIMIT = 1000
 """Longest error line, whatever it holds (a last guard: values are cut to VALUE_LIMIT before)."""
-MAX_NAME_LENGTH = 100
-"""Longest study (and case) name: it becomes a folder name (runs/<name>)."""
 
 _REPR = reprlib.Repr()  # bounded: never walks more than a few items of a huge or aliased value
 _REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict, _REPR.maxset = 3, 8, 8, 8, 8
@@ -43,13 +41,6 @@ def short_repr(value, limit: int = VALUE_LIMIT) -> str:
     except Exception:  # a value whose repr fails is still named by its type
         text = f"<{type(value).__name__}>"
     return cut(text, limit)
-
-
-def check_name(name) -> str | None:
-    """What is wrong with a study or case name's length (None if nothing): it names a folder."""
-    if isinstance(name, str) and len(name) > MAX_NAME_LENGTH:
-        return f"must be at most {MAX_NAME_LENGTH} characters (it names a folder), got {len(name)}"
-    return None
 
 
 class StudyError(Exception):
@@ -91,6 +82,11 @@ class Checker:
             raise StudyError(self.errors)
 
 
+def _digits(value: int) -> int:
+    """Decimal digits of an integer, without converting it to a string (bounded by Python)."""
+    return max(1, math.floor(abs(value).bit_length() * math.log10(2)) + 1)
+
+
 def _describe_type(value) -> str:
     for kind, text in ((bool, "a boolean"), (dict, "a mapping"), (list, "a list"), (str, "a string")):
         if isinstance(value, kind):
@@ -118,7 +114,11 @@ class Number(Spec):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             checker.error(key, f"expected a number{self._range()}, got {_describe_type(value)} {short_repr(value)}")
             return None
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond any float
+            checker.error(key, f"must be finite, got an integer of {_digits(value)} digits")
+            return None
         if not math.isfinite(value):
             checker.error(key, f"must be finite, got {short_repr(value)}")
         elif (self.gt is not None and value <= self.gt) or (self.ge is not None and value < self.ge) \
@@ -164,14 +164,10 @@ class Choice(Spec):
 
 @dataclass
 class Text(Spec):
-    max_length: int | None = None
-
     def check(self, checker, key, value):
         if not isinstance(value, str):
             checker.error(key, f"expected a string, got {_describe_type(value)} {short_repr(value)}")
             return None
-        if self.max_length is not None and len(value) > self.max_length:
-            checker.error(key, f"must be at most {self.max_length} characters, got {len(value)}")
         return value
 
 
@@ -204,7 +200,14 @@ class Pair(Spec):
                 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
             checker.error(key, f"expected [start, end] in s, got {short_repr(value)}")
             return None
-        start, end = float(value[0]), float(value[1])
+        try:
+            start, end = float(value[0]), float(value[1])
+        except OverflowError:
+            checker.error(key, "expected [start, end] in s, got an integer beyond any float")
+            return None
+        if not (math.isfinite(start) and math.isfinite(end)):
+            checker.error(key, f"must be finite, got {short_repr(value)}")
+            return None
         if not start < end:
             checker.error(key, f"start must be < end, got [{start:g}, {end:g}]")
         return [start, end]
@@ -372,6 +375,14 @@ class StudyLoader(yaml.SafeLoader):
         _check_expanded_size(node)
         return self.construct_document(node)
 
+    def construct_yaml_int(self, node):
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError as exc:  # more digits than Python converts (sys.get_int_max_str_digits), or !!int 'x'
+            problem = (f"an integer of {len(node.value)} characters is too long" if "limit" in str(exc)
+                       else f"not an integer: {short_repr(node.value)}")
+            raise yaml.constructor.ConstructorError(None, None, problem, node.start_mark) from None
+
     def construct_mapping(self, node, deep=False):
         if isinstance(node, yaml.MappingNode):
             first = {}
@@ -390,6 +401,7 @@ class StudyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+StudyLoader.add_constructor("tag:yaml.org,2002:int", StudyLoader.construct_yaml_int)
 StudyLoader.add_implicit_resolver(  # copies SafeLoader's resolvers first; SafeLoader is unchanged
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
@@ -441,6 +453,8 @@ def load_yaml(text: str):
         return yaml.load(text, Loader=StudyLoader)
     except RecursionError:
         raise yaml.YAMLError("nested too deeply") from None
+    except (ValueError, OverflowError) as exc:  # a scalar PyYAML cannot build (a date such as 2024-13-45)
+        raise yaml.YAMLError(f"cannot read a value: {cut(str(exc), 120)}") from None
 
 
 def read_yaml(path, checker: Checker):

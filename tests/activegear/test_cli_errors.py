@@ -213,6 +213,18 @@ CASES = {
     "long_value": (
         "kind: simulate\nsimulation: {integrator: " + "x" * 100_000 + "}\n", {}, [],
         [(FILE, "simulation.integrator: ", "unknown value 'xxx")]),
+    "integer_too_long_for_python": (
+        "kind: simulate\nrunway: {type: random, seed: " + "9" * 5000 + "}\n", {}, [],
+        [(FILE, "line 2, column 30: ", "invalid YAML (an integer of 5000 characters is too long)")]),
+    "integer_beyond_any_float": (
+        "kind: simulate\nsimulation: {duration: 1" + "0" * 400 + "}\n", {}, [],
+        [(FILE, "simulation.duration: ", "must be finite, got an integer of 401 digits")]),
+    "window_beyond_any_float": (
+        "kind: simulate\nwindows: {a: [0, 1" + "0" * 400 + "]}\n", {}, [],
+        [(FILE, "windows.a: ", "got an integer beyond any float")]),
+    "invalid_date": (
+        "kind: simulate\ndescription: 2024-13-45\n", {}, [],
+        [(FILE, "invalid YAML ", "cannot read a value: month must be in 1..12")]),
     "study_file_too_big": (
         "kind: simulate\n" + "# padding\n" * 110_000, {}, [],
         [(FILE, "the study file is larger than 1024 KiB", "")]),

@@ -239,8 +239,9 @@ def _file(tmp_path):
     (lambda tmp: "/proc/nonexistent-activegear/out", "cannot create /proc/nonexistent-activegear"),
     (lambda tmp: "/", "is the root folder"),
     (lambda tmp: tmp / ("x" * 300), "longer than 255 bytes"),
+    (lambda tmp: f"{tmp}/a\0b", "holds a NUL character"),
 ], ids=["empty", "blank", "file", "through_a_file", "dev_null", "dangling_link", "unwritable", "uncreatable",
-        "root", "long_name"])
+        "root", "long_name", "nul"])
 def test_odd_out_is_one_line_exit_2(tmp_path, capsys, kind_run, study, make, fragment):
     out = make(tmp_path)
     before = sorted(p.name for p in tmp_path.iterdir())

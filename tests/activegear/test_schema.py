@@ -416,15 +416,6 @@ def test_set_messages_cut_long_values():
     assert all(len(line) < 200 for line in exc.value.lines), exc.value.lines
 
 
-def test_name_length_helper_and_text_limit():
-    from activegear.schema import MAX_NAME_LENGTH, check_name
-
-    assert check_name("a" * MAX_NAME_LENGTH) is None and check_name("paper_bumps") is None
-    assert check_name("a" * 300) == f"must be at most {MAX_NAME_LENGTH} characters (it names a folder), got 300"
-    assert check(Text(max_length=5), "abcdef")[1] == ["s.yaml: x: must be at most 5 characters, got 6"]
-    assert check(Text(max_length=5), "abcde") == ("abcde", [])
-
-
 # --- --set into a mapping changes that entry only (issue 8, item 15) ----------------------------
 
 PID = "kind: simulate\ngear: {type: pid}\n"
