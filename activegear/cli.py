@@ -33,10 +33,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default: runs/<name>). The run writes into a temporary folder "
                                    "beside it and replaces it only when it ends; a failed or interrupted run "
                                    "leaves it as it was. An existing folder that is not empty must be an "
-                                   "earlier run's (see --force)")
+                                   "earlier run's (see --force); a run into a folder another run is writing "
+                                   "is refused")
     run.add_argument("--force", action="store_true",
                      help="replace --out even when it is a non-empty folder that is not an earlier run's "
-                          "(its files are deleted; never the working directory or the study file's folder)")
+                          "(its files are deleted; never the working directory or a folder holding the study "
+                          "file)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr (errors are still shown)")
     validate = sub.add_parser("validate", help="check studies and the files they name; run nothing", epilog=EPILOG)
