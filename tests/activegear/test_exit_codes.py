@@ -1,17 +1,17 @@
 """Exit codes: 1 the study ran but did not succeed (tyre lift-off where contact is required, a run
 failure, results that cannot be written), 2 invalid input (here: --out), 130 interrupted."""
 import errno
-from pathlib import Path
 
 import pytest
 
 from activegear.cli import main
 from models.errors import DivergenceError, SolverError
 
-STUDIES = Path(__file__).resolve().parents[2] / "studies"
 # a 15-cm bump at 55.5 m/s throws the nose tyre off the ground
 LIFT_OFF = ("kind: simulate\nsimulation: {duration: 1.0}\n"
             "runway: {type: bumps, bumps: [{position: 5, length: 1, height: 0.15}]}\n")
+TINY = ("kind: simulate\nsimulation: {duration: 0.5}\n"
+        "runway: {type: bumps, bumps: [{position: 5, length: 2, height: 0.01}]}\n")
 
 
 def test_lift_off_with_required_contact_exits_1_and_writes_everything(tmp_path, capsys):
@@ -33,14 +33,12 @@ def test_lift_off_without_the_requirement_is_a_warning(tmp_path, capsys):
 
 
 def test_contact_kept_is_success(tmp_path):
-    assert main(["run", str(STUDIES / "paper_bump_passive.yaml"), "--out", str(tmp_path / "out"), "--quiet",
+    (tmp_path / "s.yaml").write_text(TINY)  # a 1-cm bump: every tyre stays on the ground
+    assert main(["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "out"), "--quiet",
                  "--set", "simulation.require_contact=true"]) == 0
 
 
 # --- what each way of failing exits with (issue 8, items 10, 11, 18, 20) ------------------------
-
-TINY = ("kind: simulate\nsimulation: {duration: 0.5}\n"
-        "runway: {type: bumps, bumps: [{position: 5, length: 2, height: 0.01}]}\n")
 
 
 def _raising(exc):
