@@ -162,17 +162,23 @@ def test_default_name_is_file_stem(tmp_path, monkeypatch):
     assert read_metrics(out)["study"] == "my_bumps"
 
 
-def test_existing_out_folder_is_reused(tmp_path):
+def test_existing_out_folder_that_is_not_a_run_is_refused_then_replaced_with_force(tmp_path, capsys):
+    """A folder holding the user's own files is not an earlier run: refused (exit 2, untouched);
+    with --force it is replaced whole, so no stale file survives beside the new results."""
     out = tmp_path / "out"
     (out / "figures").mkdir(parents=True)
+    (out / "figures" / "old.png").write_text("stale")
     (out / "notes.txt").write_text("mine")
     (out / "timeseries.csv").write_text("stale\n")
-    (out / "metrics.json").write_text("{}")
-    assert run(BUMP_STUDY, "--out", out) == 0
-    assert (out / "notes.txt").read_text() == "mine"  # reused, not wiped
-    assert (out / "timeseries.csv").read_text().startswith("t,ug_nose,")  # replaced
+    assert run(BUMP_STUDY, "--out", out) == 2
+    assert "is not empty and is not an earlier run" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "mine" and (out / "timeseries.csv").read_text() == "stale\n"
+    assert run(BUMP_STUDY, "--out", out, "--force") == 0
+    assert not (out / "notes.txt").exists() and not (out / "figures" / "old.png").exists()
+    assert (out / "timeseries.csv").read_text().startswith("t,ug_nose,")
     assert read_metrics(out)["study"] == "paper_bump_passive"
     contract_check(out)
+    assert run(BUMP_STUDY, "--out", out) == 0  # an earlier run's folder is replaced without --force
 
 
 def test_random_study_with_two_seeds(tmp_path):
