@@ -20,6 +20,7 @@ vector is always a symbolic input. No file I/O here.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -29,6 +30,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from .errors import DivergenceError, SolverError
 from .plant import N_STATES, PLANT_OUTPUT_NAMES, plant_function, plant_output_function
 
 INTEGRATORS = ("cvodes", "fixed")
@@ -44,10 +46,50 @@ DEFAULT_MAX_STEP = 1.25e-4
 # Few sizes, so that few blocks are ever JIT-compiled.
 BLOCK_SIZES = (10, 8, 5, 4, 2, 1)
 MAX_BLOCK_STEPS = 16  # 2 intervals of 8 steps: ≈ 2.4 s to compile, ≈ 19 ms per 10-s passive run
+# No compiled Function ever unrolls more than MAX_BLOCK_STEPS RK4 steps: compile time grows with
+# the unrolled code (an output interval of 4000 steps, output_dt 0.5 s at the default step, did not
+# finish compiling in 4 min). An interval of more steps is a chunk of ≤ MAX_BLOCK_STEPS steps
+# `mapaccum`-ed inside the interval (rk4_interval), with the same steps in the same order.
+# Largest number of RK4 steps of one fixed-path run (output intervals × steps per interval): 125 ×
+# the paper's 10-s case (8e4 steps), ≈ 5 s JIT-compiled and ≈ 10 min interpreted (jit: false,
+# ≈ 55 µs a step): beyond it a too-small max_step is refused at validation (activegear.study).
+MAX_TOTAL_STEPS = 10_000_000
 # The RK4 block is compiled on the machine that runs it, so -march=native is safe; measured on the
 # 10-s PID case: -O2 39.5 ms, -O3 -march=native 29.5 ms (no -ffast-math: it would change results).
 JIT_FLAGS = ["-O3", "-march=native"]
 CVODES_TOLERANCES = {"reltol": 1e-10, "abstol": 1e-12}
+
+# Divergence: a record is a run failure (DivergenceError) once any column is non-finite or beyond
+# a bound no aircraft on its gears can reach while still being a response rather than an
+# explosion. Strut deflection and tyre compression are bounded by the hardware (strokes and tyre
+# deflections are < 1 m): 10 m is ten times any stroke. Bounce and wheel displacements follow the
+# runway, so their bound is 10 m beyond the largest runway elevation of the record. Pitch and roll
+# beyond π/2 rad put the aircraft on its tail or wing. 1e4 m/s² (≈ 1000 g) on the fuselage, or 1e4
+# rad/s² in pitch or roll, destroys any airframe (taxiing sees < 10 m/s²). The bounds are far from
+# every real result (the paper's cases peak at 0.1 m and 5 m/s²) and reached within a few
+# milliseconds by a diverging loop (G = 1e12 under paper coupling: bounce 10 m at 0.02 s).
+DIVERGENCE_TRAVEL = 10.0  # m
+_GEAR_NAMES = ("nose", "left", "right")
+DIVERGENCE_BOUNDS = {  # column -> (bound, unit, whether it is beyond the largest runway elevation)
+    **{f"{q}_{g}": (DIVERGENCE_TRAVEL, "m", False) for q in ("strut", "tyre_compression") for g in _GEAR_NAMES},
+    **{f"wheel_{g}": (DIVERGENCE_TRAVEL, "m", True) for g in _GEAR_NAMES},
+    "bounce": (DIVERGENCE_TRAVEL, "m", True),
+    "pitch": (np.pi / 2, "rad", False),
+    "roll": (np.pi / 2, "rad", False),
+    "bounce_acc": (1e4, "m/s²", False),
+    "pitch_acc": (1e4, "rad/s²", False),
+    "roll_acc": (1e4, "rad/s²", False),
+}  # every other column (rates, forces, valve, …) must be finite
+# CVODES runs piece by piece; it stops early once a plant state (the first N_STATES of every
+# System here: displacements in m and rad, their rates) is this large — a physical run stays below
+# 1e2 — and the outputs then name the column. Controller states are left out: a PID's integral
+# can legitimately track a huge command through its anti-windup (gains of 1e6).
+STATE_ABORT = 1e6
+# CVODES steps allowed per output interval (at 1 ms; in proportion for longer ones). Real runs take
+# 3–100; a loop that chatters on a switch (a valve limit under gains of 1e6 with paper coupling)
+# takes 5 000–35 000 steps a millisecond — hours for a 10-s record — and fails here with
+# CV_TOO_MUCH_WORK, a SolverError, instead.
+CVODES_STEPS_PER_MS = 10_000
 
 # Lagrange basis at s = 0, 1/3, 2/3, 1 -> monomial coefficients: c = CUBIC_FIT @ w_samples.
 _NODES = np.array([0.0, 1 / 3, 2 / 3, 1.0])
@@ -144,7 +186,8 @@ def cvodes_piece(system: System, output_dt: float, n_intervals: int) -> ca.Funct
     s = (t - control[0]) / output_dt
     w, w_rate = _cubic_eval(control[1:], s, system.n_inputs, output_dt)
     dae = {"x": x, "t": t, "u": control, "p": p, "ode": system.ode(x, w, w_rate, p)}
-    opts = dict(CVODES_TOLERANCES, max_num_steps=100000)
+    steps = min(max(CVODES_STEPS_PER_MS, CVODES_STEPS_PER_MS * output_dt / 1e-3), 1e9)
+    opts = dict(CVODES_TOLERANCES, max_num_steps=int(steps))
     grid = list(output_dt * np.arange(1, n_intervals + 1))
     return ca.integrator(f"cvodes_{system.name}_{n_intervals}", "cvodes", dae, 0.0, grid, opts)
 
@@ -154,13 +197,11 @@ def restart_pieces(n_intervals: int, breakpoints: np.ndarray, output_dt: float) 
     input's slope jumps (it does not restart by itself when a control changes, and fails its error
     test on a random runway's kinks otherwise): at both grid points around every breakpoint.
     Each segment is covered by power-of-two pieces so only ~log2(N) integrators are ever built."""
-    cuts = {0, n_intervals}
-    for tb in np.asarray(breakpoints, dtype=float):
-        k = tb / output_dt
-        for idx in (int(np.floor(k + 1e-9)), int(np.ceil(k - 1e-9))):
-            if 0 < idx < n_intervals:
-                cuts.add(idx)
-    cuts = sorted(cuts)
+    k = np.asarray(breakpoints, dtype=float).ravel() / output_dt
+    k = k[np.isfinite(k) & (k > 0) & (k < n_intervals)]
+    near = np.concatenate([np.floor(k + 1e-9), np.ceil(k - 1e-9)]).astype(np.int64)
+    near = near[(near > 0) & (near < n_intervals)]
+    cuts = [int(c) for c in np.unique(np.concatenate([[0, n_intervals], near]))]
     pieces = []
     for start, end in zip(cuts[:-1], cuts[1:]):
         while start < end:
@@ -207,25 +248,91 @@ def rk4_block(system: System, output_dt: float, n_sub: int, n_block: int, jit: b
             k3 = f(x + 0.5 * h * k2, s + 0.5 * h)
             k4 = f(x + h * k3, s + h)
             x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function(f"rk4_{system.name}_{n_sub}x{n_block}", [x0, coeffs, p], [x, ca.horzcat(*outputs)],
+                       ["x0", "c", "p"], ["xf", "y"], _function_options(system, jit))
+
+
+def _function_options(system: System, jit: bool) -> dict:
+    """Options of a compiled RK4 block or chunk: CSE always, JIT when asked for and a C compiler
+    is present."""
     # Common-subexpression elimination shares the parameter-only terms (Tᵀ Ks T, M⁻¹ …) across the
     # block's stages: 21 729 -> 12 617 instructions for 2 × 8 steps.
     opts = {"cse": True}
     if jit and compiler_available():
         # Temporary C and object files go to the system temp folder, never the working directory.
         opts |= {"jit": True, "compiler": "shell", "jit_temp_suffix": True, "jit_name": f"activegear_rk4_{system.name}",
-                "jit_options": {"flags": JIT_FLAGS, "verbose": False, "directory": tempfile.gettempdir() + os.sep}}
-    return ca.Function(f"rk4_{system.name}_{n_sub}x{n_block}", [x0, coeffs, p], [x, ca.horzcat(*outputs)],
-                       ["x0", "c", "p"], ["xf", "y"], opts)
+                 "jit_options": {"flags": JIT_FLAGS, "verbose": False, "directory": tempfile.gettempdir() + os.sep}}
+    return opts
+
+
+def chunk_split(n_sub: int) -> tuple[int, int, int]:
+    """(m, q, r): an interval of n_sub > MAX_BLOCK_STEPS steps as q chunks of m steps, then r.
+    m is the largest divisor of n_sub within MAX_BLOCK_STEPS when it is at least half of it (one
+    compiled chunk), else MAX_BLOCK_STEPS with a remainder chunk of r < m steps (two)."""
+    divisor = next(m for m in range(min(n_sub, MAX_BLOCK_STEPS), 0, -1) if n_sub % m == 0)
+    m = divisor if 2 * divisor >= MAX_BLOCK_STEPS else MAX_BLOCK_STEPS
+    return m, n_sub // m, n_sub % m
+
+
+@lru_cache(maxsize=None)
+def rk4_chunk(system: System, output_dt: float, n_sub: int, m: int, jit: bool) -> ca.Function:
+    """m classic RK4 steps (m ≤ MAX_BLOCK_STEPS) of an interval of n_sub steps, starting at the
+    given step starts: (x, c[4·n_inputs], s[1 × m] (step starts in s = (t − t_k)/Δt), p) -> x.
+    The step starts are numbers j/n_sub passed in, so every step is the step rk4_block takes."""
+    x0 = ca.SX.sym("x", system.n_states)
+    c = ca.SX.sym("c", 4 * system.n_inputs)
+    starts = ca.SX.sym("s", 1, m)
+    p = ca.SX.sym("p", system.n_parameters)
+    h = 1.0 / n_sub
+
+    def f(state, s):
+        w, w_rate = _cubic_eval(c, s, system.n_inputs, output_dt)
+        return system.ode(state, w, w_rate, p) * output_dt  # d/ds
+
+    x = x0
+    for j in range(m):
+        s = starts[0, j]
+        k1 = f(x, s)
+        k2 = f(x + 0.5 * h * k1, s + 0.5 * h)
+        k3 = f(x + 0.5 * h * k2, s + 0.5 * h)
+        k4 = f(x + h * k3, s + h)
+        x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function(f"rk4_{system.name}_{n_sub}_chunk{m}", [x0, c, starts, p], [x], ["x0", "c", "s", "p"], ["xf"],
+                       _function_options(system, jit))
+
+
+@lru_cache(maxsize=None)
+def rk4_interval(system: System, output_dt: float, n_sub: int, jit: bool) -> ca.Function:
+    """One output interval of n_sub > MAX_BLOCK_STEPS RK4 steps without unrolling them: a compiled
+    chunk of m steps `mapaccum`-ed q times, then a chunk of the r remaining steps (chunk_split).
+    Same signature as rk4_block with n_block = 1: (x0, c[4·n_inputs × 1], p) -> (xf, y at the start)."""
+    m, q, r = chunk_split(n_sub)
+    x0 = ca.MX.sym("x", system.n_states)
+    c = ca.MX.sym("c", 4 * system.n_inputs, 1)
+    p = ca.MX.sym("p", system.n_parameters)
+    h = 1.0 / n_sub
+    steps = np.arange(n_sub) * h  # step j starts at s = j·h, as in rk4_block
+    chunk = rk4_chunk(system, output_dt, n_sub, m, jit).mapaccum(f"rk4_{system.name}_{n_sub}_{m}x{q}", q, [0], [0])
+    x = chunk(x0, ca.repmat(c, 1, q), ca.DM(steps[:q * m].reshape(1, q * m)), ca.repmat(p, 1, q))[:, -1]
+    if r:
+        x = rk4_chunk(system, output_dt, n_sub, r, jit)(x, c, ca.DM(steps[q * m:].reshape(1, r)), p)
+    w0, w0_rate = _cubic_eval(c, 0.0, system.n_inputs, output_dt)
+    y = system.outputs(x0, w0, w0_rate, p)
+    return ca.Function(f"rk4_{system.name}_{n_sub}x1", [x0, c, p], [x, y], ["x0", "c", "p"], ["xf", "y"])
 
 
 @lru_cache(maxsize=None)
 def fixed_integrator(system: System, grid: TimeGrid, max_step: float = DEFAULT_MAX_STEP,
                      jit: bool = True) -> ca.Function:
     """The RK4 block `mapaccum`-ed over the grid:
-    (x0, C[4·n_inputs × N], p) -> (states at the block ends, outputs y at t_0 … t_{N−1})."""
+    (x0, C[4·n_inputs × N], p) -> (states at the block ends, outputs y at t_0 … t_{N−1}).
+    Intervals of more than MAX_BLOCK_STEPS steps are one block each, built by rk4_interval."""
     n_sub = substeps(grid.output_dt, max_step)
-    n_block = block_size(grid.n_intervals, n_sub)
-    block = rk4_block(system, grid.output_dt, n_sub, n_block, jit)
+    if n_sub > MAX_BLOCK_STEPS:
+        n_block, block = 1, rk4_interval(system, grid.output_dt, n_sub, jit)
+    else:
+        n_block = block_size(grid.n_intervals, n_sub)
+        block = rk4_block(system, grid.output_dt, n_sub, n_block, jit)
     n_blocks = grid.n_intervals // n_block
     mapped = block.mapaccum(f"fixed_{system.name}_map", n_blocks, [0], [0])
     # A thin MX wrapper so that p is one column (mapaccum maps every non-accumulated input).
@@ -266,45 +373,146 @@ class SimulationResult:
         return (self.t >= start - tol) & upper
 
 
+_BUILDERS = (fixed_integrator, rk4_block, rk4_chunk, rk4_interval, cvodes_piece, _mapped_outputs)
+
+
+def _builds() -> int:
+    """How many Functions the cached builders have built so far in this process."""
+    return sum(f.cache_info().misses for f in _BUILDERS)
+
+
+def prepare(system: System, grid: TimeGrid, integrator: str = "cvodes", max_step: float = DEFAULT_MAX_STEP,
+            jit: bool = True, breakpoints: np.ndarray | None = None) -> float:
+    """Build (for the fixed path: JIT-compile) every Function `simulate` needs for these settings,
+    ahead of the run, so that the build can be shown as a stage. Returns the seconds it took:
+    0.0 when everything was already built in this process (the builders are cached)."""
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    before, start = _builds(), time.perf_counter()
+    if integrator == "fixed":
+        fixed_integrator(system, grid, max_step, jit)
+    else:
+        for _, length in restart_pieces(grid.n_intervals, np.empty(0) if breakpoints is None else breakpoints,
+                                        grid.output_dt):
+            cvodes_piece(system, grid.output_dt, length)
+        _mapped_outputs(system, grid.n_intervals + 1)
+    return time.perf_counter() - start if _builds() != before else 0.0
+
+
 def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, integrator: str = "cvodes",
              x0: np.ndarray | None = None, max_step: float = DEFAULT_MAX_STEP, jit: bool = True,
              breakpoints: np.ndarray | None = None) -> SimulationResult:
     """Integrate `system` over `grid` with exogenous inputs `signal(t) -> (len(t), n_inputs)`.
     `breakpoints` (s): where the inputs' slope jumps; CVODES restarts there (the fixed path needs none).
     Starts at rest (x0 = 0: static equilibrium) unless x0 is given. `wall_s` in the result covers
-    input fitting, integration and outputs (not the one-off build or JIT compilation)."""
+    input fitting, integration and outputs; `build_s` the building and JIT compilation of Functions
+    on this call (0 when they were built before: see `prepare`).
+    Raises DivergenceError when the record becomes non-finite or leaves DIVERGENCE_BOUNDS, and
+    SolverError when CVODES (or a Function evaluation) fails."""
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
     x0 = np.zeros(system.n_states) if x0 is None else np.asarray(x0, float)
     p = np.asarray(parameters, dtype=float)
-    integrate = None if integrator == "cvodes" else fixed_integrator(system, grid, max_step, jit)
+    breakpoints = np.empty(0) if breakpoints is None else breakpoints
+    build_s = prepare(system, grid, integrator, max_step, jit, breakpoints)
     start = time.perf_counter()
     coeffs = input_cubics(grid, signal)
     w, w_rate = grid_inputs(coeffs, system.n_inputs, grid.output_dt)
+    if not np.all(np.isfinite(x0)):
+        raise DivergenceError("the initial state is not finite", 0.0)
+    if not np.all(np.isfinite(coeffs)):
+        bad = int(np.argmax(~np.all(np.isfinite(coeffs), axis=0)))
+        raise DivergenceError(f"the runway input is not finite at t = {bad * grid.output_dt:.6g} s", bad * grid.output_dt)
     if integrator == "cvodes":
-        pieces = restart_pieces(grid.n_intervals, np.empty(0) if breakpoints is None else breakpoints,
-                                grid.output_dt)
+        pieces = restart_pieces(grid.n_intervals, breakpoints, grid.output_dt)
         states = np.empty((system.n_states, grid.n_intervals + 1))
         states[:, 0] = x0
         local_start = np.arange(grid.n_intervals) * grid.output_dt
         for first, length in pieces:
             controls = np.vstack([local_start[:length][None, :], coeffs[:, first:first + length]])
-            (xf,) = call_buffered(cvodes_piece(system, grid.output_dt, length), states[:, first], p, controls,
-                                  names=("x0", "p", "u"), outputs=("xf",))
+            try:
+                (xf,) = call_buffered(cvodes_piece(system, grid.output_dt, length), states[:, first], p, controls,
+                                      names=("x0", "p", "u"), outputs=("xf",))
+            except RuntimeError as exc:
+                _check_record(system, grid, states[:, :first + 1], w, w_rate, p)  # diverging before it failed?
+                message = solver_message(exc)
+                if "TOO_MUCH_WORK" in message:
+                    message += (f" (more than {CVODES_STEPS_PER_MS} steps a millisecond: the right-hand side switches "
+                                f"faster than CVODES can follow, e.g. a high-gain loop chattering on its valve limit; "
+                                f"the fixed path takes fixed steps)")
+                raise SolverError(f"CVODES failed between t = {first * grid.output_dt:.6g} s and "
+                                  f"{(first + length) * grid.output_dt:.6g} s: {message}") from None
             states[:, first + 1:first + length + 1] = xf
+            plant = xf[:min(system.n_states, N_STATES)]
+            if not np.all(np.isfinite(xf)) or np.max(np.abs(plant)) > STATE_ABORT:
+                _check_record(system, grid, states[:, :first + length + 1], w, w_rate, p)
+                bad = np.flatnonzero(~(np.abs(plant) <= STATE_ABORT).all(axis=0) | ~np.isfinite(xf).all(axis=0))[0]
+                t_bad = (first + 1 + bad) * grid.output_dt
+                raise DivergenceError(f"the run diverged at t = {t_bad:.6g} s: a state exceeded {STATE_ABORT:g}", t_bad)
         (y,) = call_buffered(_mapped_outputs(system, grid.n_intervals + 1), states, w, w_rate, p)
         info = {"integrator": "cvodes", **CVODES_TOLERANCES, "restarts": len(pieces)}
     else:
-        block_ends, y_starts = call_buffered(integrate, x0, coeffs, p)
+        try:
+            block_ends, y_starts = call_buffered(fixed_integrator(system, grid, max_step, jit), x0, coeffs, p)
+        except RuntimeError as exc:
+            raise SolverError(f"the fixed-path RK4 evaluation failed: {solver_message(exc)}") from None
         y_end = np.array(system.outputs(block_ends[:, -1], w[:, -1], w_rate[:, -1], p)).ravel()
         y = np.column_stack([y_starts, y_end])
         n_sub = substeps(grid.output_dt, max_step)
         info = {"integrator": "fixed", "method": "rk4", "step_s": grid.output_dt / n_sub,
                 "jit": bool(jit and compiler_available())}
+    check_divergence(grid.times, dict(zip(system.output_names, y)), np.max(np.abs(w[:3])) if w.size else 0.0)
     columns = {name: w[i] for i, name in enumerate(system.input_names)}
     columns.update({name: y[i] for i, name in enumerate(system.output_names)})
     info["wall_s"] = time.perf_counter() - start
+    info["build_s"] = build_s
     return SimulationResult(grid.times, columns, info)
+
+
+def solver_message(exc: Exception) -> str:
+    """CasADi's message of a failed evaluation as one line, without its source-file prefixes
+    (e.g. 'CVode returned "CV_ERR_FAILURE". Consult CVODES documentation.')."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    last = lines[-1] if lines else type(exc).__name__
+    return re.sub(r"^(?:\S*[/\\]\S*:\d+:\s*)+", "", last)[:300]
+
+
+def _check_record(system: System, grid: TimeGrid, states: np.ndarray, w: np.ndarray, w_rate: np.ndarray,
+                  p: np.ndarray) -> None:
+    """check_divergence on the outputs of the first states.shape[1] samples (CVODES stopped early)."""
+    n = states.shape[1]
+    with np.errstate(all="ignore"):
+        y = np.array(_mapped_outputs(system, n)(states, w[:, :n], w_rate[:, :n], p))
+    check_divergence(grid.times[:n], dict(zip(system.output_names, y)), np.max(np.abs(w[:3])) if w.size else 0.0)
+
+
+def check_divergence(t: np.ndarray, columns: dict, runway_peak: float = 0.0) -> None:
+    """Raise DivergenceError at the first sample at which any column is non-finite or beyond its
+    DIVERGENCE_BOUNDS entry (displacements that follow the runway: beyond it by the bound). Of the
+    columns that fail at that sample, the message names the one furthest beyond its bound."""
+    failing = []  # (first index, -excess, name, value, bound, unit, relative)
+    for name, values in columns.items():
+        values = np.asarray(values, dtype=float)
+        bound, unit, relative = DIVERGENCE_BOUNDS.get(name, (np.inf, "", False))
+        limit = bound + (runway_peak if relative else 0.0)
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(values) | (np.abs(values) > limit)
+        if bad.any():
+            k = int(np.argmax(bad))
+            excess = abs(values[k]) / limit if np.isfinite(values[k]) else np.inf
+            failing.append((k, -excess, name, values[k], bound, unit, relative))
+    if not failing:
+        return
+    k, _, name, value, bound, unit, relative = min(failing, key=lambda f: f[:2])
+    if not np.isfinite(value):
+        what = f"{name} became {value} (non-finite)"
+    elif relative:
+        what = (f"{name} reached {value:.3g} {unit}, more than {bound:g} {unit} beyond the largest runway "
+                f"elevation ({runway_peak:.3g} m)")
+    else:
+        what = f"{name} reached {value:.3g} {unit}, beyond ±{bound:.3g} {unit}"
+    raise DivergenceError(f"the run diverged at t = {t[k]:.6g} s: {what} (no aircraft on its gears gets there)",
+                          float(t[k]))
 
 
 def call_buffered(f: ca.Function, *args, names=None, outputs=None) -> list[np.ndarray]:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from models.simulation import compiler_available, prepare as build_functions, substeps
+
 from .. import report
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, build_gear
@@ -20,19 +22,43 @@ def prepare(data: dict, parameters, checker) -> dict:
     return {"gear": gear} if gear is not None else {}
 
 
+def build_stage(scenario, gear, progress, integrator: str | None = None, runway=None) -> float:
+    """Build (JIT-compile, on the fixed path) what simulating `gear` on the scenario needs, ahead
+    of the run, and show it as a stage with its time; nothing is shown when it was built before.
+    Returns the seconds spent. (The compile is otherwise silent inside the first simulate().)"""
+    sim = scenario.simulation
+    integrator = integrator or sim["integrator"]
+    runway = runway or scenario.runway
+    seconds = build_functions(gear.system, scenario.grid, integrator, sim["max_step"], sim["jit"],
+                              runway.breakpoints())
+    if seconds > 0:
+        if integrator == "fixed":
+            n_sub = substeps(scenario.grid.output_dt, sim["max_step"])
+            what = "compiled" if sim["jit"] and compiler_available() else "built (not compiled: jit off or no C compiler)"
+            progress.stage(f"{what} the fixed-path RK4 block ({gear.system.name}, {n_sub} steps of "
+                           f"{1e3 * scenario.grid.output_dt / n_sub:.4g} ms per output interval) in {seconds:.1f} s")
+        else:
+            progress.stage(f"built the CVODES integrators ({gear.system.name}) in {seconds:.1f} s")
+    return seconds
+
+
 def run(study: Study, out: Path, progress) -> int:
     scenario, gear = study.scenario(), study.built["gear"]
+    build_s = build_stage(scenario, gear, progress)
     result = run_case(scenario, gear)
+    total = f" (total {build_s + result.solver['wall_s']:.2f} s with the build)" if build_s > 0 else ""
     progress.stage(f"simulated {study.grid.duration:g} s with {result.solver['integrator']} "
-                   f"in {result.solver['wall_s']:.3f} s")
+                   f"in {result.solver['wall_s']:.3f} s{total}")
     metrics = case_metrics(scenario, result, study.parameters, study.name, study.data["kind"], gear)
     column = "passive" if study.data["gear"]["type"] == "passive" else "active"
     reproduction = None if study.data["aircraft"]["overrides"] else paper_reproduction(scenario, metrics, result, column)
     if reproduction:
         metrics["reproduction"] = reproduction
     if scenario.variability["seeds"]:
+        build_stage(scenario, gear, progress, scenario.variability["integrator"])
         metrics["variability"] = seed_spread(scenario, gear, progress)
-        if reproduction and reproduction["table"].startswith("Table 6"):
+        # σ-scaling holds for a linear loop only: the passive gear, not a saturating servo
+        if reproduction and reproduction["kind"] == "table6" and study.data["gear"]["type"] == "passive":
             reproduction["sigma_equivalent_m"] = sigma_equivalence(reproduction, metrics["variability"],
                                                                    reproduction["sigma_m"])
     write_timeseries(out / "timeseries.csv", result)

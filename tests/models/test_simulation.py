@@ -153,3 +153,138 @@ def test_random_rms_converged_at_the_chosen_spacing(fokker, grid, seed):
     assert abs(b1 / b0 - 1) < 0.005
     assert abs(s1 / s0 - 1) < 0.015
     assert abs(a1 / a0 - 1) < 0.03
+
+
+# ----------------------------------------------------------------------------------------------
+# Bounded compiled blocks, build time, divergence and solver failures (issue 8, items 14, 18, 19)
+
+from models.actuator import ActuatorSettings  # noqa: E402
+from models.controllers import PidGains, pid_parameter_vector, system_for  # noqa: E402
+from models.errors import DivergenceError, RunFailure, SolverError  # noqa: E402
+from models.parameters import SYMBOL_NAMES  # noqa: E402
+from models.runway import PaperBumps, PhysicalBumps, PlacedBump  # noqa: E402
+from models.simulation import (MAX_BLOCK_STEPS, check_divergence, chunk_split, fixed_integrator, prepare,  # noqa: E402
+                               rk4_block, rk4_chunk, rk4_interval)
+
+
+@pytest.mark.parametrize("n_sub", [17, 37, 160, 4000, 4001])
+def test_chunks_never_exceed_the_block_limit_and_cover_the_interval(n_sub):
+    m, q, r = chunk_split(n_sub)
+    assert m <= MAX_BLOCK_STEPS and r < m and q * m + r == n_sub
+
+
+@pytest.mark.parametrize("n_sub", [37, 48])  # with and without a remainder chunk
+def test_chunked_interval_takes_exactly_the_unrolled_steps(fokker, n_sub):
+    """An interval of more than MAX_BLOCK_STEPS steps is built from chunks, not unrolled; its RK4
+    result is the unrolled block's to the last bit (the same steps, in the same order)."""
+    system, dt = passive_system(), 0.005
+    grid = TimeGrid(0.5, dt)
+    coeffs = input_cubics(grid, PaperBumps().elevation)
+    chunked, unrolled = rk4_interval(system, dt, n_sub, False), rk4_block(system, dt, n_sub, 1, False)
+    x_a = x_b = np.zeros(system.n_states)
+    for k in range(grid.n_intervals):
+        x_a, y_a = (np.array(v) for v in chunked(x_a, coeffs[:, k], fokker.vector()))
+        x_b, y_b = (np.array(v) for v in unrolled(x_b, coeffs[:, k], fokker.vector()))
+        np.testing.assert_array_equal(x_a, x_b)
+        np.testing.assert_array_equal(y_a, y_b)
+    assert np.max(np.abs(x_a)) > 1e-4  # the bump moved the aircraft: the comparison is not of zeros
+
+
+def test_long_output_interval_compiles_a_bounded_block(fokker):
+    """output_dt 0.5 s at the default step is 4000 RK4 steps an interval: the compiled code is one
+    chunk of ≤ MAX_BLOCK_STEPS steps (as large as the default 2 × 8 block), and the result agrees
+    with CVODES."""
+    system, grid = passive_system(), TimeGrid(2.0, 0.5)
+    fixed_integrator(system, grid, DEFAULT_MAX_STEP, False)
+    m, _, _ = chunk_split(4000)
+    chunk = rk4_chunk(system, 0.5, 4000, m, False)
+    default_block = rk4_block(system, 0.001, 8, 2, False)
+    assert chunk.n_instructions() <= 1.1 * default_block.n_instructions()
+    runway = PhysicalBumps((PlacedBump(10.0, 20.0, 0.02),))
+    fast = simulate(system, runway.elevation, fokker.vector(), grid, "fixed", jit=False)
+    ref = simulate(system, runway.elevation, fokker.vector(), grid, "cvodes", breakpoints=runway.breakpoints())
+    assert fast.solver["step_s"] == pytest.approx(DEFAULT_MAX_STEP)
+    column, errors = worst_column_error(fast, ref)
+    assert errors[column] < 1e-4, (column, errors[column])
+
+
+def test_build_time_is_recorded_once_per_setting(fokker):
+    """`build_s`: the time spent building Functions on this call, 0 once they are cached;
+    `prepare` builds ahead and returns the same."""
+    system, grid = passive_system(), TimeGrid(0.037, 0.001)  # a grid no other test uses
+    assert prepare(system, grid, "fixed", DEFAULT_MAX_STEP, False) > 0
+    assert prepare(system, grid, "fixed", DEFAULT_MAX_STEP, False) == 0.0
+    first = simulate(system, PaperBumps().elevation, fokker.vector(), TimeGrid(0.039, 0.001), "fixed", jit=False)
+    again = simulate(system, PaperBumps().elevation, fokker.vector(), TimeGrid(0.039, 0.001), "fixed", jit=False)
+    assert first.solver["build_s"] > 0 and again.solver["build_s"] == 0.0
+    assert again.solver["wall_s"] >= 0
+
+
+def paper_coupling_run(fokker, integrator, servo_gain=1e12, duration=0.1):
+    """The audit's diverging case: G = 1e12 per gear under the paper's coupling (a force on the
+    aircraft without its reaction) on a 20-mm bump."""
+    act = ActuatorSettings(servo_gain=(servo_gain,) * 3, coupling="paper")
+    runway = PhysicalBumps((PlacedBump(1.0, 5.0, 0.02),), GearTrack(55.5, WHEELBASE))
+    signal = lambda t: np.hstack([runway.elevation(t), np.zeros((np.size(t), 3))])  # noqa: E731
+    return simulate(system_for(act), signal, pid_parameter_vector(fokker, PidGains.preset("zn_paper"), act),
+                    TimeGrid(duration, 0.001), integrator, jit=False, breakpoints=runway.breakpoints())
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "fixed"])
+def test_an_exploding_loop_is_a_divergence_with_its_time_and_column(fokker, integrator):
+    with pytest.raises(DivergenceError) as info:
+        paper_coupling_run(fokker, integrator)
+    error = info.value
+    assert isinstance(error, RunFailure) and 0.0 < error.time_s < 0.05
+    message = str(error)
+    assert "\n" not in message and f"t = {error.time_s:.6g} s" in message
+    assert any(f"{c} reached" in message for c in ("bounce_acc", "bounce", "strut_nose", "pitch_acc")), message
+
+
+def test_the_same_loop_at_a_physical_gain_is_not_a_divergence(fokker):
+    result = paper_coupling_run(fokker, "cvodes", servo_gain=1e4)
+    assert np.max(np.abs(result["bounce"])) < 0.1
+
+
+def test_an_unstable_rk4_step_gives_a_divergence_not_a_finished_record(fokker):
+    """A 1-g nose wheel on its tyre is a 4e4 1/s pole: RK4 at 0.125 ms (|hλ| = 5) blows up to
+    overflow; the record is refused, never returned with inf/nan in it."""
+    p = fokker.vector()
+    p[SYMBOL_NAMES.index("m1")] = 1e-3
+    with pytest.raises(DivergenceError) as info:
+        simulate(passive_system(), PaperBumps().elevation, p, TimeGrid(0.5, 0.001), "fixed", jit=False)
+    assert 0.2 <= info.value.time_s < 0.25  # within a few RK4 steps of the nose bump's start (0.2 s)
+    assert "(no aircraft on its gears gets there)" in str(info.value)
+
+
+def test_divergence_bounds_follow_the_runway():
+    t = np.arange(3) * 0.1
+    check_divergence(t, {"bounce": np.array([0.0, 9.0, 12.0])}, runway_peak=5.0)  # within 10 m of the runway
+    with pytest.raises(DivergenceError, match=r"t = 0.2 s: bounce reached 16 m, more than 10 m beyond"):
+        check_divergence(t, {"bounce": np.array([0.0, 9.0, 16.0])}, runway_peak=5.0)
+    with pytest.raises(DivergenceError, match=r"t = 0.1 s: valve_nose became nan \(non-finite\)"):
+        check_divergence(t, {"strut_nose": np.array([0.0, 0.0, 11.0]), "valve_nose": np.array([0.0, np.nan, 0.0])})
+
+
+def test_cvodes_failure_is_a_solver_error_with_casadis_message(fokker):
+    runway = class_e(5.0, "same")
+    with pytest.raises(SolverError) as info:
+        simulate(passive_system(), runway.elevation, fokker.vector(), TimeGrid(0.1, 0.001), "cvodes")
+    message = str(info.value)
+    assert message.startswith("CVODES failed between t = ") and "CVode returned" in message
+    assert "\n" not in message and ".cpp" not in message
+
+
+def test_a_chattering_loop_stops_cvodes_with_a_solver_error_not_a_hang(fokker):
+    """Gains 1e6 with valve sign −1 under paper coupling: the valve chatters on its limit and CVODES
+    took 30 000 steps a millisecond (hours for a 10-s record). It now stops at the step budget with
+    one line; the integral state's 1e6 (its anti-windup tracking the huge command) is not taken for
+    a divergence."""
+    act = ActuatorSettings(servo_gain=(1e4, 2e4, 2e4), valve_sign=-1, coupling="paper")
+    gains = PidGains((1e6,) * 3, (1e6,) * 3, (1e6,) * 3)
+    runway = PhysicalBumps((PlacedBump(1.0, 5.0, 0.05),), GearTrack(55.5, WHEELBASE))
+    signal = lambda t: np.hstack([runway.elevation(t), np.zeros((np.size(t), 3))])  # noqa: E731
+    with pytest.raises(SolverError) as info:
+        simulate(system_for(act), signal, pid_parameter_vector(fokker, gains, act), TimeGrid(0.1, 0.001), "cvodes",
+                 breakpoints=runway.breakpoints())
+    assert "CV_TOO_MUCH_WORK" in str(info.value) and "\n" not in str(info.value)
