@@ -66,20 +66,41 @@ def write_study(path: Path, data: dict) -> None:
     path.write_text(yaml.safe_dump(_jsonable(data), sort_keys=False, default_flow_style=None))
 
 
+PROFILE_MAX_BYTES = 64 * 1024 * 1024
+"""Largest profile CSV read (64 MiB, ≈ 2 million rows: a 6-km runway at 3 mm; read as Python rows,
+it takes ≈ 10 × its size in memory)."""
+PROFILE_MAX_ELEVATION = 10.0
+"""Largest |elevation_m| (m). A profile is the runway's unevenness about its datum (the aircraft
+starts in equilibrium on it): 10 m is beyond any runway's; surveyed absolute heights must have the
+datum subtracted first."""
+PROFILE_MAX_DISTANCE = 1e6
+"""Largest |distance_m| (m): 1000 km, beyond any runway (the longest is 5.5 km)."""
+PROFILE_MIN_SPACING = 1e-6
+"""Smallest step between successive distance_m (m): 1 µm, finer than any survey; closer points
+only make the interpolant's slope (and the tyre forces) overflow."""
+
+
 def read_profile_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Distance (m) and elevation (m) from a CSV with the header `distance_m, elevation_m`."""
+    """Distance (m) and elevation (m) from a CSV with the header `distance_m, elevation_m`, within
+    the bounds above (PROFILE_*)."""
     if not path.is_file():
         raise ProfileFileError(f"profile file not found: {path}")
     try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ProfileFileError(f"cannot read profile file {path} ({exc.strerror or exc})") from None
+    if size > PROFILE_MAX_BYTES:
+        raise ProfileFileError(f"{path}: {size / 2**20:.1f} MiB; the limit is {PROFILE_MAX_BYTES / 2**20:g} MiB")
+    try:
         with open(path, newline="", encoding="utf-8") as f:
             rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise ProfileFileError(f"cannot read profile file {path} ({exc})") from None
     if not rows:
         raise ProfileFileError(f"{path}: empty file (expected the header distance_m, elevation_m)")
     header = [c.strip() for c in rows[0]]
     if header[:2] != ["distance_m", "elevation_m"]:
-        raise ProfileFileError(f"{path}: header must be 'distance_m, elevation_m', got {', '.join(header)!r}")
+        raise ProfileFileError(f"{path}: header must be 'distance_m, elevation_m', got {', '.join(header)[:80]!r}")
     values = []
     for line, row in enumerate(rows[1:], start=2):
         try:
@@ -87,12 +108,24 @@ def read_profile_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
                 raise ValueError
             values.append((float(row[0]), float(row[1])))
         except ValueError:
-            raise ProfileFileError(f"{path}: line {line}: expected two numbers, got {','.join(row)!r}") from None
+            raise ProfileFileError(f"{path}: line {line}: expected two numbers, got {','.join(row)[:80]!r}") from None
     if len(values) < 2:
         raise ProfileFileError(f"{path}: needs at least 2 data rows, got {len(values)}")
     data = np.array(values)
-    if not np.all(np.isfinite(data)):
-        raise ProfileFileError(f"{path}: non-finite values")
-    if np.any(np.diff(data[:, 0]) <= 0):
-        raise ProfileFileError(f"{path}: distance_m must be strictly increasing")
+    for column, name, bound, unit in ((0, "distance_m", PROFILE_MAX_DISTANCE, "m"),
+                                      (1, "elevation_m", PROFILE_MAX_ELEVATION, "m")):
+        bad = np.flatnonzero(~(np.abs(data[:, column]) <= bound))
+        if bad.size:
+            value = data[bad[0], column]
+            what = "must be finite" if not np.isfinite(value) else f"must lie within ±{bound:g} {unit}"
+            raise ProfileFileError(f"{path}: line {bad[0] + 2}: {name} {what}, got {value:g}")
+    steps = np.diff(data[:, 0])
+    if np.any(steps <= 0):
+        i = int(np.flatnonzero(steps <= 0)[0])
+        raise ProfileFileError(f"{path}: line {i + 3}: distance_m must be strictly increasing "
+                               f"({data[i + 1, 0]:g} m follows {data[i, 0]:g} m)")
+    if np.any(steps < PROFILE_MIN_SPACING):
+        i = int(np.flatnonzero(steps < PROFILE_MIN_SPACING)[0])
+        raise ProfileFileError(f"{path}: line {i + 3}: distance_m is {steps[i]:.3g} m after the previous row; "
+                               f"the smallest step is {PROFILE_MIN_SPACING:g} m")
     return data[:, 0], data[:, 1]

@@ -4,14 +4,17 @@ checks everything `run` would use, including data files. Nothing is written here
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from models.metrics import PAPER_WINDOWS
 from models.parameters import ParameterError, load_parameters, PRESETS
 from models.runway import GEARS, GearTrack, PaperBumps, PhysicalBumps, PlacedBump, RunwayError, TimedBump, TRACK_GEARS
-from models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, TimeGrid
+from models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, MAX_TOTAL_STEPS, TimeGrid, substeps
 
 from . import __version__
 from .formats import ProfileFileError, read_profile_csv
@@ -19,6 +22,38 @@ from .schema import (Checker, Choice, Flag, Free, Integer, ListOf, MapOf, Number
                      Text, apply_set, parse_set, read_yaml)
 
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+MAX_NAME_LENGTH = 100  # a name is a folder name (runs/<name>); file systems allow 255 bytes
+
+# Size limits, checked at validation before anything is allocated, so that no study can exhaust
+# the memory of the machine it runs on (measured on 24 GiB with 2 cores; each limit keeps one run
+# within a few GB and a few minutes):
+# - output samples of one record: every sample costs at most BYTES_PER_SAMPLE while the record is
+#   built (the widest system, the PID loop: 39 columns, 21 states, 24 cubic coefficients and 6
+#   input rates, 8 bytes each), so 2.5e6 samples (2500 s at the default 1 ms) are 1.8 GB of record;
+#   metrics, CSV and figures then hold a few copies of single columns.
+BYTES_PER_SAMPLE = 8 * 90
+MAX_SAMPLES = 2_500_000
+# - records held at once (compare keeps every case of every scenario for its report): the same
+#   budget, MAX_SAMPLES samples in all.
+# - random runway: profile points generated, V·(duration + margin)/spacing per track, each a few
+#   float arrays (draws, AR(1) values, knot distances, crossing times): 1e7 points ≈ 0.5 GB.
+MAX_RUNWAY_POINTS = 10_000_000
+# - ISO 8608: harmonics (2e4 over the default band are bins of 1.4e-4 cycle/m: a 7-km wavelength,
+#   longer than any runway; 10 × the default), and the harmonic sum's work, harmonics × input
+#   samples read (three per output interval, per track read): 1e11 multiply-adds is ≈ 30 s of
+#   BLAS, its intermediate arrays (√samples × harmonics) below 2 GB.
+MAX_HARMONICS = 20_000
+MAX_HARMONIC_EVALUATIONS = 1e11
+# - bumps: each bump is evaluated at every input sample of every gear it meets.
+MAX_BUMP_EVALUATIONS = 1e9
+# - fixed path: MAX_TOTAL_STEPS RK4 steps in one run (models.simulation), and a step that resolves
+#   the fastest pole: classic RK4 is stable for |hλ| up to 2.785 on the negative real axis and
+#   2.83 on the imaginary one; RK4_STABLE keeps a margin below both.
+RK4_STABLE = 2.5
+# Ground speed: 150 m/s (290 kt) is above any aircraft's take-off or landing ground speed.
+MAX_SPEED = 150.0
+# A window needs two samples for a peak-to-peak and a settling time.
+MIN_WINDOW_SAMPLES = 2
 RANDOM_MAPPINGS = ("same", "delayed", "independent")
 SHAPING_CLASSES = ("A", "B", "C", "D", "E")
 ISO_CLASSES = ("A", "B", "C", "D", "E", "F", "G", "H")
@@ -29,7 +64,7 @@ PAPER_BUMP_LIST = [{"gear": b.gear, "height": b.height, "start": b.start, "durat
 
 
 def _speed(default):
-    return Number(default, gt=0, unit="m/s", doc="ground speed")
+    return Number(default, gt=0, le=MAX_SPEED, unit="m/s", doc="ground speed")
 
 
 RUNWAY = Section(
@@ -50,8 +85,8 @@ RUNWAY = Section(
         },
         "random": {
             "speed": _speed(5.0),
-            "class": Choice("E", options=SHAPING_CLASSES),
-            "sigma": Number(None, gt=0, unit="m", doc="standard deviation; overrides class"),
+            "class": Choice(None, options=SHAPING_CLASSES, doc="Table 5 class; default E when sigma is not given"),
+            "sigma": Number(None, gt=0, unit="m", doc="standard deviation, instead of class"),
             "alpha": Number(0.127, gt=0, unit="rad/m"),
             "seed": Integer(1, ge=0),
             "mapping": Choice("delayed", options=RANDOM_MAPPINGS),
@@ -74,6 +109,9 @@ RUNWAY = Section(
     },
 )
 
+SETTLING_DEFAULTS = {"signal": "bounce_acc", "band": 0.02}
+VARIABILITY_INTEGRATOR = "fixed"
+
 COMMON_FIELDS = {
     "name": Text(None),
     "kind": Text(),
@@ -89,13 +127,16 @@ COMMON_FIELDS = {
         "require_contact": Flag(False, doc="exit 1 (after writing everything) if any tyre lifts off"),
     }),
     "windows": MapOf({}, item=Pair()),
+    # settling and variability.integrator act only with windows and seeds: their defaults are filled
+    # in then (SETTLING_DEFAULTS, VARIABILITY_INTEGRATOR), and giving them otherwise is an error.
     "settling": Section(fields={
-        "signal": Choice("bounce_acc", options=("bounce_acc", "bounce", "pitch_acc", "roll_acc")),
-        "band": Number(0.02, gt=0, le=1, doc="fraction of the window's peak-to-peak"),
+        "signal": Choice(None, options=("bounce_acc", "bounce", "pitch_acc", "roll_acc"),
+                         doc="default bounce_acc; needs windows"),
+        "band": Number(None, gt=0, le=1, doc="fraction of the window's peak-to-peak; default 0.02; needs windows"),
     }),
     "variability": Section(fields={
         "seeds": Integer(0, ge=0, doc="random runways: extra seeds to rerun for the spread of the RMS"),
-        "integrator": Choice("fixed", options=INTEGRATORS),
+        "integrator": Choice(None, options=INTEGRATORS, doc="default fixed; needs seeds"),
         "mappings": ListOf([], item=Choice(options=RANDOM_MAPPINGS),
                            doc="also rerun the seeds with these gear mappings, for comparison"),
     }),
@@ -150,26 +191,178 @@ def load_study(path, set_args: list[str] | None = None) -> Study:
     data = schema.check(checker, "", raw)
     schema_ok = not checker.errors
     data["name"] = data["name"] or path.stem
-    if not SAFE_NAME.fullmatch(str(data["name"])):
-        checker.error("name", f"must be a plain folder name (letters, digits, '_', '-', '.'; "
-                              f"the default output is runs/<name>), got {data['name']!r}")
+    check_name(str(data["name"]), checker)
 
     # The checks below run on every section that passed the schema, so that one pass reports all
     # the errors of a file; the kind's cross-field checks need the whole study resolved.
+    own_runways = schema_ok and kind.own_runways(data)
     parameters = None if checker.failed("aircraft") else build_parameters(data["aircraft"], checker)
     grid = None if checker.failed("simulation") else check_simulation(data["simulation"], checker)
     runway = None
-    if parameters is not None and grid is not None and not checker.failed("runway") and not kind.own_runways(data):
+    if parameters is not None and grid is not None and not checker.failed("runway") and not own_runways:
         runway = build_runway(data["runway"], parameters, grid.duration, path.parent, checker)
         if not checker.failed("windows"):
             check_windows(data, grid, checker)
-    if schema_ok:
+    if schema_ok and not own_runways:  # with its own scenarios a study checks each scenario's
         check_variability(data["variability"], data["runway"], checker)
     built = kind.prepare(data, parameters, checker) if schema_ok and parameters is not None else {}
+    if schema_ok:
+        check_after_prepare(data, built, grid, runway, parameters, own_runways, checker)
     checker.raise_if_any()
     data.pop("activegear_version", None)  # re-added last, as the version that resolved the study
     data["activegear_version"] = __version__
     return Study(path=path, data=data, kind=kind, parameters=parameters, runway=runway, grid=grid, built=built)
+
+
+def check_name(name: str, checker: Checker, key: str = "name") -> None:
+    """A study name is the default output folder runs/<name>: a plain, short folder name."""
+    if len(name) > MAX_NAME_LENGTH:
+        checker.error(key, f"must be at most {MAX_NAME_LENGTH} characters (it names the output folder "
+                           f"runs/<name>), got {len(name)}")
+    elif not SAFE_NAME.fullmatch(name):
+        checker.error(key, f"must be a plain folder name (letters, digits, '_', '-', '.'; "
+                           f"the default output is runs/<name>), got {name!r}")
+
+
+def _error_once(checker: Checker, key: str, message: str) -> None:
+    """An error that two passes can find (the loader and a kind's own scenario checks): once."""
+    if key not in checker.failed_keys:
+        checker.error(key, message)
+
+
+def check_after_prepare(data: dict, built: dict, grid, runway, parameters, own_runways: bool,
+                        checker: Checker) -> None:
+    """Cross-section checks that need the kind's scenarios and cases: settling needs windows,
+    variability.integrator needs seeds, the cost of each runway's input, the fixed path's steps and
+    their stability on every aircraft, and the memory of the records a compare study holds."""
+    scenarios = []  # (key prefix, runway section, grid, simulation, variability)
+    if grid is not None and not own_runways:
+        scenarios.append(("", data["runway"], grid, data["simulation"], data["variability"]))
+    names = [entry.get("name") for entry in data.get("scenarios") or []] if own_runways else []
+    for scenario in built.get("scenarios", []) if own_runways else []:
+        prefix = f"scenarios[{names.index(scenario.name)}]." if scenario.name in names else ""
+        scenarios.append((prefix, scenario.runway_data, scenario.grid, scenario.simulation, scenario.variability))
+
+    has_windows = bool(data["windows"]) or any(s.windows for s in built.get("scenarios", []))
+    given = [k for k, v in data["settling"].items() if v is not None]
+    if has_windows:
+        data["settling"].update({k: v for k, v in SETTLING_DEFAULTS.items() if data["settling"][k] is None})
+    elif given:
+        checker.error(f"settling.{given[0]}", "has no effect: the study has no windows (the settling time is "
+                                              "measured per window; add windows: {name: [start, end]})")
+    if own_runways and data["variability"]["integrator"] is not None \
+            and not any(v["seeds"] for _, _, _, _, v in scenarios):
+        checker.error("variability.integrator", "has no effect: no scenario has variability.seeds > 0")
+
+    aircraft = [("aircraft", parameters)] + [(f"cases[{i}].aircraft", case[1]) for i, case in
+                                             enumerate(built.get("cases", []))]
+    gears = [("gear", data["gear"])] if "gear" in data else \
+        [(f"cases[{i}].gear", case["gear"]) for i, case in enumerate(data.get("cases", []))]
+    held = 0
+    for prefix, section, scenario_grid, simulation, variability in scenarios:
+        if section is None or scenario_grid is None or checker.failed(f"{prefix}runway"):
+            continue
+        check_input_cost(section, scenario_grid, checker, f"{prefix}runway")
+        if uses_fixed_path(data, simulation, variability):
+            check_fixed_path(simulation, scenario_grid, aircraft, gears, checker, f"{prefix}simulation")
+        held += (scenario_grid.n_intervals + 1) * max(1, len(built.get("cases", [])))
+    if "cases" in built and held > MAX_SAMPLES:
+        where = "cases" if len(built["cases"]) > 1 else "scenarios"
+        checker.error(where, f"{len(built['cases'])} case(s) on {len(scenarios)} scenario(s) hold {held:.3g} output "
+                               f"samples at once ({held * BYTES_PER_SAMPLE / 1e9:.3g} GB); the limit is "
+                               f"{MAX_SAMPLES:.3g} samples ({MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.2g} GB)")
+
+
+def uses_fixed_path(data: dict, simulation: dict, variability: dict) -> bool:
+    """Whether a run of this study uses the fixed RK4 path on this scenario: as its integrator, for
+    its seeds, or for what its kind runs on it (compare's sweep, zn_tune's check, optimize_pid's NLP)."""
+    if simulation["integrator"] == "fixed":
+        return True
+    if variability["seeds"] and (variability["integrator"] or VARIABILITY_INTEGRATOR) == "fixed":
+        return True
+    kind = data["kind"]
+    if kind == "optimize_pid":
+        return True
+    if kind == "zn_tune" and data.get("zn_tune", {}).get("check_by_simulation"):
+        return True
+    sweep = data.get("servo_gain_sweep") or {}
+    return kind == "compare" and bool(sweep.get("enabled")) and sweep.get("integrator") == "fixed"
+
+
+def check_fixed_path(simulation: dict, grid: TimeGrid, aircraft: list, gears: list, checker: Checker,
+                     key: str = "simulation") -> None:
+    """The fixed path's size (MAX_TOTAL_STEPS RK4 steps) and stability: its step h must keep
+    h·|λ| ≤ RK4_STABLE for the fastest pole of every aircraft (the passive modes) and of the
+    controller's own filters (1/τ_d, 1/τ_v). Beyond it RK4 diverges; CVODES (implicit) does not."""
+    max_step = simulation["max_step"]
+    steps = grid.n_intervals * math.ceil(min(grid.output_dt / max_step, 1e300) - 1e-9)  # as substeps(), in floats
+    if steps > MAX_TOTAL_STEPS:
+        checker.error(f"{key}.max_step", f"{max_step:g} s over {grid.duration:g} s gives {steps:.3g} RK4 steps on "
+                                         f"the fixed path; the limit is {MAX_TOTAL_STEPS:.3g}")
+        return
+    n_sub = substeps(grid.output_dt, max_step)
+    from models.plant import modal_analysis
+
+    h = grid.output_dt / n_sub
+    fastest, source = 0.0, ""
+    for where, params in aircraft:
+        if params is None:
+            continue
+        try:
+            with np.errstate(all="ignore"):
+                rates = [math.hypot(*mode["eigenvalue"]) for mode in modal_analysis(params)]
+        except np.linalg.LinAlgError:
+            rates = [math.inf]
+        rate = max(rates) if all(math.isfinite(r) for r in rates) else math.inf
+        if not math.isfinite(rate):
+            checker.error(f"{where}.overrides", "the aircraft's modal analysis is not finite (check the overrides)")
+            return
+        if rate > fastest:
+            fastest, source = rate, f"the fastest mode of {where}"
+    for where, gear in gears:
+        if gear and gear.get("type") == "pid":
+            for name, tau in ((f"{where}.derivative_filter", gear.get("derivative_filter")),
+                              (f"{where}.actuator.tau_v", (gear.get("actuator") or {}).get("tau_v"))):
+                if tau and 1.0 / tau > fastest:
+                    fastest, source = 1.0 / tau, f"{name} = {tau:g} s"
+    if h * fastest > RK4_STABLE:
+        checker.error(f"{key}.max_step", f"the fixed path's RK4 step {h:.3g} s is unstable for {source} "
+                                         f"(|λ| = {fastest:.3g} 1/s needs a step <= {RK4_STABLE / fastest:.3g} s); "
+                                         f"lower max_step or use integrator cvodes")
+
+
+def check_input_cost(section: dict, grid: TimeGrid, checker: Checker, key: str = "runway") -> None:
+    """The work of evaluating the runway at every input sample (3 per output interval and gear):
+    ISO 8608 harmonics × samples, bumps × samples."""
+    samples = 3 * grid.n_intervals + 1
+    dt = grid.output_dt
+    if section["type"] == "iso8608":
+        reads = {"same": 1, "delayed": 2, "independent": 3}[section["mapping"]]
+        work = float(reads) * samples * section["n_harmonics"]
+        if work > MAX_HARMONIC_EVALUATIONS:
+            checker.error(f"{key}.n_harmonics", f"{section['n_harmonics']} harmonics at {samples:.3g} input samples "
+                                                f"({reads} track read(s)) is {work:.3g} evaluations; the limit is "
+                                                f"{MAX_HARMONIC_EVALUATIONS:.3g} (fewer harmonics, or a coarser "
+                                                f"simulation.output_dt or shorter duration)")
+        # The inputs are sampled three times an output interval, V·Δt/3 apart: shorter waves alias.
+        nyquist = 3.0 / (2.0 * section["speed"] * dt)
+        if section["band"][1] > nyquist:
+            checker.error(f"{key}.band", f"reaches {section['band'][1]:g} cycle/m, above the {nyquist:.3g} cycle/m "
+                                         f"the input samples resolve at {section['speed']:g} m/s and output_dt "
+                                         f"{dt:g} s (they would alias); lower the band or output_dt")
+    elif section["type"] in ("bumps", "paper_bumps"):
+        work = 3.0 * samples * len(section["bumps"])
+        if work > MAX_BUMP_EVALUATIONS:
+            checker.error(f"{key}.bumps", f"{len(section['bumps'])} bumps at {samples:.3g} input samples is "
+                                          f"{work:.3g} evaluations; the limit is {MAX_BUMP_EVALUATIONS:.3g}")
+            return
+        for i, bump in enumerate(section["bumps"]):  # a bump between two samples would be missed
+            lasts = bump["duration"] if section["type"] == "paper_bumps" else bump["length"] / section["speed"]
+            if lasts < dt:
+                name = "duration" if section["type"] == "paper_bumps" else "length"
+                checker.error(f"{key}.bumps[{i}].{name}", f"the bump lasts {lasts:.3g} s, less than one output "
+                                                          f"interval ({dt:g} s): the inputs (four samples an "
+                                                          f"interval) would miss it; lower simulation.output_dt")
 
 
 def build_parameters(section: dict, checker: Checker, key: str = "aircraft"):
@@ -183,11 +376,19 @@ def build_parameters(section: dict, checker: Checker, key: str = "aircraft"):
 
 
 def check_simulation(section: dict, checker: Checker, key: str = "simulation"):
+    """The output grid, refused beyond MAX_SAMPLES samples before anything is allocated."""
     duration, output_dt = section["duration"], section["output_dt"]
     if output_dt > duration:
         checker.error(f"{key}.output_dt", f"must be <= {key}.duration ({duration:g} s), got {output_dt:g}")
         return None
     n = duration / output_dt
+    if not n + 1 <= MAX_SAMPLES:
+        blame = "output_dt" if output_dt < COMMON_FIELDS["simulation"].fields["output_dt"].default else "duration"
+        checker.error(f"{key}.{blame}", f"{section[blame]:g} s gives {n + 1:.3g} output samples ({duration:g} s at "
+                                        f"{output_dt:g} s, ≈ {(n + 1) * BYTES_PER_SAMPLE / 1e9:.3g} GB of record); "
+                                        f"the limit is {MAX_SAMPLES:.3g} samples "
+                                        f"({MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.2g} GB)")
+        return None
     if abs(n - round(n)) > 1e-9 * max(1.0, n):
         checker.error(f"{key}.output_dt", f"must divide {key}.duration ({duration:g} s) into whole "
                                               f"samples, got {output_dt:g}")
@@ -196,30 +397,109 @@ def check_simulation(section: dict, checker: Checker, key: str = "simulation"):
 
 
 def check_windows(data: dict, grid: TimeGrid, checker: Checker, key: str = "windows") -> None:
-    """Default the paper's windows on the paper bumps; every window inside the record."""
+    """Default the paper's windows on the paper bumps; every window inside the record and holding
+    at least MIN_WINDOW_SAMPLES output samples (as SimulationResult.window selects them: t in
+    [start, end), the last window by end time closed)."""
     if not data["windows"] and data["runway"]["type"] == "paper_bumps" and grid.duration >= 10.0 - 1e-12:
         data["windows"] = {name: list(span) for name, span in PAPER_WINDOWS.items()}
+    spans = [span for span in data["windows"].values() if span]
+    last_end = max((end for _, end in spans), default=None)
+    dt, tol = grid.output_dt, 1e-9
     for name, span in data["windows"].items():
-        if span and (span[0] < 0 or span[1] > grid.duration + 1e-9):
+        if not span:
+            continue
+        if span[0] < 0 or span[1] > grid.duration + 1e-9:
             checker.error(f"{key}.{name}", f"must lie within [0, {grid.duration:g}] s, got {span}")
+            continue
+        first = max(0, math.ceil((span[0] - tol) / dt))
+        last = math.floor((span[1] + tol) / dt) if span[1] == last_end else math.ceil((span[1] - tol) / dt) - 1
+        count = min(last, grid.n_intervals) - first + 1
+        if count < MIN_WINDOW_SAMPLES:
+            checker.error(f"{key}.{name}", f"holds {max(count, 0)} output sample(s) at simulation.output_dt "
+                                           f"{dt:g} s; a window needs at least {MIN_WINDOW_SAMPLES} (widen it or "
+                                           f"refine output_dt)")
 
 
 def check_variability(var: dict, runway: dict, checker: Checker, key: str = "variability") -> None:
+    """Seeds only on random runways; mappings and the integrator act only with seeds. A scenario's
+    section (key scenarios[i].variability) may inherit the top-level integrator: not an error there.
+    Fills in the integrator's default (VARIABILITY_INTEGRATOR) when there are seeds."""
     if (var["seeds"] or var["mappings"]) and runway["type"] not in ("random", "iso8608"):
-        checker.error(f"{key}.seeds" if var["seeds"] else f"{key}.mappings",
-                      f"only random and iso8608 runways have seeds and gear mappings (runway.type is {runway['type']!r})")
+        _error_once(checker, f"{key}.seeds" if var["seeds"] else f"{key}.mappings",
+                    f"only random and iso8608 runways have seeds and gear mappings (runway.type is {runway['type']!r})")
     if var["mappings"] and not var["seeds"]:
-        checker.error(f"{key}.mappings", "needs variability.seeds > 0")
+        _error_once(checker, f"{key}.mappings", "needs variability.seeds > 0")
+    if var["integrator"] is not None and not var["seeds"] and not key.startswith("scenarios["):
+        _error_once(checker, f"{key}.integrator", "has no effect without variability.seeds > 0 (it is the "
+                                                  "integrator of the seed reruns)")
+    if var["seeds"] and var["integrator"] is None:
+        var["integrator"] = VARIABILITY_INTEGRATOR
 
 
 def track_for(runway: dict, parameters) -> GearTrack:
     return GearTrack(speed=runway["speed"], wheelbase=parameters["a"] + parameters["b"])
 
 
+PAPER_BUMP_SPEED = 55.5  # m/s: the paper's §7 bumps are given in time at this speed
+
+
+def check_runway_keys(section: dict, parameters, duration: float, checker: Checker, key: str = "runway") -> bool:
+    """Keys that would be ignored, and sizes, before the runway is built (False after an error).
+    `paper_bumps` are defined in time (eqs 22–24, at 55.5 m/s): another speed would change nothing,
+    so it is refused. A random runway takes class or sigma, not both (the class is filled in, E by
+    default, when sigma is not given), and at most MAX_RUNWAY_POINTS profile points; ISO 8608 at
+    most MAX_HARMONICS harmonics."""
+    kind = section["type"]
+    ok = True
+    if kind == "paper_bumps" and abs(section["speed"] - PAPER_BUMP_SPEED) > 1e-9:
+        checker.error(f"{key}.speed", f"the paper's bumps are defined in time at {PAPER_BUMP_SPEED:g} m/s, so another "
+                                      f"speed would change nothing (got {section['speed']:g}); use runway.type: bumps "
+                                      f"for physical bumps passed at another speed")
+        ok = False
+    elif kind == "random":
+        if section["class"] is not None and section["sigma"] is not None:
+            checker.error(f"{key}.sigma", f"give class or sigma, not both (class {section['class']} is σ = "
+                                          f"{_shaping_sigma(section['class']):g} m; sigma replaces it)")
+            return False
+        if section["class"] is None and section["sigma"] is None:
+            section["class"] = "E"
+        from models.runway_random import _TIME_MARGIN
+
+        tracks = 3 if section["mapping"] == "independent" else 1
+        speed, spacing = section["speed"], section["spacing"]
+        points = tracks * ((speed * (duration + _TIME_MARGIN) + parameters["a"] + parameters["b"]) / spacing + 2)
+        if not points <= MAX_RUNWAY_POINTS:
+            defaults = RUNWAY.variants["random"]
+            if spacing < defaults["spacing"].default:
+                blame, value = f"{key}.spacing", f"{spacing:g} m"
+            elif speed > defaults["speed"].default:
+                blame, value = f"{key}.speed", f"{speed:g} m/s"
+            else:
+                blame, value = key[:-len("runway")] + "simulation.duration", f"{duration:g} s"
+            checker.error(blame, f"{value} gives {points:.3g} profile points ({tracks} track(s), {speed:g} m/s "
+                                 f"over {duration:g} s + {_TIME_MARGIN:g} s at {spacing:g} m); the limit is "
+                                 f"{MAX_RUNWAY_POINTS:.3g}")
+            ok = False
+    elif kind == "iso8608" and section["n_harmonics"] > MAX_HARMONICS:
+        checker.error(f"{key}.n_harmonics", f"{section['n_harmonics']:.3g} harmonics; the limit is {MAX_HARMONICS} "
+                                            f"(bins of {(section['band'][1] - section['band'][0]) / MAX_HARMONICS:.2g} "
+                                            f"cycle/m already resolve wavelengths longer than any runway)")
+        ok = False
+    return ok
+
+
+def _shaping_sigma(name: str) -> float:
+    from models.runway_random import SHAPING_CLASSES as SIGMAS
+
+    return SIGMAS[name]
+
+
 def build_runway(section: dict, parameters, duration: float, base_dir: Path, checker: Checker, key: str = "runway"):
     """The runway object for a resolved `runway` section, or None after recording errors."""
     kind = section["type"]
     track = track_for(section, parameters)
+    if not check_runway_keys(section, parameters, duration, checker, key):
+        return None
     try:
         if kind == "paper_bumps":
             for i, bump in enumerate(section["bumps"]):
@@ -236,7 +516,7 @@ def build_runway(section: dict, parameters, duration: float, base_dir: Path, che
                                   f"after the end of the run ({duration:g} s at {track.speed:g} m/s)")
         elif kind == "random":
             from models.runway_random import SHAPING_CLASSES as SIGMAS, ShapingFilterRunway
-            sigma = section["sigma"] if section["sigma"] is not None else SIGMAS[section["class"]]
+            sigma = section["sigma"] if section["class"] is None else SIGMAS[section["class"]]
             runway = ShapingFilterRunway(sigma=sigma, alpha=section["alpha"], track=track, seed=section["seed"],
                                          mapping=section["mapping"], spacing=section["spacing"], duration=duration)
         elif kind == "iso8608":

@@ -130,16 +130,44 @@ class AircraftParameters:
 
 def _check_value(name: str, value, key: str) -> list[str]:
     kind = SYMBOL_BY_NAME[name].kind
+    unit = SYMBOL_BY_NAME[name].unit
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return [f"{key}: expected a number ({SYMBOL_BY_NAME[name].unit}), got {value!r}"]
+        return [f"{key}: expected a number ({unit}), got {value!r}"[:200]]
+    try:
+        value = float(value)  # a YAML integer beyond the float range is not a parameter either
+    except OverflowError:
+        return [f"{key}: must be finite, got an integer of {len(str(abs(value)))} digits"]
     if not np.isfinite(value):
         return [f"{key}: must be finite, got {value!r}"]
     if kind == "damping":
         if value < 0:
-            return [f"{key}: damping must be >= 0 {SYMBOL_BY_NAME[name].unit}, got {value!r}"]
+            return [f"{key}: damping must be >= 0 {unit}, got {value!r}"]
     elif value <= 0:
-        return [f"{key}: {kind} must be > 0 {SYMBOL_BY_NAME[name].unit}, got {value!r}"]
+        return [f"{key}: {kind} must be > 0 {unit}, got {value!r}"]
+    low, high, why = plausible_range(kind)
+    if not low <= value <= high:
+        return [f"{key}: {kind} must lie within [{low:g}, {high:g}] {unit} ({why}), got {value:g}"]
     return []
+
+
+def plausible_range(kind: str) -> tuple[float, float, str]:
+    """(lowest, highest, why) value of a parameter kind that is still an aircraft on its gears.
+
+    Sign alone lets `ks1: 1e300` through, and such a value overflows the matrices (M⁻¹K), makes the
+    modal analysis non-finite and the static state nonsense, long before it reaches the integrator.
+    Each range spans several decades around every real aircraft, so no real data set is refused:
+    masses from a 1-kg wheel to 1000 t (the heaviest aircraft built, the An-225, was 640 t);
+    inertias to 1e10 kg·m² (An-225 pitch inertia ≈ 1e8); stiffnesses 1e3–1e10 N/m (struts and tyres
+    are 1e5–1e7; 1e10 is a rigid link); damping up to 1e9 N·s/m (a locked strut: the Fokker's is
+    6e5); lengths up to 100 m (the largest wheelbase, A380, is 33 m). Within these bounds every
+    pole is finite (|λ| ≲ 1.5e5 s⁻¹ for stiffness, up to 1e9 s⁻¹ for damping over mass): CVODES
+    integrates it; whether the fixed path's RK4 step resolves it is checked with the step
+    (activegear.study)."""
+    return {"mass": (1.0, 1e6, "1 kg to 1000 t"),
+            "inertia": (1.0, 1e10, "up to 1e10 kg·m², 100 × the largest aircraft's"),
+            "stiffness": (1e3, 1e10, "struts and tyres are 1e5–1e7 N/m; 1e10 is a rigid link"),
+            "damping": (0.0, 1e9, "1e9 N·s/m is a locked strut"),
+            "length": (1e-3, 100.0, "1 mm to 100 m; the largest wheelbase is 33 m")}[kind]
 
 
 def load_parameters(preset: str = "fokker_paper", overrides: dict | None = None,
