@@ -308,6 +308,7 @@ def _console_script() -> list[str]:
     ("set_unknown_parameter", "script"),
     ("missing_profile_file", "script"),
 ])
+@pytest.mark.slow
 def test_invalid_input_in_a_real_process(tmp_path, name, command):
     """The same checks through a real interpreter: nothing but the error lines reaches stderr."""
     study, sets, expected = make_case(tmp_path, name)

@@ -59,10 +59,12 @@ def bump_run(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_bump_output_passes_contract_check(bump_run):
     contract_check(bump_run)
 
 
+@pytest.mark.slow
 def test_bump_timeseries_columns_and_sampling(bump_run):
     with open(bump_run / "timeseries.csv", newline="") as f:
         header = next(csv.reader(f))
@@ -77,6 +79,7 @@ def test_bump_timeseries_columns_and_sampling(bump_run):
     assert np.all(forces == 0.0)  # passive gear: no active force
 
 
+@pytest.mark.slow
 def test_bump_metrics_has_contract_keys(bump_run):
     m = read_metrics(bump_run)
     assert m["study"] == "paper_bump_passive" and m["kind"] == "simulate"
@@ -99,6 +102,7 @@ def test_bump_metrics_has_contract_keys(bump_run):
     assert m["solver"]["integrator"] == "cvodes" and m["solver"]["wall_s"] >= 0
 
 
+@pytest.mark.slow
 def test_bump_study_yaml_is_resolved(bump_run):
     s = read_study(bump_run)
     assert s["activegear_version"] == __version__
@@ -113,12 +117,14 @@ def test_bump_study_yaml_is_resolved(bump_run):
     assert s["windows"] == {"nose": [0.0, 2.6], "right": [2.6, 5.0], "left": [5.0, 10.0]}
 
 
+@pytest.mark.slow
 def test_resolved_study_validates_again(bump_run, capsys):
     """The resolved study.yaml is itself a valid study (it can be rerun as it stands)."""
     assert main(["validate", str(bump_run / "study.yaml")]) == 0
     assert capsys.readouterr().out == f"ok: {bump_run / 'study.yaml'} (simulate)\n"
 
 
+@pytest.mark.slow
 def test_bump_report_links_existing_figures(bump_run):
     report = (bump_run / "report.md").read_text()
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
@@ -129,6 +135,7 @@ def test_bump_report_links_existing_figures(bump_run):
     assert {Path(link).name for link in links} == {p.name for p in (bump_run / "figures").glob("*.png")}
 
 
+@pytest.mark.slow
 def test_set_integrator_fixed_is_applied_and_recorded(tmp_path):
     out = tmp_path / "out"
     assert run(BUMP_STUDY, "--out", out, "--set", "simulation.integrator=fixed") == 0
@@ -137,12 +144,14 @@ def test_set_integrator_fixed_is_applied_and_recorded(tmp_path):
     contract_check(out)
 
 
+@pytest.mark.slow
 def test_set_exponent_float_override_is_applied(tmp_path):
     out = tmp_path / "out"
     assert run(BUMP_STUDY, "--out", out, "--set", "aircraft.overrides.ks2=4.5e5") == 0
     assert read_study(out)["aircraft"]["overrides"] == {"ks2": 450000.0}
 
 
+@pytest.mark.slow
 def test_default_out_is_runs_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     shutil.copy(BUMP_STUDY, tmp_path / "renamed.yaml")  # the study's `name` wins over the file's stem
@@ -151,6 +160,7 @@ def test_default_out_is_runs_name(tmp_path, monkeypatch):
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["paper_bump_passive"]
 
 
+@pytest.mark.slow
 def test_default_name_is_file_stem(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     text = BUMP_STUDY.read_text().replace("name: paper_bump_passive\n", "")
@@ -181,6 +191,7 @@ def test_existing_out_folder_that_is_not_a_run_is_refused_then_replaced_with_for
     assert run(BUMP_STUDY, "--out", out) == 0  # an earlier run's folder is replaced without --force
 
 
+@pytest.mark.slow
 def test_random_study_with_two_seeds(tmp_path):
     out = tmp_path / "out"
     assert run(RANDOM_STUDY, "--out", out, "--set", "variability.seeds=2") == 0

@@ -36,6 +36,7 @@ def compared(tmp_path_factory):
     return folder / "out", json.loads((folder / "out" / "metrics.json").read_text())
 
 
+@pytest.mark.slow
 def test_one_folder_per_case(compared):
     out, metrics = compared
     assert sorted(p.name for p in (out / "cases").iterdir()) == ["passive", "pid_off", "pid_on", "pid_paper_minus"]
@@ -45,6 +46,7 @@ def test_one_folder_per_case(compared):
         assert json.loads((out / "cases" / name / "metrics.json").read_text())["case"] == name
 
 
+@pytest.mark.slow
 def test_switched_off_servo_changes_nothing_and_the_active_one_does(compared):
     out, metrics = compared
     comparison = metrics["scenarios"]["main"]["comparison"]
@@ -59,6 +61,7 @@ def _curve(sweep, coupling, sign):
     return next(c for c in sweep["curves"] if c["coupling"] == coupling and c["valve_sign"] == sign)
 
 
+@pytest.mark.slow
 def test_sweep_points_are_the_cases_they_stand_for(compared):
     """G × 0 of every curve is the passive gear; G × 1 of (consistent, +1) is the pid_on case and of
     (paper, −1) the pid_paper_minus case, and the curves differ from each other: the sweep's factor,
@@ -82,6 +85,7 @@ def test_sweep_points_are_the_cases_they_stand_for(compared):
     assert (out / "figures" / "main_servo_gain_sweep.png").is_file()
 
 
+@pytest.mark.slow
 def test_every_sweep_point_carries_its_verdict(compared):
     out, metrics = compared
     sweep = metrics["scenarios"]["main"]["servo_gain_sweep"]
@@ -97,6 +101,7 @@ def test_every_sweep_point_carries_its_verdict(compared):
             assert curve["best"]["score"] == min(p["score"] for p in curve["points"] if p["accepted"] and p["factor"] > 0)
 
 
+@pytest.mark.slow
 def test_sweep_extends_until_the_score_turns_or_a_constraint_ends_it(compared):
     """Listed factors stop at × 1; a curve still improving there goes on doubling G until its score
     turns, a point is rejected, or max_factor (8)."""
@@ -121,6 +126,7 @@ def test_sweep_extends_until_the_score_turns_or_a_constraint_ends_it(compared):
     assert plus["ends"] == {"reason": "turned", "factor": 1.0}  # +1 adds damping to a locked strut: worse at once
 
 
+@pytest.mark.slow
 def test_paper_coupling_audit(compared):
     """The audited paper-coupling point: a non-zero net external force; the same forces under
     consistent coupling have none; replayed under `paper` they reproduce the closed loop."""
@@ -177,6 +183,7 @@ def test_random_headline_change_has_its_sign():
     assert np.isclose(rep["rows"][0]["model"]["pid"], 1.5)
 
 
+@pytest.mark.slow
 def test_scenarios_name_the_folders(tmp_path):
     study = tmp_path / "two.yaml"
     study.write_text("""

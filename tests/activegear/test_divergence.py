@@ -22,6 +22,7 @@ def test_an_exploding_loop_exits_1_naming_the_time_and_writes_no_result(cli, tmp
     assert not (out / "metrics.json").exists() and not (out / "timeseries.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_saturating_high_gain_loop_is_not_mistaken_for_a_divergence(cli, tmp_path):
     """PID gains 1e6 with valve sign −1 (the audit's case) under the consistent coupling: the valve
     limit holds the force, the record stays physical, and the bounds do not fire."""
@@ -38,6 +39,7 @@ def stages(err: str) -> list[str]:
     return [re.sub(r"^\[\s*[\d.]+ s\] ", "", line) for line in err.splitlines()]
 
 
+@pytest.mark.slow
 def test_the_build_is_a_stage_before_the_simulation(cli, tmp_path):
     study = tmp_path / "study.yaml"
     # a grid no other test builds, so that this process builds it here

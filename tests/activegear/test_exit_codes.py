@@ -14,6 +14,7 @@ TINY = ("kind: simulate\nsimulation: {duration: 0.5}\n"
         "runway: {type: bumps, bumps: [{position: 5, length: 2, height: 0.01}]}\n")
 
 
+@pytest.mark.slow
 def test_lift_off_with_required_contact_exits_1_and_writes_everything(tmp_path, capsys):
     (tmp_path / "s.yaml").write_text(LIFT_OFF)
     out = tmp_path / "out"
@@ -25,6 +26,7 @@ def test_lift_off_with_required_contact_exits_1_and_writes_everything(tmp_path, 
         assert (out / name).is_file()
 
 
+@pytest.mark.slow
 def test_lift_off_without_the_requirement_is_a_warning(tmp_path, capsys):
     (tmp_path / "s.yaml").write_text(LIFT_OFF)
     code = main(["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "out")])

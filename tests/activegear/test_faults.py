@@ -70,6 +70,7 @@ def study(tmp_path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_never_mix(tmp_path, study):
     """A run into a folder another run is writing is refused (exit 2) at once; the first one's
     files are the folder's, the second one's nowhere."""
@@ -98,6 +99,7 @@ def earlier_run(out: Path) -> None:
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGINT, marks=pytest.mark.slow)],
                          ids=["sigterm", "sigint"])
+@pytest.mark.slow
 def test_signal_during_a_run_is_130_and_leaves_the_earlier_run(tmp_path, study, sig):
     out = tmp_path / "out"
     earlier_run(out)

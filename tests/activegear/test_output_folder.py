@@ -362,6 +362,7 @@ def test_disk_full_when_putting_in_place_keeps_the_earlier_run(tmp_path, capsys,
     assert siblings(out) == set()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["keyboard_interrupt", "sigint", "sigterm", "interrupt_turned_into_an_error"])
 def test_interrupt_is_130_and_leaves_the_earlier_run(tmp_path, capsys, kind_run, study, how):
     out = earlier_run(tmp_path, capsys, kind_run, study)

@@ -32,6 +32,7 @@ def _run(tmp_path, study, *overrides):
     return out, (out / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_simulate_report_parses(tmp_path):
     out, report = _run(tmp_path, STUDIES / "paper_bump_passive.yaml")
     assert check_report(report) >= 6
@@ -44,12 +45,14 @@ def pid_on_random(tmp_path_factory):
                 "--set", "variability.seeds=2", "--set", "variability.mappings=[same]")
 
 
+@pytest.mark.slow
 def test_pid_report_on_the_random_runway_parses(pid_on_random):
     out, report = pid_on_random
     assert check_report(report) >= 6
     assert "## Stability" in report
 
 
+@pytest.mark.slow
 def test_active_table6_is_labelled_active_and_has_no_sigma_equivalence(pid_on_random):
     """Item 6: a PID gear's 'Table 6 (active)' section compares with the paper's active column, under
     that name, and does not scale σ as if the saturating loop were linear."""

@@ -357,6 +357,7 @@ def test_recursive_alias_is_refused():
         load_yaml("a: &x {b: *x}\n")
 
 
+@pytest.mark.slow
 def test_deep_nesting_is_a_yaml_error_not_a_crash():
     with pytest.raises(yaml.YAMLError, match="nested too deeply"):
         load_yaml("a: " + "[" * 5000 + "]" * 5000)

@@ -109,6 +109,7 @@ def captured(monkeypatch):
     return figures
 
 
+@pytest.mark.slow
 def test_sweep_figure_log_axis_rejected_marker_and_caption_lines(captured, tmp_path):
     rejected = _point(4, (0.8, 1.6, 3.2), False, ["does not return to equilibrium: x"])
     sweep = _sweep([_curve("consistent", -1, [_point(0, (1, 2, 4)), _point(0.25, (0.99, 1.98, 3.96)), rejected])])

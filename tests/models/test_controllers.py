@@ -78,6 +78,7 @@ def test_zero_servo_gain_reproduces_the_passive_gear(fokker, grid, integrator, t
     assert worst <= tolerance, worst
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("runway_name", ["bumps", "random"])
 def test_fixed_path_matches_cvodes_for_the_closed_loop(fokker, grid, runway_name):
     """Every timeseries column and the valve stroke within 1e-4 of their peaks at the default step.
@@ -116,6 +117,7 @@ def test_anti_windup_keeps_the_integral_near_the_limit(fokker, grid):
     assert np.max(np.abs(tracked.gear("pid_integral"))) < np.max(np.abs(wound.gear("pid_integral")))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sign", [1, -1])
 def test_valve_sign_decides_whether_the_force_dissipates(fokker, grid, sign):
     """P-only, no valve lag, consistent coupling: F = σ G kp² ṡ|ṡ|·(−1), so with σ = +1 the actuator

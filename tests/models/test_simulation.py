@@ -32,6 +32,7 @@ def class_e(speed, mapping, seed=1):
                                mapping=mapping)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mapping", ["same", "delayed", "independent"])
 def test_fixed_matches_cvodes_on_the_paper_random_case(fokker, grid, mapping):
     """Class E at 5 m/s, the default step: every timeseries column within 1e-4 of its peak.
@@ -48,6 +49,7 @@ def test_fixed_matches_cvodes_on_the_paper_random_case(fokker, grid, mapping):
     assert errors[column] < 1e-4, (column, errors[column])
 
 
+@pytest.mark.slow
 def test_knots_off_the_grid_set_the_default_step(fokker, grid):
     """At 55.5 m/s the class-E knots (0.05 m) are 0.9 ms apart and off the 1 ms grid: measured worst
     2.2e-4 of peak at 0.2 ms, 3.2e-5 at the default 0.125 ms (documented in simulation.py)."""
@@ -62,6 +64,7 @@ def test_knots_off_the_grid_set_the_default_step(fokker, grid):
     assert errors[column] < 1e-4, (column, errors[column])
 
 
+@pytest.mark.slow
 def test_cvodes_without_restarts_fails_on_kinks_and_with_them_agrees_with_fine_rk4(fokker, grid):
     """The reason for restart_pieces: CVODES does not restart where a control changes, and the
     class-E kinks make its error test fail. With restarts it matches RK4 at 0.05 ms to 1e-6."""
@@ -132,6 +135,7 @@ def bridge_refine(xi, z, sigma, alpha, rng):
     return fine_xi, fine_z
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2])
 def test_random_rms_converged_at_the_chosen_spacing(fokker, grid, seed):
     """Class E, 5 m/s, Δξ = 0.05 m (the default) against the same realisation refined to 0.0125 m.
