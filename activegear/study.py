@@ -50,6 +50,10 @@ MAX_BUMP_EVALUATIONS = 1e9
 #   the fastest pole: classic RK4 is stable for |hλ| up to 2.785 on the negative real axis and
 #   2.83 on the imaginary one; RK4_STABLE keeps a margin below both.
 RK4_STABLE = 2.5
+# - simulated samples of one run in all (the main runs, every seed rerun and every servo-gain sweep
+#   point): 1e8 samples is ≈ 10 min on the fixed path (a 10-s record at 1 ms is 1e4 samples in
+#   ≈ 30–60 ms with its inputs and metrics), e.g. 1000 seeds × 3 mappings of a 30-s record.
+MAX_SIMULATED_SAMPLES = 1e8
 # Ground speed: 150 m/s (290 kt) is above any aircraft's take-off or landing ground speed.
 MAX_SPEED = 150.0
 # A window needs two samples for a peak-to-peak and a settling time.
@@ -266,6 +270,26 @@ def check_after_prepare(data: dict, built: dict, grid, runway, parameters, own_r
         if uses_fixed_path(data, simulation, variability):
             check_fixed_path(simulation, scenario_grid, aircraft, gears, checker, f"{prefix}simulation")
         held += (scenario_grid.n_intervals + 1) * max(1, len(built.get("cases", [])))
+    simulated, biggest = 0.0, ("", 0.0)
+    n_cases = max(1, len(built.get("cases", [])))
+    sweep = data.get("servo_gain_sweep") or {}
+    sweep_points = (len(sweep.get("factors") or []) * len(sweep.get("valve_signs") or []) *
+                    len(sweep.get("couplings") or [])) if sweep.get("enabled") else 0
+    for prefix, section, scenario_grid, simulation, variability in scenarios:
+        if scenario_grid is None:
+            continue
+        samples = scenario_grid.n_intervals + 1.0
+        mappings = 1 + len([m for m in variability["mappings"] or [] if m != (section or {}).get("mapping")])
+        parts = {f"{prefix}variability.seeds": n_cases * variability["seeds"] * mappings * samples,
+                 "servo_gain_sweep.factors": sweep_points * samples}
+        simulated += n_cases * samples + sum(parts.values())
+        key, work = max(parts.items(), key=lambda item: item[1])
+        if work > biggest[1]:
+            biggest = (key, work)
+    if simulated > MAX_SIMULATED_SAMPLES:
+        key = biggest[0] if biggest[1] > 0 else "simulation.duration"
+        checker.error(key, f"the run would simulate {simulated:.3g} output samples in all (cases, seed reruns and "
+                           f"sweep points); the limit is {MAX_SIMULATED_SAMPLES:.3g}")
     if "cases" in built and held > MAX_SAMPLES:
         where = "cases" if len(built["cases"]) > 1 else "scenarios"
         checker.error(where, f"{len(built['cases'])} case(s) on {len(scenarios)} scenario(s) hold {held:.3g} output "
@@ -459,7 +483,8 @@ def check_runway_keys(section: dict, parameters, duration: float, checker: Check
     elif kind == "random":
         if section["class"] is not None and section["sigma"] is not None:
             checker.error(f"{key}.sigma", f"give class or sigma, not both (class {section['class']} is σ = "
-                                          f"{_shaping_sigma(section['class']):g} m; sigma replaces it)")
+                                          f"{_shaping_sigma(section['class']):g} m): to set σ, remove class "
+                                          f"(--set {key}.class=null)")
             return False
         if section["class"] is None and section["sigma"] is None:
             section["class"] = "E"

@@ -42,6 +42,11 @@ CASES = {
         "kind: compare\ncases: [{name: a, gear: {type: passive}}, {name: b, gear: {type: passive}},"
         " {name: c, gear: {type: passive}}]\n" + RANDOM, ["simulation.duration=1000"],
         "cases", "hold 3e+06 output samples at once"),
+    "seeds_1e9": ("kind: simulate\n" + RANDOM, ["variability.seeds=1000000000"], "variability.seeds",
+                  "output samples in all (cases, seed reruns and sweep points); the limit is 1e+08"),
+    "sweep_points": ("kind: compare\ncases: [{name: a, gear: {type: pid}}]\nservo_gain_sweep: {enabled: true}\n",
+                     ["servo_gain_sweep.factors=[" + ", ".join(["1"] * 3000) + "]"], "servo_gain_sweep.factors",
+                     "the limit is 1e+08"),
     "window_without_samples": ("kind: simulate\nwindows: {w: [0.1001, 0.1002]}\n", [], "windows.w",
                                "holds 0 output sample(s)"),
     "window_with_one_sample": ("kind: simulate\nwindows: {w: [0.0995, 0.1005], rest: [0.2, 10]}\n", [], "windows.w",
