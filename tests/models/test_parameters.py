@@ -2,13 +2,13 @@
 import numpy as np
 import pytest
 
-from models.parameters import PRESETS, SYMBOL_NAMES, ParameterError, load_parameters
+from models.parameters import LIMIT_NAMES, PRESETS, SYMBOL_NAMES, ParameterError, load_parameters
 
 
 def test_preset_has_every_symbol_with_unit_and_source():
     preset = PRESETS["fokker_paper"]
-    assert set(preset["values"]) == set(SYMBOL_NAMES)
-    assert "Table 1" in preset["source"]
+    assert set(preset["values"]) == set(SYMBOL_NAMES) | set(LIMIT_NAMES)
+    assert "Table 1" in preset["source"] and "Currey" in preset["source"]  # the stroke's source
 
 
 def test_tyre_damping_follows_the_papers_rule():
