@@ -16,7 +16,7 @@ from models.plant import ground_equilibrium_state, modal_analysis
 from models.stability import assess
 from models.reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE6
 from models.runway import PAPER_BUMPS
-from models.simulation import TimeGrid, simulate
+from models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
 
 from .schema import Checker
 
@@ -104,6 +104,26 @@ def run_case(scenario: Scenario, gear, runway=None, integrator: str | None = Non
     return simulate(gear.system, gear.signal(runway), gear.parameters, scenario.grid,
                     integrator or sim["integrator"], x0=initial_state(gear, runway), max_step=sim["max_step"],
                     jit=sim["jit"], breakpoints=runway.breakpoints())
+
+
+def build_stage(scenario, gear, progress, integrator: str | None = None, runway=None) -> float:
+    """Build (JIT-compile, on the fixed path) what simulating `gear` on the scenario needs, ahead
+    of the run, and show it as a stage with its time; nothing is shown when it was built before.
+    Returns the seconds spent. (The compile is otherwise silent inside the first simulate().)"""
+    sim = scenario.simulation
+    integrator = integrator or sim["integrator"]
+    runway = runway or scenario.runway
+    seconds = build_functions(gear.system, scenario.grid, integrator, sim["max_step"], sim["jit"],
+                              runway.breakpoints())
+    if seconds > 0:
+        if integrator == "fixed":
+            n_sub = substeps(scenario.grid.output_dt, sim["max_step"])
+            what = "compiled" if sim["jit"] and compiler_available() else "built (not compiled: jit off or no C compiler)"
+            progress.stage(f"{what} the fixed-path RK4 block ({gear.system.name}, {n_sub} steps of "
+                           f"{1e3 * scenario.grid.output_dt / n_sub:.4g} ms per output interval) in {seconds:.1f} s")
+        else:
+            progress.stage(f"built the CVODES integrators ({gear.system.name}) in {seconds:.1f} s")
+    return seconds
 
 
 def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: str, gear=None) -> dict:

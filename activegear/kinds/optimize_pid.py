@@ -21,7 +21,7 @@ from optimize.pid import END_LIMIT, GAIN_ORDER, build_problem, gains_table, sign
 from .. import report
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, GearModel, build_gear
-from ..scenario import case_metrics, initial_state, run_case
+from ..scenario import build_stage, case_metrics, initial_state, run_case
 from ..schema import Integer, ListOf, Number, Section, Text
 from ..study import Study
 from . import Kind
@@ -92,6 +92,7 @@ def run(study: Study, out: Path, progress) -> int:
                            f"{'spring' if name.startswith('ki') else 'damper'} at full valve")
     first = starts[0][1] if starts else preset_gains("zn_paper")
     scale = np.where(first > 0, np.minimum(first, upper), 1e-2 * upper)
+    build_stage(scenario, gear, progress, "fixed")  # the NLP integrates through the fixed path
     coeffs = input_cubics(study.grid, gear.signal(scenario.runway))
     problem = build_problem(gear.system, gear.parameters, coeffs, study.grid, scale, upper,
                             study.data["simulation"]["max_step"], {"max_iter": settings["max_iter"]},

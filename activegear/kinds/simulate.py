@@ -5,12 +5,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from models.simulation import compiler_available, prepare as build_functions, substeps
-
 from .. import report
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, build_gear
-from ..scenario import case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread, sigma_equivalence
+from ..scenario import (build_stage, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
+                        sigma_equivalence)
 from ..study import Study
 from . import Kind
 
@@ -20,26 +19,6 @@ FIELDS = {"gear": GEAR}
 def prepare(data: dict, parameters, checker) -> dict:
     gear = build_gear(data["gear"], parameters, checker)
     return {"gear": gear} if gear is not None else {}
-
-
-def build_stage(scenario, gear, progress, integrator: str | None = None, runway=None) -> float:
-    """Build (JIT-compile, on the fixed path) what simulating `gear` on the scenario needs, ahead
-    of the run, and show it as a stage with its time; nothing is shown when it was built before.
-    Returns the seconds spent. (The compile is otherwise silent inside the first simulate().)"""
-    sim = scenario.simulation
-    integrator = integrator or sim["integrator"]
-    runway = runway or scenario.runway
-    seconds = build_functions(gear.system, scenario.grid, integrator, sim["max_step"], sim["jit"],
-                              runway.breakpoints())
-    if seconds > 0:
-        if integrator == "fixed":
-            n_sub = substeps(scenario.grid.output_dt, sim["max_step"])
-            what = "compiled" if sim["jit"] and compiler_available() else "built (not compiled: jit off or no C compiler)"
-            progress.stage(f"{what} the fixed-path RK4 block ({gear.system.name}, {n_sub} steps of "
-                           f"{1e3 * scenario.grid.output_dt / n_sub:.4g} ms per output interval) in {seconds:.1f} s")
-        else:
-            progress.stage(f"built the CVODES integrators ({gear.system.name}) in {seconds:.1f} s")
-    return seconds
 
 
 def run(study: Study, out: Path, progress) -> int:

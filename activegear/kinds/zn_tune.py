@@ -16,7 +16,7 @@ from models.tuning import ZN_RULES, describing_gain, gear_loop, ultimate_gain, z
 from .. import report
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, GearModel, build_gear
-from ..scenario import case_metrics, run_case
+from ..scenario import build_stage, case_metrics, run_case
 from ..schema import Choice, Flag, ListOf, Number, Section
 from ..study import Study
 from . import Kind
@@ -69,10 +69,12 @@ def gear_ultimate_gain(parameters, gear: GearModel, tuned_gear: str, amplitude: 
     return ultimate_gain(loop, k_max=k_max)
 
 
-def simulation_check(study: Study, gear: GearModel, tuned_gear: str, ku: float) -> dict:
+def simulation_check(study: Study, gear: GearModel, tuned_gear: str, ku: float, progress=None) -> dict:
     """P-only at 0.8 Ku and 1.25 Ku on the study's runway (fixed path): the valve's RMS over the last
     second against its peak — small below Ku, sustained (at the valve limit) above it."""
     scenario = study.scenario()
+    if progress is not None:
+        build_stage(scenario, gear, progress, "fixed")
     out = {}
     for factor in (0.8, 1.25):
         result = run_case(scenario, p_only(gear, tuned_gear, factor * ku), integrator="fixed")
@@ -97,7 +99,7 @@ def run(study: Study, out: Path, progress) -> int:
                  "reason": result.reason, "describing_gain_n_per_unit": describing_gain(d["servo_gain"][g], settings["amplitude"]),
                  "rules": zn_gains(result)}
         if result.finite and settings["check_by_simulation"]:
-            entry["simulation_check"] = simulation_check(study, gear, g, result.ku)
+            entry["simulation_check"] = simulation_check(study, gear, g, result.ku, progress)
         paper = GAIN_PRESETS["zn_paper"]["nose" if g == "nose" else "main"]
         entry["paper_pid"] = dict(zip(("kp", "ki", "kd"), paper))
         per_gear[name] = entry
@@ -119,6 +121,7 @@ def run(study: Study, out: Path, progress) -> int:
             vector[_offset(f"{k}_{g}")] = getattr(tuned, k)[i]
     model = GearModel(gear.system, vector, {**d, "gains": tuned.as_table(), "gain_source": source})
     scenario = study.scenario()
+    build_stage(scenario, model, progress)
     result = run_case(scenario, model)
     metrics = case_metrics(scenario, result, study.parameters, study.name, "zn_tune", model)
     metrics["zn_tune"] = {"method": "linearised loop: describing function of F = G l|l| at the valve amplitude, "
