@@ -158,7 +158,7 @@ def test_table6_random_case_is_stated_with_its_spread(random_run):
     the model, rerun on the same seeds, gives the paper's RMS (the passive model is linear in σ)."""
     metrics, report = random_run
     reproduction = metrics["reproduction"]
-    assert reproduction["table"] == "Table 6 (passive)"
+    assert reproduction["kind"] == "table6" and reproduction["column"] == "passive"
     spread = metrics["variability"]["summary"]["bounce_acc"]
     assert spread["mean"] - 3 * spread["std"] > TABLE6["passive"]["bounce_acc"]
     assert reproduction["rows"]["suspension_travel"]["model"] < 0.25 * TABLE6["passive"]["suspension_travel"]
@@ -172,7 +172,8 @@ def test_table6_random_case_is_stated_with_its_spread(random_run):
     # the oracle: rerun the same seeds at the stated σ; the seed-mean RMS is then the paper's
     for quantity in ("bounce_acc", "bounce"):
         study = load_study(STUDIES / "paper_random_passive.yaml",
-                           ["variability.seeds=8", "variability.mappings=[]", f"runway.sigma={equivalent[quantity]!r}"])
+                           ["variability.seeds=8", "variability.mappings=[]", "runway.class=null",
+                            f"runway.sigma={equivalent[quantity]!r}"])
         rerun = seed_spread(study.scenario(), study.built["gear"], Progress(quiet=True))
         assert rerun["seeds"] == metrics["variability"]["seeds"]
         assert rerun["summary"][quantity]["mean"] == pytest.approx(TABLE6["passive"][quantity], rel=1e-9)

@@ -96,7 +96,7 @@ def test_objective_reads_the_gains_in_the_documented_order(problem):
     """The NLP objective at the trial gains equals the mean-square bounce acceleration of a CVODES run
     of the gear built the ordinary way (study gains table → PidGains → parameter vector), not through
     the NLP's mapping. The objective averages the samples at the ends of the output intervals (t = 0
-    is not one of them). Measured: 2.2e-7 relative (fixed path against CVODES)."""
+    is not one of them). Measured: 2.4e-7 relative (fixed path against CVODES)."""
     built, _, gear = problem
     study = load_study(STUDY)
     section = {**study.data["gear"], "gains": TRIAL_TABLE}
@@ -108,8 +108,10 @@ def test_objective_reads_the_gains_in_the_documented_order(problem):
     expected = float(np.mean(result["bounce_acc"][1:] ** 2))
     got = float(built.objective(TRIAL_GAINS / built.scale))
     assert got == pytest.approx(expected, rel=1e-5)
-    # and the trial point is not a degenerate one where the gains would not matter
-    assert float(built.objective(np.ones(len(GAIN_ORDER)))) != pytest.approx(got, rel=1e-2)
+    # the trial point tells the gains apart: kp_main and kd_main exchanged move the objective by far
+    # more than the tolerance above (measured +10.6 % on the 30-mm bump study)
+    exchanged = TRIAL_GAINS[[0, 1, 2, 5, 4, 3]]
+    assert abs(float(built.objective(exchanged / built.scale)) / got - 1) > 0.02
 
 
 @pytest.mark.slow
@@ -118,11 +120,15 @@ def test_optimize_pid_study(tmp_path):
     assert main(["run", str(STUDY), "--out", str(out), "--quiet"]) == 0
     o = json.loads((out / "optimization.json").read_text())
     objective = o["objective"]
-    assert objective["optimized"] < objective["zn_paper"] and objective["optimized"] < objective["passive"]
+    # only a stable optimum is a result; it beats every candidate that is itself stable (the paper's
+    # and the model's ZN gains are unstable here under valve sign −1 and are not a yardstick)
+    stable = {name for name, verdict in o["candidate_stability"].items() if verdict["stable"]}
+    assert "optimized" in stable and "passive" in stable and o["stability"]["accepted"]
+    assert all(objective["optimized"] < objective[name] for name in stable - {"optimized"})
     # the NLP (fixed path) and the CVODES re-simulation agree at the optimum
     assert o["resimulated_objective"] == pytest.approx(o["nlp_objective"], rel=1e-3)
     assert o["solver"]["starts"][0]["success"]
-    for gear, upper in (("nose", (20, 300, 1)), ("main", (20, 300, 1))):
-        for gain, bound in zip(("kp", "ki", "kd"), upper):
-            assert 0 <= o["gains"][gear][gain] <= bound * (1 + 1e-6)
+    for gear in ("nose", "main"):
+        for gain, bound in zip(("kp", "ki", "kd"), (20, 300, 1)):  # the study's bounds, or tighter caps
+            assert 0 <= o["gains"][gear][gain] <= min(bound, o["upper_bounds"][f"{gain}_{gear}"]) * (1 + 1e-6)
     assert all(c["value"] <= c["limit"] for c in o["constraints"].values())
