@@ -172,6 +172,7 @@ def test_default_name_is_file_stem(tmp_path, monkeypatch):
     assert read_metrics(out)["study"] == "my_bumps"
 
 
+@pytest.mark.slow
 def test_existing_out_folder_that_is_not_a_run_is_refused_then_replaced_with_force(tmp_path, capsys):
     """A folder holding the user's own files is not an earlier run: refused (exit 2, untouched);
     with --force it is replaced whole, so no stale file survives beside the new results."""

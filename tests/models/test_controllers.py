@@ -65,6 +65,7 @@ def test_presets_are_the_papers_tables():
     assert PidGains.from_table({"nose": {"kp": 1}, "left": {"ki": 2}, "right": {"kd": 3}}).as_table()["right"]["kd"] == 3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator, tolerance", [("fixed", 1e-12), ("cvodes", 1e-7)])
 def test_zero_servo_gain_reproduces_the_passive_gear(fokker, grid, integrator, tolerance):
     """G = 0: the controller runs but no force acts. The fixed path is the same arithmetic (measured

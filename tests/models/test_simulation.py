@@ -177,6 +177,7 @@ def test_chunks_never_exceed_the_block_limit_and_cover_the_interval(n_sub):
     assert m <= MAX_BLOCK_STEPS and r < m and q * m + r == n_sub
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n_sub", [37, 48])  # with and without a remainder chunk
 def test_chunked_interval_takes_exactly_the_unrolled_steps(fokker, n_sub):
     """An interval of more than MAX_BLOCK_STEPS steps is built from chunks, not unrolled; its RK4
