@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from activegear.cli import main
+from tests.markdown_tables import check_report
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKER = ROOT.parent / "shared" / "tools" / "contract_check.py"
@@ -14,10 +14,11 @@ STUDIES = sorted((ROOT / "studies").glob("*.yaml"))
 
 @pytest.mark.slow
 @pytest.mark.parametrize("study", STUDIES, ids=[s.stem for s in STUDIES])
-def test_shipped_study_runs_and_meets_the_contract(study, tmp_path):
-    out = tmp_path / "out"
-    assert main(["run", str(study), "--out", str(out), "--quiet"]) == 0
+def test_shipped_study_runs_and_meets_the_contract(study, shipped_run):
+    code, out = shipped_run(study.stem)
+    assert code == 0
     report = (out / "report.md").read_text()
+    check_report(report)  # every table of the report parses as the Markdown table it means to be
     for line in report.splitlines():
         if line.startswith("!["):
             assert (out / line.split("](")[1].rstrip(")")).is_file(), line

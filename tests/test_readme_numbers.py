@@ -1,0 +1,135 @@
+"""Every headline number of the README is the one the shipped study produces now, to the digits
+printed: each claim is formatted from a fresh run's metrics and must stand in the README. (Table 4's
+rows and the comfort line are checked in tests/test_reproduction.py.) A number that moves with the
+code fails here until the README says the new one."""
+from pathlib import Path
+
+import pytest
+
+from models.reference import TABLE6
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+
+
+def normalised(text: str) -> str:
+    """U+2212 minus as '-', every run of white space (line breaks included) as one space."""
+    return " ".join(text.replace("−", "-").split())
+
+
+def readme() -> str:
+    return normalised(README.read_text())
+
+
+def metrics(shipped_run, stem):
+    import json
+
+    code, out = shipped_run(stem)
+    return code, json.loads((out / "metrics.json").read_text()), (out / "optimization.json")
+
+
+def assert_in_readme(*phrases):
+    text = readme()
+    for phrase in phrases:
+        assert normalised(phrase) in text, f"README does not say {normalised(phrase)!r}"
+
+
+def pct(value) -> str:
+    return f"{value:+.1f} %"
+
+
+@pytest.mark.slow
+def test_table6_random_passive_numbers(shipped_run):
+    code, m, _ = metrics(shipped_run, "paper_random_passive")
+    assert code == 0
+    var = m["variability"]["mappings"]
+    same = var["same"]["summary"]
+    seed1 = m["rms"]
+    assert_in_readme(
+        f"{seed1['bounce_acc'] / TABLE6['passive']['bounce_acc']:.1f} × the\npaper's 1.0126 m/s²",
+        f"seed 1: {seed1['bounce_acc']:.3f}; 20-seed mean {same['bounce_acc']['mean']:.2f} ± "
+        f"{same['bounce_acc']['std']:.2f} under `same`",
+        f"{seed1['bounce'] / TABLE6['passive']['bounce']:.1f} × ({seed1['bounce']:.4f} against 0.014 m)",
+        f"lifts off in {var['same']['lift_off_seeds']} of 20 seeds under\n`same` "
+        f"({var['delayed']['lift_off_seeds']} under `delayed`, {var['independent']['lift_off_seeds']} under "
+        "`independent`)",
+    )
+    sigma = m["reproduction"]["sigma_equivalent_m"]["same"]
+    assert_in_readme(f"σ of {1e3 * sigma['bounce_acc']:.1f} mm (acceleration) and {1e3 * sigma['bounce']:.1f} mm "
+                     "(bounce) under `same`")
+    assert all(e["unstable_seeds"] == 0 for e in var.values())  # a passive gear is never rejected
+
+
+@pytest.mark.slow
+def test_main_job_numbers(shipped_run):
+    code, m, _ = metrics(shipped_run, "paper_reproduction")
+    assert code == 0
+    bump, random = m["scenarios"]["bump"], m["scenarios"]["random"]
+    claims = bump["reproduction"]["claims"]["pid_zn"]
+    random_claim = random["reproduction"]["claims"]["pid_zn"]["acceleration_rms_change_pct"]
+    assert_in_readme(
+        f"active vs passive | -49.7 % | {pct(claims['acceleration_p2p_change_pct'])} | accepted",
+        f"peak-to-peak bounce | -21 % | {pct(claims['displacement_p2p_change_pct'])} | accepted",
+        f"settling time (2 % band) | -33 % | {pct(claims['settling_time_change_pct'])} | accepted",
+        f"RMS bounce acceleration | -47.6 % | {pct(random_claim)} | accepted")
+    assert m["cases"]["bump-pid_zn"]["stability"]["stable"] and m["cases"]["random-pid_zn"]["stability"]["stable"]
+
+    def curve(entry, coupling, sign):
+        return next(c for c in entry["servo_gain_sweep"]["curves"]
+                    if c["coupling"] == coupling and c["valve_sign"] == sign)
+
+    # consistent coupling: the best accepted point is worse than passive; sign -1 is all rejected
+    for entry, text in ((bump, "no point improves (G × {f:g}: {v} %"), (random, "no point improves ({v} % at G × {f:g})")):
+        best = curve(entry, "consistent", 1)["best"]
+        assert best["change_pct"] > 0
+        assert_in_readme(text.format(f=best["factor"], v=f"{best['change_pct']:+.1f}"))
+        minus = curve(entry, "consistent", -1)
+        assert minus["best"] is None and all(not p["accepted"] for p in minus["points"] if p["factor"] > 0)
+    latch = next(p for p in curve(bump, "consistent", -1)["points"] if p["factor"] == 2.0)
+    assert not latch["accepted"]
+    assert_in_readme(f"at G × 2 is {latch['score']:.1f} % on this metric, and rejected")
+    # paper coupling, the strut-extending sign: the best accepted points
+    for entry in (bump, random):
+        best = curve(entry, "paper", -1)["best"]
+        assert_in_readme(f"**{best['change_pct']:.1f} %** at G × {best['factor']:g}")
+    # the coupling audit: the net external force and the replay with the reaction
+    audit_bump, audit_random = bump["coupling_audit"]["audited"], random["coupling_audit"]["audited"]
+    assert audit_bump["net_force_if_consistent"]["peak_N"] == pytest.approx(0.0, abs=1e-6)
+    assert_in_readme(
+        f"up to {audit_bump['net_force']['peak_N'] / 1e3:.1f} kN on the bumps, "
+        f"{100 * audit_bump['net_force']['peak_over_weight']:.0f} % of the total weight, and "
+        f"{audit_random['net_force']['peak_N'] / 1e3:.1f} kN on the random runway",
+        f"give {audit_bump['replay_consistent']['score']:.1f} %\non the bumps instead of "
+        f"{audit_bump['closed_loop_score']:.1f} %, and {audit_random['replay_consistent']['score']:+.1f} % on the "
+        f"random runway instead of {audit_random['closed_loop_score']:.1f} %",
+        f"supplies {audit_bump['reduction_from_missing_reaction_pct_points']:.1f} of the "
+        f"{-audit_bump['closed_loop_score']:.1f} points")
+
+
+@pytest.mark.slow
+def test_optimize_pid_numbers(shipped_run):
+    import json
+
+    code, _, path = metrics(shipped_run, "optimize_pid_right_bump")
+    assert code == 0
+    opt = json.loads(path.read_text())
+    objective, verdicts = opt["objective"], opt["candidate_stability"]
+    assert verdicts["optimized"]["stable"] and not verdicts["zn_paper"]["stable"]
+    passive = objective["passive"]
+    assert_in_readme(
+        f"RMS\n  {objective['optimized']:.4f} m/s² against {passive:.4f} passive "
+        f"({100 * (objective['optimized'] - passive) / passive:.1f} %)",
+        f"the paper's gains give {objective['zn_paper']:.4f} ({100 * (objective['zn_paper'] - passive) / passive:.1f} %)")
+    assert opt["solver"]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@pytest.mark.slow
+def test_zn_tune_numbers(shipped_run):
+    code, m, _ = metrics(shipped_run, "zn_tune_sign_minus")
+    assert code == 0
+    gears = m["zn_tune"]["gears"]
+    nose, main = gears["nose"], gears["main"]
+    assert_in_readme(f"Ku ≈ {nose['ku']:.0f} (nose) and {main['ku']:.0f} (main)")
+    n, mn = nose["rules"]["PID"], main["rules"]["PID"]
+    assert_in_readme(f"kp {n['kp']:.0f} / ki {n['ki']:.0f} / kd {n['kd']:.2f} (nose) and "
+                     f"{mn['kp']:.0f} / {mn['ki']:.0f} / {mn['kd']:.1f} (main)")
