@@ -1,5 +1,14 @@
 """Shared fixtures: the Fokker preset and the 10-s, 1-ms grid of the paper's cases."""
+import signal
+
 import pytest
+
+# The interrupt tests deliver SIGINT as a terminal's Ctrl-C does. A suite started in the background
+# by a shell without job control (as CI may be) inherits SIGINT *ignored*; the kernel then discards
+# the signal, and every child process inherits the same. Python's own handler here restores what an
+# interactive session has, and exec() resets a handled signal to its default in every child.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 from models.parameters import load_parameters
 from models.simulation import TimeGrid
