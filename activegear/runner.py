@@ -159,6 +159,10 @@ class OutputFolder:
             self._remove_leftovers()
             try:
                 self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.label}.activegear-tmp-", dir=self.parent))
+                # mkdtemp makes the folder private (0700); the result folder gets what mkdir gives
+                umask = os.umask(0)
+                os.umask(umask)
+                self.tmp.chmod(0o777 & ~umask)
             except OSError as exc:
                 if exc.errno in _LOCATION_ERRNOS:
                     raise OutputFolderError(self.target, f"cannot write in {self.parent} ({exc.strerror})") from None

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from models.comfort import MIN_SAMPLE_RATE
 from models.metrics import PAPER_WINDOWS
 from models.parameters import ParameterError, load_parameters, PRESETS
 from models.runway import GEARS, GearTrack, PaperBumps, PhysicalBumps, PlacedBump, RunwayError, TimedBump, TRACK_GEARS
@@ -416,6 +417,10 @@ def check_simulation(section: dict, checker: Checker, key: str = "simulation"):
     if abs(n - round(n)) > 1e-9 * max(1.0, n):
         checker.error(f"{key}.output_dt", f"must divide {key}.duration ({duration:g} s) into whole "
                                               f"samples, got {output_dt:g}")
+        return None
+    if output_dt > 1.0 / MIN_SAMPLE_RATE + 1e-15:
+        checker.error(f"{key}.output_dt", f"must be <= {1.0 / MIN_SAMPLE_RATE:g} s: every case's ISO 2631 comfort "
+                                          f"filters need at least {MIN_SAMPLE_RATE:g} Hz sampling, got {output_dt:g}")
         return None
     return TimeGrid(duration, output_dt)
 

@@ -16,7 +16,9 @@ stroke than the strut has, and still give a small acceleration number. Every res
 - the fraction of the record with the valve command at its limit.
 
 `stable` is true only if the linearised loops are stable, the record returns to equilibrium and no
-strut exceeds its travel; `reasons` says why not, in words. Pure NumPy/CasADi on a result: no I/O.
+strut exceeds its travel; `reasons` says why not, in words. For a linear loop (no quadratic servo)
+that is stable at equilibrium, a record that ends before its slowest mode has settled is a warning,
+not a reason: such a loop cannot latch. Pure NumPy/CasADi on a result: no I/O.
 """
 from __future__ import annotations
 
@@ -160,9 +162,16 @@ def assess(system, vector, result, parameters) -> dict:
                         "or larger runs away")
                 (reasons if label == "record peak" else warnings).append(text)
     ret = return_to_equilibrium(result, parameters)
+    # A linear loop (no describing-function twin: passive, or a law without a quadratic servo) that
+    # is stable at equilibrium returns to it whatever the record shows: one that has not yet is a
+    # record too short for its slowest mode (the passive 0.1 Hz pole has τ ≈ 1.5 s), a warning.
+    # A quadratic-servo loop can latch while its small-signal loop is stable: there it is a reason.
+    linear_and_stable = describing_function_twin(system, vector, 1.0) is None and small["spectral_abscissa"] < 0
     for name in ret["failing"]:
         s = ret["signals"][name]
-        reasons.append(f"does not return to equilibrium: {name} ends {1e3 * s['offset']:+.3g} mm from it, drifting "
+        what = ("has not returned to equilibrium by the end of the record (a stable linear loop: the record is "
+                "short for its slowest mode)" if linear_and_stable else "does not return to equilibrium")
+        (warnings if linear_and_stable else reasons).append(f"{what}: {name} ends {1e3 * s['offset']:+.3g} mm from it, drifting "
                        f"{1e3 * s['drift_rate']:+.3g} mm/s (limit {1e3 * s['limit']:.3g} mm over the last "
                        f"{ret['window_s'][1] - ret['window_s'][0]:.3g} s)")
     stroke = stroke_check(result, parameters)

@@ -114,8 +114,8 @@ def run(study: Study, out: Path, progress) -> int:
         progress.stage(f"start {name}: {outcome['status']} after {outcome['iterations']} iterations, "
                        f"RMS {outcome['objective_rms']:.4g} m/s², "
                        + ("stable" if verdict["stable"] else "REJECTED: " + "; ".join(verdict["reasons"])))
-    # Only a stable optimum is a result: the others stay listed in solver.starts with their reasons.
-    accepted = [r for r in runs if r["stability"]["stable"]]
+    # Only a converged, stable optimum is a result: the others stay listed in solver.starts.
+    accepted = [r for r in runs if r["stability"]["stable"] and r["success"]]
     best = min(accepted, key=lambda r: r["objective_rms"]) if accepted else None
 
     evaluated = {}
@@ -135,7 +135,8 @@ def run(study: Study, out: Path, progress) -> int:
         if vector is not None and name in results:
             v = assess(gear.system, vector, results[name], study.parameters)
             verdicts[name] = {"stable": v["stable"], "reasons": v["reasons"]}
-    verdicts["passive"] = {"stable": True, "reasons": []}
+    v = assess(passive_system(), study.parameters.vector(), results["passive"], study.parameters)
+    verdicts["passive"] = {"stable": v["stable"], "reasons": v["reasons"]}
 
     final = results.get("optimized", results["zn_paper"])
     limits = np.array(list(gear.description["valve_stroke_limit"].values()))

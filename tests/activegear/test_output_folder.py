@@ -441,3 +441,14 @@ def test_real_rerun_leaves_no_stale_file(tmp_path, capsys, study):
     assert run_cli(capsys, study, "--out", out, "--quiet", "--set", "simulation.duration=0.25")[0] == 0
     assert files(out) == first
     assert "duration: 0.25" in (out / "study.yaml").read_text()
+
+
+def test_the_result_folder_gets_the_usual_permissions(tmp_path, capsys, kind_run, study):
+    """The temporary folder is made private by mkdtemp; the result must not stay so (it gets what
+    mkdir would give under the user's umask)."""
+    import stat
+
+    out = earlier_run(tmp_path, capsys, kind_run, study)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~umask

@@ -75,6 +75,9 @@ CASES = {
                                          "height: 0.01, start: 0.1, duration: 0.0005}]}\n", [],
                                          "runway.bumps[0].duration", "less than one output interval"),
     "name_300_characters": ("kind: simulate\nname: " + "n" * 300 + "\n", [], "name", "at most 100 characters"),
+    # the comfort filters of every case need >= 250 Hz: refused at validation, not an internal error at run time
+    "output_dt_too_coarse_for_comfort": ("kind: simulate\nsimulation: {duration: 1.0, output_dt: 0.005}\n", [],
+                                         "simulation.output_dt", "at least 250 Hz sampling"),
 }
 
 

@@ -191,3 +191,17 @@ def test_displacement_rms_is_about_the_mean():
     assert m["rms"]["bounce"] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
     assert m["mean"]["bounce"] == pytest.approx(-0.029, abs=1e-4)
     assert m["rms"]["pitch"] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_a_short_record_does_not_reject_a_stable_linear_loop_but_does_a_servo_loop(fokker):
+    """The same unsettled record: for the passive (linear, stable) gear a warning — it cannot latch,
+    the record is short for its slowest mode; for the quadratic-servo PID loop a reason."""
+    t = np.linspace(0, 2, 2001)
+    unsettled = 0.01 * (1 - np.exp(-t / 1.53))  # the passive 0.1 Hz pole still relaxing
+    record = synthetic(t, [unsettled] * 3)
+    passive = assess(passive_system(), fokker.vector(), record, fokker)
+    assert passive["stable"] and passive["reasons"] == []
+    assert any("has not returned to equilibrium by the end of the record" in w for w in passive["warnings"])
+    system, vector, _ = pid_gear(fokker)
+    servo = assess(system, vector, record, fokker)
+    assert not servo["stable"] and any("does not return to equilibrium" in r for r in servo["reasons"])
