@@ -1,6 +1,10 @@
-"""The `gear` section of a study: its schema (passive | pid) and the builder that turns a resolved
-section into the System, parameter vector and input signal the simulator needs. Shared by every
-kind that simulates a gear configuration (simulate, compare, zn_tune, …).
+"""The `gear` section of a study: its schema and the builder that turns a resolved section into
+the System, parameter vector and input signal the simulator needs. Shared by every kind that
+simulates a gear configuration (simulate, compare, zn_tune, …).
+
+`gear.type` names a law of the registry models.controllers.LAWS; each law's keys are its declared
+options (LawParameter), turned into study-key specs here by their form. Nothing in this module
+names a law: a new law needs no line here. No physics beyond resolving the servo gain's data.
 """
 from __future__ import annotations
 
@@ -10,14 +14,14 @@ import numpy as np
 
 from models.actuator import (DEFAULT_FORCE_FRACTION, DEFAULT_VALVE_LAG, DEFAULT_VALVE_LIMIT, PHYSICAL_DEFAULTS,
                              SERVO_LAWS, ActuatorSettings, default_servo_gain, servo_gain)
-from models.controllers import (DEFAULT_DERIVATIVE_FILTER, DEFAULT_TRACKING_TIME, GAIN_PRESETS, PidGains,
-                                pid_parameter_vector, system_for)
+from models.controllers import GAIN_PRESETS, LAW_NAMES, LAWS
+from models.controllers import REQUIRED as LAW_REQUIRED
+from models.controllers import LawParameter, LawSpec, PidGains
 from models.plant import COUPLINGS
-from models.simulation import passive_system
 
-from .schema import Choice, Number, Section, Spec, _describe_type
+from .schema import REQUIRED, Choice, Number, Section, Spec, _describe_type, short_repr
 
-GEAR_TYPES = ("passive", "pid")
+GEAR_TYPES = LAW_NAMES  # the registry's gear types (models.controllers.LAWS)
 GEARS = ("nose", "left", "right")
 GAIN_NAMES = ("kp", "ki", "kd")
 
@@ -51,8 +55,6 @@ class GainsSpec(Spec):
         return rows
 
     def check(self, checker, key, value):
-        from .schema import short_repr
-
         allowed = ", ".join(GAIN_PRESETS)
         if isinstance(value, str):
             if value not in GAIN_PRESETS:
@@ -116,15 +118,59 @@ ACTUATOR = Section(fields={
     "tau_v": Number(DEFAULT_VALVE_LAG, ge=0, unit="s"),
 })
 
+
+class MatrixSpec(Spec):
+    """A matrix of `shape` as a list of rows of numbers, or the name of one of `presets`."""
+
+    def __init__(self, default=REQUIRED, shape=(), presets=None, unit="", doc=""):
+        super().__init__(default, doc)
+        self.shape, self.presets, self.unit = tuple(shape), dict(presets or {}), unit
+
+    def check(self, checker, key, value):
+        rows, cols = self.shape
+        expected = f"{rows} rows of {cols} numbers ({self.unit})" + (
+            f" or a preset ({', '.join(self.presets)})" if self.presets else "")
+        if isinstance(value, str):
+            if value not in self.presets:
+                checker.error(key, f"unknown value {short_repr(value)} (allowed: {', '.join(self.presets) or 'no presets'}, "
+                                   f"or {rows} rows of {cols} numbers)")
+                return None
+            return value
+        if not isinstance(value, list) or len(value) != rows:
+            checker.error(key, f"expected {expected}, got {_describe_type(value)} {short_repr(value)}")
+            return None
+        out = []
+        for i, row in enumerate(value):
+            if not isinstance(row, list) or len(row) != cols:
+                checker.error(f"{key}[{i}]", f"expected a row of {cols} numbers, got {short_repr(row)}")
+                return None
+            out.append([Number(unit=self.unit).check(checker, f"{key}[{i}][{j}]", v) for j, v in enumerate(row)])
+        return out
+
+
+def _study_spec(parameter: LawParameter) -> Spec:
+    """The study-key spec of a law's option, by its form (models.controllers.law.PARAMETER_FORMS)."""
+    default = REQUIRED if parameter.default is LAW_REQUIRED else parameter.default
+    p = parameter
+    if p.form == "number":
+        return Number(default, p.doc, gt=p.gt, ge=p.ge, le=p.le, unit=p.unit)
+    if p.form == "per_gear":
+        return PerGearNumber(default, ge=p.ge, gt=p.gt, unit=p.unit, doc=p.doc)
+    if p.form == "choice":
+        return Choice(default, p.doc, options=p.options)
+    if p.form == "matrix":
+        return MatrixSpec(default, p.shape, p.presets, p.unit, p.doc)
+    if p.form == "pid_gains":
+        return GainsSpec(default, p.doc)
+    if p.form == "servo_actuator":
+        return ACTUATOR
+    raise ValueError(f"no study-key spec for the form {p.form!r} of {p.name!r}")
+
+
 GEAR = Section(
     fields={"type": Choice("passive", options=GEAR_TYPES)},
     variant_key="type",
-    variants={"pid": {
-        "gains": GainsSpec("zn_paper"),
-        "actuator": ACTUATOR,
-        "derivative_filter": Number(DEFAULT_DERIVATIVE_FILTER, gt=0, unit="s"),
-        "tracking_time": Number(DEFAULT_TRACKING_TIME, gt=0, unit="s"),
-    }},
+    variants={name: {p.name: _study_spec(p) for p in law.parameters} for name, law in LAWS.items() if law.parameters},
 )
 
 PHYSICAL_KEYS = ("ka", "Cd", "w", "p_accum", "p_res", "rho")
@@ -132,17 +178,49 @@ PHYSICAL_KEYS = ("ka", "Cd", "w", "p_accum", "p_res", "rho")
 
 @dataclass
 class GearModel:
-    """What the simulator needs for one gear configuration."""
+    """What the simulator needs for one gear configuration: the closed-loop System, its parameter
+    vector and the description of its settings (`type`: the law's name); `linear` says whether the
+    loop is linear in state and inputs."""
 
     system: object
     parameters: np.ndarray
     description: dict
+    linear: bool = False
+
+    @property
+    def law(self) -> LawSpec:
+        return law_spec(self.description)
 
     def signal(self, runway):
-        """Inputs w(t) of the system: runway elevation, then (pid) the strut reference, zero."""
+        """Inputs w(t) of the system: runway elevation, then any further inputs (a pid's strut
+        reference) zero."""
         if self.system.n_inputs == 3:
             return runway.elevation
         return lambda t: np.hstack([runway.elevation(t), np.zeros((np.size(t), self.system.n_inputs - 3))])
+
+
+def law_spec(description: dict) -> LawSpec:
+    """The registered law of a gear description (or of a case's metrics["gear"]); passive if none."""
+    return LAWS[(description or {}).get("type", "passive")]
+
+
+def is_active(description: dict) -> bool:
+    """Whether the gear of this description puts an actuator force on the struts (not passive)."""
+    return law_spec(description).active
+
+
+def time_constants(section: dict, key: str = "gear") -> list[tuple[str, float]]:
+    """(key, τ in s) of every time constant of a resolved gear section's law (its options marked
+    `time_constant`, and a servo actuator's valve lag): the fixed path's step must resolve 1/τ."""
+    law = LAWS.get((section or {}).get("type"))
+    out = []
+    for parameter in law.parameters if law else ():
+        value = section.get(parameter.name)
+        if parameter.time_constant:
+            out.append((f"{key}.{parameter.name}", value))
+        elif parameter.form == "servo_actuator":
+            out.append((f"{key}.{parameter.name}.tau_v", (value or {}).get("tau_v")))
+    return [(k, float(v)) for k, v in out if isinstance(v, (int, float)) and v > 0]
 
 
 def resolve_servo_gain(actuator: dict, static_load: np.ndarray, checker, key: str):
@@ -168,26 +246,40 @@ def resolve_servo_gain(actuator: dict, static_load: np.ndarray, checker, key: st
     return default_servo_gain(static_load, per_gear(actuator["l_max"]), actuator["force_fraction"])
 
 
-def build_gear(section: dict, parameters, checker, key: str = "gear") -> GearModel | None:
-    """The GearModel of a resolved gear section (errors go to checker; None if any)."""
-    if section["type"] == "passive":
-        return GearModel(passive_system("consistent"), parameters.vector(), {"type": "passive"})
-    actuator = section["actuator"]
-    gain = resolve_servo_gain(actuator, parameters.static_state()["strut_load"], checker, f"{key}.actuator")
+def servo_actuator(actuator: dict, static_load: np.ndarray, checker, key: str) -> ActuatorSettings | None:
+    """The ActuatorSettings of a resolved actuator section (None after an error)."""
+    gain = resolve_servo_gain(actuator, static_load, checker, key)
     if gain is None:
         return None
-    gains = PidGains.preset(section["gains"]) if isinstance(section["gains"], str) else \
-        PidGains.from_table(section["gains"])
     force_limit = per_gear(actuator["F_max"]) if actuator["F_max"] is not None else np.full(3, np.inf)
-    settings = ActuatorSettings(servo_gain=tuple(gain), valve_limit=tuple(per_gear(actuator["l_max"])),
-                                force_limit=tuple(force_limit), valve_lag=actuator["tau_v"],
-                                valve_sign=actuator["valve_sign"], coupling=actuator["coupling"])
-    vector = pid_parameter_vector(parameters, gains, settings, section["derivative_filter"], section["tracking_time"])
-    description = {"type": "pid", "gains": gains.as_table(),
-                   "servo_gain": dict(zip(GEARS, gain)), "valve_stroke_limit": dict(zip(GEARS, settings.effective_valve_limit())),
-                   "force_limit": dict(zip(GEARS, force_limit)), "valve_lag_s": settings.valve_lag,
-                   "valve_sign": settings.valve_sign, "coupling": settings.coupling,
-                   "peak_force_at_limit": dict(zip(GEARS, gain * settings.effective_valve_limit() ** 2)),
-                   "peak_force_over_static_load": dict(zip(GEARS, gain * settings.effective_valve_limit() ** 2
-                                                           / parameters.static_state()["strut_load"]))}
-    return GearModel(system_for(settings), vector, description)
+    return ActuatorSettings(servo_gain=tuple(gain), valve_limit=tuple(per_gear(actuator["l_max"])),
+                            force_limit=tuple(force_limit), valve_lag=actuator["tau_v"],
+                            valve_sign=actuator["valve_sign"], coupling=actuator["coupling"])
+
+
+def law_option(parameter: LawParameter, value, parameters, checker, key: str):
+    """A validated study value as the law's builder takes it (models.controllers.law.PARAMETER_FORMS);
+    None after an error (reported to checker)."""
+    if parameter.form == "per_gear":
+        return None if value is None else per_gear(value)
+    if parameter.form == "matrix":
+        return value if isinstance(value, str) else np.asarray(value, dtype=float)
+    if parameter.form == "pid_gains":
+        return PidGains.preset(value) if isinstance(value, str) else PidGains.from_table(value)
+    if parameter.form == "servo_actuator":
+        return servo_actuator(value, parameters.static_state()["strut_load"], checker, key)
+    return value
+
+
+def build_gear(section: dict, parameters, checker, key: str = "gear") -> GearModel | None:
+    """The GearModel of a resolved gear section, built by its law (errors go to checker; None if any)."""
+    law = LAWS[section["type"]]
+    options, failed = {}, False
+    for parameter in law.parameters:
+        option = law_option(parameter, section[parameter.name], parameters, checker, f"{key}.{parameter.name}")
+        failed |= option is None and section[parameter.name] is not None
+        options[parameter.name] = option
+    if failed:
+        return None
+    closed = law.build(parameters, options)
+    return GearModel(closed.system, closed.parameters, closed.description, closed.linear)

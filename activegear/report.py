@@ -18,6 +18,7 @@ from models.metrics import GEARS  # noqa: E402
 from models.reference import SOURCE  # noqa: E402
 
 from . import roundoff  # noqa: E402
+from .gear import is_active  # noqa: E402
 
 GEAR_COLOURS = {"nose": "tab:blue", "left": "tab:orange", "right": "tab:green"}
 
@@ -262,11 +263,13 @@ def reproduction_section(metrics: dict) -> list[str]:
                   f"deviation), seed {rep['seed']}, gears see it as `{rep['mapping']}`. 'suspension travel' is "
                   "the mean over the three gears of the strut deflection RMS.", "",
                   table(["RMS quantity", f"paper ({column})", "model", "difference"], rows), ""]
-        gear_type = metrics.get("gear", {}).get("type", "passive")
-        if column != "passive" or gear_type != "passive":
+        gear = metrics.get("gear") or {}
+        if column != "passive" or is_active(gear):
+            why = ("this gear's loop is linear too, but the σ equivalence is the passive gear's evidence"
+                   if gear.get("linear") else
+                   "an active gear with a saturating or quadratic servo is not, so no σ follows from its RMS")
             parts += ["No σ equivalence for this case: every RMS of the passive model scales with σ because the "
-                      "passive model is linear; an active gear with a quadratic servo and valve limits is not, so "
-                      "no σ follows from its RMS.", ""]
+                      f"passive model is linear; {why}.", ""]
         elif rep.get("sigma_equivalent_m"):
             rows = [[m, v["bounce_acc"], v["bounce"]] for m, v in rep["sigma_equivalent_m"].items()]
             ratios = [rep["rows"][q]["model"] / rep["rows"][q]["paper"] for q in ("bounce_acc", "bounce")]
@@ -446,7 +449,7 @@ def write_simulate_report(out: Path, study, result, metrics: dict) -> None:
     parts += variability_section(metrics)
     parts += windows_section(metrics)
     parts += record_section(metrics)
-    if study.data["gear"]["type"] != "passive":
+    if is_active(metrics.get("gear")):
         parts += stability_section({study.data["gear"]["type"]: metrics.get("stability")})
     parts += comfort_section({study.data["gear"]["type"]: metrics["comfort"]})
     figures["1/3-octave bounce acceleration against the exposure lines"] = third_octave_figure(

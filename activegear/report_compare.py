@@ -16,6 +16,7 @@ import numpy as np  # noqa: E402
 from models.metrics import GEARS  # noqa: E402
 from models.reference import SOURCE, TABLE4, TABLE6  # noqa: E402
 
+from .gear import is_active, law_spec  # noqa: E402
 from .report import (_fmt, _save, _shade_windows, comfort_section, plot_or_roundoff, reproduction_section,  # noqa: E402
                      roundoff_columns, runway_input_plot, stability_section, static_and_modes, table,
                      third_octave_figure, variability_section)
@@ -235,28 +236,12 @@ def write_compare_report(out: Path, study, scenarios, results: dict, top: dict) 
              f"Kind `compare`: {len(study.built['cases'])} cases on {len(scenarios)} scenario(s). Reference case "
              f"`{study.data['reference_case']}`. Source of the paper's numbers: {SOURCE}.", ""]
     parts += summary(study, scenarios, top)
-    parts += ["## Cases", ""]
-    rows = []
-    for name, params, gear in study.built["cases"]:
-        d = gear.description
-        if d["type"] == "passive":
-            rows.append([name, "passive", "–", "–", "–", "–"])
-        else:
-            g = d["gains"]
-            rows.append([name, "pid", f"nose {g['nose']['kp']:g}/{g['nose']['ki']:g}/{g['nose']['kd']:g}, "
-                                      f"main {g['left']['kp']:g}/{g['left']['ki']:g}/{g['left']['kd']:g}",
-                         f"{d['servo_gain']['nose']:.3g} / {d['servo_gain']['left']:.3g} N",
-                         f"{d['valve_sign']:+d}, {d['coupling']}, τ_v {d['valve_lag_s']:g} s",
-                         f"{100 * d['peak_force_over_static_load']['nose']:.0f} % / "
-                         f"{100 * d['peak_force_over_static_load']['left']:.0f} %"])
-    parts += [table(["case", "gear", "gains kp/ki/kd", "G nose / main", "valve sign, coupling, lag",
-                     "peak force / static load (nose / main)"], rows), ""]
+    parts += ["## Cases", ""] + cases_table(study.built["cases"])
     for scenario in scenarios:
         entry = top["scenarios"][scenario.name]
         names = entry["cases"]
         case_metrics = {n: top["cases"][_folder(scenario, n, len(scenarios))] for n in names}
-        stabilities = {n: m.get("stability") for n, m in case_metrics.items()
-                       if m.get("gear", {}).get("type", "passive") != "passive"}
+        stabilities = {n: m.get("stability") for n, m in case_metrics.items() if is_active(m.get("gear"))}
         parts += [f"## Scenario `{scenario.name}`: {scenario.runway_data['type']} at {scenario.runway_data['speed']:g} m/s, "
                   f"{scenario.grid.duration:g} s", ""]
         if "reproduction" in entry:
@@ -304,6 +289,19 @@ def write_compare_report(out: Path, study, scenarios, results: dict, top: dict) 
             parts += coupling_audit_section(entry["coupling_audit"], study.parameters)
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
+
+
+def cases_table(cases) -> list[str]:
+    """One row per case: its gear type and the columns its law's summary gives (models.controllers:
+    LawSpec.summary), the union of every case's columns in order of appearance, '–' where a case's
+    law has no such setting."""
+    summaries = [(name, gear.description["type"], law_spec(gear.description).summary(gear.description))
+                 for name, _, gear in cases]
+    columns = list(dict.fromkeys(label for _, _, summary in summaries for label in summary))
+    if not columns:
+        columns = ["settings"]
+    rows = [[name, kind] + [summary.get(c, "–") for c in columns] for name, kind, summary in summaries]
+    return [table(["case", "gear"] + columns, rows), ""]
 
 
 def demote(lines: list[str]) -> list[str]:

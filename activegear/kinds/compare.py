@@ -4,7 +4,9 @@ Every case runs on every scenario with the same simulator settings; each pair wr
 cases/<case>/ (one scenario) or cases/<scenario>-<case>/ with its timeseries.csv and metrics.json.
 The top-level metrics.json holds the `cases` map, per-scenario comparisons against the reference case,
 the paper's Tables 4 and 6 rebuilt side by side where a scenario is the paper's, and an optional
-servo-gain sweep (one System, its G entries varied: nothing is rebuilt per point).
+servo-gain sweep (one System, its G entries varied: nothing is rebuilt per point) of a case whose
+law offers one. Gear types are handled through the law registry (models.controllers.LAWS): no line
+here names one.
 """
 from __future__ import annotations
 
@@ -15,16 +17,15 @@ import numpy as np
 
 from models import coupling_audit as CA
 from models import metrics as M
-from models.controllers import CONTROLLER_PARAMETER_NAMES, pid_system
+from models.controllers import LAWS
 from models.errors import RunFailure
-from models.parameters import SYMBOL_NAMES
 from models.plant import COUPLINGS
 from models.reference import TABLE4, TABLE6
 from models.stability import assess
 
 from .. import report_compare, roundoff
 from ..formats import write_json, write_timeseries
-from ..gear import GEAR, build_gear
+from ..gear import GEAR, build_gear, is_active
 from ..scenario import (Scenario, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
@@ -47,7 +48,8 @@ SCENARIO = Section(fields={
 DEFAULT_FACTORS = [0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]
 SWEEP = Section(fields={
     "enabled": Flag(False),
-    "case": Text(None, doc="the pid case whose servo gain is swept; default: the first pid case"),
+    "case": Text(None, doc="the case whose servo gain is swept (its law must offer the sweep); default: the "
+                          "first such case"),
     "factors": ListOf(DEFAULT_FACTORS, item=Number(ge=0), min_length=1,
                       doc="multiples of the case's G (G = 0, the passive gear, is always run: it is the base)"),
     "extend": Flag(True, doc="past the last factor, keep doubling G while the curve still improves on "
@@ -116,10 +118,11 @@ def prepare(data: dict, parameters, checker) -> dict:
                                       checker.source))
     sweep = data["servo_gain_sweep"]
     if sweep["enabled"]:
-        pid_cases = [n for n, c in zip(names, data["cases"]) if c["gear"]["type"] == "pid"]
-        sweep["case"] = sweep["case"] or (pid_cases[0] if pid_cases else None)
-        if sweep["case"] not in pid_cases:
-            checker.error("servo_gain_sweep.case", f"needs a pid case (pid cases: {', '.join(pid_cases) or 'none'})")
+        sweepable = [n for n, c in zip(names, data["cases"]) if LAWS[c["gear"]["type"]].servo_gain_sweep]
+        laws = " or ".join(name for name, law in LAWS.items() if law.servo_gain_sweep)
+        sweep["case"] = sweep["case"] or (sweepable[0] if sweepable else None)
+        if sweep["case"] not in sweepable:
+            checker.error("servo_gain_sweep.case", f"needs a {laws} case ({laws} cases: {', '.join(sweepable) or 'none'})")
     return {"cases": cases, "scenarios": scenarios}
 
 
@@ -192,9 +195,10 @@ def mean_window_change(values: dict, reference: dict, windows=None) -> float | N
 
 
 def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, reference: str) -> dict | None:
-    """Paper passive | model passive | paper active | each active case, for Tables 4 or 6."""
-    passive = [n for n, g in gears.items() if g["type"] == "passive"]
-    active = [n for n, g in gears.items() if g["type"] == "pid"]
+    """Paper passive | model passive | paper active | each active case (any law but the passive
+    gear), for Tables 4 or 6."""
+    passive = [n for n, g in gears.items() if not is_active(g)]
+    active = [n for n, g in gears.items() if is_active(g)]
     if not passive or not (scenario.is_paper_bumps() or scenario.is_paper_random()):
         return None
     base = passive[0] if reference not in passive else reference
@@ -305,8 +309,8 @@ def _finite(result) -> float | None:
 
 def sweep_point(scenario: Scenario, model, params, factor: float, integrator: str) -> tuple[dict, object]:
     """Simulate one point and give its metrics and verdict (without the score, which needs G = 0)."""
-    gain_slice = _gain_slice()
-    point = {"factor": float(factor), "servo_gain": dict(zip(M.GEARS, model.parameters[gain_slice]))}
+    servo_gain = model.law.servo_gain_sweep.servo_gain(model.parameters)
+    point = {"factor": float(factor), "servo_gain": dict(zip(M.GEARS, servo_gain))}
     try:
         result = run_case(scenario, model, integrator=integrator)
     except RunFailure as exc:
@@ -338,17 +342,11 @@ def sweep_point(scenario: Scenario, model, params, factor: float, integrator: st
     return point, result
 
 
-def _gain_slice() -> slice:
-    offset = len(SYMBOL_NAMES)
-    return slice(offset + CONTROLLER_PARAMETER_NAMES.index("servo_gain_nose"),
-                 offset + CONTROLLER_PARAMETER_NAMES.index("servo_gain_right") + 1)
-
-
 def _sweep_model(gear, system, factor: float, sign: int):
-    vector = gear.parameters.copy()
-    vector[_gain_slice()] *= factor
-    vector[len(SYMBOL_NAMES) + CONTROLLER_PARAMETER_NAMES.index("valve_sign")] = sign
-    return type(gear)(system, vector, gear.description)
+    """The case's gear on `system` with its servo gains × factor and valve sign `sign` (its law's
+    ServoGainSweep)."""
+    vector = gear.law.servo_gain_sweep.scaled(gear.parameters, factor, sign)
+    return type(gear)(system, vector, gear.description, gear.linear)
 
 
 def sweep_factors(sweep: dict) -> list[float]:
@@ -364,13 +362,11 @@ def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
     doubling G past the last factor while it still improves on accepted points."""
     sweep = study.data["servo_gain_sweep"]
     name, params, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
-    case_data = next(c for c in study.data["cases"] if c["name"] == name)
     start = time.perf_counter()
     curves = []
-    lag = case_data["gear"]["actuator"]["tau_v"] > 0
     factors = sweep_factors(sweep)
     for coupling in sweep["couplings"]:
-        system = pid_system(coupling, lag)
+        system = gear.law.servo_gain_sweep.system(coupling, gear.description)
         for sign in sweep["valve_signs"]:
             points = []
             for factor in progress.iterate(factors, f"G sweep ({scenario.name}, {coupling}, sign {sign:+d})"):
@@ -388,7 +384,8 @@ def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
     return {"case": name, "scenario": scenario.name, "integrator": sweep["integrator"],
             "metric": sweep_metric(bool(scenario.windows)), "score_unit": "%",
             "metric_short": BUMP_SHORT if scenario.windows else RANDOM_SHORT,
-            "base_servo_gain": dict(zip(M.GEARS, gear.parameters[_gain_slice()])), "curves": curves,
+            "base_servo_gain": dict(zip(M.GEARS, gear.law.servo_gain_sweep.servo_gain(gear.parameters))),
+            "curves": curves,
             "wall_s": time.perf_counter() - start}
 
 
@@ -443,8 +440,7 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
         return out
     curve = min(chosen, key=lambda c: c["best"]["score"])
     factor = curve["best"]["factor"]
-    lag = next(c for c in study.data["cases"] if c["name"] == name)["gear"]["actuator"]["tau_v"] > 0
-    closed = _sweep_model(gear, pid_system("paper", lag), factor, curve["valve_sign"])
+    closed = _sweep_model(gear, gear.law.servo_gain_sweep.system("paper", gear.description), factor, curve["valve_sign"])
     result = run_case(scenario, closed, integrator=sweep["integrator"])
     forces = result.gear("force")
     base_point = curve["points"][0]
@@ -496,7 +492,7 @@ def run(study: Study, out: Path, progress) -> int:
             if scenario.variability["seeds"]:
                 metrics["variability"] = seed_spread(scenario, gear, progress)
             case_data = next(c for c in study.data["cases"] if c["name"] == name)
-            if gear.description["type"] == "passive" and not case_data["aircraft"]["overrides"]:
+            if not is_active(gear.description) and not case_data["aircraft"]["overrides"]:
                 passive_reproduction(scenario, metrics, result)
             folder = out / "cases" / case_folder(scenario, name, single)
             write_timeseries(folder / "timeseries.csv", result)

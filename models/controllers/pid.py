@@ -16,6 +16,8 @@ The law on the strut deflection s_i (extension +) and a reference r_i(t) (0 by d
 The derivative acts on the filtered velocity error, so the loop is an explicit ODE (s̈ depends on F
 itself: differentiating it directly would be an algebraic loop). The force limit is carried as the
 equivalent stroke √(F_max/G): within it, F = G l|l| never exceeds F_max.
+
+Registered as the gear type `pid` (`LAW`); its servo gain can be swept by the compare kind.
 """
 from __future__ import annotations
 
@@ -25,12 +27,11 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .actuator import ActuatorSettings, servo_force
-from .parameters import SYMBOL_NAMES, AircraftParameters
-from .plant import N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, kinematic_matrix, plant_function, plant_output_function
-from .simulation import System
-
-GEARS = ("nose", "left", "right")
+from ..actuator import ActuatorSettings, servo_force
+from ..parameters import SYMBOL_NAMES, AircraftParameters
+from ..plant import N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, kinematic_matrix, plant_function, plant_output_function
+from ..simulation import System
+from .law import GEARS, ClosedLoop, LawParameter, LawSpec, ServoGainSweep, make_system, register_system
 DEFAULT_DERIVATIVE_FILTER = 0.002  # s: τ_d, well above the 0.125 ms RK4 step, below the 5 Hz body modes
 DEFAULT_TRACKING_TIME = 0.05  # s: T_t of the anti-windup
 
@@ -124,9 +125,9 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str 
     _PID_STRUCTURE[name] = (coupling, valve_lag, servo)
     ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [xdot])
     outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(y)])
-    return System(name, ode, outputs, x.numel(), 6, p.numel(),
-                  ("ug_nose", "ug_left", "ug_right", "ref_nose", "ref_left", "ref_right"),
-                  CLOSED_LOOP_OUTPUT_NAMES)
+    return register_system("pid", make_system(
+        name, ode, outputs, x.numel(), 6, SYMBOL_NAMES + CONTROLLER_PARAMETER_NAMES,
+        ("ug_nose", "ug_left", "ug_right", "ref_nose", "ref_left", "ref_right"), CLOSED_LOOP_OUTPUT_NAMES))
 
 
 def pid_parameter_vector(params: AircraftParameters, gains: PidGains, actuator: ActuatorSettings,
@@ -176,3 +177,70 @@ def valve_stroke_limit(system: System, vector: np.ndarray) -> np.ndarray | None:
 
 def system_for(actuator: ActuatorSettings) -> System:
     return pid_system(actuator.coupling, actuator.valve_lag > 0)
+
+
+# ------------------------------------------------------------------------------------------------
+# The PID law as a registered gear type
+
+def build(aircraft: AircraftParameters, options: dict) -> ClosedLoop:
+    """The closed loop of the study's options: `gains` (PidGains), `actuator` (ActuatorSettings),
+    `derivative_filter` and `tracking_time` (s)."""
+    gains, settings = options["gains"], options["actuator"]
+    vector = pid_parameter_vector(aircraft, gains, settings, options["derivative_filter"], options["tracking_time"])
+    gain = np.asarray(settings.servo_gain, dtype=float)
+    stroke = settings.effective_valve_limit()
+    force_limit = np.asarray(settings.force_limit, dtype=float)
+    static_load = aircraft.static_state()["strut_load"]
+    description = {"type": "pid", "gains": gains.as_table(),
+                   "servo_gain": dict(zip(GEARS, gain)), "valve_stroke_limit": dict(zip(GEARS, stroke)),
+                   "force_limit": dict(zip(GEARS, force_limit)), "valve_lag_s": settings.valve_lag,
+                   "valve_sign": settings.valve_sign, "coupling": settings.coupling,
+                   "peak_force_at_limit": dict(zip(GEARS, gain * stroke ** 2)),
+                   "peak_force_over_static_load": dict(zip(GEARS, gain * stroke ** 2 / static_load))}
+    return ClosedLoop(system_for(settings), vector, description, linear=False)
+
+
+def summary(d: dict) -> dict:
+    """The report's columns for a pid gear (gains, servo gain, valve, reach)."""
+    g = d["gains"]
+    return {"gains kp/ki/kd": f"nose {g['nose']['kp']:g}/{g['nose']['ki']:g}/{g['nose']['kd']:g}, "
+                              f"main {g['left']['kp']:g}/{g['left']['ki']:g}/{g['left']['kd']:g}",
+            "G nose / main": f"{d['servo_gain']['nose']:.3g} / {d['servo_gain']['left']:.3g} N",
+            "valve sign, coupling, lag": f"{d['valve_sign']:+d}, {d['coupling']}, τ_v {d['valve_lag_s']:g} s",
+            "peak force / static load (nose / main)": f"{100 * d['peak_force_over_static_load']['nose']:.0f} % / "
+                                                      f"{100 * d['peak_force_over_static_load']['left']:.0f} %"}
+
+
+def _scaled(vector: np.ndarray, factor: float, sign: int) -> np.ndarray:
+    out = np.array(vector, dtype=float)
+    gains = slice(_slot("servo_gain_nose"), _slot("servo_gain_nose") + 3)
+    out[gains] *= factor
+    out[_slot("valve_sign")] = sign
+    return out
+
+
+def _servo_gain(vector: np.ndarray) -> np.ndarray:
+    return np.asarray(vector, float)[_slot("servo_gain_nose"):_slot("servo_gain_nose") + 3].copy()
+
+
+LAW = LawSpec(
+    name="pid",
+    doc="the PID servo law of eqs 17-21 on the strut velocity error, through the servo valve F = G l|l|",
+    parameters=(
+        LawParameter("gains", "pid_gains", doc="Tables 2-3 preset or per-gear {kp, ki, kd}", default="zn_paper",
+                     presets=GAIN_PRESETS),
+        LawParameter("actuator", "servo_actuator", doc="the servo valve (models.actuator)", default={}),
+        LawParameter("derivative_filter", "number", "s", "τ_d of the derivative filter",
+                     default=DEFAULT_DERIVATIVE_FILTER, gt=0, time_constant=True),
+        LawParameter("tracking_time", "number", "s", "T_t of the back-calculation anti-windup",
+                     default=DEFAULT_TRACKING_TIME, gt=0),
+    ),
+    build=build,
+    linear=False,
+    integral_modes=lambda system: integral_mode_count(system),
+    describing_function_twin=lambda system, vector, amplitude: describing_function_twin(system, vector, amplitude),
+    valve_stroke_limit=lambda system, vector: valve_stroke_limit(system, vector),
+    summary=summary,
+    servo_gain_sweep=ServoGainSweep(system=lambda coupling, d: pid_system(coupling, d["valve_lag_s"] > 0),
+                                    scaled=_scaled, servo_gain=_servo_gain),
+)

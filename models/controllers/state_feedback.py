@@ -1,0 +1,98 @@
+"""Constant-gain full-state feedback F = −K x on the plant state, and its closed loop as one
+symbolic `System` per coupling with every number — plant parameters and the 36 entries of K — a
+symbolic parameter. Registered as the gear type `state_feedback` (`LAW`); linear. K is given, not
+designed here (an LQR design belongs to the optimisation layer). No simulation, no file I/O.
+
+    F = −K x,  x = [u, θ, φ, u1, u2, u3, u̇, θ̇, φ̇, u̇1, u̇2, u̇3]   (STATE_NAMES)
+
+K is 3 × 12: row i the force on gear i (nose, left, right; N, + extends the strut), column j in N
+per unit of state j (N/m, N/rad, N·s/m, N·s/rad). The force is ideal: no lag, no limit. x is the
+model's state, deviations from static equilibrium on level ground at elevation 0: on a runway that
+does not start at 0 the displacement columns of K see the start's offset as an error (F = −K x₀ ≠ 0
+at t = 0); a K on rates only does not.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..parameters import SYMBOL_NAMES, AircraftParameters
+from ..plant import COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, plant_function, plant_output_function
+from ..simulation import System
+from .law import GEARS, ClosedLoop, LawParameter, LawSpec, make_system, register_system
+
+STATE_NAMES = COORDINATE_NAMES + tuple(f"{c}_rate" for c in COORDINATE_NAMES)
+GAIN_SHAPE = (3, N_STATES)
+STATE_FEEDBACK_PARAMETER_NAMES = tuple(f"K_{g}_{s}" for g in GEARS for s in STATE_NAMES)  # row by row
+
+
+@lru_cache(maxsize=None)
+def state_feedback_system(coupling: str = "consistent") -> System:
+    """The closed loop. States: the plant's (12). Inputs w: runway elevation (3, m). Parameters:
+    the plant's (SYMBOL_NAMES) then K row by row (STATE_FEEDBACK_PARAMETER_NAMES). Outputs: the
+    plant's (force_* is F = −K x)."""
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
+    plant, plant_out = plant_function(coupling), plant_output_function(coupling)
+    x = ca.SX.sym("x", N_STATES)
+    w, w_rate = ca.SX.sym("w", 3), ca.SX.sym("w_rate", 3)
+    p = ca.SX.sym("p", len(SYMBOL_NAMES) + len(STATE_FEEDBACK_PARAMETER_NAMES))
+    p_plant = p[:len(SYMBOL_NAMES)]
+    gain = ca.reshape(p[len(SYMBOL_NAMES):], N_STATES, 3).T  # CasADi reshapes column-major: rows of K
+    force = -gain @ x
+    name = f"state_feedback_{coupling}"
+    ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [plant(x, w, w_rate, force, p_plant)])
+    outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(plant_out(x, w, w_rate, force, p_plant))])
+    return register_system("state_feedback", make_system(
+        name, ode, outputs, N_STATES, 3, SYMBOL_NAMES + STATE_FEEDBACK_PARAMETER_NAMES,
+        ("ug_nose", "ug_left", "ug_right"), PLANT_OUTPUT_NAMES))
+
+
+def state_feedback_parameter_vector(aircraft: AircraftParameters, gain) -> np.ndarray:
+    """Numbers for `state_feedback_system`'s parameter vector: the plant's, then K (3 × 12) row by row."""
+    gain = np.asarray(gain, dtype=float)
+    if gain.shape != GAIN_SHAPE:
+        raise ValueError(f"K must be {GAIN_SHAPE[0]} × {GAIN_SHAPE[1]}, got shape {gain.shape}")
+    return np.concatenate([aircraft.vector(), gain.ravel()])
+
+
+GAIN_PRESETS = {
+    "zero": lambda aircraft: np.zeros(GAIN_SHAPE),
+}
+"""Named K, each a function of the AircraftParameters: `zero` (the passive gear, a check)."""
+
+
+def build(aircraft: AircraftParameters, options: dict) -> ClosedLoop:
+    """The closed loop of the options: K (3 × 12, N per state unit, or a GAIN_PRESETS name), coupling."""
+    preset = options["K"] if isinstance(options["K"], str) else None
+    gain = GAIN_PRESETS[preset](aircraft) if preset else np.asarray(options["K"], dtype=float)
+    coupling = options.get("coupling", "consistent")
+    description = {"type": "state_feedback", "K": gain.tolist(), "state_names": list(STATE_NAMES),
+                   "coupling": coupling, "linear": True}
+    if preset:
+        description["K_preset"] = preset
+    return ClosedLoop(state_feedback_system(coupling), state_feedback_parameter_vector(aircraft, gain), description,
+                      linear=True)
+
+
+def summary(d: dict) -> dict:
+    gain = np.asarray(d["K"], dtype=float)
+    return {"K": (f"preset `{d['K_preset']}`, " if d.get("K_preset") else "")
+            + f"{np.count_nonzero(gain)} nonzero of {gain.size}, largest entry {np.max(np.abs(gain)):.3g}",
+            "coupling": d["coupling"]}
+
+
+LAW = LawSpec(
+    name="state_feedback",
+    doc="constant-gain full-state feedback F = -K x on the plant state",
+    parameters=(
+        LawParameter("K", "matrix", "N per state unit", "3 × 12 gain, rows nose, left, right; columns STATE_NAMES",
+                     shape=GAIN_SHAPE, presets=GAIN_PRESETS),
+        LawParameter("coupling", "choice", doc="B_a of MODEL.md §2", default="consistent", options=COUPLINGS),
+    ),
+    build=build,
+    linear=True,
+    summary=summary,
+)

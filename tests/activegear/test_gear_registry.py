@@ -1,0 +1,181 @@
+"""The gear section takes its types from the law registry (models.controllers.LAWS): each law's keys
+and errors, `simulate` and `compare` with every registered law beside passive and pid (tiny
+studies: 1 s, CVODES), their reports, the paper comparison with any active law, and the shipped
+studies of the laws."""
+import json
+from types import SimpleNamespace
+
+import pytest
+
+from activegear.cli import main
+from activegear.gear import GEAR, GEAR_TYPES, build_gear, is_active, time_constants
+from activegear.kinds.compare import reproduction_side_by_side
+from activegear.report_compare import cases_table, reproduction_tables
+from activegear.schema import Checker, load_yaml
+from models.controllers import LAWS
+from tests.markdown_tables import check_report
+
+TINY = """
+simulation: {duration: 1.0, integrator: cvodes}
+windows: {nose: [0.0, 1.0]}
+runway:
+  type: paper_bumps
+  bumps: [{gear: nose, height: 0.04, start: 0.2, duration: 0.6}]
+"""
+RATE_ROW = "[0, 0, 0, 0, 0, 0, 5e4, 0, 0, 0, 0, 0]"
+BODY_RATE_FEEDBACK = f"{{type: state_feedback, K: [{RATE_ROW}, {RATE_ROW}, {RATE_ROW}]}}"  # 50 kN·s/m on u̇, each gear
+COMPARED_CASES = [
+    "{name: passive, gear: {type: passive}}",
+    "{name: pid, gear: {type: pid}}",
+    "{name: feedback_zero, gear: {type: state_feedback, K: zero}}",
+    f"{{name: feedback, gear: {BODY_RATE_FEEDBACK}}}",
+]
+
+
+def _write(tmp_path, text, name="study.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_the_gear_types_are_the_registry():
+    assert GEAR_TYPES == tuple(LAWS)
+    assert {"passive", "pid", "state_feedback"} <= set(LAWS)
+    assert GEAR.fields["type"].options == tuple(LAWS)
+    assert set(GEAR.variants) == {name for name, law in LAWS.items() if law.parameters}
+    assert [name for name, law in LAWS.items() if not law.active] == ["passive"]
+    assert [name for name, law in LAWS.items() if law.servo_gain_sweep] == ["pid"]
+
+
+def test_unknown_type_lists_the_registered_ones(tmp_path, cli):
+    code, _, err = cli("validate", _write(tmp_path, "kind: simulate\ngear: {type: lqr}\n"))
+    assert code == 2
+    assert f"gear.type: unknown value 'lqr' (allowed: {', '.join(LAWS)})" in err
+    assert "passive, pid" in err and "state_feedback" in err
+
+
+BAD = {  # study gear section -> (key, words of the message)
+    "missing_K": ("{type: state_feedback}", "gear.K: ", "missing (required)"),
+    "unknown_K_preset": ("{type: state_feedback, K: lqr}", "gear.K: ", "unknown value 'lqr' (allowed: zero"),
+    "K_wrong_rows": ("{type: state_feedback, K: [[1, 2]]}", "gear.K: ", "expected 3 rows of 12 numbers"),
+    "K_short_row": (f"{{type: state_feedback, K: [{RATE_ROW}, {RATE_ROW}, [1, 2]]}}",
+                    "gear.K[2]: ", "expected a row of 12 numbers"),
+    "K_not_a_number": (f"{{type: state_feedback, K: [{RATE_ROW}, [0,0,0,0,0,0,0,0,0,0,0,x], {RATE_ROW}]}}",
+                       "gear.K[1][11]: ", "expected a number"),
+    "K_bad_coupling": ("{type: state_feedback, K: zero, coupling: momentum}", "gear.coupling: ",
+                       "unknown value 'momentum' (allowed: consistent, paper)"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_law_parameters_exit_2_naming_the_key(tmp_path, cli, case):
+    gear, key, words = BAD[case]
+    path = _write(tmp_path, f"kind: simulate\ngear: {gear}\n")
+    code, out, err = cli("run", path, "--out", tmp_path / "out")
+    assert code == 2, err
+    assert f"{path}: {key}" in err and words in err, err
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+def test_a_sweep_needs_a_law_that_has_one(tmp_path, cli):
+    path = _write(tmp_path, f"kind: compare\ncases: [{{name: k, gear: {BODY_RATE_FEEDBACK}}}]\n"
+                            "servo_gain_sweep: {enabled: true}\n")
+    code, _, err = cli("validate", path)
+    assert code == 2 and "servo_gain_sweep.case: needs a pid case (pid cases: none)" in err
+
+
+def test_build_gear_dispatches_through_the_registry(fokker):
+    checker = Checker("inline")
+    section = GEAR.check(checker, "gear", load_yaml(BODY_RATE_FEEDBACK))
+    model = build_gear(section, fokker, checker)
+    assert model.system.name == "state_feedback_consistent" and model.linear and is_active(model.description)
+    assert model.law is LAWS["state_feedback"] and model.parameters[22 + 6] == 5e4
+    passive = build_gear(GEAR.check(checker, "gear", {"type": "passive"}), fokker, checker)
+    assert not is_active(passive.description) and passive.linear and passive.law is LAWS["passive"]
+    pid = build_gear(GEAR.check(checker, "gear", {"type": "pid"}), fokker, checker)
+    assert pid.system.name == "pid_consistent_lag" and not pid.linear and pid.description["type"] == "pid"
+    assert time_constants(section) == []
+    assert time_constants(GEAR.check(checker, "gear", {"type": "pid"})) == [("gear.actuator.tau_v", 0.004),
+                                                                           ("gear.derivative_filter", 0.002)]
+    assert not checker.errors
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("laws_compare")
+    cases = "".join(f"  - {case}\n" for case in COMPARED_CASES)
+    path = _write(folder, f"kind: compare\n{TINY}cases:\n{cases}")
+    assert main(["run", str(path), "--out", str(folder / "out"), "--quiet"]) == 0
+    return folder / "out", json.loads((folder / "out" / "metrics.json").read_text())
+
+
+def test_compare_runs_every_registered_law_side_by_side(compared):
+    out, metrics = compared
+    names = list(metrics["cases"])
+    assert sorted(p.name for p in (out / "cases").iterdir()) == sorted(names)
+    assert {metrics["cases"][n]["gear"]["type"] for n in names} == set(LAWS)
+    acc = metrics["scenarios"]["main"]["comparison"]["windows"]["nose"]["bounce_acc_p2p"]
+    assert abs(acc["feedback_zero"]["change_pct"]) < 1e-9  # K = 0 is the passive gear
+    assert acc["feedback"]["change_pct"] < -1  # damping the bounce rate acts
+    active = [n for n in names if n != "passive"]
+    for name in active:
+        assert "stability" in metrics["cases"][name]
+    report = (out / "report.md").read_text()
+    assert all(f"| {name} |" in report for name in names)
+    assert "3 nonzero of 36" in report and "preset `zero`" in report
+    stability = report.split("### Stability", 1)[1].split("###", 1)[0]
+    assert all(f"| {name} |" in stability for name in active) and "| passive |" not in stability
+    assert check_report(report) >= 5
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    """simulate, 1 s, one run per registered active law (its first case of COMPARED_CASES)."""
+    folder = tmp_path_factory.mktemp("laws_simulate")
+    outs = {}
+    for case in COMPARED_CASES:
+        gear = load_yaml(case)["gear"]
+        if gear["type"] in outs or not LAWS[gear["type"]].active:
+            continue
+        text = case.split("gear: ", 1)[1][:-1]  # the gear mapping as written
+        path = _write(folder, f"kind: simulate\n{TINY}gear: {text}\n", f"{gear['type']}.yaml")
+        assert main(["run", str(path), "--out", str(folder / gear["type"]), "--quiet"]) == 0
+        outs[gear["type"]] = folder / gear["type"]
+    return outs
+
+
+def test_every_active_law_runs_in_simulate_and_its_report_renders(simulated):
+    assert set(simulated) == {name for name, law in LAWS.items() if law.active}
+    for name, out in simulated.items():
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["gear"]["type"] == name and "spectral_abscissa" in metrics["stability"]
+        report = (out / "report.md").read_text()
+        assert f"gear `{name}`" in report and "## Stability" in report and f"| {name} |" in report
+        assert check_report(report) >= 5
+
+
+def test_the_paper_comparison_takes_any_active_law():
+    """Tables 4 and 6 rebuilt list every active case (any registered law but the passive gear)
+    beside the passive one, whatever its type, and its report table renders."""
+    gears = {name: {"type": name} for name in LAWS}
+    windows = {w: {"bounce_acc_p2p": 1.0, "bounce_p2p": 0.01, "settling_time": 2.0} for w in ("nose", "right", "left")}
+    per_case = {name: {"windows": {w: {k: v * (1 - 0.1 * i) for k, v in q.items()} for w, q in windows.items()}}
+                for i, name in enumerate(gears)}
+    scenario = SimpleNamespace(is_paper_bumps=lambda: True, is_paper_random=lambda: False)
+    rep = reproduction_side_by_side(scenario, per_case, gears, "passive")
+    active = [name for name in LAWS if name != "passive"]
+    assert rep["passive_case"] == "passive" and rep["active_cases"] == active
+    last = active[-1]
+    assert rep["claims"][last]["acceleration_p2p_change_pct"] == pytest.approx(-10.0 * len(active))
+    text = "\n".join(reproduction_tables(rep, {last: {"accepted": True, "reasons": []}}))
+    assert all(f"model {name}" in text for name in active) and check_report(text) == 2
+
+
+def test_cases_table_columns_come_from_each_law(fokker):
+    checker = Checker("inline")
+    cases = [(name, fokker, build_gear(GEAR.check(checker, "gear", section), fokker, checker))
+             for name, section in (("p", {"type": "passive"}), ("k", load_yaml(BODY_RATE_FEEDBACK)))]
+    lines = cases_table(cases)
+    assert lines[0].splitlines()[0] == "| case | gear | K | coupling |"
+    assert "| p | passive | – | – |" in lines[0]
+    assert "| k | state_feedback | 3 nonzero of 36, largest entry 5e+04 | consistent |" in lines[0]
