@@ -18,7 +18,7 @@ from .pid import (CLOSED_LOOP_OUTPUT_NAMES, CONTROLLER_PARAMETER_NAMES, DEFAULT_
                   DEFAULT_TRACKING_TIME, GAIN_PRESETS, GEARS, SERVO_FORMS, PidGains, pid_parameter_vector,
                   pid_system, system_for)
 
-LAW_MODULES = ("passive", "pid", "state_feedback")
+LAW_MODULES = ("passive", "pid", "skyhook", "state_feedback")
 """The registered laws' modules, in the order the gear types are listed to the user."""
 REGISTERED = tuple(import_module(f"{__name__}.{module}").LAW for module in LAW_MODULES)
 LAWS: dict[str, LawSpec] = {law.name: law for law in REGISTERED}

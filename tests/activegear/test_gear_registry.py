@@ -3,8 +3,10 @@ and errors, `simulate` and `compare` with every registered law beside passive an
 studies: 1 s, CVODES), their reports, the paper comparison with any active law, and the shipped
 studies of the laws."""
 import json
+from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from activegear.cli import main
@@ -12,9 +14,12 @@ from activegear.gear import GEAR, GEAR_TYPES, build_gear, is_active, time_consta
 from activegear.kinds.compare import reproduction_side_by_side
 from activegear.report_compare import cases_table, reproduction_tables
 from activegear.schema import Checker, load_yaml
+from activegear.study import load_study
 from models.controllers import LAWS
+from models.controllers.skyhook import design_damping
 from tests.markdown_tables import check_report
 
+ROOT = Path(__file__).resolve().parents[2]
 TINY = """
 simulation: {duration: 1.0, integrator: cvodes}
 windows: {nose: [0.0, 1.0]}
@@ -24,11 +29,14 @@ runway:
 """
 RATE_ROW = "[0, 0, 0, 0, 0, 0, 5e4, 0, 0, 0, 0, 0]"
 BODY_RATE_FEEDBACK = f"{{type: state_feedback, K: [{RATE_ROW}, {RATE_ROW}, {RATE_ROW}]}}"  # 50 kN·s/m on u̇, each gear
+SKYHOOK = "{type: skyhook, c_sky: {nose: 7.6e4, main: 8.4e4}}"
 COMPARED_CASES = [
     "{name: passive, gear: {type: passive}}",
     "{name: pid, gear: {type: pid}}",
     "{name: feedback_zero, gear: {type: state_feedback, K: zero}}",
     f"{{name: feedback, gear: {BODY_RATE_FEEDBACK}}}",
+    f"{{name: sky, gear: {SKYHOOK}}}",
+    "{name: sky_limited, gear: {type: skyhook, c_sky: 8e4, F_max: 5e3}}",
 ]
 
 
@@ -64,6 +72,14 @@ BAD = {  # study gear section -> (key, words of the message)
                        "gear.K[1][11]: ", "expected a number"),
     "K_bad_coupling": ("{type: state_feedback, K: zero, coupling: momentum}", "gear.coupling: ",
                        "unknown value 'momentum' (allowed: consistent, paper)"),
+    "negative_c_sky": ("{type: skyhook, c_sky: {nose: -1.0, main: 8.4e4}}", "gear.c_sky.nose: ", "must be >= 0"),
+    "negative_c_sky_scalar": ("{type: skyhook, c_sky: -5}", "gear.c_sky: ", "must be >= 0"),
+    "missing_c_sky": ("{type: skyhook}", "gear.c_sky: ", "missing (required)"),
+    "c_sky_bad_gears": ("{type: skyhook, c_sky: {nose: 1, left: 2}}", "gear.c_sky: ", "expected the keys nose and main"),
+    "zero_force_limit": ("{type: skyhook, c_sky: 1e4, F_max: 0}", "gear.F_max: ", "must be > 0"),
+    "negative_lag": ("{type: skyhook, c_sky: 1e4, tau_v: -0.001}", "gear.tau_v: ", "must be >= 0"),
+    "skyhook_with_pid_keys": ("{type: skyhook, c_sky: 1e4, gains: zn_paper}", "gear.gains: ",
+                              "unknown key (allowed: type, c_sky, F_max, tau_v, coupling)"),
 }
 
 
@@ -100,6 +116,21 @@ def test_build_gear_dispatches_through_the_registry(fokker):
     assert not checker.errors
 
 
+def test_build_gear_builds_the_skyhook_structures(fokker):
+    checker = Checker("inline")
+    section = GEAR.check(checker, "gear", load_yaml(SKYHOOK))
+    model = build_gear(section, fokker, checker)
+    assert model.system.name == "skyhook_consistent_lag_linear" and model.linear and is_active(model.description)
+    np.testing.assert_array_equal(model.parameters[22:25], [7.6e4, 8.4e4, 8.4e4])
+    assert model.description["force_lag_s"] == 0.004 and model.law is LAWS["skyhook"]
+    limited = build_gear(GEAR.check(checker, "gear", {"type": "skyhook", "c_sky": 1e4, "F_max": {"nose": 5e3, "main": 9e3},
+                                                      "tau_v": 0}), fokker, checker)
+    assert limited.system.name == "skyhook_consistent_nolag_limited" and not limited.linear
+    np.testing.assert_array_equal(limited.parameters[25:28], [5e3, 9e3, 9e3])
+    assert time_constants(section) == [("gear.tau_v", 0.004)]
+    assert not checker.errors
+
+
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     folder = tmp_path_factory.mktemp("laws_compare")
@@ -128,6 +159,16 @@ def test_compare_runs_every_registered_law_side_by_side(compared):
     assert check_report(report) >= 5
 
 
+def test_compare_runs_the_skyhook_beside_passive_and_pid(compared):
+    out, metrics = compared
+    acc = metrics["scenarios"]["main"]["comparison"]["windows"]["nose"]["bounce_acc_p2p"]
+    assert acc["sky"]["change_pct"] < -10  # the sky-hook acts (and damps the body)
+    assert metrics["cases"]["sky_limited"]["peaks"]["force_abs_max"]["nose"] <= 5e3 * (1 + 1e-9)
+    assert metrics["cases"]["sky"]["gear"]["linear"] and not metrics["cases"]["sky_limited"]["gear"]["linear"]
+    assert metrics["cases"]["sky"]["stability"]["linearised"]["neutral_integral_modes"] == 0
+    assert "7.6e+04 / 8.4e+04" in (out / "report.md").read_text()
+
+
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory):
     """simulate, 1 s, one run per registered active law (its first case of COMPARED_CASES)."""
@@ -152,6 +193,17 @@ def test_every_active_law_runs_in_simulate_and_its_report_renders(simulated):
         report = (out / "report.md").read_text()
         assert f"gear `{name}`" in report and "## Stability" in report and f"| {name} |" in report
         assert check_report(report) >= 5
+
+
+def test_skyhook_simulate_record_and_verdict(simulated):
+    out = simulated["skyhook"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["gear"]["linear"] is True and metrics["gear"]["c_sky"] == {"nose": 7.6e4, "left": 8.4e4, "right": 8.4e4}
+    stability = metrics["stability"]
+    assert stability["linearised"]["neutral_integral_modes"] == 0 and stability["describing_function"] == []
+    assert stability["spectral_abscissa"] < 0
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert {"attachment_velocity_left", "force_cmd_left", "force_left"} <= set(header)
 
 
 def test_the_paper_comparison_takes_any_active_law():
@@ -179,3 +231,17 @@ def test_cases_table_columns_come_from_each_law(fokker):
     assert lines[0].splitlines()[0] == "| case | gear | K | coupling |"
     assert "| p | passive | – | – |" in lines[0]
     assert "| k | state_feedback | 3 nonzero of 36, largest entry 5e+04 | consistent |" in lines[0]
+
+
+def test_shipped_skyhook_study_uses_the_design_damping():
+    """studies/skyhook_bumps.yaml compares passive, pid and the sky-hook on the paper's bumps, with
+    c_sky the ζ = 0.7 design (models.controllers.skyhook.design_damping) to two figures."""
+    study = load_study(ROOT / "studies" / "skyhook_bumps.yaml")
+    types = [c["gear"]["type"] for c in study.data["cases"]]
+    assert types[:3] == ["passive", "pid", "skyhook"] and study.data["kind"] == "compare"
+    assert study.data["runway"]["type"] == "paper_bumps" and study.grid.duration == 10.0
+    design = design_damping(study.parameters, 0.7)
+    for case in study.data["cases"]:
+        if case["gear"]["type"] == "skyhook":
+            c = case["gear"]["c_sky"]
+            np.testing.assert_allclose([c["nose"], c["main"]], design[:2], rtol=0.01)
