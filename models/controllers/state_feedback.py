@@ -9,7 +9,7 @@ K is 3 × 12: row i the force on gear i (nose, left, right; N, + extends the str
 per unit of state j (N/m, N/rad, N·s/m, N·s/rad). The force is ideal: no lag, no limit. x is the
 model's state, deviations from static equilibrium on level ground at elevation 0: on a runway that
 does not start at 0 the displacement columns of K see the start's offset as an error (F = −K x₀ ≠ 0
-at t = 0); a K on rates only does not.
+at t = 0); a K on rates only (the `skyhook` preset) does not.
 """
 from __future__ import annotations
 
@@ -19,9 +19,10 @@ import casadi as ca
 import numpy as np
 
 from ..parameters import SYMBOL_NAMES, AircraftParameters
-from ..plant import COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, plant_function, plant_output_function
+from ..plant import COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, numeric_matrices, plant_function, plant_output_function
 from ..simulation import System
 from .law import GEARS, ClosedLoop, LawParameter, LawSpec, make_system, register_system
+from .skyhook import design_damping
 
 STATE_NAMES = COORDINATE_NAMES + tuple(f"{c}_rate" for c in COORDINATE_NAMES)
 GAIN_SHAPE = (3, N_STATES)
@@ -58,10 +59,22 @@ def state_feedback_parameter_vector(aircraft: AircraftParameters, gain) -> np.nd
     return np.concatenate([aircraft.vector(), gain.ravel()])
 
 
+def skyhook_gain(aircraft: AircraftParameters, c_sky=None) -> np.ndarray:
+    """The ideal sky-hook (models.controllers.skyhook, no lag, no limit) as a state-feedback gain:
+    K = [0 | 0 | diag(c_sky) T | 0] (N·s/m on the body rates through the attachments). c_sky per
+    gear (N·s/m); default the sky-hook's design damping (skyhook.design_damping)."""
+    c_sky = design_damping(aircraft) if c_sky is None else np.broadcast_to(np.asarray(c_sky, dtype=float), (3,))
+    gain = np.zeros(GAIN_SHAPE)
+    gain[:, 6:9] = np.diag(c_sky) @ numeric_matrices(aircraft)["T"]
+    return gain
+
+
 GAIN_PRESETS = {
     "zero": lambda aircraft: np.zeros(GAIN_SHAPE),
+    "skyhook": skyhook_gain,
 }
-"""Named K, each a function of the AircraftParameters: `zero` (the passive gear, a check)."""
+"""Named K, each a function of the AircraftParameters: `zero` (the passive gear, a check) and
+`skyhook` (the sky-hook law at its design damping, written as state feedback)."""
 
 
 def build(aircraft: AircraftParameters, options: dict) -> ClosedLoop:

@@ -37,6 +37,7 @@ COMPARED_CASES = [
     f"{{name: feedback, gear: {BODY_RATE_FEEDBACK}}}",
     f"{{name: sky, gear: {SKYHOOK}}}",
     "{name: sky_limited, gear: {type: skyhook, c_sky: 8e4, F_max: 5e3}}",
+    "{name: feedback_sky, gear: {type: state_feedback, K: skyhook}}",
 ]
 
 
@@ -167,6 +168,14 @@ def test_compare_runs_the_skyhook_beside_passive_and_pid(compared):
     assert metrics["cases"]["sky"]["gear"]["linear"] and not metrics["cases"]["sky_limited"]["gear"]["linear"]
     assert metrics["cases"]["sky"]["stability"]["linearised"]["neutral_integral_modes"] == 0
     assert "7.6e+04 / 8.4e+04" in (out / "report.md").read_text()
+
+
+def test_compare_state_feedback_preset_skyhook_is_near_the_lagged_skyhook(compared):
+    """K = skyhook (no lag) is the ideal sky-hook at its design damping: near the lagged one."""
+    out, metrics = compared
+    acc = metrics["scenarios"]["main"]["comparison"]["windows"]["nose"]["bounce_acc_p2p"]
+    assert acc["feedback_sky"]["change_pct"] == pytest.approx(acc["sky"]["change_pct"], abs=3.0)
+    assert "preset `skyhook`" in (out / "report.md").read_text()
 
 
 @pytest.fixture(scope="module")

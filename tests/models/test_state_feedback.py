@@ -8,6 +8,7 @@ from scipy import linalg
 from scipy.optimize import linear_sum_assignment
 
 from models.controllers import LAWS, describing_function_twin, integral_mode_count, law_of, valve_stroke_limit
+from models.controllers.skyhook import design_damping, skyhook_parameter_vector, skyhook_system
 from models.controllers.state_feedback import (GAIN_PRESETS, STATE_FEEDBACK_PARAMETER_NAMES, STATE_NAMES, build,
                                                state_feedback_parameter_vector, state_feedback_system)
 from models.runway import PaperBumps, TimedBump
@@ -83,6 +84,21 @@ def test_zero_preset_is_the_passive_aircraft(fokker):
         x, w, w_rate = rng.normal(size=12) * 0.05, rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.5
         passive = np.array(passive_system().ode(x, w, w_rate, fokker.vector())).ravel()
         np.testing.assert_array_equal(np.array(feedback.ode(x, w, w_rate, zero_vector)).ravel(), passive)
+
+
+def test_skyhook_preset_is_the_ideal_skyhook_law(fokker):
+    """K = `skyhook` gives the ODE of the sky-hook law without lag or limit at its design damping,
+    at random states (to 1e-12 of the largest entry)."""
+    rng = np.random.default_rng(2)
+    feedback = state_feedback_system()
+    skyhook_vector = state_feedback_parameter_vector(fokker, GAIN_PRESETS["skyhook"](fokker))
+    law = skyhook_system("consistent", False, False)
+    law_vector = skyhook_parameter_vector(fokker, design_damping(fokker), None, 0.0)
+    for _ in range(50):
+        x, w, w_rate = rng.normal(size=12) * 0.05, rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.5
+        expected = np.array(law.ode(x, w, w_rate, law_vector)).ravel()
+        got = np.array(feedback.ode(x, w, w_rate, skyhook_vector)).ravel()
+        assert np.max(np.abs(got - expected)) <= 1e-12 * np.max(np.abs(expected))
 
 
 def test_each_named_gain_acts_on_its_gear_and_state(fokker):
