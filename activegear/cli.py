@@ -1,4 +1,4 @@
-"""`activegear run|validate` (CONTRACT.md): a thin wrapper over activegear.runner. Invalid input is
+"""`activegear run|validate` (docs/study_format.md): a thin wrapper over activegear.runner. Invalid input is
 one line per error on stderr and exit 2, never a traceback; a run that fails is exit 1 with its
 reason; Ctrl-C and SIGTERM are exit 130, leaving no half-written result."""
 from __future__ import annotations

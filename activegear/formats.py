@@ -1,4 +1,4 @@
-"""File formats: timeseries.csv and metrics.json as CONTRACT.md fixes them, the resolved study.yaml,
+"""File formats: timeseries.csv and metrics.json as docs/study_format.md fixes them, the resolved study.yaml,
 and reading a measured runway profile CSV. The only module that turns results into files.
 """
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-# CONTRACT.md: required columns in this order; more may follow.
+# docs/study_format.md: required columns in this order; more may follow.
 TIMESERIES_COLUMNS = (
     "t", "ug_nose", "ug_left", "ug_right", "bounce", "pitch", "roll", "bounce_acc", "pitch_acc", "roll_acc",
     "wheel_nose", "wheel_left", "wheel_right", "strut_nose", "strut_left", "strut_right",
@@ -29,7 +29,7 @@ class ProfileFileError(ValueError):
 
 
 def write_timeseries(path: Path, result) -> None:
-    """One row per output sample: the CONTRACT.md columns, then the extras the result has."""
+    """One row per output sample: the docs/study_format.md columns, then the extras the result has."""
     names = list(TIMESERIES_COLUMNS) + [c for c in EXTRA_COLUMNS if c in result.columns]
     names += [c for c in result.columns if c not in names and c != "t"]
     data = np.column_stack([result.t] + [result.columns[c] for c in names[1:]])

@@ -1,4 +1,4 @@
-"""Progress reporting on stderr (CONTRACT.md): a live line on a terminal, one line per finished
+"""Progress reporting on stderr (docs/study_format.md): a live line on a terminal, one line per finished
 stage otherwise, nothing with --quiet; the run's total time as its last line. A stream that can
 no longer be written (closed pipe, full disk) is dropped: progress never ends a run."""
 from __future__ import annotations

@@ -206,7 +206,7 @@ def table(header: list[str], rows: list[list]) -> str:
 
 def static_and_modes(metrics: dict) -> list[str]:
     s = metrics["static"]
-    parts = ["## Static state (MODEL.md §3)", "",
+    parts = ["## Static state (docs/model.md §2.4)", "",
              table(["gear", "strut load N_i (N)", "strut compression (m)", "tyre load (N)", "tyre deflection (m)"],
                    [[g, s["strut_load"][g], s["strut_compression"][g], s["tyre_load"][g], s["tyre_deflection"][g]]
                     for g in GEARS]), "",
@@ -360,7 +360,7 @@ def windows_section(metrics: dict) -> list[str]:
             table(["window", "t (s)", "bounce acc (m/s²)", "bounce (m)", "pitch acc (rad/s²)", "roll acc (rad/s²)",
                    "strut nose (m)", "strut left (m)", "strut right (m)", "settling (s)"], rows), "",
             f"Settling time: from the bump's start until |{w0['settling']['signal']} − final| stays within "
-            f"{100 * w0['settling']['band']:g} % of the window's peak-to-peak (MODEL.md §6).", ""]
+            f"{100 * w0['settling']['band']:g} % of the window's peak-to-peak (docs/model.md §9).", ""]
 
 
 def record_section(metrics: dict) -> list[str]:

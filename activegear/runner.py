@@ -65,7 +65,7 @@ def default_out(study: Study) -> Path:
 
 def run_study(study: Study, out: Path | str | None = None, progress: Progress | None = None,
               force: bool = False) -> int:
-    """Execute `study` into `out` (default runs/<name>); returns the exit code of CONTRACT.md (0
+    """Execute `study` into `out` (default runs/<name>); returns the exit code of docs/study_format.md (0
     success, 1 ran but did not succeed, with everything written). Raises OutputFolderError (exit
     2) for a refused `out`, WriteFailure when the results could not be written, and passes run
     failures (models.errors.RunFailure) and KeyboardInterrupt on — in each of these cases after

@@ -127,7 +127,7 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
 
 
 def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: str, gear=None) -> dict:
-    """metrics.json content for one simulated case (CONTRACT.md keys plus extras)."""
+    """metrics.json content for one simulated case (docs/study_format.md keys plus extras)."""
     out = {"study": study_name, "kind": kind}
     if scenario.windows:
         out["windows"] = M.window_metrics(result, scenario.windows, scenario.event_starts(),
@@ -161,7 +161,7 @@ def table4_comparison(windows: dict, column: str = "passive") -> dict:
 
 
 def strut_travel_evidence(result, windows: dict) -> dict:
-    """Candidates for Table 4's 'shock strut travel' column (MODEL.md §6), per window, with the
+    """Candidates for Table 4's 'shock strut travel' column (docs/model.md §9), per window, with the
     gear that carries the window's bump: the strut deflection itself, the gear's wheel and
     attachment travel, and ratios to the bounce peak-to-peak, next to the paper's value."""
     out = {}

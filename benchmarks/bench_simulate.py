@@ -1,5 +1,5 @@
-"""Wall time of the 10-s paper-bump simulation (MODEL.md §4, Fokker preset, 1 ms output), passive and
-with the PID closed loop (MODEL.md §5, the paper's gains, default actuator): CVODES, the JIT-compiled
+"""Wall time of the 10-s paper-bump simulation (docs/model.md §3, Fokker preset, 1 ms output), passive and
+with the PID closed loop (docs/model.md §4–5, the paper's gains, default actuator): CVODES, the JIT-compiled
 fixed-step RK4 path, and SciPy's solve_ivp RK45 on the NumPy oracle (tests/oracle.py).
 
 Run from the repository root:  python -m benchmarks.bench_simulate [--out FILE.json] [--figure FILE.png]
@@ -32,7 +32,7 @@ from tests.oracle import (closed_loop_rhs_function, closed_loop_state_size, orac
                           oracle_rhs)
 
 GEARS = ("nose", "left", "right")
-# CONTRACT.md timeseries columns with a response in them (t, ug_* and force_* are compared too for
+# docs/study_format.md timeseries columns with a response in them (t, ug_* and force_* are compared too for
 # the fixed path, where they are produced by the same code; the oracle has no notion of them).
 RESPONSE_COLUMNS = ("bounce", "pitch", "roll", "bounce_acc", "pitch_acc", "roll_acc",
                     *(f"{q}_{g}" for q in ("wheel", "strut") for g in GEARS))

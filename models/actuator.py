@@ -1,4 +1,4 @@
-"""The servo-valve actuator of MODEL.md §5 (paper eqs 15–16): F = G·l·|l|, with the servo gain G
+"""The servo-valve actuator of docs/model.md §4–5 (paper eqs 15–16): F = G·l·|l|, with the servo gain G
 given lumped or computed from the valve and supply data; valve-stroke and force limits; an optional
 first-order valve lag. Data and symbolic helpers only: no simulation, no file I/O.
 
@@ -53,8 +53,8 @@ class ActuatorSettings:
 
     servo_gain: G (N per valve unit²); valve_limit: l_max (valve units, > 0); force_limit: F_max (N,
     > 0); valve_lag: τ_v (s, ≥ 0; 0 = the valve follows its command instantly); valve_sign: +1 or −1
-    (MODEL.md §5: +1 makes a compressing strut push back, i.e. adds damping); coupling: 'consistent'
-    or 'paper' (MODEL.md §2)."""
+    (docs/model.md §4–5: +1 makes a compressing strut push back, i.e. adds damping); coupling: 'consistent'
+    or 'paper' (docs/model.md §2)."""
 
     servo_gain: tuple
     valve_limit: tuple = (DEFAULT_VALVE_LIMIT,) * 3

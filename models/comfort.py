@@ -1,4 +1,4 @@
-"""Ride comfort after ISO 2631-1:1997 (MODEL.md §7): the frequency weightings Wk, Wd, We, their
+"""Ride comfort after ISO 2631-1:1997 (docs/model.md §7): the frequency weightings Wk, Wd, We, their
 digital filters for sampled signals, the basic and additional evaluation metrics (weighted RMS,
 running RMS and MTVV, VDV, crest factor), the seated point vibration total value and its comfort
 reaction, 1/3-octave band RMS, and the exposure-time lines of the older ISO 2631 that the paper's
@@ -13,7 +13,7 @@ the seated multiplying factors of rotations are in m/rad, so k·a_w is in m/s² 
 Digital weighting filters. Each weighting is a cascade of analogue second-order sections (H_h, H_l,
 H_t, and H_s for Wk only), each discretised on its own into one biquad; the biquads are run in direct
 form II transposed. The plain bilinear transform compresses the frequency axis (Ω = (2/Δt)·tan(ωΔt/2))
-and reads 3.4 % low at 80 Hz at 1 kHz sampling (MODEL.md §7). Pre-warping each section at its own
+and reads 3.4 % low at 80 Hz at 1 kHz sampling (docs/model.md §7). Pre-warping each section at its own
 characteristic frequency does not cure this: H_t falls as 1/f from f4 (1–12.5 Hz) up to 80 Hz, so a
 pre-warp at f4 leaves the warp of its 1/f asymptote untouched, and the cascade still reads 1.4 % low
 at 80 Hz (method "prewarped", kept for comparison). Hence, by default (method "matched"):
@@ -46,7 +46,7 @@ import math
 import numpy as np
 
 # ISO 2631-1:1997 Annex A, Table A.2 (the same parameters in ISO 8041:2005 / ISO 8041-1:2017,
-# Annex B); MODEL.md §7. Frequencies in Hz; math.inf removes the section (H_t: no zero / no pole,
+# Annex B); docs/model.md §7. Frequencies in Hz; math.inf removes the section (H_t: no zero / no pole,
 # H_s: no step); Q of a removed section is None. Band limiting Q1 = Q2 = 1/√2 for all weightings.
 WEIGHTINGS = {
     "Wk": {"use": "vertical (z), seated", "f1": 0.4, "f2": 100.0, "f3": 12.5, "f4": 12.5, "Q4": 0.63,
@@ -93,7 +93,7 @@ def _weighting(name: str) -> dict:
 
 def frequency_response(name: str, f) -> np.ndarray:
     """Complex response W(j2πf) = H_h·H_l·H_t·H_s of the analogue weighting `name` ('Wk', 'Wd',
-    'We') at frequencies f (Hz, scalar or array); the formulas of ISO 2631-1 Annex A (MODEL.md §7)."""
+    'We') at frequencies f (Hz, scalar or array); the formulas of ISO 2631-1 Annex A (docs/model.md §7)."""
     w = _weighting(name)
     s = 2j * np.pi * np.asarray(f, dtype=float)
     w1, w2, w3, w4 = (2 * np.pi * w[k] for k in ("f1", "f2", "f3", "f4"))
@@ -384,9 +384,9 @@ def third_octave_rms(signal, dt: float, centres) -> np.ndarray:
 # --- exposure lines of the older ISO 2631 --------------------------------------------------------
 
 # ISO 2631:1978 (and ISO 2631/1:1985), vertical (a_z) "fatigue-decreased proficiency" boundary,
-# RMS acceleration (m/s²) on the flat 4–8 Hz part, by exposure time in hours (MODEL.md §7; the curves
+# RMS acceleration (m/s²) on the flat 4–8 Hz part, by exposure time in hours (docs/model.md §7; the curves
 # are reproduced in M.J. Griffin, Handbook of Human Vibration, Academic Press 1990). Only the exposure
-# times MODEL.md states are carried.
+# times docs/model.md states are carried.
 FATIGUE_FLAT_LEVELS = {1: 1.18, 4: 0.53, 8: 0.315, 24: 0.14}
 BOUNDARY_FACTORS = {"fatigue": 1.0, "comfort": 1 / 3.15, "exposure": 2.0}  # reduced comfort −10 dB, exposure limit +6 dB
 EXPOSURE_BAND = (1.0, 80.0)  # Hz, where the 1978 curves are defined

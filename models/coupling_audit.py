@@ -1,4 +1,4 @@
-"""What the paper's actuator coupling does that a physical actuator cannot (MODEL.md §2, §5).
+"""What the paper's actuator coupling does that a physical actuator cannot (docs/model.md §2, §5).
 
 An actuator between fuselage and gear i is an internal force: it pushes the fuselage one way and the
 gear's unsprung mass the other, so the aircraft-and-gears system feels no net external force from

@@ -1,5 +1,5 @@
 """Figures of merit computed from a SimulationResult: peak-to-peak per window, RMS over the record,
-settling time, peaks (MODEL.md §6). Pure NumPy on the results object: no simulation, no I/O.
+settling time, peaks (docs/model.md §9). Pure NumPy on the results object: no simulation, no I/O.
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from .simulation import SimulationResult
 
 GEARS = ("nose", "left", "right")
 PAPER_WINDOWS = {"nose": (0.0, 2.6), "right": (2.6, 5.0), "left": (5.0, 10.0)}
-SETTLING_BAND = 0.02  # fraction of the window's peak-to-peak (MODEL.md §6)
+SETTLING_BAND = 0.02  # fraction of the window's peak-to-peak (docs/model.md §9)
 
 
 def peak_to_peak(values: np.ndarray) -> float:
@@ -22,7 +22,7 @@ def rms(values: np.ndarray) -> float:
 
 def settling_time(t: np.ndarray, y: np.ndarray, start: float, band: float = SETTLING_BAND) -> float | None:
     """Time (s) from `start` until |y − y_final| stays within band·(max − min of y), where y_final is
-    y's last value (MODEL.md §6). t, y cover one window. None if y never leaves the band after start
+    y's last value (docs/model.md §9). t, y cover one window. None if y never leaves the band after start
     (nothing to settle) — 0 would claim an instant settling the data do not show."""
     y_final = y[-1]
     tolerance = band * peak_to_peak(y)

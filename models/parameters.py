@@ -1,5 +1,5 @@
 """Aircraft parameter sets: the shipped presets (with units and source), overrides by symbol,
-validation at load, and the static state derived from them (MODEL.md §3).
+validation at load, and the static state derived from them (docs/model.md §2.4).
 
 Pure data and arithmetic: no file I/O, no CasADi.
 """
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY = 9.81  # m/s², MODEL.md §3
+GRAVITY = 9.81  # m/s², docs/model.md §2.4
 
 
 @dataclass(frozen=True)
@@ -114,7 +114,7 @@ class AircraftParameters:
 
     def static_state(self) -> dict:
         """Static strut loads N_i (N), strut compressions N_i/ks_i (m), tyre loads N_i + m_i g (N)
-        and tyre deflections (m), gear order nose, left, right (MODEL.md §3)."""
+        and tyre deflections (m), gear order nose, left, right (docs/model.md §2.4)."""
         v = self.values
         a, b, d, e = v["a"], v["b"], v["d"], v["e"]
         weight = v["M"] * GRAVITY

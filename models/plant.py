@@ -1,4 +1,4 @@
-"""The 6-DOF full-aircraft plant of MODEL.md §1–2 in T-matrix form, symbolic in CasADi.
+"""The 6-DOF full-aircraft plant of docs/model.md §1–2 in T-matrix form, symbolic in CasADi.
 
 Built once per coupling, with the Table 1 parameters symbolic, and reused by simulation, NLPs and
 sweeps. Also the modal analysis of the same matrices. No file I/O, no study logic.
@@ -40,7 +40,7 @@ def _unpack(p) -> dict:
 
 def kinematic_matrix(p) -> ca.SX:
     """T (3×3): body coordinates [u, θ, φ] to the vertical displacement of the nose, left and right
-    gear attachments (MODEL.md §1). θ positive nose down, φ positive right side up."""
+    gear attachments (docs/model.md §1). θ positive nose down, φ positive right side up."""
     v = _unpack(p)
     lateral_nose = v["d"] - v["e"]
     return ca.vertcat(
@@ -52,7 +52,7 @@ def kinematic_matrix(p) -> ca.SX:
 
 def system_matrices(p, coupling: str = "consistent") -> dict:
     """M, C, K (6×6), B_t (6×3, tyre input) and B_a (6×3, active force) of
-    M ẍ + C ẋ + K x = B_t (Kt u_g + Ct u̇_g) + B_a F_a  (MODEL.md §2)."""
+    M ẍ + C ẋ + K x = B_t (Kt u_g + Ct u̇_g) + B_a F_a  (docs/model.md §2)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
     v = _unpack(p)

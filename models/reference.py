@@ -1,4 +1,4 @@
-"""The paper's published results (MODEL.md §8), as data with their source, for comparison only:
+"""The paper's published results (docs/model.md §9.3), as data with their source, for comparison only:
 nothing in the model reads them. No I/O.
 """
 

@@ -1,7 +1,7 @@
 """Runway inputs: the elevation under each tyre as an exact function of time.
 
 Every runway is an object with ``elevation(t) -> (len(t), 3)`` array in metres, gear order nose, left,
-right (MODEL.md §1, §4). The simulator samples it at the points it needs; it never holds it as a
+right (docs/model.md §1, §4). The simulator samples it at the points it needs; it never holds it as a
 zero-order hold. This module holds the common interface and the deterministic bumps; the random and
 measured profiles live in ``models.runway_random`` and ``models.runway_profile``. No file I/O here.
 """
@@ -63,7 +63,7 @@ class RunwayInput:
 
 
 def one_minus_cosine(t: np.ndarray, height: float, start: float, length: float) -> np.ndarray:
-    """(H/2)(1 - cos(2π(t - t0)/Tb)) on [t0, t0 + Tb], zero elsewhere (MODEL.md §4, shifted reading)."""
+    """(H/2)(1 - cos(2π(t - t0)/Tb)) on [t0, t0 + Tb], zero elsewhere (docs/model.md §3, shifted reading)."""
     t = np.asarray(t, dtype=float)
     phase = (t - start) / length
     inside = (phase >= 0.0) & (phase <= 1.0)

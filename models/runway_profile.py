@@ -1,4 +1,4 @@
-"""Measured runway profile (MODEL.md §4): elevation against distance, interpolated by PCHIP (monotone-
+"""Measured runway profile (docs/model.md §3): elevation against distance, interpolated by PCHIP (monotone-
 safe, C¹) and read by each gear at its own distance. Works on arrays; reading the CSV is the caller's
 job, so no file I/O here.
 """

@@ -1,4 +1,4 @@
-"""Random runways (MODEL.md §4): the paper's first-order shaping filter (eqs 25–26, Table 5) and
+"""Random runways (docs/model.md §3): the paper's first-order shaping filter (eqs 25–26, Table 5) and
 ISO 8608 harmonic superposition, each read by the three gears as `same`, `delayed` or `independent`.
 Profiles are generated in memory from a seed; no file I/O here.
 """

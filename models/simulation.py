@@ -11,7 +11,7 @@ Paths. `cvodes`: SUNDIALS CVODES (BDF, tight tolerances), the cubics' coefficien
 piecewise-constant integrator controls; CVODES does not restart when a control changes, so the
 record is integrated in pieces that restart at every input kink (`restart_pieces`). `fixed`:
 classic RK4 with n_sub steps per output interval; a block of a few intervals is JIT-compiled when a
-C compiler is available and `mapaccum`-ed over the record (MODEL.md §2 and the field notes: JIT a
+C compiler is available and `mapaccum`-ed over the record (docs/model.md §2 and the field notes: JIT a
 step, never the whole map), then called through a FunctionBuffer on NumPy memory.
 
 Functions and integrators are built once per (system, grid, options) and cached; the parameter

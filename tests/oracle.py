@@ -1,5 +1,6 @@
-"""An independent NumPy/SciPy implementation of MODEL.md §1–2, the reference the CasADi plant and
-simulator are tested against. Written from MODEL.md, element by element; it imports nothing from
+"""An independent NumPy/SciPy implementation of the model (docs/model.md §1–2), the reference the
+CasADi plant and simulator are tested against. Written from the model's specification, element by
+element, not from the code; it imports nothing from
 models.plant or models.simulation. No file I/O.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ def _gear_triplets(values: dict, stem: str) -> tuple[float, float, float]:
 
 def _assemble(strut: tuple, tyre: tuple, a: float, b: float, d: float, e: float) -> np.ndarray:
     """The 6×6 stiffness (or damping) matrix | Tᵀ S T  −Tᵀ S ; −S T  S + Tt | with S = diag(strut),
-    Tt = diag(tyre), written out entry by entry (MODEL.md §2; the paper's R1…R6, with T rows
+    Tt = diag(tyre), written out entry by entry (docs/model.md §2; the paper's R1…R6, with T rows
     (1, −a, −h), (1, b, −d), (1, b, e) and h = d − e)."""
     s1, s2, s3 = strut
     t1, t2, t3 = tyre
@@ -42,7 +43,7 @@ def _assemble(strut: tuple, tyre: tuple, a: float, b: float, d: float, e: float)
 
 
 def oracle_matrices(values: dict, coupling: str = "consistent"):
-    """(M, C, K, B_t, B_a) of M ẍ + C ẋ + K x = B_t (Kt u_g + Ct u̇_g) + B_a F_a (MODEL.md §2)."""
+    """(M, C, K, B_t, B_a) of M ẍ + C ẋ + K x = B_t (Kt u_g + Ct u̇_g) + B_a F_a (docs/model.md §2)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
     v = values
@@ -117,7 +118,7 @@ def oracle_jacobian(values: dict, coupling: str = "consistent") -> np.ndarray:
 
 
 def _columns(values: dict, t, states, ground, ground_rate, forces, coupling) -> dict:
-    """Named outputs (MODEL.md §1: strut s = T x_b − x_w extension positive, tyre δ = u_g − x_w)."""
+    """Named outputs (docs/model.md §1: strut s = T x_b − x_w extension positive, tyre δ = u_g − x_w)."""
     v = values
     a, b, d, e = v["a"], v["b"], v["d"], v["e"]
     h = d - e
@@ -217,7 +218,7 @@ def oracle_simulate_held(values: dict, runway, output_dt: float, duration: float
 
 
 # ------------------------------------------------------------------------------------------------
-# The closed loop of MODEL.md §5 (PID servo law, paper eqs 17–21), written from the equations in the
+# The closed loop of docs/model.md §4–5 (PID servo law, paper eqs 17–21), written from the equations in the
 # models/controllers.py docstring, element by element; it imports nothing from models.controllers,
 # models.actuator or models.plant. Per gear i (nose, left, right), strut s = T x_b − x_w:
 #
@@ -236,7 +237,7 @@ CLOSED_LOOP_ACTUATOR_KEYS = ("servo_gain", "stroke_limit", "valve_lag", "valve_s
 
 
 def _attachment_matrix(values: dict) -> np.ndarray:
-    """T (MODEL.md §1): rows (1, −a, −h), (1, b, −d), (1, b, e), h = d − e."""
+    """T (docs/model.md §1): rows (1, −a, −h), (1, b, −d), (1, b, e), h = d − e."""
     a, b, d, e = values["a"], values["b"], values["d"], values["e"]
     return np.array([[1.0, -a, -(d - e)], [1.0, b, -d], [1.0, b, e]])
 

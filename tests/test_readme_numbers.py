@@ -133,3 +133,17 @@ def test_zn_tune_numbers(shipped_run):
     n, mn = nose["rules"]["PID"], main["rules"]["PID"]
     assert_in_readme(f"kp {n['kp']:.0f} / ki {n['ki']:.0f} / kd {n['kd']:.2f} (nose) and "
                      f"{mn['kp']:.0f} / {mn['ki']:.0f} / {mn['kd']:.1f} (main)")
+
+
+@pytest.mark.slow
+def test_skyhook_numbers(shipped_run):
+    code, m, _ = metrics(shipped_run, "skyhook_bumps")
+    assert code == 0
+    entry = next(iter(m["scenarios"].values()))
+    claims = entry["reproduction"]["claims"]
+    free, limited = (claims[c]["acceleration_p2p_change_pct"] for c in ("skyhook", "skyhook_limited"))
+    assert free < limited < 0  # the force limit costs some of the reduction, never adds to it
+    assert m["cases"]["skyhook"]["stability"]["stable"] and m["cases"]["skyhook_limited"]["stability"]["stable"]
+    assert_in_readme(f"gives {free:.1f} % and {limited:.1f} % peak-to-peak bounce acceleration on the paper's metric, "
+                     f"both accepted by the stability verdict, against {pct(claims['pid_zn']['acceleration_p2p_change_pct'])} "
+                     "for the PID")

@@ -39,7 +39,7 @@ def test_table4_passive_bounce_within_3_percent_or_rounding(bump_case):
 
 
 def test_table4_strut_column_is_not_the_strut_deflection(bump_case):
-    """MODEL.md §6: the struts deflect a few mm; the paper's column is ≈ 1.9 × its bounce column."""
+    """docs/model.md §9: the struts deflect a few mm; the paper's column is ≈ 1.9 × its bounce column."""
     study, result, metrics = bump_case
     evidence = strut_travel_evidence(result, study.data["windows"])
     for window, e in evidence.items():
@@ -58,7 +58,7 @@ def test_bump_case_keeps_tyre_contact_and_settles(bump_case):
 
 
 def test_roll_sign_follows_the_bumped_side(bump_case):
-    """Roll positive right side up (MODEL.md §1): the right-main bump first rolls right side up."""
+    """Roll positive right side up (docs/model.md §1): the right-main bump first rolls right side up."""
     study, result, metrics = bump_case
     in_right = result.window(2.6, 3.0)
     in_left = result.window(5.0, 5.4)

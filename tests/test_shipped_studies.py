@@ -1,4 +1,4 @@
-"""Every shipped study runs, exits 0 and writes an output folder that passes CONTRACT.md's checker."""
+"""Every shipped study runs, exits 0 and writes an output folder that passes the contract checker (the output folder of docs/study_format.md §7)."""
 import subprocess
 import sys
 from pathlib import Path

@@ -26,10 +26,10 @@ from models.stability import assess
 from .. import report_compare, roundoff
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, build_gear, is_active
-from ..scenario import (Scenario, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
+from ..scenario import (Scenario, build_stage, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
-from ..study import (COMMON_FIELDS, RUNWAY, SAFE_NAME, Study, build_parameters, build_runway, check_simulation,
+from ..study import (COMMON_FIELDS, RUNWAY, SAFE_NAME, Study, check_name, build_parameters, build_runway, check_simulation,
                      check_variability, check_windows)
 from . import Kind
 
@@ -76,8 +76,7 @@ def prepare(data: dict, parameters, checker) -> dict:
     names = [c["name"] for c in data["cases"]]
     for i, case in enumerate(data["cases"]):
         key = f"cases[{i}]"
-        if not SAFE_NAME.fullmatch(case["name"]):
-            checker.error(f"{key}.name", f"must be a plain folder name (letters, digits, '_', '-', '.'), got {case['name']!r}")
+        check_name(case["name"], checker, key=f"{key}.name")  # it names the case's folder
         if names.count(case["name"]) > 1 and names.index(case["name"]) == i:
             checker.error(f"{key}.name", f"duplicate case name {case['name']!r}")
         aircraft = _merge(data["aircraft"], case["aircraft"])
@@ -367,6 +366,7 @@ def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
     factors = sweep_factors(sweep)
     for coupling in sweep["couplings"]:
         system = gear.law.servo_gain_sweep.system(coupling, gear.description)
+        build_stage(scenario, _sweep_model(gear, system, 1.0, sweep["valve_signs"][0]), progress, sweep["integrator"])
         for sign in sweep["valve_signs"]:
             points = []
             for factor in progress.iterate(factors, f"G sweep ({scenario.name}, {coupling}, sign {sign:+d})"):
@@ -419,7 +419,7 @@ def _extend(points, base, scenario, gear, system, params, sign, sweep) -> dict:
 def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None:
     """For the paper-coupling point of the sweep that the paper's claim rests on (the best accepted
     point of the `paper` curves): the net external force its actuators put on the aircraft, and the
-    same force histories replayed open loop under both couplings (MODEL.md §2; models.coupling_audit)."""
+    same force histories replayed open loop under both couplings (docs/model.md §2; models.coupling_audit)."""
     paper_curves = [c for c in sweep["curves"] if c["coupling"] == "paper"]
     if not paper_curves:
         return None
@@ -486,11 +486,13 @@ def run(study: Study, out: Path, progress) -> int:
     for scenario in scenarios:
         per_case = {}
         for name, params, gear in cases:
+            build_stage(scenario, gear, progress)
             result = run_case(scenario, gear)
             metrics = case_metrics(scenario, result, params, study.name, "simulate", gear)
             metrics.update({"case": name, "scenario": scenario.name, "part_of": "compare"})
             if scenario.variability["seeds"]:
-                metrics["variability"] = seed_spread(scenario, gear, progress)
+                build_stage(scenario, gear, progress, scenario.variability["integrator"])
+                metrics["variability"] = seed_spread(scenario, gear, progress, params)  # judged on the case's aircraft
             case_data = next(c for c in study.data["cases"] if c["name"] == name)
             if not is_active(gear.description) and not case_data["aircraft"]["overrides"]:
                 passive_reproduction(scenario, metrics, result)

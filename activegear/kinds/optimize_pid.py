@@ -2,7 +2,7 @@
 (optimize.pid, IPOPT with exact gradients through the fixed path), from several starts, compared —
 all re-simulated with CVODES on the same scenario — with the paper's Ziegler–Nichols gains, the
 model's own Ziegler–Nichols gains (where the loop has an ultimate gain) and the passive gear.
-Writes optimization.json (CONTRACT.md) beside the usual outputs of the optimised case.
+Writes optimization.json (docs/study_format.md) beside the usual outputs of the optimised case.
 """
 from __future__ import annotations
 

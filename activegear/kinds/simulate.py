@@ -7,7 +7,7 @@ from pathlib import Path
 
 from .. import report
 from ..formats import write_json, write_timeseries
-from ..gear import GEAR, build_gear
+from ..gear import GEAR, build_gear, is_active
 from ..scenario import (build_stage, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..study import Study
@@ -29,15 +29,16 @@ def run(study: Study, out: Path, progress) -> int:
     progress.stage(f"simulated {study.grid.duration:g} s with {result.solver['integrator']} "
                    f"in {result.solver['wall_s']:.3f} s{total}")
     metrics = case_metrics(scenario, result, study.parameters, study.name, study.data["kind"], gear)
-    column = "passive" if study.data["gear"]["type"] == "passive" else "active"
+    column = "active" if is_active(gear.description) else "passive"
     reproduction = None if study.data["aircraft"]["overrides"] else paper_reproduction(scenario, metrics, result, column)
     if reproduction:
         metrics["reproduction"] = reproduction
     if scenario.variability["seeds"]:
         build_stage(scenario, gear, progress, scenario.variability["integrator"])
         metrics["variability"] = seed_spread(scenario, gear, progress)
-        # σ-scaling holds for a linear loop only: the passive gear, not a saturating servo
-        if reproduction and reproduction["kind"] == "table6" and study.data["gear"]["type"] == "passive":
+        # the σ at which the model meets the paper's passive column: the passive gear only (linear in
+        # the runway; a saturating servo is not, and the active column is another question)
+        if reproduction and reproduction["kind"] == "table6" and not is_active(gear.description):
             reproduction["sigma_equivalent_m"] = sigma_equivalence(reproduction, metrics["variability"],
                                                                    reproduction["sigma_m"])
     write_timeseries(out / "timeseries.csv", result)

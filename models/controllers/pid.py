@@ -1,4 +1,4 @@
-"""The PID servo law of MODEL.md §5 (paper eqs 17–21) per gear, and the closed loop
+"""The PID servo law of docs/model.md §4–5 (paper eqs 17–21) per gear, and the closed loop
 (plant + controller states + derivative filter + valve lag) as one symbolic `System`, built once per
 structure (coupling, lag or not) with every number — plant parameters, gains, servo gain, limits,
 time constants, valve sign — a symbolic parameter. No simulation, no file I/O.

@@ -20,7 +20,7 @@ is no valve stroke, hence no describing-function twin and no time at the valve l
 
 Under `consistent` coupling a negative F pulls the fuselage down at the attachment (and the wheel
 up): the law damps the fuselage against the inertial frame through the strut. Under `paper`
-coupling F enters as eqs 1–12 print it (MODEL.md §2) and the law is not a sky-hook any more.
+coupling F enters as eqs 1–12 print it (docs/model.md §2) and the law is not a sky-hook any more.
 """
 from __future__ import annotations
 
@@ -123,7 +123,7 @@ LAW = LawSpec(
         LawParameter("F_max", "per_gear", "N", "force limit per gear; none: a linear law", default=None, gt=0),
         LawParameter("tau_v", "number", "s", "the servo valve's lag, as a first-order lag on the force; 0: none",
                      default=DEFAULT_VALVE_LAG, ge=0, time_constant=True),
-        LawParameter("coupling", "choice", doc="B_a of MODEL.md §2", default="consistent", options=COUPLINGS),
+        LawParameter("coupling", "choice", doc="B_a of docs/model.md §2", default="consistent", options=COUPLINGS),
     ),
     build=build,
     linear=True,

@@ -103,7 +103,7 @@ LAW = LawSpec(
     parameters=(
         LawParameter("K", "matrix", "N per state unit", "3 × 12 gain, rows nose, left, right; columns STATE_NAMES",
                      shape=GAIN_SHAPE, presets=GAIN_PRESETS),
-        LawParameter("coupling", "choice", doc="B_a of MODEL.md §2", default="consistent", options=COUPLINGS),
+        LawParameter("coupling", "choice", doc="B_a of docs/model.md §2", default="consistent", options=COUPLINGS),
     ),
     build=build,
     linear=True,

@@ -1,4 +1,4 @@
-"""Invalid input (CONTRACT.md): exit code 2, one stderr line per error in the form
+"""Invalid input (docs/study_format.md): exit code 2, one stderr line per error in the form
 `error: <file or --set>: <dotted.key>: <problem>`, never a traceback, nothing written to --out."""
 from __future__ import annotations
 
@@ -350,7 +350,7 @@ def test_validate_writes_nothing(cli, tmp_path, monkeypatch):
 
 
 def test_set_value_as_exponent_float(cli, tmp_path):
-    """CONTRACT.md's own example `--set aircraft.overrides.ks2=4.5e5` (YAML 1.1 would read a string)."""
+    """docs/study_format.md's own example `--set aircraft.overrides.ks2=4.5e5` (YAML 1.1 would read a string)."""
     study = tmp_path / "study.yaml"
     study.write_text("kind: simulate\naircraft:\n  overrides: {cs2: 5e5}\n")
     code, stdout, stderr = cli("validate", study, "--set", "aircraft.overrides.ks2=4.5e5")

@@ -1,4 +1,4 @@
-"""`activegear run` on the shipped studies: the output folder CONTRACT.md fixes (files, columns,
+"""`activegear run` on the shipped studies: the output folder docs/study_format.md fixes (files, columns,
 sampling, metrics keys, resolved study.yaml, report links), --set, the default and reused --out."""
 from __future__ import annotations
 

@@ -114,7 +114,7 @@ def test_run_writes_into_a_temporary_sibling(tmp_path, capsys, kind_run, study):
 
 
 def test_exit_1_run_is_still_put_in_place(tmp_path, capsys, kind_run, study):
-    """CONTRACT.md: a run that ends with exit 1 (e.g. tyre lift-off) is written in full."""
+    """docs/study_format.md: a run that ends with exit 1 (e.g. tyre lift-off) is written in full."""
     out = earlier_run(tmp_path, capsys, kind_run, study)
     kind_run(writes("metrics.json", code=1))
     assert run_cli(capsys, study, "--out", out, "--quiet")[0] == 1

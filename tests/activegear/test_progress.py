@@ -1,4 +1,4 @@
-"""Progress on stderr (CONTRACT.md): a bar on a terminal, one line per stage otherwise, none quiet."""
+"""Progress on stderr (docs/study_format.md): a bar on a terminal, one line per stage otherwise, none quiet."""
 import io
 
 from activegear.progress import Progress

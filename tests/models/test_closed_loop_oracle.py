@@ -1,5 +1,5 @@
 """The CasADi closed loop (models.controllers.pid_system) against the independent NumPy closed loop of
-tests/oracle.py, written from the controllers.py docstring (MODEL.md §5): the right-hand side and its
+tests/oracle.py, written from the controllers.py docstring (docs/model.md §4–5): the right-hand side and its
 Jacobian at random states, and the 10-s paper-bump response on the CVODES path."""
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""ISO 2631-1 comfort (MODEL.md §7): weightings against the published tables and an independent
+"""ISO 2631-1 comfort (docs/model.md §7): weightings against the published tables and an independent
 polynomial evaluation, the digital filters against the analogue ones, the metrics on signals with
 known answers, 1/3-octave bands by Parseval, the old ISO 2631 exposure lines, comfort labels."""
 import json
@@ -14,7 +14,7 @@ from models.comfort import (SEATED_FACTORS, WEIGHTINGS, comfort_metrics, comfort
                             exposure_limit, frequency_response, mtvv, running_rms, sos, third_octave_centres,
                             third_octave_rms, vdv, weight_signal, weighted_rms)
 
-# ISO 2631-1:1997 Table 3, weighting factor × 1000 at the nominal 1/3-octave centre (MODEL.md §7).
+# ISO 2631-1:1997 Table 3, weighting factor × 1000 at the nominal 1/3-octave centre (docs/model.md §7).
 TABLE_3 = [
     ("Wk", 0.5, 418), ("Wk", 1.0, 482), ("Wk", 2.0, 531), ("Wk", 5.0, 1039), ("Wk", 6.3, 1054),
     ("Wk", 10.0, 988), ("Wk", 80.0, 132),
@@ -85,7 +85,7 @@ def test_digital_filter_accuracy_over_sampling_intervals(dt, worst):
 
 @pytest.mark.parametrize("name", list(WEIGHTINGS))
 def test_plain_bilinear_reads_3_4_percent_low_at_80_hz_and_section_prewarp_does_not_cure_it(name):
-    """MODEL.md §7: the bilinear transform without pre-warping is 3.4 % low at 80 Hz at 1 kHz.
+    """docs/model.md §7: the bilinear transform without pre-warping is 3.4 % low at 80 Hz at 1 kHz.
     Pre-warping each section at its own corner (method 'prewarped') still misses 1 % (≈ 1.4 %)."""
     f = np.array([80.0])
     response = np.ones(1, dtype=complex)

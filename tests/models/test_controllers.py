@@ -122,7 +122,7 @@ def test_anti_windup_keeps_the_integral_near_the_limit(fokker, grid):
 @pytest.mark.parametrize("sign", [1, -1])
 def test_valve_sign_decides_whether_the_force_dissipates(fokker, grid, sign):
     """P-only, no valve lag, consistent coupling: F = σ G kp² ṡ|ṡ|·(−1), so with σ = +1 the actuator
-    always opposes the strut's motion (F·ṡ ≤ 0, added damping, MODEL.md §5) and with σ = −1 feeds it."""
+    always opposes the strut's motion (F·ṡ ≤ 0, added damping, docs/model.md §4–5) and with σ = −1 feeds it."""
     act = actuator(fokker, valve_lag=0.0, valve_sign=sign)
     gains = PidGains(kp=(10.0, 10.0, 10.0), ki=(0.0, 0.0, 0.0), kd=(0.0, 0.0, 0.0))
     result = run(fokker, grid, act, gains=gains, integrator="fixed")

@@ -1,4 +1,4 @@
-"""Parameter presets, overrides and validation; static state (MODEL.md §3)."""
+"""Parameter presets, overrides and validation; static state (docs/model.md §2.4)."""
 import numpy as np
 import pytest
 

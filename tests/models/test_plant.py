@@ -1,6 +1,6 @@
 """The CasADi plant and simulator against the independent NumPy oracle (tests/oracle.py), and physics
 invariants: symmetry, rest, steady state, static loads, momentum, modal limits, integrator agreement
-and the absence of a zero-order hold in the inputs (MODEL.md §1–4)."""
+and the absence of a zero-order hold in the inputs (docs/model.md §1–4)."""
 import numpy as np
 import pytest
 
@@ -12,7 +12,7 @@ from tests.oracle import oracle_accelerations, oracle_matrices, oracle_simulate,
 
 GEARS = ("nose", "left", "right")
 COUPLINGS = ("consistent", "paper")
-# CONTRACT.md timeseries.csv required columns (t is compared separately).
+# docs/study_format.md timeseries.csv required columns (t is compared separately).
 CONTRACT_COLUMNS = ("ug_nose", "ug_left", "ug_right", "bounce", "pitch", "roll", "bounce_acc", "pitch_acc",
                     "roll_acc", *(f"{q}_{g}" for q in ("wheel", "strut", "force") for g in GEARS))
 RESPONSE_COLUMNS = ("bounce", "pitch", "roll", "bounce_acc", "pitch_acc", "roll_acc",
@@ -158,7 +158,7 @@ def test_modes_of_the_fokker_preset(fokker):
     for mode, frequency, damping in zip(pairs, (2.17, 4.03, 4.88), (0.13, 0.07, 0.18)):
         assert mode["frequency_hz"] == pytest.approx(frequency, rel=0.01)
         assert mode["damping_ratio"] == pytest.approx(damping, abs=0.01)
-    # MODEL.md: slow real poles "near 0.10 Hz and 0.80 Hz" (measured 0.1041, 0.1047, 0.8017), fast 192, 401, 430
+    # docs/model.md: slow real poles "near 0.10 Hz and 0.80 Hz" (measured 0.1041, 0.1047, 0.8017), fast 192, 401, 430
     np.testing.assert_allclose(real[:3], (0.10, 0.10, 0.80), atol=0.01)
     np.testing.assert_allclose(real[3:], (192.0, 401.0, 430.0), rtol=0.01)
 
@@ -171,7 +171,7 @@ def test_undamped_modes_equal_oracle_eigenvalues():
     assert all(m["kind"] == "oscillatory" and abs(m["damping_ratio"]) < 1e-10 for m in modes)
     np.testing.assert_allclose([m["frequency_hz"] for m in modes], expected, rtol=1e-8)
     np.testing.assert_allclose(undamped_frequencies_hz(params), expected, rtol=1e-8)
-    # MODEL.md §2 (undamped limit), to its printed rounding
+    # docs/model.md §2 (undamped limit), to its printed rounding
     np.testing.assert_allclose(expected, (1.02, 1.93, 2.83, 13.96, 13.99, 21.08), atol=0.006)
     # the undamped frequencies do not depend on the damping
     np.testing.assert_allclose(undamped_frequencies_hz(load_parameters()), expected, rtol=1e-12)

@@ -141,7 +141,7 @@ def test_random_rms_converged_at_the_chosen_spacing(fokker, grid, seed):
     """Class E, 5 m/s, Δξ = 0.05 m (the default) against the same realisation refined to 0.0125 m.
     Measured (seeds 1–3): bounce RMS within 0.3 %, strut RMS within 1 %, bounce-acceleration RMS within
     2 %: the acceleration creeps up ≈ 0.5–1 % per halving because the profile's slope is white noise
-    feeding ct·u̇_g (MODEL.md §4), which the report states."""
+    feeding ct·u̇_g (docs/model.md §3), which the report states."""
     sigma, alpha = 0.032, 0.127
     coarse = class_e(5.0, "same", seed)
     xi = coarse.knot_distances
