@@ -19,6 +19,7 @@ from models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, MAX_TOTAL_STEPS, Ti
 
 from . import __version__
 from .formats import ProfileFileError, read_profile_csv
+from .gear import time_constants
 from .schema import (Checker, Choice, Flag, Free, Integer, ListOf, MapOf, Number, Pair, Section, StudyError,
                      Text, apply_set, parse_set, read_yaml)
 
@@ -344,12 +345,10 @@ def check_fixed_path(simulation: dict, grid: TimeGrid, aircraft: list, gears: li
             return
         if rate > fastest:
             fastest, source = rate, f"the fastest mode of {where}"
-    for where, gear in gears:
-        if gear and gear.get("type") == "pid":
-            for name, tau in ((f"{where}.derivative_filter", gear.get("derivative_filter")),
-                              (f"{where}.actuator.tau_v", (gear.get("actuator") or {}).get("tau_v"))):
-                if tau and 1.0 / tau > fastest:
-                    fastest, source = 1.0 / tau, f"{name} = {tau:g} s"
+    for where, gear in gears:  # every time constant the gear's law declares (filters, valve lags)
+        for name, tau in time_constants(gear, where):
+            if 1.0 / tau > fastest:
+                fastest, source = 1.0 / tau, f"{name} = {tau:g} s"
     if h * fastest > RK4_STABLE:
         checker.error(f"{key}.max_step", f"the fixed path's RK4 step {h:.3g} s is unstable for {source} "
                                          f"(|λ| = {fastest:.3g} 1/s needs a step <= {RK4_STABLE / fastest:.3g} s); "

@@ -23,7 +23,10 @@ CASES = {
                             "1e+08 output samples"),
     "duration_and_output_dt_1e308": ("kind: simulate\n" + RANDOM,
                                      ["simulation.duration=1e308", "simulation.output_dt=1e308"],
-                                     "simulation.duration", "inf profile points"),
+                                     "simulation.output_dt", "at least 250 Hz sampling"),
+    "duration_1e308_at_4ms": ("kind: simulate\n" + RANDOM,
+                              ["simulation.duration=1e308", "simulation.output_dt=0.004"],
+                              "simulation.duration", "output samples"),
     "random_spacing_1e-9": ("kind: simulate\n" + RANDOM, ["runway.spacing=1e-9"], "runway.spacing",
                             "profile points"),
     "random_speed_1e308": ("kind: simulate\n" + RANDOM, ["runway.speed=1e308"], "runway.speed", "<= 150 m/s"),
@@ -75,6 +78,10 @@ CASES = {
                                          "height: 0.01, start: 0.1, duration: 0.0005}]}\n", [],
                                          "runway.bumps[0].duration", "less than one output interval"),
     "name_300_characters": ("kind: simulate\nname: " + "n" * 300 + "\n", [], "name", "at most 100 characters"),
+    # any law's declared time constants bound the fixed path's step, not only the PID's
+    "skyhook_valve_lag_beyond_the_rk4_step": ("kind: simulate\ngear: {type: skyhook, c_sky: 8.0e4, tau_v: 1.0e-6}\n"
+                                              "simulation: {integrator: fixed}\n", [],
+                                              "simulation.max_step", "gear.tau_v = 1e-06 s"),
     # the comfort filters of every case need >= 250 Hz: refused at validation, not an internal error at run time
     "output_dt_too_coarse_for_comfort": ("kind: simulate\nsimulation: {duration: 1.0, output_dt: 0.005}\n", [],
                                          "simulation.output_dt", "at least 250 Hz sampling"),
@@ -134,7 +141,7 @@ def test_limits_keep_one_record_within_two_gigabytes():
 
 @pytest.mark.parametrize("sets", [
     ["simulation.duration=2000"],  # 2e6 samples at 1 ms: within the limit
-    ["simulation.integrator=fixed", "simulation.output_dt=0.5"],  # 4000 steps an interval: chunked, not unrolled
+    ["simulation.integrator=fixed", "simulation.output_dt=0.004", "simulation.max_step=2e-6"],  # 2000 steps an interval: chunked, not unrolled
     ["simulation.integrator=fixed", "simulation.max_step=1e-6"],  # 1e7 steps: at the limit
 ])
 def test_large_but_bounded_studies_validate(tmp_path, sets):
