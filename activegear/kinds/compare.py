@@ -246,26 +246,27 @@ def sweep_metric(windowed: bool) -> str:
             + ", against G = 0 (the passive gear)")
 
 
-def point_score(point: dict, base: dict) -> float | None:
-    """The sweep's score of a point, in % against the G = 0 point `base`: with windows the paper's
-    metric (mean of the per-window % changes of peak-to-peak bounce acceleration), else the % change
-    of the RMS bounce acceleration. None for a point without metrics (it diverged)."""
+def _score(point: dict, base: dict, quantity: str) -> float | None:
+    """% change of `quantity` (bounce_acc or bounce) against the G = 0 point `base`: with windows the
+    paper's metric (mean of the per-window % changes of its peak-to-peak), else the % change of its
+    RMS. None for a point without metrics (it diverged)."""
     if point.get("diverged") or base.get("diverged"):
         return None
     if "windows" in point:
-        return mean_window_change({w: v["bounce_acc_p2p"] for w, v in point["windows"].items()},
-                                  {w: v["bounce_acc_p2p"] for w, v in base["windows"].items()})
-    return _change_pct(point["rms"]["bounce_acc"], base["rms"]["bounce_acc"])
+        key = f"{quantity}_p2p"
+        return mean_window_change({w: v[key] for w, v in point["windows"].items()},
+                                  {w: v[key] for w, v in base["windows"].items()})
+    return _change_pct(point["rms"][quantity], base["rms"][quantity])
+
+
+def point_score(point: dict, base: dict) -> float | None:
+    """The sweep's score of a point: _score of the bounce acceleration (the paper's −49.7 %)."""
+    return _score(point, base, "bounce_acc")
 
 
 def displacement_score(point: dict, base: dict) -> float | None:
     """As point_score, for the bounce (the paper's −21 %)."""
-    if point.get("diverged") or base.get("diverged"):
-        return None
-    if "windows" in point:
-        return mean_window_change({w: v["bounce_p2p"] for w, v in point["windows"].items()},
-                                  {w: v["bounce_p2p"] for w, v in base["windows"].items()})
-    return _change_pct(point["rms"]["bounce"], base["rms"]["bounce"])
+    return _score(point, base, "bounce")
 
 
 def best_point(points: list[dict]) -> dict | None:
