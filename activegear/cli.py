@@ -110,7 +110,7 @@ def _validate(args) -> int:
 
 
 def _run(args, received: list) -> int:
-    from models.errors import DivergenceError, RunFailure
+    from activegear.models.errors import DivergenceError, RunFailure
 
     from .progress import Progress
     from .runner import WriteFailure, run_study

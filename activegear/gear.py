@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.actuator import (DEFAULT_FORCE_FRACTION, DEFAULT_VALVE_LAG, DEFAULT_VALVE_LIMIT, PHYSICAL_DEFAULTS,
+from activegear.models.actuator import (DEFAULT_FORCE_FRACTION, DEFAULT_VALVE_LAG, DEFAULT_VALVE_LIMIT, PHYSICAL_DEFAULTS,
                              SERVO_LAWS, ActuatorSettings, default_servo_gain, servo_gain)
-from models.controllers import GAIN_PRESETS, LAW_NAMES, LAWS
-from models.controllers import REQUIRED as LAW_REQUIRED
-from models.controllers import LawParameter, LawSpec, PidGains
-from models.plant import COUPLINGS
+from activegear.models.controllers import GAIN_PRESETS, LAW_NAMES, LAWS
+from activegear.models.controllers import REQUIRED as LAW_REQUIRED
+from activegear.models.controllers import LawParameter, LawSpec, PidGains
+from activegear.models.plant import COUPLINGS
 
 from .schema import REQUIRED, Choice, Number, Section, Spec, _describe_type, short_repr
 

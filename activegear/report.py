@@ -13,9 +13,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from models.controllers import GAIN_PRESETS  # noqa: E402
-from models.metrics import GEARS  # noqa: E402
-from models.reference import SOURCE  # noqa: E402
+from activegear.models.controllers import GAIN_PRESETS  # noqa: E402
+from activegear.models.metrics import GEARS  # noqa: E402
+from activegear.models.reference import SOURCE  # noqa: E402
 
 from . import roundoff  # noqa: E402
 from .gear import is_active  # noqa: E402
@@ -134,7 +134,7 @@ def runway_input_plot(ax, t, result) -> str:
 def third_octave_figure(path: Path, comforts: dict, title: str) -> str:
     """1/3-octave RMS of the bounce acceleration per case against the older ISO 2631 fatigue-decreased
     proficiency lines (1, 4, 8, 24 h), as the paper's Figs 18 and 24."""
-    from models.comfort import exposure_limit
+    from activegear.models.comfort import exposure_limit
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
     f = np.logspace(0, np.log10(80), 200)

@@ -13,8 +13,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from models.metrics import GEARS  # noqa: E402
-from models.reference import SOURCE, TABLE4, TABLE6  # noqa: E402
+from activegear.models.metrics import GEARS  # noqa: E402
+from activegear.models.reference import SOURCE, TABLE4, TABLE6  # noqa: E402
 
 from .gear import is_active, law_spec  # noqa: E402
 from .report import (_fmt, _save, _shade_windows, comfort_section, plot_or_roundoff, reproduction_section,  # noqa: E402

@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from models.errors import RunFailure
+from activegear.models.errors import RunFailure
 
 from . import __version__
 from .formats import write_json, write_study

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from models import comfort as C
-from models import metrics as M
-from models.plant import ground_equilibrium_state, modal_analysis
-from models.stability import assess
-from models.reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE6
-from models.runway import PAPER_BUMPS
-from models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
+from activegear.models import comfort as C
+from activegear.models import metrics as M
+from activegear.models.plant import ground_equilibrium_state, modal_analysis
+from activegear.models.stability import assess
+from activegear.models.reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE6
+from activegear.models.runway import PAPER_BUMPS
+from activegear.models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
 
 from .schema import Checker
 

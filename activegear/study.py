@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from models.comfort import MIN_SAMPLE_RATE
-from models.metrics import PAPER_WINDOWS
-from models.parameters import ParameterError, load_parameters, PRESETS
-from models.runway import GEARS, GearTrack, PaperBumps, PhysicalBumps, PlacedBump, RunwayError, TimedBump, TRACK_GEARS
-from models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, MAX_TOTAL_STEPS, TimeGrid, substeps
+from activegear.models.comfort import MIN_SAMPLE_RATE
+from activegear.models.metrics import PAPER_WINDOWS
+from activegear.models.parameters import ParameterError, load_parameters, PRESETS
+from activegear.models.runway import GEARS, GearTrack, PaperBumps, PhysicalBumps, PlacedBump, RunwayError, TimedBump, TRACK_GEARS
+from activegear.models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, MAX_TOTAL_STEPS, TimeGrid, substeps
 
 from . import __version__
 from .formats import ProfileFileError, read_profile_csv
@@ -327,7 +327,7 @@ def check_fixed_path(simulation: dict, grid: TimeGrid, aircraft: list, gears: li
                                          f"the fixed path; the limit is {MAX_TOTAL_STEPS:.3g}")
         return
     n_sub = substeps(grid.output_dt, max_step)
-    from models.plant import modal_analysis
+    from activegear.models.plant import modal_analysis
 
     h = grid.output_dt / n_sub
     fastest, source = 0.0, ""
@@ -492,7 +492,7 @@ def check_runway_keys(section: dict, parameters, duration: float, checker: Check
             return False
         if section["class"] is None and section["sigma"] is None:
             section["class"] = "E"
-        from models.runway_random import _TIME_MARGIN
+        from activegear.models.runway_random import _TIME_MARGIN
 
         tracks = 3 if section["mapping"] == "independent" else 1
         speed, spacing = section["speed"], section["spacing"]
@@ -518,7 +518,7 @@ def check_runway_keys(section: dict, parameters, duration: float, checker: Check
 
 
 def _shaping_sigma(name: str) -> float:
-    from models.runway_random import SHAPING_CLASSES as SIGMAS
+    from activegear.models.runway_random import SHAPING_CLASSES as SIGMAS
 
     return SIGMAS[name]
 
@@ -544,17 +544,17 @@ def build_runway(section: dict, parameters, duration: float, base_dir: Path, che
                                   f"the nose reaches {bump['position']:g} m at {bump['position'] / track.speed:g} s, "
                                   f"after the end of the run ({duration:g} s at {track.speed:g} m/s)")
         elif kind == "random":
-            from models.runway_random import SHAPING_CLASSES as SIGMAS, ShapingFilterRunway
+            from activegear.models.runway_random import SHAPING_CLASSES as SIGMAS, ShapingFilterRunway
             sigma = section["sigma"] if section["class"] is None else SIGMAS[section["class"]]
             runway = ShapingFilterRunway(sigma=sigma, alpha=section["alpha"], track=track, seed=section["seed"],
                                          mapping=section["mapping"], spacing=section["spacing"], duration=duration)
         elif kind == "iso8608":
-            from models.runway_random import Iso8608Runway
+            from activegear.models.runway_random import Iso8608Runway
             runway = Iso8608Runway(class_name=section["class"], track=track, seed=section["seed"],
                                    mapping=section["mapping"], band=tuple(section["band"]),
                                    n_harmonics=section["n_harmonics"], duration=duration)
         else:
-            from models.runway_profile import MeasuredProfileRunway
+            from activegear.models.runway_profile import MeasuredProfileRunway
             file = Path(section["file"])
             file = file if file.is_absolute() else base_dir / file
             distance, elevation = read_profile_csv(file)

@@ -22,12 +22,12 @@ import numpy as np
 import scipy
 from scipy import integrate
 
-from models.actuator import ActuatorSettings, default_servo_gain
-from models.controllers import (DEFAULT_DERIVATIVE_FILTER, DEFAULT_TRACKING_TIME, PidGains, pid_parameter_vector,
+from activegear.models.actuator import ActuatorSettings, default_servo_gain
+from activegear.models.controllers import (DEFAULT_DERIVATIVE_FILTER, DEFAULT_TRACKING_TIME, PidGains, pid_parameter_vector,
                                 system_for)
-from models.parameters import load_parameters
-from models.runway import PaperBumps
-from models.simulation import TimeGrid, compiler_available, passive_system, simulate
+from activegear.models.parameters import load_parameters
+from activegear.models.runway import PaperBumps
+from activegear.models.simulation import TimeGrid, compiler_available, passive_system, simulate
 from tests.oracle import (closed_loop_rhs_function, closed_loop_state_size, oracle_closed_loop_outputs, oracle_outputs,
                           oracle_rhs)
 

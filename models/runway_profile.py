@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.runway import GearTrack, RunwayError, RunwayInput
+from activegear.models.runway import GearTrack, RunwayError, RunwayInput
 
 PROFILE_MAPPINGS = ("same", "delayed")
 

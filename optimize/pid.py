@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from models.controllers import CONTROLLER_PARAMETER_NAMES
-from models.parameters import SYMBOL_NAMES
-from models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
-from models.stability import END_FRACTION, MIN_END_S
+from activegear.models.controllers import CONTROLLER_PARAMETER_NAMES
+from activegear.models.parameters import SYMBOL_NAMES
+from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
+from activegear.models.stability import END_FRACTION, MIN_END_S
 
 GAIN_ORDER = ("kp_nose", "ki_nose", "kd_nose", "kp_main", "ki_main", "kd_main")
 # Return to equilibrium in the NLP: over the end window of models.stability (the last END_FRACTION

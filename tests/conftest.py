@@ -10,8 +10,8 @@ import pytest
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-from models.parameters import load_parameters
-from models.simulation import TimeGrid
+from activegear.models.parameters import load_parameters
+from activegear.models.simulation import TimeGrid
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from models.reference import TABLE6
+from activegear.models.reference import TABLE6
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"

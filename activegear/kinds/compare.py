@@ -15,13 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from models import coupling_audit as CA
-from models import metrics as M
-from models.controllers import LAWS
-from models.errors import RunFailure
-from models.plant import COUPLINGS
-from models.reference import TABLE4, TABLE6
-from models.stability import assess
+from activegear.models import coupling_audit as CA
+from activegear.models import metrics as M
+from activegear.models.controllers import LAWS
+from activegear.models.errors import RunFailure
+from activegear.models.plant import COUPLINGS
+from activegear.models.reference import TABLE4, TABLE6
+from activegear.models.stability import assess
 
 from .. import report_compare, roundoff
 from ..formats import write_json, write_timeseries

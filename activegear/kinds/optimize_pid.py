@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from models import metrics as M
-from models.controllers import GAIN_PRESETS
-from models.simulation import input_cubics, passive_system
-from models.stability import assess
-from models.tuning import zn_gains
-from optimize.pid import END_LIMIT, GAIN_ORDER, build_problem, gains_table, sign_minus_caps, solve, with_gains
+from activegear.models import metrics as M
+from activegear.models.controllers import GAIN_PRESETS
+from activegear.models.simulation import input_cubics, passive_system
+from activegear.models.stability import assess
+from activegear.models.tuning import zn_gains
+from activegear.optimize.pid import END_LIMIT, GAIN_ORDER, build_problem, gains_table, sign_minus_caps, solve, with_gains
 
 from .. import report
 from ..formats import write_json, write_timeseries

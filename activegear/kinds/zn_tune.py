@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from models import metrics as M
-from models.controllers import CONTROLLER_PARAMETER_NAMES, GAIN_PRESETS, PidGains
-from models.parameters import SYMBOL_NAMES
-from models.tuning import ZN_RULES, describing_gain, gear_loop, ultimate_gain, zn_gains
+from activegear.models import metrics as M
+from activegear.models.controllers import CONTROLLER_PARAMETER_NAMES, GAIN_PRESETS, PidGains
+from activegear.models.parameters import SYMBOL_NAMES
+from activegear.models.tuning import ZN_RULES, describing_gain, gear_loop, ultimate_gain, zn_gains
 
 from .. import report
 from ..formats import write_json, write_timeseries

@@ -166,7 +166,7 @@ def test_headline_change_is_the_mean_of_per_window_changes_with_its_sign():
     assert claims["settling_time_change_pct"] == pytest.approx(-50.0)
     assert "per-window % change" in rep["metrics"]["acceleration_p2p_change_pct"]
     # the paper's own table gives its own claim on the same metric
-    from models.reference import TABLE4
+    from activegear.models.reference import TABLE4
     paper = mean_window_change(TABLE4["active"]["bounce_acc_p2p"], TABLE4["passive"]["bounce_acc_p2p"])
     assert paper == pytest.approx(-49.8, abs=0.05)
     text = "\n".join(reproduction_tables(rep, {"pid": {"accepted": True, "reasons": []}}))

@@ -61,7 +61,7 @@ def test_the_jit_compilation_is_shown_with_its_time(cli, tmp_path):
     study.write_text("kind: simulate\n" + BUMP + "simulation: {duration: 0.047, integrator: fixed, jit: true}\n")
     code, _, err = cli("run", study, "--out", tmp_path / "out")
     assert code == 0
-    from models.simulation import compiler_available
+    from activegear.models.simulation import compiler_available
 
     verb = "compiled" if compiler_available() else "built (not compiled"
     assert any(re.match(verb.replace("(", r"\(") + r".* the fixed-path RK4 block \(passive_consistent, .*\) in "

@@ -5,7 +5,7 @@ import errno
 import pytest
 
 from activegear.cli import main
-from models.errors import DivergenceError, SolverError
+from activegear.models.errors import DivergenceError, SolverError
 
 # a 15-cm bump at 55.5 m/s throws the nose tyre off the ground
 LIFT_OFF = ("kind: simulate\nsimulation: {duration: 1.0}\n"

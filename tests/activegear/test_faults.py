@@ -220,7 +220,7 @@ def _compiler_running(pid: int) -> bool:
 def test_interrupt_during_the_jit_compilation(tmp_path, how):
     """CasADi compiles with system(), which ignores SIGINT in our process while the compiler runs:
     still exit 130 at once, no folder, no compiler left running."""
-    from models.simulation import compiler_available
+    from activegear.models.simulation import compiler_available
 
     if not compiler_available():
         pytest.skip("no C compiler")

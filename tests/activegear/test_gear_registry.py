@@ -15,8 +15,8 @@ from activegear.kinds.compare import reproduction_side_by_side
 from activegear.report_compare import cases_table, reproduction_tables
 from activegear.schema import Checker, load_yaml
 from activegear.study import load_study
-from models.controllers import LAWS
-from models.controllers.skyhook import design_damping
+from activegear.models.controllers import LAWS
+from activegear.models.controllers.skyhook import design_damping
 from tests.markdown_tables import check_report
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -19,7 +19,7 @@ from activegear import runner
 from activegear.cli import main
 from activegear.kinds import KINDS
 from activegear.runner import RUN_MARKER, OutputFolder, is_run_folder
-from models.errors import DivergenceError, SolverError
+from activegear.models.errors import DivergenceError, SolverError
 
 TINY = ("kind: simulate\nsimulation: {duration: 0.5}\n"
         "runway: {type: bumps, bumps: [{position: 5, length: 2, height: 0.01}]}\n")

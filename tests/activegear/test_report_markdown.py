@@ -6,7 +6,7 @@ import pytest
 
 from activegear.cli import main
 from activegear.report import table
-from models.reference import TABLE6
+from activegear.models.reference import TABLE6
 from tests.markdown_tables import check_report, gfm_tables
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"

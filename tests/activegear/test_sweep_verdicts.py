@@ -8,7 +8,7 @@ import pytest
 
 from activegear import report_compare
 from activegear.kinds.compare import best_point, curve_end, point_score
-from models.reference import TABLE6
+from activegear.models.reference import TABLE6
 
 matplotlib.use("Agg")
 

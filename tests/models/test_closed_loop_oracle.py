@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 import casadi as ca
 
-from models.actuator import ActuatorSettings, default_servo_gain
-from models.controllers import (CLOSED_LOOP_OUTPUT_NAMES, CONTROLLER_PARAMETER_NAMES, DEFAULT_DERIVATIVE_FILTER,
+from activegear.models.actuator import ActuatorSettings, default_servo_gain
+from activegear.models.controllers import (CLOSED_LOOP_OUTPUT_NAMES, CONTROLLER_PARAMETER_NAMES, DEFAULT_DERIVATIVE_FILTER,
                                 DEFAULT_TRACKING_TIME, PidGains, pid_parameter_vector, pid_system, system_for)
-from models.parameters import load_parameters
-from models.runway import PaperBumps
-from models.simulation import TimeGrid, simulate
+from activegear.models.parameters import load_parameters
+from activegear.models.runway import PaperBumps
+from activegear.models.simulation import TimeGrid, simulate
 from tests.oracle import (closed_loop_jacobian_function, closed_loop_state_size, oracle_closed_loop_rhs,
                           oracle_closed_loop_simulate)
 

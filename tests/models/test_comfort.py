@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from models import comfort
-from models.comfort import (SEATED_FACTORS, WEIGHTINGS, comfort_metrics, comfort_reaction, crest_factor,
+from activegear.models import comfort
+from activegear.models.comfort import (SEATED_FACTORS, WEIGHTINGS, comfort_metrics, comfort_reaction, crest_factor,
                             exposure_limit, frequency_response, mtvv, running_rms, sos, third_octave_centres,
                             third_octave_rms, vdv, weight_signal, weighted_rms)
 

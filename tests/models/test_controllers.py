@@ -3,11 +3,11 @@ integrator paths, and the checks that tie it to the passive model."""
 import numpy as np
 import pytest
 
-from models.actuator import ActuatorSettings, default_servo_gain, servo_force, servo_gain
-from models.controllers import GAIN_PRESETS, PidGains, pid_parameter_vector, system_for
-from models.runway import GearTrack, PaperBumps
-from models.runway_random import ShapingFilterRunway
-from models.simulation import passive_system, simulate
+from activegear.models.actuator import ActuatorSettings, default_servo_gain, servo_force, servo_gain
+from activegear.models.controllers import GAIN_PRESETS, PidGains, pid_parameter_vector, system_for
+from activegear.models.runway import GearTrack, PaperBumps
+from activegear.models.runway_random import ShapingFilterRunway
+from activegear.models.simulation import passive_system, simulate
 
 PLANT_COLUMNS = ("bounce", "pitch", "roll", "bounce_acc", "pitch_acc", "roll_acc", "wheel_nose", "wheel_left",
                  "wheel_right", "strut_nose", "strut_left", "strut_right", "tyre_force_nose", "tyre_force_left",

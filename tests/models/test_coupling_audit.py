@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from models import coupling_audit as CA
-from models.actuator import ActuatorSettings, default_servo_gain
-from models.controllers import PidGains, pid_parameter_vector, pid_system
-from models.runway import PaperBumps, TimedBump
-from models.simulation import TimeGrid, passive_system, simulate
+from activegear.models import coupling_audit as CA
+from activegear.models.actuator import ActuatorSettings, default_servo_gain
+from activegear.models.controllers import PidGains, pid_parameter_vector, pid_system
+from activegear.models.runway import PaperBumps, TimedBump
+from activegear.models.simulation import TimeGrid, passive_system, simulate
 
 GRID = TimeGrid(3.0, 0.001)  # fixed path without JIT: compiling would cost more than these short runs
 

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from models.metrics import peak_to_peak, rms, settling_time, window_metrics
-from models.simulation import SimulationResult
+from activegear.models.metrics import peak_to_peak, rms, settling_time, window_metrics
+from activegear.models.simulation import SimulationResult
 
 
 def test_rms_and_peak_to_peak_of_a_sinusoid():

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from models.parameters import LIMIT_NAMES, PRESETS, SYMBOL_NAMES, ParameterError, load_parameters
+from activegear.models.parameters import LIMIT_NAMES, PRESETS, SYMBOL_NAMES, ParameterError, load_parameters
 
 
 def test_preset_has_every_symbol_with_unit_and_source():

@@ -4,10 +4,10 @@ and the absence of a zero-order hold in the inputs (docs/model.md §1–4)."""
 import numpy as np
 import pytest
 
-from models.parameters import load_parameters
-from models.plant import modal_analysis, numeric_matrices, plant_function, undamped_frequencies_hz
-from models.runway import PaperBumps, RunwayInput, UniformStep, one_minus_cosine, one_minus_cosine_rate
-from models.simulation import DEFAULT_MAX_STEP, TimeGrid, passive_system, simulate
+from activegear.models.parameters import load_parameters
+from activegear.models.plant import modal_analysis, numeric_matrices, plant_function, undamped_frequencies_hz
+from activegear.models.runway import PaperBumps, RunwayInput, UniformStep, one_minus_cosine, one_minus_cosine_rate
+from activegear.models.simulation import DEFAULT_MAX_STEP, TimeGrid, passive_system, simulate
 from tests.oracle import oracle_accelerations, oracle_matrices, oracle_simulate, oracle_simulate_held
 
 GEARS = ("nose", "left", "right")

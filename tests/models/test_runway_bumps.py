@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from models.runway import (GearTrack, PaperBumps, PhysicalBumps, PlacedBump, one_minus_cosine,
+from activegear.models.runway import (GearTrack, PaperBumps, PhysicalBumps, PlacedBump, one_minus_cosine,
                            one_minus_cosine_rate)
 
 

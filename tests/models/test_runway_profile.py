@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from models.runway import GearTrack, RunwayError
-from models.runway_profile import MeasuredProfileRunway, pchip_slopes
+from activegear.models.runway import GearTrack, RunwayError
+from activegear.models.runway_profile import MeasuredProfileRunway, pchip_slopes
 
 TRACK = GearTrack(speed=55.5, wheelbase=9.7)
 

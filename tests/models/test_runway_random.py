@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import integrate, signal
 
-from models.runway import GearTrack, RunwayError
-from models.runway_random import (ISO8608_CLASSES, ISO8608_N0, SHAPING_ALPHA, SHAPING_CLASSES,
+from activegear.models.runway import GearTrack, RunwayError
+from activegear.models.runway_random import (ISO8608_CLASSES, ISO8608_N0, SHAPING_ALPHA, SHAPING_CLASSES,
                                   Iso8608Runway, ShapingFilterRunway, ar1_sequence, shaping_psd)
 
 PAPER_TRACK = GearTrack(speed=5.0, wheelbase=9.7)  # the paper's §8 case: V = 5 m/s, a + b = 9.7 m
@@ -245,7 +245,7 @@ def test_iso_validation():
 
 def test_iso8608_uniform_grid_fast_sum_equals_the_direct_sum():
     """The angle-addition evaluation on uniform grids (used by the simulator) is the same sum."""
-    from models.runway_random import _uniform_harmonic_sum
+    from activegear.models.runway_random import _uniform_harmonic_sum
 
     runway = Iso8608Runway(track=GearTrack(20.0, 9.7), seed=3, duration=10.0, class_name="C")
     xi = 1.5 + 0.0123 * np.arange(5000)

@@ -3,10 +3,10 @@ spatial-step convergence of the random runway's RMS metrics."""
 import numpy as np
 import pytest
 
-from models.metrics import record_metrics
-from models.runway import GearTrack, RunwayInput
-from models.runway_random import ShapingFilterRunway
-from models.simulation import (CUBIC_FIT, DEFAULT_MAX_STEP, TimeGrid, grid_inputs, input_cubics, passive_system,
+from activegear.models.metrics import record_metrics
+from activegear.models.runway import GearTrack, RunwayInput
+from activegear.models.runway_random import ShapingFilterRunway
+from activegear.models.simulation import (CUBIC_FIT, DEFAULT_MAX_STEP, TimeGrid, grid_inputs, input_cubics, passive_system,
                                restart_pieces, simulate)
 
 CONTRACT_COLUMNS = ("ug_nose", "ug_left", "ug_right", "bounce", "pitch", "roll", "bounce_acc", "pitch_acc",
@@ -162,12 +162,12 @@ def test_random_rms_converged_at_the_chosen_spacing(fokker, grid, seed):
 # ----------------------------------------------------------------------------------------------
 # Bounded compiled blocks, build time, divergence and solver failures (issue 8, items 14, 18, 19)
 
-from models.actuator import ActuatorSettings  # noqa: E402
-from models.controllers import PidGains, pid_parameter_vector, system_for  # noqa: E402
-from models.errors import DivergenceError, RunFailure, SolverError  # noqa: E402
-from models.parameters import SYMBOL_NAMES  # noqa: E402
-from models.runway import PaperBumps, PhysicalBumps, PlacedBump  # noqa: E402
-from models.simulation import (MAX_BLOCK_STEPS, check_divergence, chunk_split, fixed_integrator, prepare,  # noqa: E402
+from activegear.models.actuator import ActuatorSettings  # noqa: E402
+from activegear.models.controllers import PidGains, pid_parameter_vector, system_for  # noqa: E402
+from activegear.models.errors import DivergenceError, RunFailure, SolverError  # noqa: E402
+from activegear.models.parameters import SYMBOL_NAMES  # noqa: E402
+from activegear.models.runway import PaperBumps, PhysicalBumps, PlacedBump  # noqa: E402
+from activegear.models.simulation import (MAX_BLOCK_STEPS, check_divergence, chunk_split, fixed_integrator, prepare,  # noqa: E402
                                rk4_block, rk4_chunk, rk4_interval)
 
 

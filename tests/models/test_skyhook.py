@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from models.controllers import LAWS, describing_function_twin, integral_mode_count, law_of, valve_stroke_limit
-from models.controllers.skyhook import (SKYHOOK_PARAMETER_NAMES, design_damping, skyhook_parameter_vector,
+from activegear.models.controllers import LAWS, describing_function_twin, integral_mode_count, law_of, valve_stroke_limit
+from activegear.models.controllers.skyhook import (SKYHOOK_PARAMETER_NAMES, design_damping, skyhook_parameter_vector,
                                         skyhook_system)
-from models.parameters import GRAVITY
-from models.runway import PaperBumps, TimedBump
-from models.simulation import TimeGrid, simulate
-from models.stability import assess, linearised_eigenvalues
+from activegear.models.parameters import GRAVITY
+from activegear.models.runway import PaperBumps, TimedBump
+from activegear.models.simulation import TimeGrid, simulate
+from activegear.models.stability import assess, linearised_eigenvalues
 from tests.oracle import (_attachment_matrix, first_order_matrices, linear_closed_loop, lti_bump_response,
                           oracle_accelerations, skyhook_gain_matrix)
 

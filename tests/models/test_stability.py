@@ -5,15 +5,15 @@ latching loop of issue 8 rejected by name."""
 import numpy as np
 import pytest
 
-from models.actuator import ActuatorSettings, default_servo_gain
-from models.controllers import (CONTROLLER_PARAMETER_NAMES, DEFAULT_DERIVATIVE_FILTER, DEFAULT_TRACKING_TIME,
+from activegear.models.actuator import ActuatorSettings, default_servo_gain
+from activegear.models.controllers import (CONTROLLER_PARAMETER_NAMES, DEFAULT_DERIVATIVE_FILTER, DEFAULT_TRACKING_TIME,
                                 PidGains, describing_function_twin, pid_parameter_vector, system_for)
-from models.metrics import record_metrics
-from models.parameters import GRAVITY, LIMIT_NAMES, SYMBOL_NAMES, load_parameters
-from models.plant import ground_equilibrium_state
-from models.runway import PaperBumps
-from models.simulation import SimulationResult, TimeGrid, passive_system, simulate
-from models.stability import (RETURN_TOLERANCE, assess, linearised_eigenvalues, return_to_equilibrium,
+from activegear.models.metrics import record_metrics
+from activegear.models.parameters import GRAVITY, LIMIT_NAMES, SYMBOL_NAMES, load_parameters
+from activegear.models.plant import ground_equilibrium_state
+from activegear.models.runway import PaperBumps
+from activegear.models.simulation import SimulationResult, TimeGrid, passive_system, simulate
+from activegear.models.stability import (RETURN_TOLERANCE, assess, linearised_eigenvalues, return_to_equilibrium,
                               spectral_abscissa, stroke_check)
 from tests.oracle import closed_loop_jacobian_function, oracle_jacobian
 
@@ -48,7 +48,7 @@ def test_stroke_travel_from_table1_by_hand(fokker):
 
 
 def test_stroke_shorter_than_static_compression_is_refused():
-    from models.parameters import ParameterError
+    from activegear.models.parameters import ParameterError
     with pytest.raises(ParameterError, match="stroke2"):
         load_parameters(overrides={"stroke2": 0.1})  # main static compression is 0.21 m
 

@@ -7,13 +7,13 @@ import pytest
 from scipy import linalg
 from scipy.optimize import linear_sum_assignment
 
-from models.controllers import LAWS, describing_function_twin, integral_mode_count, law_of, valve_stroke_limit
-from models.controllers.skyhook import design_damping, skyhook_parameter_vector, skyhook_system
-from models.controllers.state_feedback import (GAIN_PRESETS, STATE_FEEDBACK_PARAMETER_NAMES, STATE_NAMES, build,
+from activegear.models.controllers import LAWS, describing_function_twin, integral_mode_count, law_of, valve_stroke_limit
+from activegear.models.controllers.skyhook import design_damping, skyhook_parameter_vector, skyhook_system
+from activegear.models.controllers.state_feedback import (GAIN_PRESETS, STATE_FEEDBACK_PARAMETER_NAMES, STATE_NAMES, build,
                                                state_feedback_parameter_vector, state_feedback_system)
-from models.runway import PaperBumps, TimedBump
-from models.simulation import TimeGrid, passive_system, simulate
-from models.stability import linearised_eigenvalues
+from activegear.models.runway import PaperBumps, TimedBump
+from activegear.models.simulation import TimeGrid, passive_system, simulate
+from activegear.models.stability import linearised_eigenvalues
 from tests.oracle import first_order_matrices, linear_closed_loop, lti_bump_response
 
 GEARS = ("nose", "left", "right")

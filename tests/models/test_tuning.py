@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from models.parameters import load_parameters
-from models.tuning import describing_gain, gear_loop, ultimate_gain, zn_gains
+from activegear.models.parameters import load_parameters
+from activegear.models.tuning import describing_gain, gear_loop, ultimate_gain, zn_gains
 from tests.oracle import oracle_matrices
 
 
@@ -40,7 +40,7 @@ def test_unstable_at_zero_gain_is_reported():
 
 
 def test_classic_rules():
-    from models.tuning import UltimateGain
+    from activegear.models.tuning import UltimateGain
     rules = zn_gains(UltimateGain(True, ku=10.0, pu=2.0, omega=np.pi))
     assert rules["P"] == {"kp": 5.0, "ki": 0.0, "kd": 0.0}
     assert rules["PI"]["kp"] == pytest.approx(4.5) and rules["PI"]["ki"] == pytest.approx(4.5 / (2.0 / 1.2))

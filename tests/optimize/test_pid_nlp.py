@@ -10,8 +10,8 @@ from activegear.cli import main
 from activegear.gear import build_gear
 from activegear.schema import Checker
 from activegear.study import load_study
-from models.simulation import input_cubics, simulate
-from optimize.pid import GAIN_ORDER, build_problem, with_gains
+from activegear.models.simulation import input_cubics, simulate
+from activegear.optimize.pid import GAIN_ORDER, build_problem, with_gains
 from tests.oracle import oracle_closed_loop_rhs
 
 ROOT = Path(__file__).resolve().parents[2]
