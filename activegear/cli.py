@@ -91,7 +91,7 @@ def _command(args, received: list) -> int:
 
 def _validate(args) -> int:
     from .schema import StudyError, parse_set
-    from .study import load_study
+    from .loader import load_study
 
     try:
         parse_set(args.set)  # once, not once per file
@@ -115,7 +115,7 @@ def _run(args, received: list) -> int:
     from .progress import Progress
     from .runner import WriteFailure, run_study
     from .schema import StudyError
-    from .study import load_study
+    from .loader import load_study
 
     progress = Progress(quiet=args.quiet)  # from the start: the closing `done in` is the whole command
     try:

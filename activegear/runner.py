@@ -33,7 +33,8 @@ from .formats import write_json, write_study
 from .interrupts import held
 from .progress import Progress
 from .schema import StudyError, cut
-from .study import Study, load_study
+from .loader import load_study
+from .study import Study
 
 _ALPHABET = "abcdefghijklmnopqrstuvwxyz0123456789_"  # as tempfile's names
 

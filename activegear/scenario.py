@@ -18,6 +18,7 @@ from activegear.models.reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TA
 from activegear.models.runway import PAPER_BUMPS
 from activegear.models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
 
+from .runways import build_runway
 from .schema import Checker
 
 
@@ -39,8 +40,6 @@ class Scenario:
 
     def rebuild_runway(self, **overrides):
         """This runway with some keys of its section changed (e.g. another seed)."""
-        from .study import build_runway
-
         checker = Checker(self.source)
         runway = build_runway({**self.runway_data, **overrides}, self.parameters, self.grid.duration,
                               self.base_dir, checker)

@@ -1,6 +1,6 @@
-"""Loading a study: read the YAML, apply --set, validate against the kind's schema (every error at
-once), and build the physics objects it names (parameters, runway, time grid) — so that `validate`
-checks everything `run` would use, including data files. Nothing is written here.
+"""A validated study (`Study`) and the common sections of every study file: their schema and the
+checks across them (names, simulation grid, windows, variability, the fixed path's step and cost)
+that `activegear.loader` runs on every file. Nothing is read or written here.
 """
 from __future__ import annotations
 
@@ -14,12 +14,12 @@ import numpy as np
 from activegear.models.comfort import MIN_SAMPLE_RATE
 from activegear.models.metrics import PAPER_WINDOWS
 from activegear.models.parameters import ParameterError, load_parameters, PRESETS
-from activegear.models.runway import GEARS, GearTrack, PaperBumps, PhysicalBumps, PlacedBump, RunwayError, TimedBump, TRACK_GEARS
+from activegear.models.plant import modal_analysis
 from activegear.models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, MAX_TOTAL_STEPS, TimeGrid, substeps
 
-from . import __version__
-from .formats import ProfileFileError, read_profile_csv
 from .gear import time_constants
+from .runways import MAX_HARMONIC_EVALUATIONS, RANDOM_MAPPINGS, RUNWAY
+from .scenario import Scenario
 from .schema import (Checker, Choice, Flag, Free, Integer, ListOf, MapOf, Number, Pair, Section, StudyError,
                      Text, apply_set, parse_set, read_yaml)
 
@@ -37,15 +37,6 @@ BYTES_PER_SAMPLE = 8 * 90
 MAX_SAMPLES = 2_500_000
 # - records held at once (compare keeps every case of every scenario for its report): the same
 #   budget, MAX_SAMPLES samples in all.
-# - random runway: profile points generated, V·(duration + margin)/spacing per track, each a few
-#   float arrays (draws, AR(1) values, knot distances, crossing times): 1e7 points ≈ 0.5 GB.
-MAX_RUNWAY_POINTS = 10_000_000
-# - ISO 8608: harmonics (2e4 over the default band are bins of 1.4e-4 cycle/m: a 7-km wavelength,
-#   longer than any runway; 10 × the default), and the harmonic sum's work, harmonics × input
-#   samples read (three per output interval, per track read): 1e11 multiply-adds is ≈ 30 s of
-#   BLAS, its intermediate arrays (√samples × harmonics) below 2 GB.
-MAX_HARMONICS = 20_000
-MAX_HARMONIC_EVALUATIONS = 1e11
 # - bumps: each bump is evaluated at every input sample of every gear it meets.
 MAX_BUMP_EVALUATIONS = 1e9
 # - fixed path: MAX_TOTAL_STEPS RK4 steps in one run (models.simulation), and a step that resolves
@@ -56,64 +47,8 @@ RK4_STABLE = 2.5
 #   point): 1e8 samples is ≈ 10 min on the fixed path (a 10-s record at 1 ms is 1e4 samples in
 #   ≈ 30–60 ms with its inputs and metrics), e.g. 1000 seeds × 3 mappings of a 30-s record.
 MAX_SIMULATED_SAMPLES = 1e8
-# Ground speed: 150 m/s (290 kt) is above any aircraft's take-off or landing ground speed.
-MAX_SPEED = 150.0
 # A window needs two samples for a peak-to-peak and a settling time.
 MIN_WINDOW_SAMPLES = 2
-RANDOM_MAPPINGS = ("same", "delayed", "independent")
-SHAPING_CLASSES = ("A", "B", "C", "D", "E")
-ISO_CLASSES = ("A", "B", "C", "D", "E", "F", "G", "H")
-RUNWAY_TYPES = ("paper_bumps", "bumps", "random", "iso8608", "profile")
-
-PAPER_BUMP_LIST = [{"gear": b.gear, "height": b.height, "start": b.start, "duration": b.duration}
-                   for b in PaperBumps().bumps]
-
-
-def _speed(default):
-    return Number(default, gt=0, le=MAX_SPEED, unit="m/s", doc="ground speed")
-
-
-RUNWAY = Section(
-    fields={"type": Choice("paper_bumps", options=RUNWAY_TYPES)},
-    variant_key="type",
-    variants={
-        "paper_bumps": {
-            "speed": _speed(55.5),
-            "bumps": ListOf(PAPER_BUMP_LIST, item=Section(fields={
-                "gear": Choice(options=GEARS), "height": Number(unit="m"),
-                "start": Number(ge=0, unit="s"), "duration": Number(gt=0, unit="s")}), min_length=1),
-        },
-        "bumps": {
-            "speed": _speed(55.5),
-            "bumps": ListOf(item=Section(fields={
-                "position": Number(ge=0, unit="m"), "length": Number(gt=0, unit="m"),
-                "height": Number(unit="m"), "track": Choice("full", options=tuple(TRACK_GEARS))}), min_length=1),
-        },
-        "random": {
-            "speed": _speed(5.0),
-            "class": Choice(None, options=SHAPING_CLASSES, doc="Table 5 class; default E when sigma is not given"),
-            "sigma": Number(None, gt=0, unit="m", doc="standard deviation, instead of class"),
-            "alpha": Number(0.127, gt=0, unit="rad/m"),
-            "seed": Integer(1, ge=0),
-            "mapping": Choice("delayed", options=RANDOM_MAPPINGS),
-            "spacing": Number(0.05, gt=0, unit="m"),
-        },
-        "iso8608": {
-            "speed": _speed(5.0),
-            "class": Choice("C", options=ISO_CLASSES),
-            "seed": Integer(1, ge=0),
-            "mapping": Choice("delayed", options=RANDOM_MAPPINGS),
-            "band": Pair([0.011, 2.83], doc="spatial frequency band, cycle/m"),
-            "n_harmonics": Integer(2000, ge=1),
-        },
-        "profile": {
-            "speed": _speed(5.0),
-            "file": Text(doc="CSV with header distance_m, elevation_m"),
-            "mapping": Choice("delayed", options=("same", "delayed")),
-            "start_distance": Number(None, ge=0, unit="m", doc="nose position at t = 0; default: first distance + a + b"),
-        },
-    },
-)
 
 SETTLING_DEFAULTS = {"signal": "bounce_acc", "band": 0.02}
 VARIABILITY_INTEGRATOR = "fixed"
@@ -167,57 +102,13 @@ class Study:
     def name(self) -> str:
         return self.data["name"]
 
-    def scenario(self):
+    def scenario(self) -> Scenario:
         """The study's own runway and simulation settings as a Scenario."""
-        from .scenario import Scenario
-
         d = self.data
         return Scenario(name="main", runway_data=d["runway"], runway=self.runway, grid=self.grid,
                         simulation=d["simulation"], windows=d["windows"], settling=d["settling"],
                         variability=d["variability"], parameters=self.parameters, base_dir=self.path.parent,
                         source=str(self.path))
-
-
-def load_study(path, set_args: list[str] | None = None) -> Study:
-    """Read, override, validate and build. Raises StudyError with every problem found."""
-    from .kinds import KINDS  # the registry imports this module's sections
-
-    path = Path(path)
-    assignments = parse_set(set_args or [])
-    checker = Checker(str(path), tuple(k for k, _ in assignments))
-    raw = apply_set(read_yaml(path, checker), assignments)
-
-    kind_name = raw.get("kind")
-    if not isinstance(kind_name, str) or kind_name not in KINDS:
-        checker.error("kind", f"{'missing (required)' if kind_name is None else f'unknown value {kind_name!r}'} "
-                              f"(allowed: {', '.join(KINDS)})")
-        checker.raise_if_any()
-    kind = KINDS[kind_name]
-    schema = Section(fields={**COMMON_FIELDS, **kind.fields})
-    data = schema.check(checker, "", raw)
-    schema_ok = not checker.errors
-    data["name"] = data["name"] or path.stem
-    check_name(str(data["name"]), checker)
-
-    # The checks below run on every section that passed the schema, so that one pass reports all
-    # the errors of a file; the kind's cross-field checks need the whole study resolved.
-    own_runways = schema_ok and kind.own_runways(data)
-    parameters = None if checker.failed("aircraft") else build_parameters(data["aircraft"], checker)
-    grid = None if checker.failed("simulation") else check_simulation(data["simulation"], checker)
-    runway = None
-    if parameters is not None and grid is not None and not checker.failed("runway") and not own_runways:
-        runway = build_runway(data["runway"], parameters, grid.duration, path.parent, checker)
-        if not checker.failed("windows"):
-            check_windows(data, grid, checker)
-    if schema_ok and not own_runways:  # with its own scenarios a study checks each scenario's
-        check_variability(data["variability"], data["runway"], checker)
-    built = kind.prepare(data, parameters, checker) if schema_ok and parameters is not None else {}
-    if schema_ok:
-        check_after_prepare(data, built, grid, runway, parameters, own_runways, checker)
-    checker.raise_if_any()
-    data.pop("activegear_version", None)  # re-added last, as the version that resolved the study
-    data["activegear_version"] = __version__
-    return Study(path=path, data=data, kind=kind, parameters=parameters, runway=runway, grid=grid, built=built)
 
 
 def check_name(name: str, checker: Checker, key: str = "name") -> None:
@@ -327,7 +218,6 @@ def check_fixed_path(simulation: dict, grid: TimeGrid, aircraft: list, gears: li
                                          f"the fixed path; the limit is {MAX_TOTAL_STEPS:.3g}")
         return
     n_sub = substeps(grid.output_dt, max_step)
-    from activegear.models.plant import modal_analysis
 
     h = grid.output_dt / n_sub
     fastest, source = 0.0, ""
@@ -464,110 +354,4 @@ def check_variability(var: dict, runway: dict, checker: Checker, key: str = "var
         var["integrator"] = VARIABILITY_INTEGRATOR
 
 
-def track_for(runway: dict, parameters) -> GearTrack:
-    return GearTrack(speed=runway["speed"], wheelbase=parameters["a"] + parameters["b"])
-
-
-PAPER_BUMP_SPEED = 55.5  # m/s: the paper's §7 bumps are given in time at this speed
-
-
-def check_runway_keys(section: dict, parameters, duration: float, checker: Checker, key: str = "runway") -> bool:
-    """Keys that would be ignored, and sizes, before the runway is built (False after an error).
-    `paper_bumps` are defined in time (eqs 22–24, at 55.5 m/s): another speed would change nothing,
-    so it is refused. A random runway takes class or sigma, not both (the class is filled in, E by
-    default, when sigma is not given), and at most MAX_RUNWAY_POINTS profile points; ISO 8608 at
-    most MAX_HARMONICS harmonics."""
-    kind = section["type"]
-    ok = True
-    if kind == "paper_bumps" and abs(section["speed"] - PAPER_BUMP_SPEED) > 1e-9:
-        checker.error(f"{key}.speed", f"the paper's bumps are defined in time at {PAPER_BUMP_SPEED:g} m/s, so another "
-                                      f"speed would change nothing (got {section['speed']:g}); use runway.type: bumps "
-                                      f"for physical bumps passed at another speed")
-        ok = False
-    elif kind == "random":
-        if section["class"] is not None and section["sigma"] is not None:
-            checker.error(f"{key}.sigma", f"give class or sigma, not both (class {section['class']} is σ = "
-                                          f"{_shaping_sigma(section['class']):g} m): to set σ, remove class "
-                                          f"(--set {key}.class=null)")
-            return False
-        if section["class"] is None and section["sigma"] is None:
-            section["class"] = "E"
-        from activegear.models.runway_random import _TIME_MARGIN
-
-        tracks = 3 if section["mapping"] == "independent" else 1
-        speed, spacing = section["speed"], section["spacing"]
-        points = tracks * ((speed * (duration + _TIME_MARGIN) + parameters["a"] + parameters["b"]) / spacing + 2)
-        if not points <= MAX_RUNWAY_POINTS:
-            defaults = RUNWAY.variants["random"]
-            if spacing < defaults["spacing"].default:
-                blame, value = f"{key}.spacing", f"{spacing:g} m"
-            elif speed > defaults["speed"].default:
-                blame, value = f"{key}.speed", f"{speed:g} m/s"
-            else:
-                blame, value = key[:-len("runway")] + "simulation.duration", f"{duration:g} s"
-            checker.error(blame, f"{value} gives {points:.3g} profile points ({tracks} track(s), {speed:g} m/s "
-                                 f"over {duration:g} s + {_TIME_MARGIN:g} s at {spacing:g} m); the limit is "
-                                 f"{MAX_RUNWAY_POINTS:.3g}")
-            ok = False
-    elif kind == "iso8608" and section["n_harmonics"] > MAX_HARMONICS:
-        checker.error(f"{key}.n_harmonics", f"{section['n_harmonics']:.3g} harmonics; the limit is {MAX_HARMONICS} "
-                                            f"(bins of {(section['band'][1] - section['band'][0]) / MAX_HARMONICS:.2g} "
-                                            f"cycle/m already resolve wavelengths longer than any runway)")
-        ok = False
-    return ok
-
-
-def _shaping_sigma(name: str) -> float:
-    from activegear.models.runway_random import SHAPING_CLASSES as SIGMAS
-
-    return SIGMAS[name]
-
-
-def build_runway(section: dict, parameters, duration: float, base_dir: Path, checker: Checker, key: str = "runway"):
-    """The runway object for a resolved `runway` section, or None after recording errors."""
-    kind = section["type"]
-    track = track_for(section, parameters)
-    if not check_runway_keys(section, parameters, duration, checker, key):
-        return None
-    try:
-        if kind == "paper_bumps":
-            for i, bump in enumerate(section["bumps"]):
-                if bump["start"] >= duration:
-                    checker.error(f"{key}.bumps[{i}].start", f"the bump starts at {bump['start']:g} s, at or "
-                                                              f"after the end of the run ({duration:g} s)")
-            runway = PaperBumps(tuple(TimedBump(**b) for b in section["bumps"]))
-        elif kind == "bumps":
-            runway = PhysicalBumps(tuple(PlacedBump(**b) for b in section["bumps"]), track)
-            for i, bump in enumerate(section["bumps"]):
-                if bump["position"] / track.speed >= duration:
-                    checker.error(f"{key}.bumps[{i}].position",
-                                  f"the nose reaches {bump['position']:g} m at {bump['position'] / track.speed:g} s, "
-                                  f"after the end of the run ({duration:g} s at {track.speed:g} m/s)")
-        elif kind == "random":
-            from activegear.models.runway_random import SHAPING_CLASSES as SIGMAS, ShapingFilterRunway
-            sigma = section["sigma"] if section["class"] is None else SIGMAS[section["class"]]
-            runway = ShapingFilterRunway(sigma=sigma, alpha=section["alpha"], track=track, seed=section["seed"],
-                                         mapping=section["mapping"], spacing=section["spacing"], duration=duration)
-        elif kind == "iso8608":
-            from activegear.models.runway_random import Iso8608Runway
-            runway = Iso8608Runway(class_name=section["class"], track=track, seed=section["seed"],
-                                   mapping=section["mapping"], band=tuple(section["band"]),
-                                   n_harmonics=section["n_harmonics"], duration=duration)
-        else:
-            from activegear.models.runway_profile import MeasuredProfileRunway
-            file = Path(section["file"])
-            file = file if file.is_absolute() else base_dir / file
-            distance, elevation = read_profile_csv(file)
-            runway = MeasuredProfileRunway(distance_m=distance, elevation_m=elevation, track=track,
-                                           mapping=section["mapping"], start_distance=section["start_distance"])
-        runway.check_covers(duration)
-        return runway
-    except ProfileFileError as exc:
-        checker.error(f"{key}.file", str(exc))
-    except RunwayError as exc:
-        name = exc.key.split(".", 1)[1] if exc.key.startswith("runway.") else exc.key
-        checker.error(exc.key if exc.key.startswith("simulation") else f"{key}.{name}", exc.message)
-    return None
-
-
-__all__ = ["Study", "StudyError", "load_study", "COMMON_FIELDS", "RUNWAY"]
+__all__ = ["Study", "StudyError", "COMMON_FIELDS", "RUNWAY"]

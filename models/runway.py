@@ -15,12 +15,15 @@ GEARS = ("nose", "left", "right")
 
 
 class RunwayError(ValueError):
-    """A runway that cannot be built or cannot cover the requested run (bad input, not a bug)."""
+    """A runway that cannot be built or cannot cover the requested run (bad input, not a bug).
+    `field`: the runway's parameter at fault (its constructor argument, e.g. 'mapping', 'seed',
+    'file'), or 'duration' for the run it must cover; `problem`: what is wrong, one line. The app
+    layer maps `field` to the study key."""
 
-    def __init__(self, key: str, message: str):
-        super().__init__(f"{key}: {message}")
-        self.key = key
-        self.message = message
+    def __init__(self, field: str, problem: str):
+        super().__init__(f"{field}: {problem}")
+        self.field = field
+        self.problem = problem
 
 
 @dataclass(frozen=True)

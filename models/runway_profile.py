@@ -58,26 +58,26 @@ class MeasuredProfileRunway(RunwayInput):
         x = np.array(self.distance_m, dtype=float).ravel()
         z = np.array(self.elevation_m, dtype=float).ravel()
         if x.size != z.size:
-            raise RunwayError("runway.file", f"distance_m has {x.size} values but elevation_m has {z.size}")
+            raise RunwayError("file", f"distance_m has {x.size} values but elevation_m has {z.size}")
         if x.size < 2:
-            raise RunwayError("runway.file", f"a profile needs at least 2 points, got {x.size}")
+            raise RunwayError("file", f"a profile needs at least 2 points, got {x.size}")
         for name, values in (("distance_m", x), ("elevation_m", z)):
             bad = np.flatnonzero(~np.isfinite(values))
             if bad.size:
-                raise RunwayError("runway.file", f"{name} is not finite at row {bad[0]} ({values[bad[0]]})")
+                raise RunwayError("file", f"{name} is not finite at row {bad[0]} ({values[bad[0]]})")
         bad = np.flatnonzero(np.diff(x) <= 0)
         if bad.size:
             i = bad[0]
-            raise RunwayError("runway.file", f"distance_m must be strictly increasing, but row {i + 1} "
+            raise RunwayError("file", f"distance_m must be strictly increasing, but row {i + 1} "
                                              f"({x[i + 1]} m) follows {x[i]} m")
         if self.mapping not in PROFILE_MAPPINGS:
-            raise RunwayError("runway.mapping", f"unknown value {self.mapping!r} "
+            raise RunwayError("mapping", f"unknown value {self.mapping!r} "
                                                 f"(allowed: {', '.join(PROFILE_MAPPINGS)})")
         if not self.track.speed > 0:
-            raise RunwayError("runway.speed", f"must be > 0 m/s, got {self.track.speed}")
+            raise RunwayError("speed", f"must be > 0 m/s, got {self.track.speed}")
         start = float(x[0] + self._main_lag if self.start_distance is None else self.start_distance)
         if not np.isfinite(start):
-            raise RunwayError("runway.start_distance", f"must be finite, got {self.start_distance}")
+            raise RunwayError("start_distance", f"must be finite, got {self.start_distance}")
         slopes = pchip_slopes(x, z)
         for array in (x, z, slopes):
             array.setflags(write=False)
@@ -103,7 +103,7 @@ class MeasuredProfileRunway(RunwayInput):
         """PCHIP value (m) or slope (m/m) at distances x (m), which must lie on the profile."""
         knots = self.distance_m
         if np.any(x < knots[0] - self._slack) or np.any(x > knots[-1] + self._slack):
-            raise RunwayError("simulation.duration",
+            raise RunwayError("duration",
                               f"profile read at {x.min():g}…{x.max():g} m outside its {knots[0]:g}–{knots[-1]:g} m")
         x = np.clip(x, knots[0], knots[-1])
         k = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, knots.size - 2)
@@ -156,7 +156,7 @@ class MeasuredProfileRunway(RunwayInput):
         needed = (float(offsets.min()), float(offsets.max() + self.track.speed * duration))
         have = (float(self.distance_m[0]), float(self.distance_m[-1]))
         if needed[0] < have[0] - self._slack or needed[1] > have[1] + self._slack:
-            raise RunwayError("simulation.duration",
+            raise RunwayError("duration",
                               f"{duration} s at {self.track.speed} m/s: the run needs the profile from "
                               f"{needed[0]:g} m to {needed[1]:g} m but it covers {have[0]:g}–{have[1]:g} m")
 

@@ -34,13 +34,13 @@ def shaping_psd(omega, sigma: float, alpha: float, speed: float):
 
 def _check_common(track: GearTrack, mapping: str, seed, duration: float) -> None:
     if mapping not in GEAR_MAPPINGS:
-        raise RunwayError("runway.mapping", f"unknown value {mapping!r} (allowed: {', '.join(GEAR_MAPPINGS)})")
+        raise RunwayError("mapping", f"unknown value {mapping!r} (allowed: {', '.join(GEAR_MAPPINGS)})")
     if not track.speed > 0:
-        raise RunwayError("runway.speed", f"must be > 0 m/s, got {track.speed}")
+        raise RunwayError("speed", f"must be > 0 m/s, got {track.speed}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise RunwayError("runway.seed", f"must be an integer ≥ 0, got {seed!r}")
+        raise RunwayError("seed", f"must be an integer ≥ 0, got {seed!r}")
     if not (np.isfinite(duration) and duration > 0):
-        raise RunwayError("simulation.duration", f"must be > 0 s, got {duration}")
+        raise RunwayError("duration", f"must be > 0 s, got {duration}")
 
 
 def _track_seeds(seed: int, mapping: str) -> list:
@@ -69,7 +69,7 @@ def _per_gear(track: GearTrack, mapping: str, t, read) -> np.ndarray:
 
 def _check_duration(duration: float, generated: float) -> None:
     if duration > generated * (1.0 + 1e-12):
-        raise RunwayError("simulation.duration",
+        raise RunwayError("duration",
                           f"{duration} s exceeds the {generated} s the random runway was generated for "
                           f"(set the runway's duration to at least the simulation duration)")
 
@@ -108,11 +108,11 @@ class ShapingFilterRunway(RunwayInput):
     def __post_init__(self):
         _check_common(self.track, self.mapping, self.seed, self.duration)
         if not (np.isfinite(self.sigma) and self.sigma >= 0):
-            raise RunwayError("runway.sigma", f"must be ≥ 0 m, got {self.sigma}")
+            raise RunwayError("sigma", f"must be ≥ 0 m, got {self.sigma}")
         if not (np.isfinite(self.alpha) and self.alpha > 0):
-            raise RunwayError("runway.alpha", f"must be > 0 rad/m, got {self.alpha}")
+            raise RunwayError("alpha", f"must be > 0 rad/m, got {self.alpha}")
         if not (np.isfinite(self.spacing) and self.spacing > 0):
-            raise RunwayError("runway.spacing", f"must be > 0 m, got {self.spacing}")
+            raise RunwayError("spacing", f"must be > 0 m, got {self.spacing}")
         start = -self.track.wheelbase
         end = self.track.speed * (self.duration + _TIME_MARGIN)
         n_intervals = int(np.ceil((end - start) / self.spacing)) + 1
@@ -137,7 +137,7 @@ class ShapingFilterRunway(RunwayInput):
         u = (xi - self._start) / self.spacing
         last = self._knots.shape[1] - 1
         if np.any(u < -1e-9) or np.any(u > last + 1e-9):
-            raise RunwayError("simulation.duration",
+            raise RunwayError("duration",
                               f"random runway read at ξ = {xi.min():g}…{xi.max():g} m outside its generated "
                               f"{self._start:g}…{self._start + last * self.spacing:g} m")
         nearest = np.round(u)
@@ -230,17 +230,17 @@ class Iso8608Runway(RunwayInput):
     def __post_init__(self):
         _check_common(self.track, self.mapping, self.seed, self.duration)
         if (self.class_name is None) == (self.gd_n0 is None):
-            raise RunwayError("runway.class", "give exactly one of class_name (A…H) and gd_n0 (m³)")
+            raise RunwayError("class", "give exactly one of class_name (A…H) and gd_n0 (m³)")
         if self.class_name is not None and self.class_name not in ISO8608_CLASSES:
-            raise RunwayError("runway.class", f"unknown value {self.class_name!r} "
+            raise RunwayError("class", f"unknown value {self.class_name!r} "
                                               f"(allowed: {', '.join(ISO8608_CLASSES)})")
         if self.gd_n0 is not None and not (np.isfinite(self.gd_n0) and self.gd_n0 >= 0):
-            raise RunwayError("runway.gd_n0", f"must be ≥ 0 m³, got {self.gd_n0}")
+            raise RunwayError("gd_n0", f"must be ≥ 0 m³, got {self.gd_n0}")
         n_min, n_max = self.band
         if not (np.isfinite(n_max) and 0 < n_min < n_max):
-            raise RunwayError("runway.band", f"need 0 < n_min < n_max (cycle/m), got {self.band}")
+            raise RunwayError("band", f"need 0 < n_min < n_max (cycle/m), got {self.band}")
         if not (isinstance(self.n_harmonics, (int, np.integer)) and self.n_harmonics >= 1):
-            raise RunwayError("runway.n_harmonics", f"must be an integer ≥ 1, got {self.n_harmonics}")
+            raise RunwayError("n_harmonics", f"must be an integer ≥ 1, got {self.n_harmonics}")
         step = (n_max - n_min) / self.n_harmonics
         frequencies = n_min + step * (np.arange(self.n_harmonics) + 0.5)
         amplitudes = np.sqrt(2.0 * self.displacement_psd(frequencies) * step)

@@ -13,7 +13,7 @@ from scipy import signal
 from activegear.cli import main
 from activegear.scenario import case_metrics, run_case, seed_spread, strut_travel_evidence, table4_comparison
 from activegear.progress import Progress
-from activegear.study import load_study
+from activegear.loader import load_study
 from activegear.models.reference import TABLE6
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -26,12 +26,13 @@ from activegear.models.stability import assess
 from .. import report_compare, roundoff
 from ..formats import write_json, write_timeseries
 from ..gear import GEAR, build_gear, is_active
-from ..scenario import (Scenario, build_stage, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
+from ..scenario import (Scenario, build_stage, initial_state, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
-from ..study import (COMMON_FIELDS, RUNWAY, SAFE_NAME, Study, check_name, build_parameters, build_runway, check_simulation,
-                     check_variability, check_windows)
-from . import Kind
+from ..runways import RUNWAY, build_runway
+from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_name, check_simulation, check_variability,
+                     check_windows)
+from .kind import Kind
 
 CASE = Section(fields={"name": Text(), "gear": GEAR, "aircraft": Section(fields={
     "preset": Choice(None, options=COMMON_FIELDS["aircraft"].fields["preset"].options), "overrides": Free(None)})})
@@ -471,11 +472,7 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
 
 def _initial_plant_state(gear, scenario):
     """The plant part of the state the sweep's runs start from (the same as run_case's)."""
-    from .. import scenario as S
-
-    if hasattr(S, "initial_state"):
-        return np.asarray(S.initial_state(gear, scenario.runway), float)[:12]
-    return None
+    return np.asarray(initial_state(gear, scenario.runway), float)[:12]
 
 
 def run(study: Study, out: Path, progress) -> int:

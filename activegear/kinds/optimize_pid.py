@@ -24,7 +24,7 @@ from ..gear import GEAR, GearModel, build_gear
 from ..scenario import build_stage, case_metrics, initial_state, run_case
 from ..schema import Integer, ListOf, Number, Section, Text
 from ..study import Study
-from . import Kind
+from .kind import Kind
 from .zn_tune import gear_ultimate_gain
 
 STARTS = ("zn_paper", "zn_paper_pi", "zn_paper_p", "zn_model")

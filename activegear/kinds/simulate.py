@@ -11,7 +11,7 @@ from ..gear import GEAR, build_gear, is_active
 from ..scenario import (build_stage, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..study import Study
-from . import Kind
+from .kind import Kind
 
 FIELDS = {"gear": GEAR}
 

@@ -19,7 +19,7 @@ from ..gear import GEAR, GearModel, build_gear
 from ..scenario import build_stage, case_metrics, run_case
 from ..schema import Choice, Flag, ListOf, Number, Section
 from ..study import Study
-from . import Kind
+from .kind import Kind
 
 TUNED_GEARS = ("nose", "main", "left", "right")
 FIELDS = {

@@ -409,7 +409,7 @@ def test_set_one_gain_keeps_the_files_others(cli, tmp_path):
     study = tmp_path / "pid.yaml"
     study.write_text("kind: simulate\ngear:\n  type: pid\n  gains:\n    nose: {kp: 0.2, ki: 2.0, kd: 0.003}\n"
                      "    main: {kp: 0.7, ki: 150.0, kd: 0.0002}\n")
-    from activegear.study import load_study
+    from activegear.loader import load_study
 
     gains = load_study(study, ["gear.gains.main.ki=5"]).data["gear"]["gains"]
     assert gains == {"nose": {"kp": 0.2, "ki": 2.0, "kd": 0.003}, "main": {"kp": 0.7, "ki": 5, "kd": 0.0002}}

@@ -14,7 +14,7 @@ from activegear.gear import GEAR, GEAR_TYPES, build_gear, is_active, time_consta
 from activegear.kinds.compare import reproduction_side_by_side
 from activegear.report_compare import cases_table, reproduction_tables
 from activegear.schema import Checker, load_yaml
-from activegear.study import load_study
+from activegear.loader import load_study
 from activegear.models.controllers import LAWS
 from activegear.models.controllers.skyhook import design_damping
 from tests.markdown_tables import check_report

@@ -418,7 +418,7 @@ def test_leftovers_of_a_killed_run_are_removed(tmp_path, capsys, kind_run, study
 def test_second_run_into_a_locked_folder_is_refused(tmp_path, capsys, kind_run, study):
     out = earlier_run(tmp_path, capsys, kind_run, study)
     before = files(out)
-    from activegear.study import load_study
+    from activegear.loader import load_study
 
     with OutputFolder(out.resolve(), load_study(study)):  # another run holds the folder
         kind_run(writes("metrics.json"))

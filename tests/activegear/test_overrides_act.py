@@ -9,7 +9,8 @@ import yaml
 
 from activegear.formats import write_study
 from activegear.schema import StudyError
-from activegear.study import RUNWAY, load_study
+from activegear.loader import load_study
+from activegear.runways import RUNWAY
 
 PROFILE = "distance_m,elevation_m\n" + "".join(f"{x},{0.01 * np.sin(x):.6f}\n" for x in range(0, 400, 2))
 OTHER_PROFILE = "distance_m,elevation_m\n" + "".join(f"{x},{0.02 * np.cos(x):.6f}\n" for x in range(0, 400, 2))

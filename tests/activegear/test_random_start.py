@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from activegear.scenario import run_case
-from activegear.study import load_study
+from activegear.loader import load_study
 from tests.oracle import _attachment_matrix
 
 GEARS = ("nose", "left", "right")

@@ -8,7 +8,7 @@ import yaml
 
 from activegear.schema import (REQUIRED, Checker, Choice, Flag, Free, Integer, ListOf, MapOf, Number, Pair, Section,
                                StudyError, Text, apply_set, load_yaml, parse_set, read_yaml)
-from activegear.study import load_study
+from activegear.loader import load_study
 
 
 def check(spec, value, key="x", set_keys=()):

@@ -6,9 +6,10 @@ import tracemalloc
 
 import pytest
 
+from activegear import runways as R
 from activegear import study as S
 from activegear.schema import StudyError
-from activegear.study import load_study
+from activegear.loader import load_study
 
 PID = "gear: {type: pid}\n"
 RANDOM = "runway: {type: random, class: E, speed: 5.0}\n"
@@ -136,7 +137,7 @@ def test_nothing_large_is_allocated_before_the_check(tmp_path, case):
 
 def test_limits_keep_one_record_within_two_gigabytes():
     assert S.MAX_SAMPLES * S.BYTES_PER_SAMPLE <= 2e9
-    assert S.MAX_RUNWAY_POINTS * 8 * 6 <= 1e9  # a few arrays per profile point
+    assert R.MAX_RUNWAY_POINTS * 8 * 6 <= 1e9  # a few arrays per profile point
 
 
 @pytest.mark.parametrize("sets", [

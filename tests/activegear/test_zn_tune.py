@@ -10,7 +10,7 @@ import pytest
 
 from activegear.cli import main
 from activegear.kinds.zn_tune import gear_ultimate_gain
-from activegear.study import load_study
+from activegear.loader import load_study
 from activegear.models.parameters import load_parameters
 from tests.models.test_tuning import nyquist_ultimate
 

@@ -111,12 +111,12 @@ def test_check_covers():
     runway.check_covers(last)
     with pytest.raises(RunwayError) as error:
         runway.check_covers(last + 0.01)
-    assert error.value.key == "simulation.duration"
-    assert "from 0 m to 100.555 m" in error.value.message and "covers 0–100 m" in error.value.message
+    assert error.value.field == "duration"
+    assert "from 0 m to 100.555 m" in error.value.problem and "covers 0–100 m" in error.value.message
     early = runway_for(x, 0.01 * np.sin(x), start_distance=5.0)  # mains would start at −4.7 m
     with pytest.raises(RunwayError) as error:
         early.check_covers(0.1)
-    assert error.value.key == "simulation.duration" and "from -4.7 m" in error.value.message
+    assert error.value.field == "duration" and "from -4.7 m" in error.value.problem
     runway_for(x, 0.01 * np.sin(x), mapping="same", start_distance=0.0).check_covers(100.0 / TRACK.speed)
 
 
@@ -124,7 +124,7 @@ def test_reading_off_the_profile_raises():
     x = np.linspace(0.0, 100.0, 51)
     with pytest.raises(RunwayError) as error:
         runway_for(x, np.zeros(51)).elevation(np.array([0.0, 10.0]))
-    assert error.value.key == "simulation.duration"
+    assert error.value.field == "duration"
 
 
 @pytest.mark.parametrize("distance, elevation, words", [
@@ -139,14 +139,14 @@ def test_reading_off_the_profile_raises():
 def test_constructor_rejects_bad_profiles(distance, elevation, words):
     with pytest.raises(RunwayError) as error:
         runway_for(np.array(distance), np.array(elevation))
-    assert error.value.key == "runway.file"
-    assert words in error.value.message
+    assert error.value.field == "file"
+    assert words in error.value.problem
 
 
 def test_constructor_rejects_unknown_mapping():
     with pytest.raises(RunwayError) as error:
         runway_for(np.arange(3.0), np.zeros(3), mapping="independent")
-    assert error.value.key == "runway.mapping" and "same, delayed" in error.value.message
+    assert error.value.key == "runway.mapping" and "same, delayed" in error.value.problem
 
 
 def test_profile_arrays_are_copied_and_frozen():

@@ -9,7 +9,7 @@ import pytest
 from activegear.cli import main
 from activegear.gear import build_gear
 from activegear.schema import Checker
-from activegear.study import load_study
+from activegear.loader import load_study
 from activegear.models.simulation import input_cubics, simulate
 from activegear.optimize.pid import GAIN_ORDER, build_problem, with_gains
 from tests.oracle import oracle_closed_loop_rhs

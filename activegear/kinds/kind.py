@@ -1,0 +1,22 @@
+"""What a study kind is: the record each kind module exports as `KIND` (activegear.kinds lists them)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+
+@dataclass(frozen=True)
+class Kind:
+    """name: the `kind:` value; fields: its extra top-level schema; prepare(data, parameters, checker)
+    adds cross-field errors and returns what it built for the run (e.g. gear models), so that
+    `validate` checks everything `run` uses; run(study, out_dir, progress) -> exit code (0 ok, 1 ran
+    but did not succeed)."""
+
+    name: str
+    fields: dict
+    prepare: Callable
+    run: Callable
+    description: str = ""
+    # True when the study brings its own runways (compare's scenarios): the loader then does not
+    # build or check the top-level runway, which no case runs on.
+    own_runways: Callable = lambda data: False

@@ -1,0 +1,57 @@
+"""Loading a study: read the YAML (or take a dict), apply overrides, validate against the kind's
+schema (every error at once), and build the physics objects it names (parameters, runway, time
+grid) — so that `validate` checks everything `run` would use, including data files. Nothing is
+written here.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import __version__
+from .kinds import KINDS
+from .runways import build_runway
+from .schema import Checker, Section, StudyError, apply_set, parse_set, read_yaml
+from .study import (COMMON_FIELDS, Study, build_parameters, check_after_prepare, check_name, check_simulation,
+                    check_variability, check_windows)
+
+
+def load_study(path, set_args: list[str] | None = None) -> Study:
+    """Read, override, validate and build. Raises StudyError with every problem found."""
+    path = Path(path)
+    assignments = parse_set(set_args or [])
+    checker = Checker(str(path), tuple(k for k, _ in assignments))
+    raw = apply_set(read_yaml(path, checker), assignments)
+
+    kind_name = raw.get("kind")
+    if not isinstance(kind_name, str) or kind_name not in KINDS:
+        checker.error("kind", f"{'missing (required)' if kind_name is None else f'unknown value {kind_name!r}'} "
+                              f"(allowed: {', '.join(KINDS)})")
+        checker.raise_if_any()
+    kind = KINDS[kind_name]
+    schema = Section(fields={**COMMON_FIELDS, **kind.fields})
+    data = schema.check(checker, "", raw)
+    schema_ok = not checker.errors
+    data["name"] = data["name"] or path.stem
+    check_name(str(data["name"]), checker)
+
+    # The checks below run on every section that passed the schema, so that one pass reports all
+    # the errors of a file; the kind's cross-field checks need the whole study resolved.
+    own_runways = schema_ok and kind.own_runways(data)
+    parameters = None if checker.failed("aircraft") else build_parameters(data["aircraft"], checker)
+    grid = None if checker.failed("simulation") else check_simulation(data["simulation"], checker)
+    runway = None
+    if parameters is not None and grid is not None and not checker.failed("runway") and not own_runways:
+        runway = build_runway(data["runway"], parameters, grid.duration, path.parent, checker)
+        if not checker.failed("windows"):
+            check_windows(data, grid, checker)
+    if schema_ok and not own_runways:  # with its own scenarios a study checks each scenario's
+        check_variability(data["variability"], data["runway"], checker)
+    built = kind.prepare(data, parameters, checker) if schema_ok and parameters is not None else {}
+    if schema_ok:
+        check_after_prepare(data, built, grid, runway, parameters, own_runways, checker)
+    checker.raise_if_any()
+    data.pop("activegear_version", None)  # re-added last, as the version that resolved the study
+    data["activegear_version"] = __version__
+    return Study(path=path, data=data, kind=kind, parameters=parameters, runway=runway, grid=grid, built=built)
+
+
