@@ -1,6 +1,50 @@
 """activegear: ride dynamics and control of aircraft with active landing gears during taxi.
 
-The app layer (CLI, study schema, runners, report). The physics lives in `models`, the
-optimisation in `optimize`.
+The Python API (no file I/O but reading the study and the files it names):
+
+    import activegear
+    study = activegear.load("studies/paper_bump_passive.yaml", overrides={"simulation.duration": 5.0})
+    result = activegear.run(study)          # a StudyResult, in memory
+    result["bounce_acc"]                    # a column of its case (NumPy array over result.case.t)
+    result.metrics["rms"]["bounce_acc"]     # what metrics.json holds
+    result.save("runs/example")             # the files `activegear run` writes
+
+The physics lives in `activegear.models`, the optimisation in `activegear.optimize`; this package is
+the app layer (study schema, kinds, reports, CLI).
 """
 __version__ = "0.1.0"
+
+__all__ = ["load", "run", "StudyResult", "CaseResult", "StudyError", "RunFailure", "__version__"]
+
+
+def load(source, overrides: dict | None = None, base_dir=None):
+    """A validated study from a YAML file's path or a dictionary of the same content, with
+    `overrides` ({"runway.seed": 7, ...}: dotted keys, Python values). Raises activegear.StudyError
+    listing every problem (the lines `activegear validate` prints)."""
+    from .loader import load_study  # here, not at the top: `import activegear` stays light for the CLI
+
+    return load_study(source, overrides=overrides, base_dir=base_dir)
+
+
+def run(study, progress=None):
+    """Run a loaded study in memory and return its StudyResult (nothing is written; `save` writes).
+    Raises activegear.RunFailure when a run diverges or its solver fails."""
+    from .runner import run_in_memory
+
+    return run_in_memory(study, progress)
+
+
+def __getattr__(name):  # PEP 562: the result and error classes without importing CasADi up front
+    if name in ("StudyResult", "CaseResult"):
+        from . import results
+
+        return getattr(results, name)
+    if name == "StudyError":
+        from .schema import StudyError
+
+        return StudyError
+    if name == "RunFailure":
+        from .models.errors import RunFailure
+
+        return RunFailure
+    raise AttributeError(f"module 'activegear' has no attribute {name!r}")

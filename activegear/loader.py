@@ -15,12 +15,34 @@ from .study import (COMMON_FIELDS, Study, build_parameters, check_after_prepare,
                     check_variability, check_windows)
 
 
-def load_study(path, set_args: list[str] | None = None) -> Study:
-    """Read, override, validate and build. Raises StudyError with every problem found."""
-    path = Path(path)
+DICT_SOURCE = "<dict>"  # how errors name a study given as a dictionary
+
+
+def load_study(source, set_args: list[str] | None = None, overrides: dict | None = None,
+               base_dir=None) -> Study:
+    """Read (a YAML file's path, or a dictionary of the same content), override, validate and
+    build. `set_args`: 'dotted.key=VALUE' strings as on the command line (VALUE read as YAML);
+    `overrides`: {dotted key: Python value}, applied after them. `base_dir`: where files the study
+    names are looked for (default: the file's folder; the working directory for a dictionary).
+    Raises StudyError with every problem found."""
     assignments = parse_set(set_args or [])
-    checker = Checker(str(path), tuple(k for k, _ in assignments))
-    raw = apply_set(read_yaml(path, checker), assignments)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise StudyError([f"overrides: expected a mapping of dotted keys to values, got {type(overrides).__name__}"])
+    for key in overrides or {}:
+        if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
+            raise StudyError([f"overrides: {key!r}: expected a dotted key (e.g. 'runway.seed')"])
+    assignments += list((overrides or {}).items())
+    if isinstance(source, dict):
+        folder = Path.cwd() if base_dir is None else Path(base_dir)
+        path = folder / str(source.get("name") or "study")  # a path only for its folder and default name
+        checker = Checker(DICT_SOURCE, tuple(k for k, _ in assignments), folder)
+        raw = apply_set(source, assignments)
+    else:
+        path = Path(source)
+        checker = Checker(str(path), tuple(k for k, _ in assignments), base_dir)
+        raw = apply_set(read_yaml(path, checker), assignments)
+        if base_dir is not None:
+            path = Path(base_dir) / path.name
 
     kind_name = raw.get("kind")
     if not isinstance(kind_name, str) or kind_name not in KINDS:

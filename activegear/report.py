@@ -436,24 +436,25 @@ def stability_section(stabilities: dict, level: str = "##") -> list[str]:
     return parts
 
 
-def write_simulate_report(out: Path, study, result, metrics: dict) -> None:
-    figures = simulate_figures(out, result, study.data.get("windows"), study.runway)
+def write_simulate_report(out: Path, study: dict, runway, result, metrics: dict) -> None:
+    """report.md and figures of a simulate study; `study`: the resolved study, `runway`: its runway object."""
+    figures = simulate_figures(out, result, study.get("windows"), runway)
     solver = metrics["solver"]
-    parts = [f"# {study.name}", "", study.data.get("description") or "", "",
-             f"Kind `{study.data['kind']}`; aircraft preset `{study.data['aircraft']['preset']}`"
-             + (f" with overrides {study.data['aircraft']['overrides']}" if study.data["aircraft"]["overrides"] else "")
-             + f"; gear `{study.data['gear']['type']}`; runway `{study.data['runway']['type']}` at "
-               f"{study.data['runway']['speed']:g} m/s; {study.grid.duration:g} s at {study.grid.output_dt:g} s "
+    parts = [f"# {study['name']}", "", study.get("description") or "", "",
+             f"Kind `{study['kind']}`; aircraft preset `{study['aircraft']['preset']}`"
+             + (f" with overrides {study['aircraft']['overrides']}" if study["aircraft"]["overrides"] else "")
+             + f"; gear `{study['gear']['type']}`; runway `{study['runway']['type']}` at "
+               f"{study['runway']['speed']:g} m/s; {study['simulation']['duration']:g} s at {study['simulation']['output_dt']:g} s "
                f"output; integrator `{solver['integrator']}` ({solver['wall_s']:.3f} s).", ""]
     parts += reproduction_section(metrics)
     parts += variability_section(metrics)
     parts += windows_section(metrics)
     parts += record_section(metrics)
     if is_active(metrics.get("gear")):
-        parts += stability_section({study.data["gear"]["type"]: metrics.get("stability")})
-    parts += comfort_section({study.data["gear"]["type"]: metrics["comfort"]})
+        parts += stability_section({study["gear"]["type"]: metrics.get("stability")})
+    parts += comfort_section({study["gear"]["type"]: metrics["comfort"]})
     figures["1/3-octave bounce acceleration against the exposure lines"] = third_octave_figure(
-        out / "figures" / "third_octave.png", {study.data["gear"]["type"]: metrics["comfort"]},
+        out / "figures" / "third_octave.png", {study["gear"]["type"]: metrics["comfort"]},
         "1/3-octave bounce acceleration (cf. Figs 18, 24)")
     parts += static_and_modes(metrics)
     parts += ["## Figures", ""]
@@ -470,11 +471,11 @@ NO_KU_EXPLANATION = (
     "−1 (the sign of the paper's eqs 1–12) the loop feeds energy into the strut and has one.")
 
 
-def write_zn_report(out: Path, study, result, metrics: dict) -> None:
+def write_zn_report(out: Path, study: dict, result, metrics: dict) -> None:
     zn = metrics["zn_tune"]
     d = metrics["gear"]
-    figures = simulate_figures(out, result, study.data.get("windows"), None)
-    parts = [f"# {study.name}", "", study.data.get("description") or "", "",
+    figures = simulate_figures(out, result, study.get("windows"), None)
+    parts = [f"# {study['name']}", "", study.get("description") or "", "",
              "Ziegler–Nichols ultimate-gain procedure on the model, one gear at a time (the others passive). "
              f"Method: {zn['method']}. Valve amplitude A = {zn['amplitude']:g} valve units; actuator: G nose "
              f"{d['servo_gain']['nose']:.4g} N, main {d['servo_gain']['left']:.4g} N, valve sign {d['valve_sign']:+d}, "
@@ -520,16 +521,16 @@ def write_zn_report(out: Path, study, result, metrics: dict) -> None:
     (out / "report.md").write_text("\n".join(parts))
 
 
-def write_optimize_report(out: Path, study, results: dict, metrics: dict, optimization: dict) -> None:
+def write_optimize_report(out: Path, study: dict, results: dict, metrics: dict, optimization: dict) -> None:
     """Objective of every candidate (all re-simulated with CVODES), gains, starts, overlay figure."""
     fig, ax = plt.subplots(figsize=(8, 3.4))
     for name, result in results.items():
         ax.plot(result.t, result["bounce_acc"], lw=0.9, label=name)
     ax.set(xlabel="time (s)", ylabel="bounce acc. (m/s²)", title="Bounce acceleration per candidate (CVODES)")
     ax.legend(fontsize=8)
-    _shade_windows(ax, study.data.get("windows"))
+    _shade_windows(ax, study.get("windows"))
     overlay = _save(fig, out / "figures" / "candidates_bounce_acc.png")
-    figures = simulate_figures(out, results.get("optimized", results["zn_paper"]), study.data.get("windows"), None)
+    figures = simulate_figures(out, results.get("optimized", results["zn_paper"]), study.get("windows"), None)
     objective = optimization["objective"]
     passive = objective["passive"]
     verdicts = optimization.get("candidate_stability", {})
@@ -541,7 +542,7 @@ def write_optimize_report(out: Path, study, results: dict, metrics: dict, optimi
     rows = [[name, objective[name], "–" if objective[name] is None or not passive else
              f"{100 * (objective[name] - passive) / passive:+.1f} %", verdict(name)]
             for name in ("optimized", "zn_paper", "zn_model", "passive")]
-    parts = [f"# {study.name}", "", study.data.get("description") or "", "",
+    parts = [f"# {study['name']}", "", study.get("description") or "", "",
              "PID gains minimising the RMS bounce acceleration on the study's runway: IPOPT on the fixed-step "
              "path with exact gradients (AD through `mapaccum`), limited-memory Hessian; every candidate below "
              "re-simulated with CVODES on the same scenario.", "",

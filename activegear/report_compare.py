@@ -231,12 +231,15 @@ def reproduction_tables(rep: dict, stabilities: dict | None = None) -> list[str]
     return parts
 
 
-def write_compare_report(out: Path, study, scenarios, results: dict, top: dict) -> None:
-    parts = [f"# {study.name}", "", study.data.get("description") or "", "",
-             f"Kind `compare`: {len(study.built['cases'])} cases on {len(scenarios)} scenario(s). Reference case "
-             f"`{study.data['reference_case']}`. Source of the paper's numbers: {SOURCE}.", ""]
+def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: dict, gears: dict, parameters) -> None:
+    """report.md and figures of a compare study. study: the resolved study; scenarios: its Scenarios;
+    results: (scenario name, case name) -> result; gears: case name -> gear description as built;
+    parameters: the study's aircraft."""
+    parts = [f"# {study['name']}", "", study.get("description") or "", "",
+             f"Kind `compare`: {len(gears)} cases on {len(scenarios)} scenario(s). Reference case "
+             f"`{study['reference_case']}`. Source of the paper's numbers: {SOURCE}.", ""]
     parts += summary(study, scenarios, top)
-    parts += ["## Cases", ""] + cases_table(study.built["cases"])
+    parts += ["## Cases", ""] + cases_table(gears)
     for scenario in scenarios:
         entry = top["scenarios"][scenario.name]
         names = entry["cases"]
@@ -282,21 +285,21 @@ def write_compare_report(out: Path, study, scenarios, results: dict, top: dict) 
             if rep:
                 claims = rep["claims"].get(sweep["case"], {})
                 change = claims.get("acceleration_p2p_change_pct", claims.get("acceleration_rms_change_pct"))
-            main_load = study.parameters.static_state()["strut_load"][1]
+            main_load = parameters.static_state()["strut_load"][1]
             parts += sweep_verdict(sweep, rep, change, main_load)
             parts += sweep_points_table(sweep)
         if entry.get("coupling_audit"):
-            parts += coupling_audit_section(entry["coupling_audit"], study.parameters)
+            parts += coupling_audit_section(entry["coupling_audit"], parameters)
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
 
 
-def cases_table(cases) -> list[str]:
+def cases_table(cases: dict) -> list[str]:
     """One row per case: its gear type and the columns its law's summary gives (models.controllers:
     LawSpec.summary), the union of every case's columns in order of appearance, '–' where a case's
     law has no such setting."""
-    summaries = [(name, gear.description["type"], law_spec(gear.description).summary(gear.description))
-                 for name, _, gear in cases]
+    summaries = [(name, description["type"], law_spec(description).summary(description))
+                 for name, description in cases.items()]
     columns = list(dict.fromkeys(label for _, _, summary in summaries for label in summary))
     if not columns:
         columns = ["settings"]

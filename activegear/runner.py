@@ -29,9 +29,10 @@ from pathlib import Path
 from activegear.models.errors import RunFailure
 
 from . import __version__
-from .formats import write_json, write_study
+from .formats import write_json
 from .interrupts import held
 from .progress import Progress
+from .results import StudyResult
 from .schema import StudyError, cut
 from .loader import load_study
 from .study import Study
@@ -66,29 +67,36 @@ def default_out(study: Study) -> Path:
 
 def run_study(study: Study, out: Path | str | None = None, progress: Progress | None = None,
               force: bool = False) -> int:
-    """Execute `study` into `out` (default runs/<name>); returns the exit code of docs/study_format.md (0
-    success, 1 ran but did not succeed, with everything written). Raises OutputFolderError (exit
-    2) for a refused `out`, WriteFailure when the results could not be written, and passes run
-    failures (models.errors.RunFailure) and KeyboardInterrupt on — in each of these cases after
-    removing the temporary folder, leaving `out` untouched."""
+    """Execute `study` into `out` (default runs/<name>): run it in memory (activegear.run), then
+    save the result into a temporary folder that replaces `out`. Returns the exit code of
+    docs/study_format.md (0 success, 1 ran but did not succeed, with everything written). Raises
+    OutputFolderError (exit 2) for a refused `out`, WriteFailure when the results could not be
+    written, and passes run failures (activegear.models.errors.RunFailure) and KeyboardInterrupt on
+    — in each of these cases after removing the temporary folder, leaving `out` untouched."""
     progress = progress or Progress(quiet=True)
     target = check_out(default_out(study) if out is None else out)
-    with OutputFolder(target, study, force) as folder:
+    with OutputFolder(target, study, force) as folder:  # locked before the run: a second run is refused at once
         progress.show_path_as(folder.tmp, target)
         progress.stage(f"study {study.name} ({study.data['kind']}) -> {target}")
         try:
-            write_study(folder.tmp / "study.yaml", study.data)
-            code = study.kind.run(study, folder.tmp, progress)
-        except OSError as exc:
-            if exc.errno in _WRITE_ERRNOS or _inside(getattr(exc, "filename", None), folder.tmp):
-                raise WriteFailure(folder.write_failure_message(exc)) from None
-            raise
+            result = run_in_memory(study, progress)
+            result.save(folder.tmp)
         except RunFailure as exc:
             exc.output_note = folder.kept_note()
             raise
-        folder.commit(code)
+        except OSError as exc:  # a full disk while compiling counts too: nothing could be kept
+            if exc.errno in _WRITE_ERRNOS or _inside(getattr(exc, "filename", None), folder.tmp):
+                raise WriteFailure(folder.write_failure_message(exc)) from None
+            raise
+        progress.stage(f"wrote {folder.tmp}")
+        folder.commit(result.exit_code)
     progress.finish()
-    return code
+    return result.exit_code
+
+
+def run_in_memory(study: Study, progress: Progress | None = None) -> StudyResult:
+    """Run a validated study and return its result; nothing is written."""
+    return study.kind.run(study, progress or Progress(quiet=True))
 
 
 def run_file(path, out=None, set_args=None, quiet=True, force=False) -> int:

@@ -144,6 +144,22 @@ def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: 
     return out
 
 
+def case_settings(scenario_or_data, gear=None, aircraft: dict | None = None) -> dict:
+    """The resolved settings a case ran with: its gear as built, its aircraft section, its runway
+    and simulation sections (from a Scenario, or from a study's resolved data)."""
+    if isinstance(scenario_or_data, Scenario):
+        runway, simulation = scenario_or_data.runway_data, scenario_or_data.simulation
+    else:
+        runway, simulation = scenario_or_data["runway"], scenario_or_data["simulation"]
+        aircraft = aircraft if aircraft is not None else scenario_or_data.get("aircraft")
+    out = {"runway": runway, "simulation": simulation}
+    if aircraft is not None:
+        out["aircraft"] = aircraft
+    if gear is not None:
+        out["gear"] = gear.description
+    return out
+
+
 def table4_comparison(windows: dict, column: str = "passive") -> dict:
     """Paper vs model vs % difference for Table 4's bounce rows; `within` uses 3 % or the rounding."""
     rows = {}

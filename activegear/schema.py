@@ -12,6 +12,7 @@ import math
 import re
 import reprlib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 import yaml
@@ -56,9 +57,11 @@ class StudyError(Exception):
 class Checker:
     """Collects errors for one study; `origin(key)` says which file (or --set) a key came from."""
 
-    def __init__(self, source: str, set_keys: tuple = ()):
+    def __init__(self, source: str, set_keys: tuple = (), base_dir=None):
         self.source = source
         self.set_keys = set_keys
+        # where files the study names are looked for: the study file's folder unless given
+        self.base_dir = Path(source).parent if base_dir is None else Path(base_dir)
         self.errors: list[str] = []
         self.failed_keys: list[str] = []
 

@@ -24,9 +24,9 @@ from activegear.models.reference import TABLE4, TABLE6
 from activegear.models.stability import assess
 
 from .. import report_compare, roundoff
-from ..formats import write_json, write_timeseries
+from ..results import CaseResult, StudyResult
 from ..gear import GEAR, build_gear, is_active
-from ..scenario import (Scenario, build_stage, initial_state, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
+from ..scenario import (Scenario, build_stage, case_settings, initial_state, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
 from ..runways import RUNWAY, build_runway
@@ -106,7 +106,7 @@ def prepare(data: dict, parameters, checker) -> dict:
         grid = check_simulation(simulation, checker, key=f"{key}.simulation".lstrip("."))
         if grid is None:
             continue
-        runway = build_runway(entry["runway"], parameters, grid.duration, Path(checker.source).parent, checker,
+        runway = build_runway(entry["runway"], parameters, grid.duration, checker.base_dir, checker,
                               key=f"{key}.runway".lstrip("."))
         windows = entry["windows"] if entry["windows"] is not None else (data["windows"] if not data["scenarios"] else {})
         holder = {"windows": windows, "runway": entry["runway"]}
@@ -114,7 +114,7 @@ def prepare(data: dict, parameters, checker) -> dict:
         entry["windows"] = holder["windows"]
         if runway is not None:
             scenarios.append(Scenario(entry["name"], entry["runway"], runway, grid, simulation, holder["windows"],
-                                      data["settling"], variability, parameters, Path(checker.source).parent,
+                                      data["settling"], variability, parameters, checker.base_dir,
                                       checker.source))
     sweep = data["servo_gain_sweep"]
     if sweep["enabled"]:
@@ -475,7 +475,7 @@ def _initial_plant_state(gear, scenario):
     return np.asarray(initial_state(gear, scenario.runway), float)[:12]
 
 
-def run(study: Study, out: Path, progress) -> int:
+def run(study: Study, progress) -> StudyResult:
     scenarios, cases = study.built["scenarios"], study.built["cases"]
     single = len(scenarios) == 1
     top = {"study": study.name, "kind": "compare", "cases": {}, "scenarios": {}}
@@ -494,12 +494,12 @@ def run(study: Study, out: Path, progress) -> int:
             case_data = next(c for c in study.data["cases"] if c["name"] == name)
             if not is_active(gear.description) and not case_data["aircraft"]["overrides"]:
                 passive_reproduction(scenario, metrics, result)
-            folder = out / "cases" / case_folder(scenario, name, single)
-            write_timeseries(folder / "timeseries.csv", result)
-            write_json(folder / "metrics.json", metrics)
-            top["cases"][case_folder(scenario, name, single)] = metrics
+            folder = case_folder(scenario, name, single)
+            top["cases"][folder] = metrics
             per_case[name] = metrics
-            results[(scenario.name, name)] = result
+            settings = {**case_settings(scenario, gear, case_data["aircraft"]), "scenario": scenario.name,
+                        "case": name}
+            results[folder] = CaseResult.of(result, metrics, settings, folder=f"cases/{folder}")
             progress.stage(f"{scenario.name}: {name} simulated ({result.solver['integrator']}, "
                            f"{result.solver['wall_s']:.2f} s)")
         entry = {"cases": list(per_case), "comparison": comparison(per_case, study.data["reference_case"])}
@@ -513,10 +513,15 @@ def run(study: Study, out: Path, progress) -> int:
             if audit is not None:
                 entry["coupling_audit"] = audit
         top["scenarios"][scenario.name] = entry
-    write_json(out / "metrics.json", top)
-    report_compare.write_compare_report(out, study, scenarios, results, top)
-    progress.stage(f"wrote {out}")
-    return contact_outcome(top["cases"], study.data["simulation"]["require_contact"], progress)
+    code = contact_outcome(top["cases"], study.data["simulation"]["require_contact"], progress)
+    return StudyResult(study.data, "compare", code, top, results, write,
+                       context={"scenarios": scenarios, "gears": gears, "parameters": study.parameters})
+
+
+def write(out: Path, result: StudyResult) -> None:
+    overlays = {(c.settings["scenario"], c.settings["case"]): c for c in result.cases.values()}
+    report_compare.write_compare_report(out, result.study, result.context["scenarios"], overlays, result.metrics,
+                                        result.context["gears"], result.context["parameters"])
 
 
 KIND = Kind("compare", FIELDS, prepare, run, "several gear configurations side by side on one or more runways",

@@ -9,8 +9,9 @@ from typing import Callable
 class Kind:
     """name: the `kind:` value; fields: its extra top-level schema; prepare(data, parameters, checker)
     adds cross-field errors and returns what it built for the run (e.g. gear models), so that
-    `validate` checks everything `run` uses; run(study, out_dir, progress) -> exit code (0 ok, 1 ran
-    but did not succeed)."""
+    `validate` checks everything `run` uses; run(study, progress) -> activegear.results.StudyResult
+    (in memory, no file I/O: its exit_code is 0 ok or 1 ran but did not succeed, and its `save`
+    writes the output folder)."""
 
     name: str
     fields: dict

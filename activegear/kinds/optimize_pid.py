@@ -19,9 +19,9 @@ from activegear.models.tuning import zn_gains
 from activegear.optimize.pid import END_LIMIT, GAIN_ORDER, build_problem, gains_table, sign_minus_caps, solve, with_gains
 
 from .. import report
-from ..formats import write_json, write_timeseries
+from ..results import CaseResult, StudyResult
 from ..gear import GEAR, GearModel, build_gear
-from ..scenario import build_stage, case_metrics, initial_state, run_case
+from ..scenario import build_stage, case_metrics, case_settings, initial_state, run_case
 from ..schema import Integer, ListOf, Number, Section, Text
 from ..study import Study
 from .kind import Kind
@@ -67,7 +67,7 @@ def model_zn_gains(study: Study, gear: GearModel) -> np.ndarray | None:
     return np.array([rows[0]["kp"], rows[0]["ki"], rows[0]["kd"], rows[1]["kp"], rows[1]["ki"], rows[1]["kd"]])
 
 
-def run(study: Study, out: Path, progress) -> int:
+def run(study: Study, progress) -> StudyResult:
     began = time.perf_counter()
     scenario, gear = study.scenario(), study.built["gear"]
     settings = study.data["optimize"]
@@ -171,19 +171,23 @@ def run(study: Study, out: Path, progress) -> int:
     metrics = case_metrics(scenario, final, study.parameters, study.name, "optimize_pid", final_gear)
     optimization["stability"] = metrics["stability"]
     metrics["optimization"] = {k: optimization[k] for k in ("gains", "objective", "solver")}
-    write_timeseries(out / "timeseries.csv", final)
-    write_json(out / "metrics.json", metrics)
-    write_json(out / "optimization.json", optimization)
-    report.write_optimize_report(out, study, results, metrics, optimization)
-    progress.stage(f"wrote {out}")
+    code = 0
     if not runs or not any(r["success"] for r in runs):
         progress.always("error: IPOPT did not converge from any start (see optimization.json solver.starts)")
-        return 1
-    if best is None:
+        code = 1
+    elif best is None:
         progress.always("error: no start gave a stable optimum (every one is rejected; see optimization.json "
                         "rejected_starts)")
-        return 1
-    return 0
+        code = 1
+    cases = {"final": CaseResult.of(final, metrics, case_settings(study.data, final_gear), folder="")}
+    cases.update({name: CaseResult.of(r, folder=None) for name, r in results.items()})  # the candidates
+    return StudyResult(study.data, "optimize_pid", code, metrics, cases, write,
+                       documents={"optimization.json": optimization})
+
+
+def write(out: Path, result: StudyResult) -> None:
+    candidates = {name: case for name, case in result.cases.items() if case.folder is None}
+    report.write_optimize_report(out, result.study, candidates, result.metrics, result.documents["optimization.json"])
 
 
 KIND = Kind("optimize_pid", FIELDS, prepare, run, "PID gains by NLP (IPOPT, exact gradients)")

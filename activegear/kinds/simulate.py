@@ -6,9 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import report
-from ..formats import write_json, write_timeseries
 from ..gear import GEAR, build_gear, is_active
-from ..scenario import (build_stage, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
+from ..results import CaseResult, StudyResult
+from ..scenario import (build_stage, case_metrics, case_settings, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..study import Study
 from .kind import Kind
@@ -21,7 +21,7 @@ def prepare(data: dict, parameters, checker) -> dict:
     return {"gear": gear} if gear is not None else {}
 
 
-def run(study: Study, out: Path, progress) -> int:
+def run(study: Study, progress) -> StudyResult:
     scenario, gear = study.scenario(), study.built["gear"]
     build_s = build_stage(scenario, gear, progress)
     result = run_case(scenario, gear)
@@ -41,11 +41,13 @@ def run(study: Study, out: Path, progress) -> int:
         if reproduction and reproduction["kind"] == "table6" and not is_active(gear.description):
             reproduction["sigma_equivalent_m"] = sigma_equivalence(reproduction, metrics["variability"],
                                                                    reproduction["sigma_m"])
-    write_timeseries(out / "timeseries.csv", result)
-    write_json(out / "metrics.json", metrics)
-    report.write_simulate_report(out, study, result, metrics)
-    progress.stage(f"wrote {out}")
-    return contact_outcome({"": metrics}, study.data["simulation"]["require_contact"], progress)
+    code = contact_outcome({"": metrics}, study.data["simulation"]["require_contact"], progress)
+    case = CaseResult.of(result, metrics, case_settings(study.data, gear), folder="")
+    return StudyResult(study.data, "simulate", code, metrics, {"main": case}, write, context={"runway": study.runway})
+
+
+def write(out: Path, result: StudyResult) -> None:
+    report.write_simulate_report(out, result.study, result.context["runway"], result.case, result.metrics)
 
 
 KIND = Kind("simulate", FIELDS, prepare, run, "one gear configuration on one runway")

@@ -14,9 +14,9 @@ from activegear.models.parameters import SYMBOL_NAMES
 from activegear.models.tuning import ZN_RULES, describing_gain, gear_loop, ultimate_gain, zn_gains
 
 from .. import report
-from ..formats import write_json, write_timeseries
+from ..results import CaseResult, StudyResult
 from ..gear import GEAR, GearModel, build_gear
-from ..scenario import build_stage, case_metrics, run_case
+from ..scenario import build_stage, case_metrics, case_settings, run_case
 from ..schema import Choice, Flag, ListOf, Number, Section
 from ..study import Study
 from .kind import Kind
@@ -86,7 +86,7 @@ def simulation_check(study: Study, gear: GearModel, tuned_gear: str, ku: float, 
     return out
 
 
-def run(study: Study, out: Path, progress) -> int:
+def run(study: Study, progress) -> StudyResult:
     gear = study.built["gear"]
     d = gear.description
     settings = study.data["zn_tune"]
@@ -128,11 +128,12 @@ def run(study: Study, out: Path, progress) -> int:
                                     "eigenvalue crossing of the P-only loop (models/tuning.py)",
                           "amplitude": settings["amplitude"], "rule": settings["rule"], "gears": per_gear,
                           "resimulated_gains": tuned.as_table(), "gain_source": source}
-    write_timeseries(out / "timeseries.csv", result)
-    write_json(out / "metrics.json", metrics)
-    report.write_zn_report(out, study, result, metrics)
-    progress.stage(f"wrote {out}")
-    return 0
+    case = CaseResult.of(result, metrics, case_settings(study.data, model), folder="")
+    return StudyResult(study.data, "zn_tune", 0, metrics, {"main": case}, write)
+
+
+def write(out: Path, result: StudyResult) -> None:
+    report.write_zn_report(out, result.study, result.case, result.metrics)
 
 
 KIND = Kind("zn_tune", FIELDS, prepare, run, "Ziegler–Nichols ultimate-gain tuning on the model")

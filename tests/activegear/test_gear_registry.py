@@ -234,8 +234,8 @@ def test_the_paper_comparison_takes_any_active_law():
 
 def test_cases_table_columns_come_from_each_law(fokker):
     checker = Checker("inline")
-    cases = [(name, fokker, build_gear(GEAR.check(checker, "gear", section), fokker, checker))
-             for name, section in (("p", {"type": "passive"}), ("k", load_yaml(BODY_RATE_FEEDBACK)))]
+    cases = {name: build_gear(GEAR.check(checker, "gear", section), fokker, checker).description
+             for name, section in (("p", {"type": "passive"}), ("k", load_yaml(BODY_RATE_FEEDBACK)))}
     lines = cases_table(cases)
     assert lines[0].splitlines()[0] == "| case | gear | K | coupling |"
     assert "| p | passive | – | – |" in lines[0]

@@ -34,7 +34,7 @@ def study(tmp_path) -> Path:
 
 @pytest.fixture
 def kind_run(monkeypatch):
-    """kind_run(fn): the simulate kind runs fn(study, out, progress) instead of simulating."""
+    """kind_run(fn): the simulate kind runs fn(study, progress) instead of simulating."""
 
     def use(fn):
         monkeypatch.setitem(KINDS, "simulate", dataclasses.replace(KINDS["simulate"], run=fn))
@@ -42,17 +42,28 @@ def kind_run(monkeypatch):
     return use
 
 
-def writes(*names, code=0, then=None):
-    """A kind run that writes `names` (a '/' makes a subfolder), calls `then(out)`, returns `code`."""
+@dataclasses.dataclass
+class _Written:
+    """A stand-in result: its save writes `names` (a '/' makes a subfolder) and calls `then(out)`."""
 
-    def run(study, out, progress):
-        for name in names:
+    names: tuple
+    exit_code: int
+    then: object
+
+    def save(self, out):
+        (out / "study.yaml").write_text("kind: simulate\n")  # as StudyResult.save
+        for name in self.names:
             (out / name).parent.mkdir(parents=True, exist_ok=True)
             (out / name).write_text(name)
-        if then is not None:
-            then(out)
-        progress.stage(f"wrote {out}")
-        return code
+        if self.then is not None:
+            self.then(out)
+
+
+def writes(*names, code=0, then=None):
+    """A kind run whose result writes `names`, calls `then(out)`, and has exit code `code`."""
+
+    def run(study, progress):
+        return _Written(names, code, then)
 
     return run
 
@@ -278,9 +289,14 @@ def test_symlink_to_an_earlier_run_is_followed(tmp_path, capsys, kind_run, study
 # --- failures and interrupts leave the previous folder untouched -------------------------------
 
 def _raise(exc):
-    def run(study, out, progress):
+    """A kind whose result raises `exc` half-way through writing its files."""
+
+    def half_written(out):
         (out / "timeseries.csv").write_text("half")
         raise exc
+
+    def run(study, progress):
+        return _Written((), 0, half_written)
 
     return run
 
@@ -318,13 +334,13 @@ def test_solver_error_from_the_simulator_is_exit_1(tmp_path, capsys, study, monk
 
 def test_disk_full_while_writing_is_exit_1_and_leaves_nothing(tmp_path, capsys, study, monkeypatch):
     """ENOSPC in the middle of timeseries.csv (the real simulate kind): no finished-looking folder."""
-    import activegear.kinds.simulate as simulate
+    import activegear.results as results
 
     def full(path, result):
         path.write_text("t,ug_nose\n0,0\n")  # a truncated file, then the disk is full
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr(simulate, "write_timeseries", full)
+    monkeypatch.setattr(results, "write_timeseries", full)
     out = tmp_path / "out"
     code, _, err = run_cli(capsys, study, "--out", out, "--quiet")
     assert code == 1
