@@ -18,6 +18,7 @@ from activegear.models.controllers import GAIN_PRESETS, LAW_NAMES, LAWS
 from activegear.models.controllers import REQUIRED as LAW_REQUIRED
 from activegear.models.controllers import LawParameter, LawSpec, PidGains
 from activegear.models.plant import COUPLINGS
+from activegear.models.sampled_simulation import control_steps
 
 from .schema import REQUIRED, Choice, Number, Section, Spec, _describe_type, short_repr
 
@@ -186,6 +187,9 @@ class GearModel:
     parameters: np.ndarray
     description: dict
     linear: bool = False
+    # a sampled law (models.controllers.sampled): called every control interval, its output held as
+    # the System's last inputs (models.sampled_simulation); None for a continuous law
+    sampled: object = None
 
     @property
     def law(self) -> LawSpec:
@@ -193,8 +197,8 @@ class GearModel:
 
     def signal(self, runway):
         """Inputs w(t) of the system: runway elevation, then any further inputs (a pid's strut
-        reference) zero."""
-        if self.system.n_inputs == 3:
+        reference) zero. A sampled law's held outputs are not in it (the simulator adds them)."""
+        if self.system.n_inputs == 3 or self.sampled is not None:
             return runway.elevation
         return lambda t: np.hstack([runway.elevation(t), np.zeros((np.size(t), self.system.n_inputs - 3))])
 
@@ -282,4 +286,23 @@ def build_gear(section: dict, parameters, checker, key: str = "gear") -> GearMod
     if failed:
         return None
     closed = law.build(parameters, options)
-    return GearModel(closed.system, closed.parameters, closed.description, closed.linear)
+    return GearModel(closed.system, closed.parameters, closed.description, closed.linear,
+                     getattr(closed, "sampled", None))
+
+
+def control_interval(section: dict) -> float | None:
+    """The control interval (s) of a resolved gear section whose law is sampled, else None."""
+    value = (section or {}).get("control_interval")
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+
+def check_control_interval(section: dict, grid, checker, key: str = "gear") -> None:
+    """A sampled law's interval must be a whole number of output steps and at most the duration
+    (models.sampled_simulation.control_steps says which)."""
+    value = control_interval(section)
+    if value is None or grid is None:
+        return
+    try:
+        control_steps(value, grid)
+    except ValueError as exc:
+        checker.error(f"{key}.control_interval", str(exc))

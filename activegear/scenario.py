@@ -16,6 +16,7 @@ from activegear.models.plant import ground_equilibrium_state, modal_analysis
 from activegear.models.stability import assess
 from activegear.models.reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE6
 from activegear.models.runway import PAPER_BUMPS
+from activegear.models.sampled_simulation import prepare_sampled, simulate_sampled
 from activegear.models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
 
 from .runways import build_runway
@@ -100,9 +101,21 @@ def run_case(scenario: Scenario, gear, runway=None, integrator: str | None = Non
     profile under the wheels at t = 0; returns the SimulationResult."""
     sim = scenario.simulation
     runway = runway or scenario.runway
+    if gear.sampled is not None:
+        return simulate_sampled(gear.system, gear.sampled, gear.signal(runway), gear.parameters, scenario.grid,
+                                integrator or sim["integrator"], x0=initial_state(gear, runway),
+                                max_step=sim["max_step"], jit=sim["jit"], breakpoints=runway.breakpoints(),
+                                main_delay=runway_delay(gear, runway))
     return simulate(gear.system, gear.signal(runway), gear.parameters, scenario.grid,
                     integrator or sim["integrator"], x0=initial_state(gear, runway), max_step=sim["max_step"],
                     jit=sim["jit"], breakpoints=runway.breakpoints())
+
+
+def runway_delay(gear, runway) -> float | None:
+    """(a + b)/V (s): how long after the nose the mains meet a point of the runway, for a sampled
+    law's wheelbase preview; None where the runway has no track (the paper's bumps, given in time)."""
+    track = getattr(runway, "track", None)
+    return None if track is None else track.main_delay
 
 
 def build_stage(scenario, gear, progress, integrator: str | None = None, runway=None) -> float:
@@ -112,8 +125,12 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
     sim = scenario.simulation
     integrator = integrator or sim["integrator"]
     runway = runway or scenario.runway
-    seconds = build_functions(gear.system, scenario.grid, integrator, sim["max_step"], sim["jit"],
-                              runway.breakpoints())
+    if gear.sampled is not None:
+        seconds = prepare_sampled(gear.system, scenario.grid, gear.sampled.control_dt, integrator, sim["max_step"],
+                                  sim["jit"], runway.breakpoints())
+    else:
+        seconds = build_functions(gear.system, scenario.grid, integrator, sim["max_step"], sim["jit"],
+                                  runway.breakpoints())
     if seconds > 0:
         if integrator == "fixed":
             n_sub = substeps(scenario.grid.output_dt, sim["max_step"])
