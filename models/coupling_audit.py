@@ -21,7 +21,8 @@ import casadi as ca
 import numpy as np
 
 from .parameters import GRAVITY, AircraftParameters
-from .plant import N_STATES, PLANT_OUTPUT_NAMES, numeric_matrices, plant_function, plant_output_function
+from .plant import (N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, numeric_matrices, plant_function,
+                    plant_output_function)
 from .simulation import System, TimeGrid, simulate
 
 TRANSLATIONAL_ROWS = (0, 3, 4, 5)  # bounce, wheel nose, wheel left, wheel right
@@ -64,7 +65,7 @@ def forced_system(coupling: str = "consistent") -> System:
     y = ca.Function(f"forced_{coupling}_outputs", [x, w, w_rate, p], [out(x, w[:3], w_rate[:3], w[3:], p)])
     return System(f"forced_{coupling}", ode, y, N_STATES, 6, p.numel(),
                   ("ug_nose", "ug_left", "ug_right", "replayed_force_nose", "replayed_force_left",
-                   "replayed_force_right"), PLANT_OUTPUT_NAMES)
+                   "replayed_force_right"), PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES)
 
 
 def force_signal(elevation, t_samples: np.ndarray, forces: np.ndarray):

@@ -16,6 +16,10 @@ N_COORDS = 6  # u, θ, φ, u1, u2, u3
 N_STATES = 12  # coordinates then their rates
 COUPLINGS = ("consistent", "paper")
 COORDINATE_NAMES = ("bounce", "pitch", "roll", "wheel_nose", "wheel_left", "wheel_right")
+# The plant's parameter vector, entry by entry: the Table 1 symbols (models.parameters.SYMBOLS).
+# Every System built on the plant starts its `parameter_names` with these; the strokes
+# (LIMIT_NAMES) do not enter the equations of motion and are in no parameter vector.
+PLANT_PARAMETER_NAMES = SYMBOL_NAMES
 
 # The outputs of `plant_output_function`, in order, each three wide unless named singly.
 PLANT_OUTPUT_NAMES = (
@@ -142,15 +146,19 @@ def numeric_matrices(params: AircraftParameters, coupling: str = "consistent") -
     return {name: np.array(value) for name, value in f.call({"p": params.vector()}).items()}
 
 
-def ground_equilibrium_state(plant_vector: np.ndarray, ground: np.ndarray) -> np.ndarray:
+def ground_equilibrium_state(plant_vector: np.ndarray, ground: np.ndarray, system=None) -> np.ndarray:
     """The plant state (12) of static equilibrium on ground elevations `ground` (m, nose, left,
     right): every wheel on its ground (u_i = u_g,i), the fuselage the rigid body through the three
     gear attachments (T [u, θ, φ] = u_g), so that no strut or tyre is deflected from its static
     state and nothing moves. Three gears fix the three body coordinates exactly, so this is the
-    equilibrium for any coupling and any law whose force is zero at rest. `plant_vector`: the plant
-    parameters in SYMBOL_NAMES order (the head of any System's parameter vector)."""
+    equilibrium for any coupling and any law whose force is zero at rest. `plant_vector`: a
+    parameter vector of `system` (a models.simulation.System), the plant's entries read by name;
+    without `system`, the plant parameters in PLANT_PARAMETER_NAMES order (the head of the vector)."""
     ground = np.asarray(ground, dtype=float).reshape(3)
-    T = np.array(matrices_function()(np.asarray(plant_vector, float)[:len(SYMBOL_NAMES)])[5])
+    vector = np.asarray(plant_vector, float)
+    if system is not None:
+        vector = vector[system.parameter_indices(PLANT_PARAMETER_NAMES)]
+    T = np.array(matrices_function()(vector[:len(PLANT_PARAMETER_NAMES)])[5])
     return np.concatenate([np.linalg.solve(T, ground), ground, np.zeros(N_COORDS)])
 
 

@@ -19,6 +19,7 @@ vector is always a symbolic input. No file I/O here.
 """
 from __future__ import annotations
 
+import difflib
 import os
 import re
 import shutil
@@ -31,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import DivergenceError, SolverError
-from .plant import N_STATES, PLANT_OUTPUT_NAMES, plant_function, plant_output_function
+from .plant import N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, plant_function, plant_output_function
 
 INTEGRATORS = ("cvodes", "fixed")
 # Largest RK4 step of the fixed path (s), chosen from measurement (tests/models/test_plant.py and
@@ -96,10 +97,21 @@ _NODES = np.array([0.0, 1 / 3, 2 / 3, 1.0])
 CUBIC_FIT = np.linalg.inv(np.vander(_NODES, 4, increasing=True))
 
 
+class ParameterNameError(KeyError, ValueError):
+    """A parameter name a System does not have (or a System without parameter names)."""
+
+    def __str__(self):  # KeyError would print the message as a quoted repr
+        return str(self.args[0]) if self.args else ""
+
+
 @dataclass(frozen=True)
 class System:
     """ẋ = ode(x, w, ẇ, p), y = outputs(x, w, ẇ, p). w: exogenous signals (n_inputs), p: parameters.
-    `input_names` and `output_names` label w and y; `name` identifies the system in caches."""
+    `input_names` and `output_names` label w and y; `name` identifies the system in caches.
+    `parameter_names` names every entry of p, in order (every System built here and by the laws has
+    them; () only for a System built elsewhere without): code outside the module that builds a
+    System sets and reads p by name (`parameter_vector`, `parameter_index`, `parameter_value`),
+    never by position."""
 
     name: str
     ode: ca.Function
@@ -109,6 +121,65 @@ class System:
     n_parameters: int
     input_names: tuple
     output_names: tuple
+    parameter_names: tuple = ()
+
+    def __post_init__(self):
+        names = tuple(self.parameter_names)
+        if names and len(names) != self.n_parameters:
+            raise ValueError(f"System {self.name!r}: {len(names)} parameter names for {self.n_parameters} parameters")
+        if isinstance(self.ode, ca.Function) and self.ode.numel_in(3) != self.n_parameters:
+            raise ValueError(f"System {self.name!r}: n_parameters {self.n_parameters}, but its ode takes "
+                             f"{self.ode.numel_in(3)} parameters")
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ValueError(f"System {self.name!r}: parameter names repeated: {', '.join(repeated)}")
+        # frozen: set through object; the slots are derived from the names, not a field of their own
+        object.__setattr__(self, "parameter_names", names)
+        object.__setattr__(self, "_parameter_slots", {n: i for i, n in enumerate(names)})
+
+    def parameter_index(self, name: str) -> int:
+        """Position of the parameter `name` in this System's parameter vector. Raises
+        ParameterNameError (a KeyError and a ValueError) naming the system and the close names."""
+        try:
+            return self._parameter_slots[name]
+        except (KeyError, TypeError):
+            pass
+        if not self.parameter_names:
+            raise ParameterNameError(f"System {self.name!r} has no parameter names (asked for {name!r})")
+        close = difflib.get_close_matches(str(name), self.parameter_names, n=4, cutoff=0.5)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise ParameterNameError(f"System {self.name!r} has no parameter {name!r}{hint} "
+                                 f"(its parameters: {', '.join(self.parameter_names)})")
+
+    def parameter_indices(self, names) -> list[int]:
+        """Positions of the parameters `names`, in the order given."""
+        return [self.parameter_index(n) for n in names]
+
+    def _checked(self, vector) -> np.ndarray:
+        out = np.array(vector, dtype=float)
+        if out.shape != (self.n_parameters,):
+            raise ValueError(f"System {self.name!r}: a parameter vector has {self.n_parameters} entries, "
+                             f"got shape {out.shape}")
+        return out
+
+    def parameter_vector(self, base, values: dict | None = None, /, **named) -> np.ndarray:
+        """A copy of the parameter vector `base` (length n_parameters) with the entries named in
+        `values` and `named` set, e.g. `parameter_vector(base, kp_nose=0.2)`; each value is a number
+        in the unit of its parameter."""
+        out = self._checked(base)
+        for name, value in {**(values or {}), **named}.items():
+            out[self.parameter_index(name)] = float(value)
+        return out
+
+    def parameter_value(self, vector, name: str) -> float:
+        """The entry `name` of the parameter vector `vector`."""
+        return float(self._checked(vector)[self.parameter_index(name)])
+
+    def parameter_values(self, vector) -> dict:
+        """{name: value} of every entry of the parameter vector `vector`, in order."""
+        if not self.parameter_names:
+            raise ParameterNameError(f"System {self.name!r} has no parameter names")
+        return dict(zip(self.parameter_names, map(float, self._checked(vector))))
 
     def __hash__(self):
         return hash(self.name)
@@ -128,7 +199,7 @@ def passive_system(coupling: str = "consistent") -> System:
     ode = ca.Function("passive_ode", [x, w, w_rate, p], [plant(x, w, w_rate, zero, p)])
     y = ca.Function("passive_outputs", [x, w, w_rate, p], [out(x, w, w_rate, zero, p)])
     return System(f"passive_{coupling}", ode, y, N_STATES, 3, p.numel(),
-                  ("ug_nose", "ug_left", "ug_right"), PLANT_OUTPUT_NAMES)
+                  ("ug_nose", "ug_left", "ug_right"), PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES)
 
 
 @dataclass(frozen=True)

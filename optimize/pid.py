@@ -3,8 +3,9 @@ fixed-step path, with exact gradients by algorithmic differentiation through `ma
 IPOPT (limited-memory Hessian: the exact one would differentiate 80 000 RK4 steps twice).
 
 Decision variables: kp, ki, kd of the nose gear and of the main gears (left = right), scaled to
-order one by the start's magnitudes (STYLE.md §11). The problem is built once; every start of a
-multi-start reuses the same solver. No file I/O.
+order one by the start's magnitudes (STYLE.md §11); each sets the closed loop's parameters by name
+(GAIN_PARAMETERS, through System.parameter_index), never by position. The problem is built once;
+every start of a multi-start reuses the same solver. No file I/O.
 """
 from __future__ import annotations
 
@@ -14,12 +15,18 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from activegear.models.controllers import CONTROLLER_PARAMETER_NAMES
-from activegear.models.parameters import SYMBOL_NAMES
+from activegear.models.controllers import pid_system
 from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
 from activegear.models.stability import END_FRACTION, MIN_END_S
 
-GAIN_ORDER = ("kp_nose", "ki_nose", "kd_nose", "kp_main", "ki_main", "kd_main")
+# The decision list: each decision variable, in the order of the NLP's vector, and the named
+# parameters of the closed loop (models.controllers.pid, PID_PARAMETER_NAMES) it sets. The mains
+# share their gains: kp_main sets kp_left and kp_right.
+GAIN_PARAMETERS = {
+    "kp_nose": ("kp_nose",), "ki_nose": ("ki_nose",), "kd_nose": ("kd_nose",),
+    "kp_main": ("kp_left", "kp_right"), "ki_main": ("ki_left", "ki_right"), "kd_main": ("kd_left", "kd_right"),
+}
+GAIN_ORDER = tuple(GAIN_PARAMETERS)
 # Return to equilibrium in the NLP: over the end window of models.stability (the last END_FRACTION
 # of the record), each strut's mean offset and its drift (least-squares slope × window) beyond
 # ±END_LIMIT is penalised quadratically, END_WEIGHT per m² (1 mm beyond costs as much as
@@ -57,23 +64,38 @@ def sign_minus_caps(parameters, servo_gain, valve_limit, valve_sign: int) -> dic
             "kp_nose": float(kp_cap[0]), "kp_main": float(min(kp_cap[1:]))}
 
 
-def gain_indices() -> dict:
-    """Position in the closed-loop parameter vector of every gain each decision variable sets."""
-    offset = len(SYMBOL_NAMES)
-    out = {}
-    for name in GAIN_ORDER:
-        gain, gear = name.split("_")
-        gears = ("nose",) if gear == "nose" else ("left", "right")
-        out[name] = [offset + CONTROLLER_PARAMETER_NAMES.index(f"{gain}_{g}") for g in gears]
-    return out
+def gain_indices(system: System | None = None) -> dict:
+    """{decision variable of GAIN_ORDER: positions in `system`'s parameter vector of the gains it
+    sets}, by name. `system`: the closed loop (default the PID loop: every pid_system has the same
+    parameter names)."""
+    system = pid_system() if system is None else system
+    return {name: system.parameter_indices(GAIN_PARAMETERS[name]) for name in GAIN_ORDER}
 
 
-def with_gains(base: np.ndarray, gains: np.ndarray) -> np.ndarray:
-    """The closed-loop parameter vector `base` with the six gains of GAIN_ORDER written in."""
-    vector = np.array(base, dtype=float)
-    for value, indices in zip(gains, gain_indices().values()):
-        vector[indices] = value
-    return vector
+def named_gains(gains) -> dict:
+    """{parameter name: value} that the six decision values `gains` (GAIN_ORDER) set."""
+    gains = list(gains)
+    if len(gains) != len(GAIN_ORDER):
+        raise ValueError(f"expected {len(GAIN_ORDER)} gains ({', '.join(GAIN_ORDER)}), got {len(gains)}")
+    return {parameter: value for name, value in zip(GAIN_ORDER, gains) for parameter in GAIN_PARAMETERS[name]}
+
+
+def with_gains(base: np.ndarray, gains: np.ndarray, system: System | None = None) -> np.ndarray:
+    """The closed-loop parameter vector `base` with the six gains of GAIN_ORDER written in by name.
+    `system`: the System `base` belongs to (default the PID loop, whose names every PID loop has)."""
+    system = pid_system() if system is None else system
+    return system.parameter_vector(base, named_gains(gains))
+
+
+def decision_parameters(system: System, base: np.ndarray, gains) -> ca.MX:
+    """The parameter vector of `system` as a CasADi column: `base` with the decision gains `gains`
+    (symbolic, GAIN_ORDER) in the entries they set by name: the vector the NLP integrates."""
+    base = system.parameter_vector(base)  # checks the length
+    entries = [ca.MX(float(v)) for v in base]
+    symbolic = [gains[i] for i in range(len(GAIN_ORDER))]
+    for name, value in named_gains(symbolic).items():
+        entries[system.parameter_index(name)] = value
+    return ca.vertcat(*entries)
 
 
 def gains_table(gains: np.ndarray) -> dict:
@@ -87,27 +109,26 @@ class PidProblem:
     """The NLP and its pieces: `objective(gains)` (mean-square bounce acceleration, m²/s⁴) and the
     IPOPT solver over scaled gains z = gains / scale within [0, upper]."""
 
-    solver: ca.Function
+    solver: ca.Function | None  # None when built with solver=False
     objective: ca.Function
     scale: np.ndarray
     upper: np.ndarray
     end_offsets: ca.Function | None = None  # z -> struts' end mean and drift (m), nose, left, right
+    parameters: ca.Function | None = None  # z -> the closed loop's parameter vector the NLP integrates
 
 
 def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: TimeGrid, scale: np.ndarray,
                   upper: np.ndarray, max_step: float = DEFAULT_MAX_STEP, ipopt: dict | None = None,
-                  x0: np.ndarray | None = None) -> PidProblem:
+                  x0: np.ndarray | None = None, jit: bool = True, solver: bool = True) -> PidProblem:
     """One NLP for one scenario: the input cubics `coeffs` and the initial state `x0` (default 0,
-    static equilibrium on flat ground) are numbers, the gains symbolic."""
+    static equilibrium on flat ground) are numbers, the gains symbolic. `jit`: JIT-compile the RK4
+    block (models.simulation); `solver=False` builds the NLP's Functions without IPOPT (whose
+    derivative build takes most of the time), to evaluate or check them."""
     scale = np.asarray(scale, dtype=float)
     z = ca.MX.sym("z", len(GAIN_ORDER))
     gains = z * ca.DM(scale)
-    entries = [ca.MX(float(v)) for v in base]
-    for i, indices in enumerate(gain_indices().values()):
-        for index in indices:
-            entries[index] = gains[i]
-    parameters = ca.vertcat(*entries)
-    integrate = fixed_integrator(system, grid, max_step, True)
+    parameters = decision_parameters(system, base, gains)
+    integrate = fixed_integrator(system, grid, max_step, jit)
     x0 = np.zeros(system.n_states) if x0 is None else np.asarray(x0, dtype=float)
     _, outputs = integrate(ca.DM(x0), ca.DM(coeffs), parameters)
     acceleration = outputs[system.output_names.index("bounce_acc"), :]
@@ -126,10 +147,11 @@ def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: Ti
     excess = ca.fmax(0, ca.fabs(end) - END_LIMIT)
     penalised = mean_square + END_WEIGHT * ca.sumsqr(excess)
     options = {"ipopt": {**DEFAULT_IPOPT, **(ipopt or {})}, "print_time": False}
-    solver = ca.nlpsol("pid_gains", "ipopt", {"x": z, "f": penalised}, options)
+    nlp = ca.nlpsol("pid_gains", "ipopt", {"x": z, "f": penalised}, options) if solver else None
     objective = ca.Function("pid_objective", [z], [mean_square])
     end_values = ca.Function("pid_end_offsets", [z], [end])
-    return PidProblem(solver, objective, scale, np.asarray(upper, dtype=float), end_values)
+    vector = ca.Function("pid_parameters", [z], [parameters])
+    return PidProblem(nlp, objective, scale, np.asarray(upper, dtype=float), end_values, vector)
 
 
 def solve(problem: PidProblem, start: np.ndarray) -> dict:

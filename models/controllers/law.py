@@ -6,9 +6,10 @@ file I/O (the app layer turns `LawParameter`s into study keys).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
+import casadi as ca
 import numpy as np
 
 from ..simulation import System
@@ -150,13 +151,25 @@ def law_name_of(system: System) -> str | None:
 
 def make_system(name: str, ode, outputs, n_states: int, n_inputs: int, parameter_names: tuple,
                 input_names: tuple, output_names: tuple) -> System:
-    """A System, with its parameter names when System carries them (the field is optional here, so
-    the laws work with and without named parameters)."""
-    kwargs = dict(name=name, ode=ode, outputs=outputs, n_states=n_states, n_inputs=n_inputs,
-                  n_parameters=len(parameter_names), input_names=tuple(input_names), output_names=tuple(output_names))
-    if "parameter_names" in {f.name for f in fields(System)}:
-        kwargs["parameter_names"] = tuple(parameter_names)
-    return System(**kwargs)
+    """A System whose parameter vector is `parameter_names`, entry by entry (its length is
+    n_parameters): the names every caller sets and reads the vector by."""
+    return System(name=name, ode=ode, outputs=outputs, n_states=n_states, n_inputs=n_inputs,
+                  n_parameters=len(parameter_names), input_names=tuple(input_names),
+                  output_names=tuple(output_names), parameter_names=tuple(parameter_names))
+
+
+def named_entries(p, names: tuple) -> dict:
+    """{name: p[i]} of a symbolic parameter vector p whose entries are `names`, in order: a System's
+    builder reads its own parameters by the names it gives the System, so the names are the entries
+    the expressions use."""
+    if p.numel() != len(names):
+        raise ValueError(f"{len(names)} parameter names for a parameter vector of {p.numel()}")
+    return {name: p[i] for i, name in enumerate(names)}
+
+
+def gathered(entries: dict, names) -> Any:
+    """The entries `names` of `named_entries`, stacked as a column (e.g. one per gear, GEARS order)."""
+    return ca.vertcat(*(entries[n] for n in names))
 
 
 def per_gear_text(values: dict, fmt: str = "{:.3g}") -> str:

@@ -28,10 +28,12 @@ import casadi as ca
 import numpy as np
 
 from ..actuator import ActuatorSettings, servo_force
-from ..parameters import SYMBOL_NAMES, AircraftParameters
-from ..plant import N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, kinematic_matrix, plant_function, plant_output_function
+from ..parameters import AircraftParameters
+from ..plant import (N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, kinematic_matrix, plant_function,
+                     plant_output_function)
 from ..simulation import System
-from .law import GEARS, ClosedLoop, LawParameter, LawSpec, ServoGainSweep, make_system, register_system
+from .law import (GEARS, ClosedLoop, LawParameter, LawSpec, ServoGainSweep, gathered, make_system, named_entries,
+                  register_system)
 DEFAULT_DERIVATIVE_FILTER = 0.002  # s: τ_d, well above the 0.125 ms RK4 step, below the 5 Hz body modes
 DEFAULT_TRACKING_TIME = 0.05  # s: T_t of the anti-windup
 
@@ -45,6 +47,8 @@ GAIN_PRESETS = {
 CONTROLLER_PARAMETER_NAMES = tuple(
     [f"{k}_{g}" for k in ("kp", "ki", "kd", "servo_gain", "valve_stroke_limit") for g in GEARS]
     + ["derivative_filter", "valve_lag", "valve_sign", "tracking_time"])
+PID_PARAMETER_NAMES = PLANT_PARAMETER_NAMES + CONTROLLER_PARAMETER_NAMES
+"""The parameter vector of every `pid_system`, entry by entry (its System's parameter_names)."""
 CLOSED_LOOP_OUTPUT_NAMES = PLANT_OUTPUT_NAMES + tuple(
     f"{q}_{g}" for q in ("valve", "valve_cmd", "pid_integral") for g in GEARS)
 
@@ -82,7 +86,8 @@ _PID_STRUCTURE: dict = {}  # system name -> (coupling, valve_lag, servo form), f
 def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str = "quadratic") -> System:
     """The closed loop. States: plant (12), integral terms I (3), derivative filters v (3) and, with
     `valve_lag`, valve strokes l (3). Inputs w: runway elevation (3, m) and strut reference r (3, m).
-    Parameters: the plant's (SYMBOL_NAMES) then CONTROLLER_PARAMETER_NAMES.
+    Parameters: the plant's (PLANT_PARAMETER_NAMES) then CONTROLLER_PARAMETER_NAMES, named so
+    (PID_PARAMETER_NAMES).
     `servo`: `quadratic` is the servo law F = G l|l|; `linear` is F = G l, the twin used for the
     describing-function linearisation (its servo_gain entries then hold N(A), N per valve unit)."""
     if servo not in SERVO_FORMS:
@@ -91,11 +96,12 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str 
     n_ctrl = 6 + (3 if valve_lag else 0)
     x = ca.SX.sym("x", N_STATES + n_ctrl)
     w, w_rate = ca.SX.sym("w", 6), ca.SX.sym("w_rate", 6)
-    p = ca.SX.sym("p", len(SYMBOL_NAMES) + len(CONTROLLER_PARAMETER_NAMES))
-    p_plant = p[:len(SYMBOL_NAMES)]
-    c = p[len(SYMBOL_NAMES):]
-    kp, ki, kd, gain, stroke_limit = (c[3 * i:3 * i + 3] for i in range(5))
-    tau_d, tau_v, sign, tracking = c[15], c[16], c[17], c[18]
+    p = ca.SX.sym("p", len(PID_PARAMETER_NAMES))
+    v = named_entries(p, PID_PARAMETER_NAMES)
+    p_plant = gathered(v, PLANT_PARAMETER_NAMES)
+    kp, ki, kd, gain, stroke_limit = (gathered(v, [f"{k}_{g}" for g in GEARS])
+                                      for k in ("kp", "ki", "kd", "servo_gain", "valve_stroke_limit"))
+    tau_d, tau_v, sign, tracking = (v[n] for n in ("derivative_filter", "valve_lag", "valve_sign", "tracking_time"))
 
     x_plant = x[:N_STATES]
     integral = x[N_STATES:N_STATES + 3]
@@ -126,22 +132,27 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str 
     ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [xdot])
     outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(y)])
     return register_system("pid", make_system(
-        name, ode, outputs, x.numel(), 6, SYMBOL_NAMES + CONTROLLER_PARAMETER_NAMES,
+        name, ode, outputs, x.numel(), 6, PID_PARAMETER_NAMES,
         ("ug_nose", "ug_left", "ug_right", "ref_nose", "ref_left", "ref_right"), CLOSED_LOOP_OUTPUT_NAMES))
 
 
 def pid_parameter_vector(params: AircraftParameters, gains: PidGains, actuator: ActuatorSettings,
                          derivative_filter: float = DEFAULT_DERIVATIVE_FILTER,
                          tracking_time: float = DEFAULT_TRACKING_TIME) -> np.ndarray:
-    """Numbers for `pid_system`'s parameter vector, in its order."""
+    """Numbers for `pid_system`'s parameter vector, in its order (PID_PARAMETER_NAMES)."""
     controller = np.concatenate([gains.kp, gains.ki, gains.kd, actuator.servo_gain,
                                  actuator.effective_valve_limit(),
                                  [derivative_filter, actuator.valve_lag, actuator.valve_sign, tracking_time]])
     return np.concatenate([params.vector(), np.asarray(controller, dtype=float)])
 
 
-def _slot(name: str) -> int:
-    return len(SYMBOL_NAMES) + CONTROLLER_PARAMETER_NAMES.index(name)
+_SERVO_GAINS = tuple(f"servo_gain_{g}" for g in GEARS)
+_VALVE_LIMITS = tuple(f"valve_stroke_limit_{g}" for g in GEARS)
+
+
+def _slots(names) -> list[int]:
+    """Positions of `names` in every pid_system's vector (for hooks that get a vector, no System)."""
+    return [PID_PARAMETER_NAMES.index(n) for n in names]
 
 
 def integral_mode_count(system: System) -> int:
@@ -162,8 +173,8 @@ def describing_function_twin(system: System, vector: np.ndarray, amplitude) -> t
     if structure is None or structure[2] != "quadratic":
         return None
     twin = pid_system(structure[0], structure[1], "linear")
+    gains = system.parameter_indices(_SERVO_GAINS)
     out = np.array(vector, dtype=float)
-    gains = slice(_slot("servo_gain_nose"), _slot("servo_gain_nose") + 3)
     out[gains] = 8.0 * out[gains] * np.broadcast_to(np.asarray(amplitude, float), (3,)) / (3.0 * np.pi)
     return twin, out
 
@@ -172,7 +183,7 @@ def valve_stroke_limit(system: System, vector: np.ndarray) -> np.ndarray | None:
     """The effective valve stroke limit per gear of a PID loop's parameter vector (None otherwise)."""
     if system.name not in _PID_STRUCTURE:
         return None
-    return np.asarray(vector, float)[_slot("valve_stroke_limit_nose"):_slot("valve_stroke_limit_nose") + 3].copy()
+    return np.asarray(vector, float)[system.parameter_indices(_VALVE_LIMITS)]
 
 
 def system_for(actuator: ActuatorSettings) -> System:
@@ -213,14 +224,13 @@ def summary(d: dict) -> dict:
 
 def _scaled(vector: np.ndarray, factor: float, sign: int) -> np.ndarray:
     out = np.array(vector, dtype=float)
-    gains = slice(_slot("servo_gain_nose"), _slot("servo_gain_nose") + 3)
-    out[gains] *= factor
-    out[_slot("valve_sign")] = sign
+    out[_slots(_SERVO_GAINS)] *= factor
+    out[_slots(["valve_sign"])] = sign
     return out
 
 
 def _servo_gain(vector: np.ndarray) -> np.ndarray:
-    return np.asarray(vector, float)[_slot("servo_gain_nose"):_slot("servo_gain_nose") + 3].copy()
+    return np.asarray(vector, float)[_slots(_SERVO_GAINS)]
 
 
 LAW = LawSpec(

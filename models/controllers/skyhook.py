@@ -30,19 +30,23 @@ import casadi as ca
 import numpy as np
 
 from ..actuator import DEFAULT_VALVE_LAG
-from ..parameters import GRAVITY, SYMBOL_NAMES, AircraftParameters
-from ..plant import COUPLINGS, N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, kinematic_matrix, plant_function, plant_output_function
+from ..parameters import GRAVITY, AircraftParameters
+from ..plant import (COUPLINGS, N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, kinematic_matrix,
+                     plant_function, plant_output_function)
 from ..simulation import System
-from .law import GEARS, ClosedLoop, LawParameter, LawSpec, make_system, per_gear_text, register_system
+from .law import (GEARS, ClosedLoop, LawParameter, LawSpec, gathered, make_system, named_entries, per_gear_text,
+                  register_system)
 
 SKYHOOK_PARAMETER_NAMES = tuple(f"c_sky_{g}" for g in GEARS) + tuple(f"force_limit_{g}" for g in GEARS) + ("force_lag",)
+SKYHOOK_SYSTEM_PARAMETER_NAMES = PLANT_PARAMETER_NAMES + SKYHOOK_PARAMETER_NAMES
+"""The parameter vector of every `skyhook_system`, entry by entry (its System's parameter_names)."""
 SKYHOOK_OUTPUT_NAMES = PLANT_OUTPUT_NAMES + tuple(f"{q}_{g}" for q in ("attachment_velocity", "force_cmd") for g in GEARS)
 DESIGN_DAMPING_RATIO = 0.7  # the textbook sky-hook target, ≈ 1/√2
 
 
 def skyhook_system(coupling: str = "consistent", force_lag: bool = True, force_limit: bool = False) -> System:
     """The closed loop. States: plant (12) and, with `force_lag`, the actuator forces F (3, N).
-    Inputs w: runway elevation (3, m). Parameters: the plant's (SYMBOL_NAMES) then
+    Inputs w: runway elevation (3, m). Parameters: the plant's (PLANT_PARAMETER_NAMES) then
     SKYHOOK_PARAMETER_NAMES: c_sky per gear (N·s/m), force limit per gear (N; used only with
     `force_limit`), force lag τ (s; used only with `force_lag`). Outputs: the plant's, then the
     attachment velocities v (m/s) and the commanded forces F_cmd = −c_sky v (N)."""
@@ -56,9 +60,11 @@ def _skyhook_system(coupling: str, force_lag: bool, force_limit: bool) -> System
     plant, plant_out = plant_function(coupling), plant_output_function(coupling)
     x = ca.SX.sym("x", N_STATES + (3 if force_lag else 0))
     w, w_rate = ca.SX.sym("w", 3), ca.SX.sym("w_rate", 3)
-    p = ca.SX.sym("p", len(SYMBOL_NAMES) + len(SKYHOOK_PARAMETER_NAMES))
-    p_plant, c = p[:len(SYMBOL_NAMES)], p[len(SYMBOL_NAMES):]
-    c_sky, limit, tau = c[0:3], c[3:6], c[6]
+    p = ca.SX.sym("p", len(SKYHOOK_SYSTEM_PARAMETER_NAMES))
+    v = named_entries(p, SKYHOOK_SYSTEM_PARAMETER_NAMES)
+    p_plant = gathered(v, PLANT_PARAMETER_NAMES)
+    c_sky, limit = (gathered(v, [f"{k}_{g}" for g in GEARS]) for k in ("c_sky", "force_limit"))
+    tau = v["force_lag"]
 
     x_plant = x[:N_STATES]
     attachment_velocity = kinematic_matrix(p_plant) @ x_plant[N_COORDS:N_COORDS + 3]
@@ -71,7 +77,7 @@ def _skyhook_system(coupling: str, force_lag: bool, force_limit: bool) -> System
     name = f"skyhook_{coupling}_{'lag' if force_lag else 'nolag'}_{'limited' if force_limit else 'linear'}"
     ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [xdot])
     outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(y)])
-    return register_system("skyhook", make_system(name, ode, outputs, x.numel(), 3, SYMBOL_NAMES + SKYHOOK_PARAMETER_NAMES,
+    return register_system("skyhook", make_system(name, ode, outputs, x.numel(), 3, SKYHOOK_SYSTEM_PARAMETER_NAMES,
                                                   ("ug_nose", "ug_left", "ug_right"), SKYHOOK_OUTPUT_NAMES))
 
 

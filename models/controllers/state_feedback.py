@@ -18,36 +18,40 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from ..parameters import SYMBOL_NAMES, AircraftParameters
-from ..plant import COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, numeric_matrices, plant_function, plant_output_function
+from ..parameters import AircraftParameters
+from ..plant import (COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, numeric_matrices,
+                     plant_function, plant_output_function)
 from ..simulation import System
-from .law import GEARS, ClosedLoop, LawParameter, LawSpec, make_system, register_system
+from .law import GEARS, ClosedLoop, LawParameter, LawSpec, gathered, make_system, named_entries, register_system
 from .skyhook import design_damping
 
 STATE_NAMES = COORDINATE_NAMES + tuple(f"{c}_rate" for c in COORDINATE_NAMES)
 GAIN_SHAPE = (3, N_STATES)
 STATE_FEEDBACK_PARAMETER_NAMES = tuple(f"K_{g}_{s}" for g in GEARS for s in STATE_NAMES)  # row by row
+STATE_FEEDBACK_SYSTEM_PARAMETER_NAMES = PLANT_PARAMETER_NAMES + STATE_FEEDBACK_PARAMETER_NAMES
+"""The parameter vector of every `state_feedback_system`, entry by entry (its System's parameter_names)."""
 
 
 @lru_cache(maxsize=None)
 def state_feedback_system(coupling: str = "consistent") -> System:
     """The closed loop. States: the plant's (12). Inputs w: runway elevation (3, m). Parameters:
-    the plant's (SYMBOL_NAMES) then K row by row (STATE_FEEDBACK_PARAMETER_NAMES). Outputs: the
+    the plant's (PLANT_PARAMETER_NAMES) then K row by row (STATE_FEEDBACK_PARAMETER_NAMES). Outputs: the
     plant's (force_* is F = −K x)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
     plant, plant_out = plant_function(coupling), plant_output_function(coupling)
     x = ca.SX.sym("x", N_STATES)
     w, w_rate = ca.SX.sym("w", 3), ca.SX.sym("w_rate", 3)
-    p = ca.SX.sym("p", len(SYMBOL_NAMES) + len(STATE_FEEDBACK_PARAMETER_NAMES))
-    p_plant = p[:len(SYMBOL_NAMES)]
-    gain = ca.reshape(p[len(SYMBOL_NAMES):], N_STATES, 3).T  # CasADi reshapes column-major: rows of K
+    p = ca.SX.sym("p", len(STATE_FEEDBACK_SYSTEM_PARAMETER_NAMES))
+    v = named_entries(p, STATE_FEEDBACK_SYSTEM_PARAMETER_NAMES)
+    p_plant = gathered(v, PLANT_PARAMETER_NAMES)
+    gain = ca.vertcat(*(gathered(v, [f"K_{g}_{s}" for s in STATE_NAMES]).T for g in GEARS))  # K (3 × 12), row i gear i
     force = -gain @ x
     name = f"state_feedback_{coupling}"
     ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [plant(x, w, w_rate, force, p_plant)])
     outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(plant_out(x, w, w_rate, force, p_plant))])
     return register_system("state_feedback", make_system(
-        name, ode, outputs, N_STATES, 3, SYMBOL_NAMES + STATE_FEEDBACK_PARAMETER_NAMES,
+        name, ode, outputs, N_STATES, 3, STATE_FEEDBACK_SYSTEM_PARAMETER_NAMES,
         ("ug_nose", "ug_left", "ug_right"), PLANT_OUTPUT_NAMES))
 
 
