@@ -112,7 +112,7 @@ def test_check_covers():
     with pytest.raises(RunwayError) as error:
         runway.check_covers(last + 0.01)
     assert error.value.field == "duration"
-    assert "from 0 m to 100.555 m" in error.value.problem and "covers 0–100 m" in error.value.message
+    assert "from 0 m to 100.555 m" in error.value.problem and "covers 0–100 m" in error.value.problem
     early = runway_for(x, 0.01 * np.sin(x), start_distance=5.0)  # mains would start at −4.7 m
     with pytest.raises(RunwayError) as error:
         early.check_covers(0.1)
@@ -146,7 +146,7 @@ def test_constructor_rejects_bad_profiles(distance, elevation, words):
 def test_constructor_rejects_unknown_mapping():
     with pytest.raises(RunwayError) as error:
         runway_for(np.arange(3.0), np.zeros(3), mapping="independent")
-    assert error.value.key == "runway.mapping" and "same, delayed" in error.value.problem
+    assert error.value.field == "mapping" and "same, delayed" in error.value.problem
 
 
 def test_profile_arrays_are_copied_and_frozen():

@@ -150,16 +150,16 @@ def test_shaping_check_covers_and_validation():
     runway.check_covers(10.0)
     with pytest.raises(RunwayError) as error:
         runway.check_covers(10.5)
-    assert error.value.key == "simulation.duration"
+    assert error.value.field == "duration"
     with pytest.raises(RunwayError) as error:
         ShapingFilterRunway(sigma=SIGMA_E, track=PAPER_TRACK, seed=4, duration=10.0, mapping="twin")
-    assert error.value.key == "runway.mapping" and "independent" in error.value.message
+    assert error.value.field == "mapping" and "independent" in error.value.problem
     with pytest.raises(RunwayError) as error:
         ShapingFilterRunway(sigma=SIGMA_E, track=PAPER_TRACK, seed=4, duration=10.0, spacing=0.0)
-    assert error.value.key == "runway.spacing"
+    assert error.value.field == "spacing"
     with pytest.raises(RunwayError) as error:
         ShapingFilterRunway(sigma=SIGMA_E, track=PAPER_TRACK, seed=-1, duration=10.0)
-    assert error.value.key == "runway.seed"
+    assert error.value.field == "seed"
 
 
 def test_shaping_describe():
@@ -232,15 +232,15 @@ def test_iso_mappings_and_reproducibility():
 
 
 def test_iso_validation():
-    for kwargs, key in (({"class_name": "Z"}, "runway.class"), ({}, "runway.class"),
-                        ({"class_name": "A", "gd_n0": 1e-6}, "runway.class"),
-                        ({"class_name": "A", "band": (2.0, 1.0)}, "runway.band")):
+    for kwargs, key in (({"class_name": "Z"}, "class"), ({}, "class"),
+                        ({"class_name": "A", "gd_n0": 1e-6}, "class"),
+                        ({"class_name": "A", "band": (2.0, 1.0)}, "band")):
         with pytest.raises(RunwayError) as error:
             Iso8608Runway(track=PAPER_TRACK, seed=1, duration=10.0, **kwargs)
-        assert error.value.key == key
+        assert error.value.field == key
     with pytest.raises(RunwayError) as error:
         iso().check_covers(11.0)
-    assert error.value.key == "simulation.duration"
+    assert error.value.field == "duration"
 
 
 def test_iso8608_uniform_grid_fast_sum_equals_the_direct_sum():
