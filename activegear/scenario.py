@@ -156,7 +156,7 @@ def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: 
     out["runway"] = scenario.runway.describe()
     if gear is not None:
         out["gear"] = gear.description
-        out["stability"] = assess(gear.system, gear.parameters, result, parameters)
+        out["stability"] = assess(gear.system, gear.parameters, result, parameters, gear.sampled)
     out["solver"] = dict(result.solver)
     return out
 
@@ -257,7 +257,7 @@ def seed_spread(scenario: Scenario, gear, progress, parameters=None) -> dict:
             runway = scenario.rebuild_runway(seed=seed, mapping=mapping)
             result = run_case(scenario, gear, runway, var["integrator"])
             rec = M.record_metrics(result)
-            verdict = assess(gear.system, gear.parameters, result, parameters)
+            verdict = assess(gear.system, gear.parameters, result, parameters, gear.sampled)
             rows.append({"seed": seed, **{k: rec["rms"][k] for k in SPREAD_KEYS[:-1]},
                          "strut_mean": float(np.mean(list(rec["rms"]["strut"].values()))),
                          "lift_off": any(rec["lift_off"].values()), "stable": verdict["stable"],

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from .controllers import describing_function_twin, integral_mode_count, valve_stroke_limit
+from .discretise import zero_order_hold
 from .plant import numeric_matrices
 
 GEARS = ("nose", "left", "right")
@@ -56,6 +57,33 @@ def linearised_eigenvalues(system, vector: np.ndarray) -> np.ndarray:
     jac = np.array(_jacobian_function(system)(np.zeros(system.n_states), np.zeros(system.n_inputs),
                                                np.asarray(vector, float)))
     return np.linalg.eigvals(jac)
+
+
+@lru_cache(maxsize=None)
+def _input_jacobian_function(system) -> ca.Function:
+    x = ca.SX.sym("x", system.n_states)
+    w = ca.SX.sym("w", system.n_inputs)
+    p = ca.SX.sym("p", system.n_parameters)
+    xdot = system.ode(x, w, ca.SX.zeros(system.n_inputs), p)
+    return ca.Function(f"{system.name}_input_jacobian", [x, w, p], [ca.jacobian(xdot, w)])
+
+
+def sampled_loop_eigenvalues(system, vector: np.ndarray, law) -> np.ndarray | None:
+    """For a sampled linear law F_k = −K x(t_k) held over Δt_c (a law with `linear_gain()`), the
+    continuous-equivalent eigenvalues ln(μ)/Δt_c (1/s) of its exact discrete loop
+    x_{k+1} = (Φ − Γ K) x_k, Φ, Γ the zero-order hold of the System linearised at equilibrium with
+    the law's outputs as its last inputs. None for a law that is not linear (no exact map)."""
+    if not hasattr(law, "linear_gain"):
+        return None
+    zeros = (np.zeros(system.n_states), np.zeros(system.n_inputs), np.asarray(vector, float))
+    a = np.array(_jacobian_function(system)(*zeros))
+    b = np.array(_input_jacobian_function(system)(*zeros))[:, system.n_inputs - law.n_outputs:]
+    phi, gamma = zero_order_hold(a, b, law.control_dt)
+    gain = np.zeros((law.n_outputs, system.n_states))
+    k = np.asarray(law.linear_gain(), float)
+    gain[:, :k.shape[1]] = k
+    mu = np.linalg.eigvals(phi - gamma @ gain)
+    return np.log(mu.astype(complex)) / law.control_dt
 
 
 def spectral_abscissa(eigenvalues: np.ndarray, neutral: int = 0) -> tuple[float, int]:
@@ -129,18 +157,26 @@ def valve_at_limit_fraction(system, vector, result) -> dict | None:
             for i, g in enumerate(GEARS)}
 
 
-def _eig_summary(system, vector) -> dict:
-    eigenvalues = linearised_eigenvalues(system, vector)
+def _eig_summary(system, vector, sampled=None) -> dict:
+    eigenvalues = sampled_loop_eigenvalues(system, vector, sampled) if sampled is not None else None
+    if eigenvalues is None:
+        eigenvalues = linearised_eigenvalues(system, vector)
     abscissa, neutral = spectral_abscissa(eigenvalues, integral_mode_count(system))
-    return {"spectral_abscissa": abscissa, "neutral_integral_modes": neutral,
-            "eigenvalues": [[float(e.real), float(e.imag)] for e in sorted(eigenvalues, key=lambda e: -e.real)]}
+    out = {"spectral_abscissa": abscissa, "neutral_integral_modes": neutral,
+           "eigenvalues": [[float(e.real), float(e.imag)] for e in sorted(eigenvalues, key=lambda e: -e.real)]}
+    if sampled is not None:
+        out["control_interval"] = float(sampled.control_dt)
+        out["sampled_map"] = hasattr(sampled, "linear_gain")  # False: the open plant's, no exact map of the law
+    return out
 
 
-def assess(system, vector, result, parameters) -> dict:
+def assess(system, vector, result, parameters, sampled=None) -> dict:
     """The verdict of one result (module docstring). `system`, `vector`: the simulated System and its
-    parameter vector; `result`: its SimulationResult; `parameters`: the AircraftParameters."""
+    parameter vector; `result`: its SimulationResult; `parameters`: the AircraftParameters;
+    `sampled`: the sampled law that drove it, if any (a linear one is judged on its exact discrete
+    loop, see sampled_loop_eigenvalues)."""
     reasons, warnings = [], []
-    small = _eig_summary(system, vector)
+    small = _eig_summary(system, vector, sampled)
     if small["spectral_abscissa"] >= 0:
         reasons.append(f"unstable at equilibrium: linearised spectral abscissa {small['spectral_abscissa']:+.3g} 1/s")
     describing = []

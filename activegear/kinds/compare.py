@@ -332,7 +332,7 @@ def sweep_point(scenario: Scenario, model, params, factor: float, integrator: st
     lifted = [g for g, v in rec["lift_off"].items() if v]
     point["lift_off"] = bool(lifted)
     point["force_abs_max"] = rec["peaks"]["force_abs_max"]
-    verdict = assess(model.system, model.parameters, result, params)
+    verdict = assess(model.system, model.parameters, result, params, model.sampled)
     point["stability"] = {k: verdict.get(k) for k in STABILITY_KEYS if k in verdict}
     reasons = list(verdict["reasons"])
     if lifted:

@@ -64,12 +64,16 @@ class LawParameter:
 class ClosedLoop:
     """A built law: the System, the numbers of its parameter vector, a JSON-able description of
     the settings (its `type` is the law's name) and whether this loop is linear in its state and
-    inputs (a law that is linear becomes nonlinear with a saturation)."""
+    inputs (a law that is linear becomes nonlinear with a saturation). `sampled`: for a law that
+    acts at a control interval, the law object the sampled simulator calls
+    (models.controllers.sampled.SampledLaw) — `system` is then the plant with the law's held
+    outputs as its last inputs; None for a continuous law."""
 
     system: System
     parameters: np.ndarray
     description: dict
     linear: bool
+    sampled: Any = None
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,8 @@ from ..parameters import SYMBOL_NAMES
 from ..plant import COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, plant_function, plant_output_function
 from ..simulation import System
 from .law import GEARS, make_system
-from .state_feedback import GAIN_SHAPE
+
+GAIN_SHAPE = (3, N_STATES)  # K of a state-feedback law: a force per gear from the 12 plant states
 
 PREVIEWS = ("none", "wheelbase", "full")
 """What a sampled law may know of the runway ahead (RunwayPreview)."""
@@ -152,6 +153,10 @@ class SampledStateFeedback:
 
     def describe(self) -> dict:
         return {"type": "sampled_state_feedback", "K": self.gain.tolist(), "control_dt_s": self.control_dt}
+
+    def linear_gain(self) -> np.ndarray:
+        """K of F = −K x: the law is linear, so its loop has an exact discrete map (models.stability)."""
+        return self.gain
 
 
 def forced_plant_system(coupling: str = "consistent") -> System:

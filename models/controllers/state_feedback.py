@@ -22,11 +22,11 @@ from ..parameters import AircraftParameters
 from ..plant import (COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, numeric_matrices,
                      plant_function, plant_output_function)
 from ..simulation import System
+from .sampled import GAIN_SHAPE, SampledStateFeedback, forced_plant_system
 from .law import GEARS, ClosedLoop, LawParameter, LawSpec, gathered, make_system, named_entries, register_system
 from .skyhook import design_damping
 
 STATE_NAMES = COORDINATE_NAMES + tuple(f"{c}_rate" for c in COORDINATE_NAMES)
-GAIN_SHAPE = (3, N_STATES)
 STATE_FEEDBACK_PARAMETER_NAMES = tuple(f"K_{g}_{s}" for g in GEARS for s in STATE_NAMES)  # row by row
 STATE_FEEDBACK_SYSTEM_PARAMETER_NAMES = PLANT_PARAMETER_NAMES + STATE_FEEDBACK_PARAMETER_NAMES
 """The parameter vector of every `state_feedback_system`, entry by entry (its System's parameter_names)."""
@@ -90,6 +90,11 @@ def build(aircraft: AircraftParameters, options: dict) -> ClosedLoop:
                    "coupling": coupling, "linear": True}
     if preset:
         description["K_preset"] = preset
+    interval = options.get("control_interval")
+    if interval is not None:  # sampled: F = −K x(t_k) held over each interval (zero-order hold)
+        description["control_interval"] = float(interval)
+        return ClosedLoop(forced_plant_system(coupling), aircraft.vector(), description, linear=True,
+                          sampled=SampledStateFeedback(gain, float(interval)))
     return ClosedLoop(state_feedback_system(coupling), state_feedback_parameter_vector(aircraft, gain), description,
                       linear=True)
 
@@ -98,7 +103,8 @@ def summary(d: dict) -> dict:
     gain = np.asarray(d["K"], dtype=float)
     return {"K": (f"preset `{d['K_preset']}`, " if d.get("K_preset") else "")
             + f"{np.count_nonzero(gain)} nonzero of {gain.size}, largest entry {np.max(np.abs(gain)):.3g}",
-            "coupling": d["coupling"]}
+            "coupling": d["coupling"],
+            **({"control": f"sampled every {1e3 * d['control_interval']:g} ms"} if d.get("control_interval") else {})}
 
 
 LAW = LawSpec(
@@ -108,6 +114,8 @@ LAW = LawSpec(
         LawParameter("K", "matrix", "N per state unit", "3 × 12 gain, rows nose, left, right; columns STATE_NAMES",
                      shape=GAIN_SHAPE, presets=GAIN_PRESETS),
         LawParameter("coupling", "choice", doc="B_a of docs/model.md §2", default="consistent", options=COUPLINGS),
+        LawParameter("control_interval", "number", "s", "sample-and-hold interval of the law (a whole number of "
+                     "output steps); none: continuous", default=None, gt=0),
     ),
     build=build,
     linear=True,

@@ -81,6 +81,16 @@ BAD = {  # study gear section -> (key, words of the message)
     "negative_lag": ("{type: skyhook, c_sky: 1e4, tau_v: -0.001}", "gear.tau_v: ", "must be >= 0"),
     "skyhook_with_pid_keys": ("{type: skyhook, c_sky: 1e4, gains: zn_paper}", "gear.gains: ",
                               "unknown key (allowed: type, c_sky, F_max, tau_v, coupling)"),
+    # a sampled law's control interval (the study's output_dt is 1 ms, its duration 10 s)
+    "control_interval_not_a_multiple": ("{type: state_feedback, K: skyhook, control_interval: 0.0015}",
+                                        "gear.control_interval: ",
+                                        "the control interval 0.0015 s is not a multiple of the output step 0.001 s"),
+    "control_interval_zero": ("{type: state_feedback, K: skyhook, control_interval: 0}", "gear.control_interval: ",
+                              "must be > 0"),
+    "control_interval_negative": ("{type: state_feedback, K: skyhook, control_interval: -0.004}",
+                                  "gear.control_interval: ", "must be > 0"),
+    "control_interval_beyond_the_run": ("{type: state_feedback, K: skyhook, control_interval: 12}",
+                                        "gear.control_interval: ", "is longer than the run (10 s)"),
 }
 
 
@@ -92,6 +102,31 @@ def test_bad_law_parameters_exit_2_naming_the_key(tmp_path, cli, case):
     assert code == 2, err
     assert f"{path}: {key}" in err and words in err, err
     assert not (tmp_path / "out").exists()  # nothing written
+
+
+def test_control_interval_is_checked_against_each_compare_scenario(tmp_path, cli):
+    path = _write(tmp_path, "kind: compare\ncases: [{name: k, gear: {type: state_feedback, K: skyhook, "
+                            "control_interval: 0.004}}]\nscenarios: [{name: fine, runway: {type: paper_bumps}}, "
+                            "{name: coarse, runway: {type: paper_bumps}, simulation: {output_dt: 0.0025}}]\n")
+    code, _, err = cli("validate", path)
+    assert code == 2 and "cases[0].gear.control_interval: the control interval 0.004 s is not a multiple of the " \
+                         "output step 0.0025 s" in err, err
+
+
+def test_a_sampled_case_runs_and_carries_its_discrete_verdict(tmp_path, cli):
+    path = _write(tmp_path, "kind: simulate\nsimulation: {duration: 1.0}\ngear: {type: state_feedback, K: skyhook, "
+                            "control_interval: 0.004}\nrunway: {type: bumps, bumps: [{position: 5, length: 2, "
+                            "height: 0.01}]}\n")
+    code, _, err = cli("run", path, "--out", tmp_path / "out")
+    assert code == 0, err
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["solver"]["control_dt"] == 0.004 and metrics["solver"]["law_calls"] == 250
+    linearised = metrics["stability"]["linearised"]
+    assert linearised["control_interval"] == 0.004 and linearised["sampled_map"] is True
+    assert metrics["stability"]["stable"] and metrics["gear"]["control_interval"] == 0.004
+    forces = np.loadtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", skiprows=1,
+                        usecols=[16])  # force_nose: held, so constant over each 4-sample interval
+    assert np.all(forces[:-1].reshape(-1, 4) == forces[:-1].reshape(-1, 4)[:, :1])
 
 
 def test_a_sweep_needs_a_law_that_has_one(tmp_path, cli):
