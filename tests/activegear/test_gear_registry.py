@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from activegear.cli import main
-from activegear.gear import GEAR, GEAR_TYPES, build_gear, is_active, time_constants
+from activegear.gear import GEAR, GEAR_TYPES, GEARS, build_gear, is_active, time_constants
 from activegear.kinds.compare import reproduction_side_by_side
 from activegear.report_compare import cases_table, reproduction_tables
 from activegear.schema import Checker, load_yaml
@@ -141,7 +141,7 @@ def test_build_gear_dispatches_through_the_registry(fokker):
     section = GEAR.check(checker, "gear", load_yaml(BODY_RATE_FEEDBACK))
     model = build_gear(section, fokker, checker)
     assert model.system.name == "state_feedback_consistent" and model.linear and is_active(model.description)
-    assert model.law is LAWS["state_feedback"] and model.parameters[22 + 6] == 5e4
+    assert model.law is LAWS["state_feedback"] and model.system.parameter_value(model.parameters, "K_nose_bounce_rate") == 5e4
     passive = build_gear(GEAR.check(checker, "gear", {"type": "passive"}), fokker, checker)
     assert not is_active(passive.description) and passive.linear and passive.law is LAWS["passive"]
     pid = build_gear(GEAR.check(checker, "gear", {"type": "pid"}), fokker, checker)
@@ -157,12 +157,14 @@ def test_build_gear_builds_the_skyhook_structures(fokker):
     section = GEAR.check(checker, "gear", load_yaml(SKYHOOK))
     model = build_gear(section, fokker, checker)
     assert model.system.name == "skyhook_consistent_lag_linear" and model.linear and is_active(model.description)
-    np.testing.assert_array_equal(model.parameters[22:25], [7.6e4, 8.4e4, 8.4e4])
+    np.testing.assert_array_equal([model.system.parameter_value(model.parameters, f"c_sky_{g}") for g in GEARS],
+                                  [7.6e4, 8.4e4, 8.4e4])
     assert model.description["force_lag_s"] == 0.004 and model.law is LAWS["skyhook"]
     limited = build_gear(GEAR.check(checker, "gear", {"type": "skyhook", "c_sky": 1e4, "F_max": {"nose": 5e3, "main": 9e3},
                                                       "tau_v": 0}), fokker, checker)
     assert limited.system.name == "skyhook_consistent_nolag_limited" and not limited.linear
-    np.testing.assert_array_equal(limited.parameters[25:28], [5e3, 9e3, 9e3])
+    np.testing.assert_array_equal([limited.system.parameter_value(limited.parameters, f"force_limit_{g}") for g in GEARS],
+                                  [5e3, 9e3, 9e3])
     assert time_constants(section) == [("gear.tau_v", 0.004)]
     assert not checker.errors
 

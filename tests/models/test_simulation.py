@@ -254,8 +254,7 @@ def test_the_same_loop_at_a_physical_gain_is_not_a_divergence(fokker):
 def test_an_unstable_rk4_step_gives_a_divergence_not_a_finished_record(fokker):
     """A 1-g nose wheel on its tyre is a 4e4 1/s pole: RK4 at 0.125 ms (|hλ| = 5) blows up to
     overflow; the record is refused, never returned with inf/nan in it."""
-    p = fokker.vector()
-    p[SYMBOL_NAMES.index("m1")] = 1e-3
+    p = passive_system().parameter_vector(fokker.vector(), m1=1e-3)
     with pytest.raises(DivergenceError) as info:
         simulate(passive_system(), PaperBumps().elevation, p, TimeGrid(0.5, 0.001), "fixed", jit=False)
     assert 0.2 <= info.value.time_s < 0.25  # within a few RK4 steps of the nose bump's start (0.2 s)

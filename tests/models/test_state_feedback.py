@@ -126,7 +126,8 @@ def test_the_verdict_sees_a_linear_loop_and_the_builder_resolves_presets(fokker)
     assert describing_function_twin(system, vector, np.ones(3)) is None
     assert valve_stroke_limit(system, vector) is None
     by_name = build(fokker, {"K": "zero", "coupling": "consistent"})
-    np.testing.assert_array_equal(by_name.parameters[22:], np.zeros(36))
+    np.testing.assert_array_equal([by_name.system.parameter_value(by_name.parameters, n)
+                                   for n in STATE_FEEDBACK_PARAMETER_NAMES], np.zeros(36))
     assert by_name.description["K_preset"] == "zero" and by_name.linear
     given = build(fokker, {"K": np.ones((3, 12)), "coupling": "paper"})
     assert given.system is state_feedback_system("paper") and "K_preset" not in given.description
