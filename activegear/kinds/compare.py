@@ -20,7 +20,11 @@ from activegear.models import metrics as M
 from activegear.models.controllers import LAWS
 from activegear.models.errors import RunFailure
 from activegear.models.plant import COUPLINGS
-from activegear.models.reference import TABLE4, TABLE6
+from activegear.models.analysis import (best_point, bump_claims, curve_end, displacement_score,  # noqa: F401
+                                        mean_window_change, point_score, random_claims, strut_mean,
+                                        table4_side_by_side, table6_side_by_side)
+from activegear.models.reference import PAPER_CLAIMS
+from activegear.models.simulation import INTEGRATORS
 from activegear.models.stability import assess
 
 from .. import report_compare, roundoff
@@ -58,7 +62,7 @@ SWEEP = Section(fields={
     "max_factor": Number(1024.0, gt=0, doc="the largest G factor `extend` goes to"),
     "valve_signs": ListOf([1, -1], item=Choice(options=(1, -1)), min_length=1),
     "couplings": ListOf(list(COUPLINGS), item=Choice(options=COUPLINGS), min_length=1),
-    "integrator": Choice("fixed", options=("cvodes", "fixed")),
+    "integrator": Choice("fixed", options=INTEGRATORS),
 })
 FIELDS = {
     "cases": ListOf(item=CASE, min_length=1),
@@ -160,7 +164,7 @@ def comparison(per_case: dict, reference: str) -> dict:
                 name: {"value": roundoff.clean(m["windows"][window][quantity], scale) if scale else m["windows"][window][quantity],
                        "change_pct": _change_pct(m["windows"][window][quantity], r, scale)}
                 for name, m in per_case.items()}
-    strut = {name: float(np.mean(list(m["rms"]["strut"].values()))) for name, m in per_case.items()}
+    strut = {name: strut_mean(m["rms"]["strut"]) for name, m in per_case.items()}
     rms_values = {q: {name: m["rms"][q] for name, m in per_case.items()} for q in RMS_QUANTITIES}
     rms_values["strut_mean"] = strut
     for quantity, values in rms_values.items():
@@ -172,26 +176,14 @@ def comparison(per_case: dict, reference: str) -> dict:
     return out
 
 
-PAPER_CLAIMS = {"bump_displacement_p2p_change_pct": -21.0, "bump_acceleration_p2p_change_pct": -49.7,
-                "settling_time_change_pct": -33.0, "random_acceleration_rms_change_pct": -47.6}
-# The paper's own definition of its bump-case claims: the mean over the three windows of each
-# window's % change (its Table 4 gives −42.2, −55.1, −52.1 % → −49.8 %). Every number set against the
-# paper's uses it; the change of the mean peak-to-peak is a different average and is not used.
+# The paper's claims (models.reference.PAPER_CLAIMS) are set against the model's on the paper's own
+# definition of its bump-case claims: the mean over the three windows of each window's % change
+# (models.analysis.mean_window_change); the change of the mean peak-to-peak is a different average
+# and is not used.
 BUMP_METRIC = "mean over the windows of the per-window % change of peak-to-peak {quantity} (the paper's definition)"
 RANDOM_METRIC = "% change of the RMS {quantity} over the record"
-PAPER_WINDOWS = ("nose", "right", "left")
 BUMP_SHORT = "mean of the per-window % changes, the paper's definition"
 RANDOM_SHORT = "% change of the record's RMS"
-
-
-def mean_window_change(values: dict, reference: dict, windows=None) -> float | None:
-    """The paper's metric: mean over windows of 100 (value_w − reference_w)/reference_w. None if any
-    window's change is undefined."""
-    windows = list(windows or reference)
-    changes = [_change_pct(values[w], reference[w]) for w in windows]
-    if not changes or any(c is None for c in changes):
-        return None
-    return float(np.mean(changes))
 
 
 def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, reference: str) -> dict | None:
@@ -202,40 +194,17 @@ def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, r
     if not passive or not (scenario.is_paper_bumps() or scenario.is_paper_random()):
         return None
     base = passive[0] if reference not in passive else reference
-    rows = []
     if scenario.is_paper_bumps():
-        for quantity in ("bounce_acc_p2p", "bounce_p2p"):
-            for window in PAPER_WINDOWS:
-                rows.append({"quantity": quantity, "window": window,
-                             "paper_passive": TABLE4["passive"][quantity][window],
-                             "paper_active": TABLE4["active"][quantity][window],
-                             "model": {n: per_case[n]["windows"][window][quantity] for n in [base] + active}})
-        claims = {}
-
-        def per_window(name, quantity):
-            return {w: per_case[name]["windows"][w][quantity] for w in PAPER_WINDOWS}
-
-        for name in active:
-            acc = mean_window_change(per_window(name, "bounce_acc_p2p"), per_window(base, "bounce_acc_p2p"))
-            disp = mean_window_change(per_window(name, "bounce_p2p"), per_window(base, "bounce_p2p"))
-            settle = [_change_pct(per_case[name]["windows"][w]["settling_time"], per_case[base]["windows"][w]["settling_time"])
-                      for w in PAPER_WINDOWS]
-            settle = [s for s in settle if s is not None]
-            claims[name] = {"acceleration_p2p_change_pct": acc, "displacement_p2p_change_pct": disp,
-                            "settling_time_change_pct": float(np.mean(settle)) if settle else None}
+        rows = table4_side_by_side({n: per_case[n]["windows"] for n in [base] + active})
+        claims = {name: bump_claims(per_case[name]["windows"], per_case[base]["windows"]) for name in active}
         metrics = {"acceleration_p2p_change_pct": BUMP_METRIC.format(quantity="bounce acceleration"),
                    "displacement_p2p_change_pct": BUMP_METRIC.format(quantity="bounce"),
                    "settling_time_change_pct": "mean over the windows of the per-window % change of the settling time"}
         return {"kind": "table4", "table": "Table 4", "passive_case": base, "active_cases": active, "rows": rows,
                 "claims": claims, "metrics": metrics, "metric_short": BUMP_SHORT,
                 "paper_claims": {k: v for k, v in PAPER_CLAIMS.items() if k.startswith(("bump", "settling"))}}
-    for quantity, key in (("bounce_acc", "bounce_acc"), ("bounce", "bounce"), ("suspension_travel", None)):
-        model = {n: (per_case[n]["rms"][key] if key else float(np.mean(list(per_case[n]["rms"]["strut"].values()))))
-                 for n in [base] + active}
-        rows.append({"quantity": quantity, "paper_passive": TABLE6["passive"][quantity],
-                     "paper_active": TABLE6["active"][quantity], "model": model})
-    claims = {n: {"acceleration_rms_change_pct": _change_pct(per_case[n]["rms"]["bounce_acc"], per_case[base]["rms"]["bounce_acc"])}
-              for n in active}
+    rows = table6_side_by_side({n: per_case[n]["rms"] for n in [base] + active})
+    claims = {n: random_claims(per_case[n]["rms"], per_case[base]["rms"]) for n in active}
     return {"kind": "table6", "table": "Table 6", "passive_case": base, "active_cases": active, "rows": rows,
             "claims": claims, "metrics": {"acceleration_rms_change_pct": RANDOM_METRIC.format(quantity="bounce acceleration")},
             "metric_short": RANDOM_SHORT,
@@ -245,41 +214,6 @@ def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, r
 def sweep_metric(windowed: bool) -> str:
     return ((BUMP_METRIC if windowed else RANDOM_METRIC).format(quantity="bounce acceleration")
             + ", against G = 0 (the passive gear)")
-
-
-def _score(point: dict, base: dict, quantity: str) -> float | None:
-    """% change of `quantity` (bounce_acc or bounce) against the G = 0 point `base`: with windows the
-    paper's metric (mean of the per-window % changes of its peak-to-peak), else the % change of its
-    RMS. None for a point without metrics (it diverged)."""
-    if point.get("diverged") or base.get("diverged"):
-        return None
-    if "windows" in point:
-        key = f"{quantity}_p2p"
-        return mean_window_change({w: v[key] for w, v in point["windows"].items()},
-                                  {w: v[key] for w, v in base["windows"].items()})
-    return _change_pct(point["rms"][quantity], base["rms"][quantity])
-
-
-def point_score(point: dict, base: dict) -> float | None:
-    """The sweep's score of a point: _score of the bounce acceleration (the paper's −49.7 %)."""
-    return _score(point, base, "bounce_acc")
-
-
-def displacement_score(point: dict, base: dict) -> float | None:
-    """As point_score, for the bounce (the paper's −21 %)."""
-    return _score(point, base, "bounce")
-
-
-def best_point(points: list[dict]) -> dict | None:
-    """The accepted point (G > 0) with the lowest score, or None if no such point is accepted.
-    Rejected points — unstable, drifting, over-stroke, tyre lift-off, diverged — are never a best."""
-    candidates = [p for p in points if p["factor"] > 0 and p["accepted"] and p.get("score") is not None]
-    if not candidates:
-        return None
-    best = min(candidates, key=lambda p: p["score"])
-    return {"factor": best["factor"], "score": best["score"], "change_pct": best["score"],
-            "displacement_change_pct": best.get("displacement_score"),
-            "force_abs_max": best["force_abs_max"], "lift_off": best["lift_off"], "accepted": True}
 
 
 def passive_reproduction(scenario: Scenario, metrics: dict, result) -> None:
@@ -391,20 +325,6 @@ def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
             "wall_s": time.perf_counter() - start}
 
 
-def curve_end(points: list[dict]) -> dict | None:
-    """Where a curve's run of improvement ends, walking up in G from G = 0: at the first point that
-    is rejected ('rejected') or whose score is no better than the previous point's ('turned').
-    None if neither happens within the points (the curve was still improving at its last point)."""
-    previous = points[0]
-    for p in points[1:]:
-        if not p["accepted"]:
-            return {"reason": "rejected", "factor": p["factor"], "detail": "; ".join(p["reasons"])}
-        if p["score"] is None or previous["score"] is None or p["score"] >= previous["score"]:
-            return {"reason": "turned", "factor": p["factor"]}
-        previous = p
-    return None
-
-
 def _extend(points, base, scenario, gear, system, params, sign, sweep) -> dict:
     """Double G past the last point until the run of improvement ends (curve_end) or max_factor."""
     while (stop := curve_end(points)) is None:
@@ -452,7 +372,7 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
                "net_force_if_consistent": CA.net_force_summary(forces, params, "consistent")}
     x0 = _initial_plant_state(gear, scenario)
     sim = scenario.simulation
-    for coupling in ("consistent", "paper"):
+    for coupling in COUPLINGS:
         replayed = CA.replay(scenario.runway, forces, result.t, params, scenario.grid, coupling,
                              integrator="fixed", max_step=sim["max_step"], jit=sim["jit"], x0=x0)
         point = {"factor": factor}
@@ -524,5 +444,10 @@ def write(out: Path, result: StudyResult) -> None:
                                         result.context["gears"], result.context["parameters"])
 
 
+def has_scenarios(data: dict) -> bool:
+    """A compare study with `scenarios` runs on them, not on the top-level runway."""
+    return bool(data["scenarios"])
+
+
 KIND = Kind("compare", FIELDS, prepare, run, "several gear configurations side by side on one or more runways",
-            own_runways=lambda data: bool(data["scenarios"]))
+            own_runways=has_scenarios)

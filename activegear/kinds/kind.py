@@ -5,6 +5,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 
+def no_own_runways(data: dict) -> bool:
+    """The default of Kind.own_runways: the study runs on its top-level runway."""
+    return False
+
+
 @dataclass(frozen=True)
 class Kind:
     """name: the `kind:` value; fields: its extra top-level schema; prepare(data, parameters, checker)
@@ -20,4 +25,4 @@ class Kind:
     description: str = ""
     # True when the study brings its own runways (compare's scenarios): the loader then does not
     # build or check the top-level runway, which no case runs on.
-    own_runways: Callable = lambda data: False
+    own_runways: Callable = no_own_runways  # module-level functions only: a Study pickles

@@ -73,8 +73,13 @@ def skyhook_gain(aircraft: AircraftParameters, c_sky=None) -> np.ndarray:
     return gain
 
 
+def zero_gain(aircraft: AircraftParameters) -> np.ndarray:
+    """K = 0: the passive gear written as state feedback (a check)."""
+    return np.zeros(GAIN_SHAPE)
+
+
 GAIN_PRESETS = {
-    "zero": lambda aircraft: np.zeros(GAIN_SHAPE),
+    "zero": zero_gain,
     "skyhook": skyhook_gain,
 }
 """Named K, each a function of the AircraftParameters: `zero` (the passive gear, a check) and

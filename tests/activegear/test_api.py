@@ -177,3 +177,19 @@ def test_to_dataframe_needs_pandas_or_says_so(tiny):
     else:
         frame = tiny.case.to_dataframe()
         assert list(frame.columns) == list(tiny.case.columns) and frame.index.name == "t"
+
+
+def _run_study(study):
+    return activegear.run(study)
+
+
+@pytest.mark.slow
+def test_a_loaded_study_travels_to_a_worker_too():
+    """A Study (resolved data, built gear models with their CasADi Functions) pickles, so a worker
+    can be sent the study itself rather than its source."""
+    study = activegear.load({**TINY, "gear": {"type": "skyhook", "c_sky": 2.0e4}})
+    here = activegear.run(study)
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        there = pool.submit(_run_study, study).result()
+    assert all(np.array_equal(there[c], here[c]) for c in here.case.columns)
+    assert same_numbers(there.metrics, here.metrics, rtol=0) == []
