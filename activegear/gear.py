@@ -17,13 +17,13 @@ from activegear.models.actuator import (DEFAULT_FORCE_FRACTION, DEFAULT_VALVE_LA
 from activegear.models.controllers import GAIN_PRESETS, LAW_NAMES, LAWS
 from activegear.models.controllers import REQUIRED as LAW_REQUIRED
 from activegear.models.controllers import LawParameter, LawSpec, PidGains
+from activegear.models.parameters import GEARS
 from activegear.models.plant import COUPLINGS
 from activegear.models.sampled_simulation import control_steps
 
 from .schema import REQUIRED, Choice, Number, Section, Spec, _describe_type, short_repr
 
 GEAR_TYPES = LAW_NAMES  # the registry's gear types (models.controllers.LAWS)
-GEARS = ("nose", "left", "right")
 GAIN_NAMES = ("kp", "ki", "kd")
 
 

@@ -13,12 +13,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from activegear.models import analysis as A  # noqa: E402
+from activegear.models.comfort import EXPOSURE_HOURS, exposure_limit  # noqa: E402
 from activegear.models.controllers import GAIN_PRESETS  # noqa: E402
-from activegear.models.metrics import GEARS  # noqa: E402
+from activegear.models.parameters import GEARS  # noqa: E402
 from activegear.models.reference import SOURCE  # noqa: E402
+from activegear.models.tuning import ZN_RULES  # noqa: E402
 
 from . import roundoff  # noqa: E402
-from .gear import is_active  # noqa: E402
+from .gear import GAIN_NAMES, is_active  # noqa: E402
 
 GEAR_COLOURS = {"nose": "tab:blue", "left": "tab:orange", "right": "tab:green"}
 
@@ -134,11 +137,9 @@ def runway_input_plot(ax, t, result) -> str:
 def third_octave_figure(path: Path, comforts: dict, title: str) -> str:
     """1/3-octave RMS of the bounce acceleration per case against the older ISO 2631 fatigue-decreased
     proficiency lines (1, 4, 8, 24 h), as the paper's Figs 18 and 24."""
-    from activegear.models.comfort import exposure_limit
-
     fig, ax = plt.subplots(figsize=(7, 4.2))
     f = np.logspace(0, np.log10(80), 200)
-    for hours, style in ((1, "-"), (4, "--"), (8, "-."), (24, ":")):
+    for hours, style in zip(EXPOSURE_HOURS, ("-", "--", "-.", ":")):
         ax.plot(f, exposure_limit(f, hours), color="0.45", ls=style, lw=1)
         ax.text(80, exposure_limit(80.0, hours), f" {hours} h", va="center", fontsize=7, color="0.35")
     for label, comfort in comforts.items():
@@ -272,10 +273,11 @@ def reproduction_section(metrics: dict) -> list[str]:
                       f"passive model is linear; {why}.", ""]
         elif rep.get("sigma_equivalent_m"):
             rows = [[m, v["bounce_acc"], v["bounce"]] for m, v in rep["sigma_equivalent_m"].items()]
-            ratios = [rep["rows"][q]["model"] / rep["rows"][q]["paper"] for q in ("bounce_acc", "bounce")]
+            ratios = A.model_over_paper(rep["rows"], ("bounce_acc", "bounce"))
             own = rep["sigma_equivalent_m"][rep["mapping"]]
             lifted = [g for g, v in metrics["lift_off"].items() if v]
-            verdict = "not reproduced" if max(abs(r - 1) for r in ratios) > 0.1 else "reproduced within 10 %"
+            verdict = (f"reproduced within {100 * A.REPRODUCED_WITHIN:g} %" if A.reproduced(ratios)
+                       else "not reproduced")
             parts += [f"**The paper's random case is {verdict} at σ = {1e3 * rep['sigma_m']:g} mm.** The model's "
                       f"bounce-acceleration and bounce RMS are {ratios[0]:.2f} × and {ratios[1]:.2f} × the paper's"
                       + (f", and the {' and '.join(lifted)} tyre lifts off (total tyre force < 0), which the linear "
@@ -491,7 +493,7 @@ def write_zn_report(out: Path, study: dict, result, metrics: dict) -> None:
         parts += [NO_KU_EXPLANATION, ""]
     rows = []
     for name, e in zn["gears"].items():
-        for rule in ("P", "PI", "PID"):
+        for rule in ZN_RULES:
             g = e["rules"].get(rule)
             p = e["paper_pid"] if rule == "PID" else None
             rows.append([name, rule, *(("–",) * 3 if g is None else (g["kp"], g["ki"], g["kd"])),
@@ -555,7 +557,7 @@ def write_optimize_report(out: Path, study: dict, results: dict, metrics: dict, 
     gains = optimization["gains"]
     if gains:
         rows = [[gear, k, gains[gear][k], GAIN_PRESETS["zn_paper"][gear][i]]
-                for gear in ("nose", "main") for i, k in enumerate(("kp", "ki", "kd"))]
+                for gear in ("nose", "main") for i, k in enumerate(GAIN_NAMES)]
         parts += ["## Gains", "", table(["gear", "gain", "optimised", "paper (ZN)"], rows), ""]
     rows = [[s["start"], s["status"], s["iterations"], s["objective_rms"], s["wall_s"]]
             for s in optimization["solver"]["starts"]]

@@ -13,8 +13,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from activegear.models.metrics import GEARS  # noqa: E402
-from activegear.models.reference import SOURCE, TABLE4, TABLE6  # noqa: E402
+from activegear.models import analysis as A  # noqa: E402
+from activegear.models.parameters import GEARS  # noqa: E402
+from activegear.models.plant import COUPLINGS  # noqa: E402
+from activegear.models.reference import PAPER_CLAIMS, SOURCE, TABLE4, TABLE6  # noqa: E402
 
 from .gear import is_active, law_spec  # noqa: E402
 from .report import (_fmt, _save, _shade_windows, comfort_section, plot_or_roundoff, reproduction_section,  # noqa: E402
@@ -124,7 +126,7 @@ def sweep_figure(out: Path, sweep: dict, scenario) -> str:
         colours[label] = line.get_color()
         _markers(score_ax, factors, clipped, ok, line.get_color(), off=[v != c for v, c in zip(values, clipped)])
     score_ax.axhline(0.0, color="0.3", lw=1, label="G = 0 (passive gear)")
-    claim = -49.7 if windowed else -47.6
+    claim = PAPER_CLAIMS["bump_acceleration_p2p_change_pct" if windowed else "random_acceleration_rms_change_pct"]
     score_ax.axhline(claim, color="k", ls="--", lw=1, label=f"paper's claim {claim:+.1f} %")
     score_ax.set_ylim(low - 2, high + 2)
     score_ax.set_xscale("log")
@@ -213,11 +215,11 @@ def reproduction_tables(rep: dict, stabilities: dict | None = None) -> list[str]
         [f"diff {n}" for n in active]
     rows = []
     for r in rep["rows"]:
-        diff = 100 * (r["model"][base] - r["paper_passive"]) / r["paper_passive"]
+        diff = A.percent_change(r["model"][base], r["paper_passive"])
         row = [QUANTITY_LABELS.get(r["quantity"], r["quantity"])] + ([r["window"]] if "window" in r else [])
         row += [_fmt(r["paper_passive"]), _fmt(r["model"][base]), _pct(diff), _fmt(r["paper_active"])]
         row += [_fmt(r["model"][n]) for n in active]
-        row += [_pct(100 * (r["model"][n] - r["paper_active"]) / r["paper_active"]) for n in active]
+        row += [_pct(A.percent_change(r["model"][n], r["paper_active"])) for n in active]
         rows.append(row)
     parts = [table(header, rows), ""]
     claim_rows = []
@@ -312,12 +314,6 @@ def demote(lines: list[str]) -> list[str]:
     return ["#" + line if line.startswith("#") else line for line in lines]
 
 
-def _best_curve(sweep: dict, coupling: str):
-    curves = [c for c in sweep["curves"] if c["coupling"] == coupling]
-    accepted = [c for c in curves if c["best"] is not None]
-    return curves, (min(accepted, key=lambda c: c["best"]["score"]) if accepted else None)
-
-
 def summary(study, scenarios, top: dict) -> list[str]:
     """The findings first: passive agreement, active claims against the model, the sweep's best
     accepted point (or that none is accepted)."""
@@ -328,7 +324,7 @@ def summary(study, scenarios, top: dict) -> list[str]:
         if not rep:
             continue
         base = rep["passive_case"]
-        worst = max(abs(100 * (r["model"][base] - r["paper_passive"]) / r["paper_passive"]) for r in rep["rows"])
+        worst = A.largest_passive_difference(rep["rows"], base)
         lines.append(f"- `{scenario.name}` ({rep['table']}): passive gear within {worst:.1f} % of the paper's passive "
                      "column (largest difference)." if worst < 10 else
                      f"- `{scenario.name}` ({rep['table']}): passive gear differs from the paper's passive column by up "
@@ -341,8 +337,8 @@ def summary(study, scenarios, top: dict) -> list[str]:
                              f"({short})")
         sweep = entry.get("servo_gain_sweep")
         if sweep:
-            for coupling in ("consistent", "paper"):
-                curves, best = _best_curve(sweep, coupling)
+            for coupling in COUPLINGS:
+                curves, best = A.best_curve(sweep["curves"], coupling)
                 if not curves:
                     continue
                 if best is None:
@@ -449,8 +445,8 @@ def sweep_verdict(sweep: dict, rep: dict | None, default_change: float | None, s
     claim = rep["paper_claims"][claim_key]
     lines = [f"**Verdict ({rep['table']}; {sweep['metric']}).** With the paper's gains and the default actuator "
              f"the active gear changes the bounce acceleration by {_pct(default_change)} (paper: {_pct(claim)})."]
-    for coupling in ("consistent", "paper"):
-        curves, best = _best_curve(sweep, coupling)
+    for coupling in COUPLINGS:
+        curves, best = A.best_curve(sweep["curves"], coupling)
         if not curves:
             continue
         if best is None:
@@ -459,7 +455,7 @@ def sweep_verdict(sweep: dict, rep: dict | None, default_change: float | None, s
             continue
         b = best["best"]
         force = max(b["force_abs_max"].values())
-        reached = b["change_pct"] is not None and b["change_pct"] <= claim
+        reached = A.claim_reached(b["change_pct"], claim)
         lines.append(f"Under `{coupling}` coupling the best accepted point is {_pct(b['change_pct'])}"
                      + (" — no improvement on the passive gear" if b["change_pct"] >= 0 else "") + " (valve sign "
                      f"{best['valve_sign']:+d}, G × {b['factor']:g}, peak force {force / 1e3:.1f} kN = "

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from activegear.models.runway import (GEARS, GearTrack, PaperBumps, PhysicalBumps, PlacedBump, RunwayError,
+from activegear.models.parameters import GEARS
+from activegear.models.runway import (PAPER_BUMP_SPEED, GearTrack, PaperBumps, PhysicalBumps, PlacedBump, RunwayError,
                                       TimedBump, TRACK_GEARS)
-from activegear.models.runway_profile import MeasuredProfileRunway
-from activegear.models.runway_random import (_TIME_MARGIN, SHAPING_CLASSES as SHAPING_SIGMAS, Iso8608Runway,
-                                             ShapingFilterRunway)
+from activegear.models.runway_profile import PROFILE_MAPPINGS, MeasuredProfileRunway
+from activegear.models.runway_random import (_TIME_MARGIN, GEAR_MAPPINGS, ISO8608_BAND, ISO8608_CLASSES, SHAPING_ALPHA,
+                                             SHAPING_CLASSES as SHAPING_SIGMAS, Iso8608Runway, ShapingFilterRunway)
 
 from .formats import ProfileFileError, read_profile_csv
 from .schema import Checker, Choice, Integer, ListOf, Number, Pair, Section, Text
@@ -28,9 +29,10 @@ MAX_HARMONICS = 20_000
 MAX_HARMONIC_EVALUATIONS = 1e11
 # Ground speed: 150 m/s (290 kt) is above any aircraft's take-off or landing ground speed.
 MAX_SPEED = 150.0
-RANDOM_MAPPINGS = ("same", "delayed", "independent")
-SHAPING_CLASSES = ("A", "B", "C", "D", "E")
-ISO_CLASSES = ("A", "B", "C", "D", "E", "F", "G", "H")
+# The allowed values are the models' own (models.runway_random, models.runway_profile).
+RANDOM_MAPPINGS = GEAR_MAPPINGS
+SHAPING_CLASSES = tuple(SHAPING_SIGMAS)
+ISO_CLASSES = tuple(ISO8608_CLASSES)
 RUNWAY_TYPES = ("paper_bumps", "bumps", "random", "iso8608", "profile")
 
 PAPER_BUMP_LIST = [{"gear": b.gear, "height": b.height, "start": b.start, "duration": b.duration}
@@ -46,13 +48,13 @@ RUNWAY = Section(
     variant_key="type",
     variants={
         "paper_bumps": {
-            "speed": _speed(55.5),
+            "speed": _speed(PAPER_BUMP_SPEED),
             "bumps": ListOf(PAPER_BUMP_LIST, item=Section(fields={
                 "gear": Choice(options=GEARS), "height": Number(unit="m"),
                 "start": Number(ge=0, unit="s"), "duration": Number(gt=0, unit="s")}), min_length=1),
         },
         "bumps": {
-            "speed": _speed(55.5),
+            "speed": _speed(PAPER_BUMP_SPEED),
             "bumps": ListOf(item=Section(fields={
                 "position": Number(ge=0, unit="m"), "length": Number(gt=0, unit="m"),
                 "height": Number(unit="m"), "track": Choice("full", options=tuple(TRACK_GEARS))}), min_length=1),
@@ -61,7 +63,7 @@ RUNWAY = Section(
             "speed": _speed(5.0),
             "class": Choice(None, options=SHAPING_CLASSES, doc="Table 5 class; default E when sigma is not given"),
             "sigma": Number(None, gt=0, unit="m", doc="standard deviation, instead of class"),
-            "alpha": Number(0.127, gt=0, unit="rad/m"),
+            "alpha": Number(SHAPING_ALPHA, gt=0, unit="rad/m"),
             "seed": Integer(1, ge=0),
             "mapping": Choice("delayed", options=RANDOM_MAPPINGS),
             "spacing": Number(0.05, gt=0, unit="m"),
@@ -71,13 +73,13 @@ RUNWAY = Section(
             "class": Choice("C", options=ISO_CLASSES),
             "seed": Integer(1, ge=0),
             "mapping": Choice("delayed", options=RANDOM_MAPPINGS),
-            "band": Pair([0.011, 2.83], doc="spatial frequency band, cycle/m"),
+            "band": Pair(list(ISO8608_BAND), doc="spatial frequency band, cycle/m"),
             "n_harmonics": Integer(2000, ge=1),
         },
         "profile": {
             "speed": _speed(5.0),
             "file": Text(doc="CSV with header distance_m, elevation_m"),
-            "mapping": Choice("delayed", options=("same", "delayed")),
+            "mapping": Choice("delayed", options=PROFILE_MAPPINGS),
             "start_distance": Number(None, ge=0, unit="m", doc="nose position at t = 0; default: first distance + a + b"),
         },
     },
@@ -85,9 +87,6 @@ RUNWAY = Section(
 
 def track_for(runway: dict, parameters) -> GearTrack:
     return GearTrack(speed=runway["speed"], wheelbase=parameters["a"] + parameters["b"])
-
-
-PAPER_BUMP_SPEED = 55.5  # m/s: the paper's §7 bumps are given in time at this speed
 
 
 def check_runway_keys(section: dict, parameters, duration: float, checker: Checker, key: str = "runway") -> bool:

@@ -10,11 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
+from activegear.models import analysis as A
 from activegear.models import comfort as C
 from activegear.models import metrics as M
+from activegear.models.analysis import (sigma_equivalence, spread_summary as _summary, strut_travel_evidence,  # noqa: F401
+                                        table4_comparison, table6_comparison)
 from activegear.models.plant import ground_equilibrium_state, modal_analysis
 from activegear.models.stability import assess
-from activegear.models.reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE6
 from activegear.models.runway import PAPER_BUMPS
 from activegear.models.sampled_simulation import prepare_sampled, simulate_sampled
 from activegear.models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
@@ -70,20 +72,12 @@ class Scenario:
                 and abs(r["speed"] - 5.0) < 1e-12 and abs(self.grid.duration - 10.0) < 1e-12)
 
 
-EXPOSURE_HOURS = (1, 4, 8, 24)
-
-
 def comfort_summary(result) -> dict:
     """ISO 2631-1 comfort of the record, and the 1/3-octave RMS of the (unweighted) bounce
-    acceleration against the older ISO 2631 exposure lines, as the paper's Figs 18 and 24."""
+    acceleration against the older ISO 2631 exposure lines, as the paper's Figs 18 and 24
+    (models.analysis.third_octave_exposure)."""
     comfort = C.comfort_metrics(result.t, result["bounce_acc"], result["pitch_acc"], result["roll_acc"])
-    centres, nominal = C.third_octave_centres(0.5, 80.0)
-    bands = C.third_octave_rms(result["bounce_acc"], result.t[1] - result.t[0], centres)
-    in_range = (centres >= C.EXPOSURE_BAND[0]) & (centres <= C.EXPOSURE_BAND[1])
-    below = {f"{h}h": bool(np.all(bands[in_range] <= C.exposure_limit(centres[in_range], h))) for h in EXPOSURE_HOURS}
-    comfort["third_octave"] = {"centre_hz": centres, "nominal_hz": nominal, "bounce_acc_rms": bands,
-                               "below_fatigue_line": below,
-                               "longest_exposure_met_h": max([h for h in EXPOSURE_HOURS if below[f"{h}h"]], default=None)}
+    comfort["third_octave"] = A.third_octave_exposure(result["bounce_acc"], result.t[1] - result.t[0])
     return comfort
 
 
@@ -177,65 +171,6 @@ def case_settings(scenario_or_data, gear=None, aircraft: dict | None = None) -> 
     return out
 
 
-def table4_comparison(windows: dict, column: str = "passive") -> dict:
-    """Paper vs model vs % difference for Table 4's bounce rows; `within` uses 3 % or the rounding."""
-    rows = {}
-    for quantity in ("bounce_acc_p2p", "bounce_p2p"):
-        for name in ("nose", "right", "left"):
-            paper = TABLE4[column][quantity][name]
-            model = windows[name][quantity]
-            allowed = max(0.03 * paper, TABLE4_ROUNDING[quantity][name])
-            rows[f"{quantity}.{name}"] = {"paper": paper, "model": model,
-                                          "difference_pct": 100.0 * (model - paper) / paper,
-                                          "within_tolerance": abs(model - paper) <= allowed + 1e-15,
-                                          "tolerance": allowed}
-    return rows
-
-
-def strut_travel_evidence(result, windows: dict) -> dict:
-    """Candidates for Table 4's 'shock strut travel' column (docs/model.md §9), per window, with the
-    gear that carries the window's bump: the strut deflection itself, the gear's wheel and
-    attachment travel, and ratios to the bounce peak-to-peak, next to the paper's value."""
-    out = {}
-    for name, (start, end) in windows.items():
-        if name not in BUMPED_GEAR:
-            continue
-        gear = BUMPED_GEAR[name]
-        mask = result.window(start, end, closed=(name == "left"))
-        strut = result[f"strut_{gear}"][mask]
-        wheel = result[f"wheel_{gear}"][mask]
-        bounce = M.peak_to_peak(result["bounce"][mask])
-        paper = TABLE4["passive"]["strut_travel"][name]
-        out[name] = {
-            "gear": gear, "paper": paper,
-            "strut_deflection_p2p": M.peak_to_peak(strut),
-            "wheel_p2p": M.peak_to_peak(wheel),
-            "attachment_p2p": M.peak_to_peak(strut + wheel),
-            "bounce_p2p": bounce,
-            "paper_over_paper_bounce": paper / TABLE4["passive"]["bounce_p2p"][name],
-            "paper_over_model_bounce": paper / bounce,
-        }
-    return out
-
-
-def table6_comparison(rms: dict, column: str = "passive") -> dict:
-    model = {"bounce_acc": rms["bounce_acc"], "bounce": rms["bounce"],
-             "suspension_travel": float(np.mean([rms["strut"][g] for g in M.GEARS]))}
-    return {k: {"paper": TABLE6[column][k], "model": v, "difference_pct": 100 * (v - TABLE6[column][k]) /
-                TABLE6[column][k]} for k, v in model.items()}
-
-
-def _summary(rows: list[dict], keys) -> dict:
-    summary = {}
-    for key in keys:
-        values = np.array([r[key] for r in rows])
-        std = float(values.std(ddof=1)) if values.size > 1 else 0.0
-        mean = float(values.mean())
-        summary[key] = {"mean": mean, "std": std, "min": float(values.min()), "max": float(values.max()),
-                        "cv_pct": 100 * std / mean if mean > 0 else None}
-    return summary
-
-
 SPREAD_KEYS = ("bounce_acc", "bounce", "pitch_acc", "roll_acc", "strut_mean")
 
 
@@ -269,16 +204,6 @@ def seed_spread(scenario: Scenario, gear, progress, parameters=None) -> dict:
     return {"seeds": seeds, "integrator": var["integrator"], "mapping": own_mapping,
             "per_seed": own["per_seed"], "summary": own["summary"], "mappings": by_mapping,
             "wall_s": time.perf_counter() - start}
-
-
-def sigma_equivalence(reproduction: dict, variability: dict, sigma: float) -> dict:
-    """The passive model is linear in the runway: every RMS scales with σ. The σ at which the model's
-    seed-mean RMS would equal the paper's, per quantity and mapping (evidence, not a calibration)."""
-    out = {}
-    for mapping, entry in variability["mappings"].items():
-        out[mapping] = {q: sigma * reproduction["rows"][q]["paper"] / entry["summary"][key]["mean"]
-                        for q, key in (("bounce_acc", "bounce_acc"), ("bounce", "bounce"))}
-    return out
 
 
 def paper_reproduction(scenario: Scenario, metrics: dict, result, column: str = "passive") -> dict | None:

@@ -388,6 +388,7 @@ def third_octave_rms(signal, dt: float, centres) -> np.ndarray:
 # are reproduced in M.J. Griffin, Handbook of Human Vibration, Academic Press 1990). Only the exposure
 # times docs/model.md states are carried.
 FATIGUE_FLAT_LEVELS = {1: 1.18, 4: 0.53, 8: 0.315, 24: 0.14}
+EXPOSURE_HOURS = tuple(FATIGUE_FLAT_LEVELS)  # the exposure times (h) with a line: 1, 4, 8, 24
 BOUNDARY_FACTORS = {"fatigue": 1.0, "comfort": 1 / 3.15, "exposure": 2.0}  # reduced comfort −10 dB, exposure limit +6 dB
 EXPOSURE_BAND = (1.0, 80.0)  # Hz, where the 1978 curves are defined
 

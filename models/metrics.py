@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .parameters import GEARS  # noqa: F401  (re-exported: per-gear metrics are keyed by it)
 from .simulation import SimulationResult
 
-GEARS = ("nose", "left", "right")
 PAPER_WINDOWS = {"nose": (0.0, 2.6), "right": (2.6, 5.0), "left": (5.0, 10.0)}
 SETTLING_BAND = 0.02  # fraction of the window's peak-to-peak (docs/model.md §9)
 

@@ -10,6 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 GRAVITY = 9.81  # m/s², docs/model.md §2.4
+# The aircraft's gears, in the order of every per-gear vector and column of the tool (the Table 1
+# symbols' indices 1, 2, 3: m1 nose, m2 left main, m3 right main). Defined here only; imported.
+GEARS = ("nose", "left", "right")
 
 
 @dataclass(frozen=True)
@@ -116,16 +119,25 @@ class AircraftParameters:
         """Static strut loads N_i (N), strut compressions N_i/ks_i (m), tyre loads N_i + m_i g (N)
         and tyre deflections (m), gear order nose, left, right (docs/model.md §2.4)."""
         v = self.values
-        a, b, d, e = v["a"], v["b"], v["d"], v["e"]
-        weight = v["M"] * GRAVITY
-        mains = weight * a / (a + b)
-        strut_load = np.array([weight * b / (a + b), mains * e / (d + e), mains * d / (d + e)])
-        unsprung = np.array([v["m1"], v["m2"], v["m3"]])
-        tyre_load = strut_load + unsprung * GRAVITY
+        strut_load, tyre_load = (np.array(loads) for loads in static_loads(v))
         ks = np.array([v["ks1"], v["ks2"], v["ks3"]])
         kt = np.array([v["kt1"], v["kt2"], v["kt3"]])
         return {"strut_load": strut_load, "strut_compression": strut_load / ks,
                 "tyre_load": tyre_load, "tyre_deflection": tyre_load / kt}
+
+
+def static_loads(values) -> tuple[list, list]:
+    """The static strut loads N_i and tyre loads N_i + m_i g (N), gear order GEARS (docs/model.md
+    §2.4): the fuselage weight M g split by the moment balance about the CG, nose ahead by a, mains
+    behind by b, left and right of it by d and e. `values` maps the Table 1 symbols to numbers or to
+    CasADi expressions: the one formula of the static loads, for AircraftParameters.static_state
+    and for the plant's symbolic total tyre force alike."""
+    a, b, d, e = values["a"], values["b"], values["d"], values["e"]
+    weight = values["M"] * GRAVITY
+    mains = weight * a / (a + b)
+    strut = [weight * b / (a + b), mains * e / (d + e), mains * d / (d + e)]
+    tyre = [load + GRAVITY * values[m] for load, m in zip(strut, ("m1", "m2", "m3"))]
+    return strut, tyre
 
 
 def _check_value(name: str, value, key: str) -> list[str]:

@@ -10,7 +10,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .parameters import GRAVITY, SYMBOL_NAMES, AircraftParameters
+from .parameters import SYMBOL_NAMES, AircraftParameters, static_loads
 
 N_COORDS = 6  # u, θ, φ, u1, u2, u3
 N_STATES = 12  # coordinates then their rates
@@ -106,12 +106,8 @@ def _dynamics(x, ground, ground_rate, force, p, coupling):
 
 
 def _static_tyre_load(p):
-    v = _unpack(p)
-    weight = v["M"] * GRAVITY
-    mains = weight * v["a"] / (v["a"] + v["b"])
-    strut_load = ca.vertcat(weight * v["b"] / (v["a"] + v["b"]),
-                            mains * v["e"] / (v["d"] + v["e"]), mains * v["d"] / (v["d"] + v["e"]))
-    return strut_load + GRAVITY * ca.vertcat(v["m1"], v["m2"], v["m3"])
+    """The static tyre loads N_i + m_i g (3), symbolic in p (models.parameters.static_loads)."""
+    return ca.vertcat(*static_loads(_unpack(p))[1])
 
 
 @lru_cache(maxsize=None)

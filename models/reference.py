@@ -4,6 +4,9 @@ nothing in the model reads them. No I/O.
 
 SOURCE = "Sivakumar & Haran (2015), J. Vibration and Control 21(2) 229-245"
 
+# Table 4's windows, in its column order: the window of each paper bump.
+TABLE4_WINDOWS = ("nose", "right", "left")
+
 # Table 4: paper bumps, peak-to-peak per window.
 TABLE4 = {
     "passive": {
@@ -32,3 +35,9 @@ TABLE6 = {
 
 # The paper's bump case: which gear each window's bump is under.
 BUMPED_GEAR = {"nose": "nose", "right": "right", "left": "left"}
+
+# The paper's claimed changes of its active gear against the passive one, %. The bump-case claims are
+# the mean over Table 4's windows of each window's % change (its Table 4 gives −42.2, −55.1, −52.1 %
+# for the acceleration: −49.8 %); the random-case claim is the % change of Table 6's RMS.
+PAPER_CLAIMS = {"bump_displacement_p2p_change_pct": -21.0, "bump_acceleration_p2p_change_pct": -49.7,
+                "settling_time_change_pct": -33.0, "random_acceleration_rms_change_pct": -47.6}

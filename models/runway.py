@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-GEARS = ("nose", "left", "right")
+from .parameters import GEARS
 
 
 class RunwayError(ValueError):
@@ -92,6 +92,7 @@ class TimedBump:
     duration: float
 
 
+PAPER_BUMP_SPEED = 55.5  # m/s: the paper's §7 bumps are given in time, at this ground speed
 PAPER_BUMPS = (
     TimedBump("nose", 0.040, 0.2, 0.8),
     TimedBump("right", 0.060, 2.6, 0.8),
@@ -147,7 +148,7 @@ class PhysicalBumps(RunwayInput):
     """Bumps placed along the runway; the nose meets a point at x/V, the mains (a + b)/V later."""
 
     bumps: tuple[PlacedBump, ...]
-    track: GearTrack = field(default_factory=lambda: GearTrack(55.5, 9.7))
+    track: GearTrack = field(default_factory=lambda: GearTrack(PAPER_BUMP_SPEED, 9.7))
 
     def _timed(self):
         for bump in self.bumps:

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activegear.models.runway import GEARS, GearTrack, RunwayError, RunwayInput
+from activegear.models.parameters import GEARS
+from activegear.models.runway import GearTrack, RunwayError, RunwayInput
 
 SHAPING_CLASSES = {"A": 0.002, "B": 0.004, "C": 0.008, "D": 0.016, "E": 0.032}  # σ (m), Table 5
 SHAPING_ALPHA = 0.127  # rad/m, Table 5

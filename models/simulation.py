@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import DivergenceError, SolverError
+from .parameters import GEARS
 from .plant import N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, plant_function, plant_output_function
 
 INTEGRATORS = ("cvodes", "fixed")
@@ -70,7 +71,7 @@ CVODES_TOLERANCES = {"reltol": 1e-10, "abstol": 1e-12}
 # every real result (the paper's cases peak at 0.1 m and 5 m/s²) and reached within a few
 # milliseconds by a diverging loop (G = 1e12 under paper coupling: bounce 10 m at 0.02 s).
 DIVERGENCE_TRAVEL = 10.0  # m
-_GEAR_NAMES = ("nose", "left", "right")
+_GEAR_NAMES = GEARS
 DIVERGENCE_BOUNDS = {  # column -> (bound, unit, whether it is beyond the largest runway elevation)
     **{f"{q}_{g}": (DIVERGENCE_TRAVEL, "m", False) for q in ("strut", "tyre_compression") for g in _GEAR_NAMES},
     **{f"wheel_{g}": (DIVERGENCE_TRAVEL, "m", True) for g in _GEAR_NAMES},
@@ -435,7 +436,7 @@ class SimulationResult:
 
     def gear(self, prefix: str) -> np.ndarray:
         """(len(t), 3) array of a per-gear quantity, e.g. gear('strut') -> strut_nose/left/right."""
-        return np.column_stack([self.columns[f"{prefix}_{g}"] for g in ("nose", "left", "right")])
+        return np.column_stack([self.columns[f"{prefix}_{g}"] for g in GEARS])
 
     def window(self, start: float, end: float, closed: bool = False) -> np.ndarray:
         """Boolean mask of start ≤ t < end (≤ end if closed)."""

@@ -29,9 +29,9 @@ import numpy as np
 
 from .controllers import describing_function_twin, integral_mode_count, valve_stroke_limit
 from .discretise import zero_order_hold
+from .parameters import GEARS
 from .plant import numeric_matrices
 
-GEARS = ("nose", "left", "right")
 END_FRACTION = 0.2  # last fifth of the record judges the return to equilibrium
 MIN_END_S = 0.2  # s, at least this long
 # A record has returned to equilibrium when, over its end window, both |mean offset| and

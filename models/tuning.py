@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import AircraftParameters
+from .parameters import GEARS, AircraftParameters
 from .plant import numeric_matrices
 
-GEAR_INDEX = {"nose": 0, "left": 1, "right": 2}
+GEAR_INDEX = {g: i for i, g in enumerate(GEARS)}
 
 # Classic Ziegler–Nichols rules (ultimate-gain method): kp, Ti, Td as multiples of Ku and Pu.
 ZN_RULES = {"P": (0.5, None, None), "PI": (0.45, 1 / 1.2, None), "PID": (0.6, 0.5, 0.125)}

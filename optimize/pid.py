@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from activegear.models.controllers import pid_system
+from activegear.models.controllers import GEARS, pid_system
 from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
 from activegear.models.stability import END_FRACTION, MIN_END_S
 
@@ -140,7 +140,7 @@ def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: Ti
     drift_weights = np.zeros_like(t)
     drift_weights[window] = centred / np.sum(centred ** 2) * (centred[-1] - centred[0])
     end = []
-    for g in ("nose", "left", "right"):
+    for g in GEARS:
         strut = outputs[system.output_names.index(f"strut_{g}"), :]
         end += [ca.mtimes(strut, ca.DM(mean_weights)), ca.mtimes(strut, ca.DM(drift_weights))]
     end = ca.vertcat(*end)

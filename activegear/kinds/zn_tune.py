@@ -6,16 +6,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from activegear.models import metrics as M
+from activegear.models.analysis import valve_oscillation
 from activegear.models.controllers import CONTROLLER_PARAMETER_NAMES, GAIN_PRESETS, PidGains
-from activegear.models.parameters import SYMBOL_NAMES
+from activegear.models.parameters import GEARS, SYMBOL_NAMES
 from activegear.models.tuning import ZN_RULES, describing_gain, gear_loop, ultimate_gain, zn_gains
 
 from .. import report
 from ..results import CaseResult, StudyResult
-from ..gear import GEAR, GearModel, build_gear
+from ..gear import GAIN_NAMES, GEAR, GearModel, build_gear
 from ..scenario import build_stage, case_metrics, case_settings, run_case
 from ..schema import Choice, Flag, ListOf, Number, Section
 from ..study import Study
@@ -50,7 +48,7 @@ def _offset(name: str) -> int:
 def p_only(gear: GearModel, tuned_gear: str, kp: float) -> GearModel:
     """The study's gear with P-only control kp on one gear and no servo on the others."""
     vector = gear.parameters.copy()
-    for g in ("nose", "left", "right"):
+    for g in GEARS:
         on = g == tuned_gear
         vector[_offset(f"kp_{g}")] = kp if on else 0.0
         vector[_offset(f"ki_{g}")] = 0.0
@@ -71,18 +69,15 @@ def gear_ultimate_gain(parameters, gear: GearModel, tuned_gear: str, amplitude: 
 
 def simulation_check(study: Study, gear: GearModel, tuned_gear: str, ku: float, progress=None) -> dict:
     """P-only at 0.8 Ku and 1.25 Ku on the study's runway (fixed path): the valve's RMS over the last
-    second against its peak — small below Ku, sustained (at the valve limit) above it."""
+    second against its peak — small below Ku, sustained (at the valve limit) above it
+    (models.analysis.valve_oscillation)."""
     scenario = study.scenario()
     if progress is not None:
         build_stage(scenario, gear, progress, "fixed")
     out = {}
     for factor in (0.8, 1.25):
         result = run_case(scenario, p_only(gear, tuned_gear, factor * ku), integrator="fixed")
-        valve = result[f"valve_{tuned_gear}"]
-        tail = result.t >= result.t[-1] - 1.0
-        peak = float(np.max(np.abs(valve)))
-        out[f"{factor:g}Ku"] = {"kp": factor * ku, "valve_peak": peak, "valve_rms_last_second": M.rms(valve[tail]),
-                                "sustained": bool(M.rms(valve[tail]) > 0.1 * peak) if peak > 0 else False}
+        out[f"{factor:g}Ku"] = {"kp": factor * ku, **valve_oscillation(result.t, result[f"valve_{tuned_gear}"])}
     return out
 
 
@@ -101,7 +96,7 @@ def run(study: Study, progress) -> StudyResult:
         if result.finite and settings["check_by_simulation"]:
             entry["simulation_check"] = simulation_check(study, gear, g, result.ku, progress)
         paper = GAIN_PRESETS["zn_paper"]["nose" if g == "nose" else "main"]
-        entry["paper_pid"] = dict(zip(("kp", "ki", "kd"), paper))
+        entry["paper_pid"] = dict(zip(GAIN_NAMES, paper))
         per_gear[name] = entry
         progress.stage(f"{name}: " + (f"Ku = {result.ku:.4g}, Pu = {result.pu:.4g} s" if result.finite
                                       else f"no finite ultimate gain ({result.reason})"))
@@ -109,15 +104,15 @@ def run(study: Study, progress) -> StudyResult:
     # Resimulate with the rule's gains where a gear has them, the paper's gains where it has not.
     table, source = {}, {}
     paper_gains = PidGains.preset("zn_paper").as_table()
-    for g in ("nose", "left", "right"):
+    for g in GEARS:
         key = g if g in per_gear else ("main" if g != "nose" and "main" in per_gear else None)
         rules = per_gear[key]["rules"] if key else {}
         table[g] = rules.get(settings["rule"], paper_gains[g])
         source[g] = "zn_model" if settings["rule"] in rules else "zn_paper"
     tuned = PidGains.from_table(table)
     vector = gear.parameters.copy()
-    for i, g in enumerate(("nose", "left", "right")):
-        for k in ("kp", "ki", "kd"):
+    for i, g in enumerate(GEARS):
+        for k in GAIN_NAMES:
             vector[_offset(f"{k}_{g}")] = getattr(tuned, k)[i]
     model = GearModel(gear.system, vector, {**d, "gains": tuned.as_table(), "gain_source": source})
     scenario = study.scenario()

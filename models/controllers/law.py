@@ -12,9 +12,8 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
+from ..parameters import GEARS
 from ..simulation import System
-
-GEARS = ("nose", "left", "right")
 
 
 class _Required:
