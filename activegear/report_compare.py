@@ -202,8 +202,7 @@ CLAIM_LABELS = {
 def _verdict_text(stability: dict | None) -> str:
     if not stability:
         return "–"
-    return "accepted" if stability.get("accepted") else "**rejected** (" + "; ".join(
-        short_reason(r) for r in stability.get("reasons", [])) + ")"
+    return "accepted" if stability.get("accepted") else "**rejected** (" + short_reasons(stability) + ")"
 
 
 def reproduction_tables(rep: dict, stabilities: dict | None = None) -> list[str]:
@@ -366,24 +365,20 @@ def _folder(scenario, name, n_scenarios):
     return name if n_scenarios == 1 else f"{scenario.name}-{name}"
 
 
-SHORT_REASONS = (("diverged", "diverged"), ("unstable", "unstable"), ("equilibrium", "does not return to equilibrium"),
-                 ("over-stroke", "over-stroke"), ("travel", "over-stroke"), ("lift-off", "tyre lift-off"))
+SHORT_REASONS = {"diverged": "diverged", "unstable": "unstable", "no_return": "does not return to equilibrium",
+                 "over_stroke": "over-stroke", "lift_off": "tyre lift-off"}
+"""A few words per reason code (models.stability.REASON_CODES and the sweep's lift_off, diverged)."""
 
 
-def short_reason(reason: str) -> str:
-    """A few words for a verdict's reason (models.stability's sentences, the sweep's lift-off)."""
-    text = reason.lower()
-    for key, short in SHORT_REASONS:
-        if key in text:
-            return short
-    return reason.split(":")[0][:60]
+def short_reasons(verdict: dict) -> str:
+    """The verdict's (or a sweep point's) reasons in a few words each, from its reason codes."""
+    return ", ".join(SHORT_REASONS[c] for c in dict.fromkeys(verdict.get("reason_codes", [])))
 
 
 def point_verdict(point: dict) -> str:
     if point["accepted"]:
         return "accepted"
-    shorts = list(dict.fromkeys(short_reason(r) for r in point["reasons"]))
-    return "**rejected**: " + ", ".join(shorts)
+    return "**rejected**: " + short_reasons(point)
 
 
 def _force_peak(point: dict):
@@ -466,7 +461,7 @@ def sweep_verdict(sweep: dict, rep: dict | None, default_change: float | None, s
         if beyond:
             p = min(beyond, key=lambda p: p["score"])
             lines.append(f"(A rejected point goes to {_pct(p['score'])} at G × {p['factor']:g}: "
-                         f"{', '.join(dict.fromkeys(short_reason(r) for r in p['reasons']))} — not a result.)")
+                         f"{short_reasons(p)} — not a result.)")
     return [" ".join(lines), ""]
 
 
@@ -486,7 +481,7 @@ def coupling_audit_section(audit: dict, parameters) -> list[str]:
             unstable = plus["unstable_factors"]
             parts += [f"With the valve sign the equations print (+1 in this project's convention: Q = F, l from eqs "
                       f"19–21) the `paper` loop is rejected from G × {first['factor']:g} on ("
-                      + ", ".join(dict.fromkeys(short_reason(r) for r in first["reasons"])) + "). Rejected factors: "
+                      + short_reasons(first) + "). Rejected factors: "
                       + ", ".join(f"{f:g}" for f in plus["rejected_factors"]) + "."
                       + (" The verdict finds the loop unstable (or diverging) at G × " + ", ".join(f"{f:g}" for f in unstable)
                          + ": it grows until the valve limit, the strut travel or tyre lift-off bounds it." if unstable

@@ -40,6 +40,10 @@ MIN_END_S = 0.2  # s, at least this long
 # own round-off). A latched strut sits at ≈ its whole excursion (fraction ≈ 1); a stable record on a
 # random runway keeps its end-window mean within ≈ 1/20 of its peak-to-peak.
 RETURN_TOLERANCE = 0.2
+# The kinds of reason a verdict gives (its `reason_codes`, one per kind present): code that acts on a
+# verdict branches on these; `reasons` are the sentences for people. The app layer adds two of its
+# own for sweep points: "lift_off" and "diverged".
+REASON_CODES = ("unstable", "no_return", "over_stroke")
 ROUND_OFF = 1e-12  # m: offsets below this are zero whatever the scale
 
 
@@ -175,10 +179,11 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
     parameter vector; `result`: its SimulationResult; `parameters`: the AircraftParameters;
     `sampled`: the sampled law that drove it, if any (a linear one is judged on its exact discrete
     loop, see sampled_loop_eigenvalues)."""
-    reasons, warnings = [], []
+    reasons, warnings, codes = [], [], []
     small = _eig_summary(system, vector, sampled)
     if small["spectral_abscissa"] >= 0:
         reasons.append(f"unstable at equilibrium: linearised spectral abscissa {small['spectral_abscissa']:+.3g} 1/s")
+        codes.append("unstable")
     describing = []
     limit = valve_stroke_limit(system, vector)
     if limit is not None:
@@ -197,6 +202,8 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
                         f"l|l|; spectral abscissa {entry['spectral_abscissa']:+.3g} 1/s): a disturbance that large "
                         "or larger runs away")
                 (reasons if label == "record peak" else warnings).append(text)
+                if label == "record peak":
+                    codes.append("unstable")
     ret = return_to_equilibrium(result, parameters)
     # A linear loop (no describing-function twin: passive, or a law without a quadratic servo) that
     # is stable at equilibrium returns to it whatever the record shows: one that has not yet is a
@@ -207,12 +214,15 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
         s = ret["signals"][name]
         what = ("has not returned to equilibrium by the end of the record (a stable linear loop: the record is "
                 "short for its slowest mode)" if linear_and_stable else "does not return to equilibrium")
+        if not linear_and_stable:
+            codes.append("no_return")
         (warnings if linear_and_stable else reasons).append(f"{what}: {name} ends {1e3 * s['offset']:+.3g} mm from it, drifting "
                        f"{1e3 * s['drift_rate']:+.3g} mm/s (limit {1e3 * s['limit']:.3g} mm over the last "
                        f"{ret['window_s'][1] - ret['window_s'][0]:.3g} s)")
     stroke = stroke_check(result, parameters)
     for g, s in stroke.items():
         if not s["within"]:
+            codes.append("over_stroke")
             reasons.append(f"over-stroke: the {g} strut uses {100 * s['used']:.0f} % of its travel "
                            f"(extension {1e3 * s['extension_max']:.1f} of {1e3 * s['extension_travel']:.1f} mm, "
                            f"compression {1e3 * s['compression_max']:.1f} of {1e3 * s['compression_travel']:.1f} mm)")
@@ -221,6 +231,7 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
         "stable": stable,
         "accepted": stable,  # the same verdict, under the name rankings read
         "reasons": reasons,
+        "reason_codes": list(dict.fromkeys(codes)),  # what to branch on: REASON_CODES, never the sentences
         "warnings": warnings,
         "spectral_abscissa": small["spectral_abscissa"],
         "linearised": small,

@@ -255,7 +255,8 @@ def sweep_point(scenario: Scenario, model, params, factor: float, integrator: st
         at = _finite(result)
         diverged = None if at is None else f"diverged: non-finite state at t = {at:.3f} s"
     if diverged:
-        point.update({"diverged": True, "accepted": False, "reasons": [diverged], "lift_off": None,
+        point.update({"diverged": True, "accepted": False, "reasons": [diverged], "reason_codes": ["diverged"],
+                      "lift_off": None,
                       "force_abs_max": {g: None for g in M.GEARS}, "stability": {"accepted": False, "reasons": [diverged]}})
         return point, None
     if scenario.windows:
@@ -268,12 +269,14 @@ def sweep_point(scenario: Scenario, model, params, factor: float, integrator: st
     point["force_abs_max"] = rec["peaks"]["force_abs_max"]
     verdict = assess(model.system, model.parameters, result, params, model.sampled)
     point["stability"] = {k: verdict.get(k) for k in STABILITY_KEYS if k in verdict}
-    reasons = list(verdict["reasons"])
+    reasons, codes = list(verdict["reasons"]), list(verdict["reason_codes"])
     if lifted:
         reasons.append(f"tyre lift-off ({', '.join(lifted)}): total tyre force ≤ 0, outside what the linear model "
                        "represents")
+        codes.append("lift_off")
     point["accepted"] = not reasons
     point["reasons"] = reasons
+    point["reason_codes"] = codes
     return point, result
 
 
@@ -355,7 +358,7 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
             "accepted_factors": [p["factor"] for p in accepted], "rejected_factors": [p["factor"] for p in rejected],
             "first_rejected": (None if not rejected else {"factor": rejected[0]["factor"], "reasons": rejected[0]["reasons"]}),
             "unstable_factors": [p["factor"] for p in rejected
-                                 if any("unstable" in r for r in p["reasons"]) or p.get("diverged")]}
+                                 if {"unstable", "diverged"} & set(p["reason_codes"])]}
     chosen = [c for c in paper_curves if c["best"] is not None]
     if not chosen:
         out["audited"] = None

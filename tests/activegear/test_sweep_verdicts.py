@@ -20,7 +20,15 @@ def _point(factor, acc, accepted=True, reasons=None, lift_off=False):
     return {"factor": factor, "windows": {w: {"bounce_acc_p2p": a, "bounce_p2p": 0.01 * a} for w, a in zip(WINDOWS, acc)},
             "rms": {"bounce_acc": sum(acc) / 3, "bounce": 0.01}, "lift_off": lift_off,
             "force_abs_max": {"nose": 1.0, "left": 1e4 * factor, "right": 1e4 * factor},
-            "accepted": accepted, "reasons": reasons or [], "stability": {"accepted": accepted}}
+            "accepted": accepted, "reasons": reasons or [], "reason_codes": _codes(reasons or []),
+            "stability": {"accepted": accepted}}
+
+
+def _codes(reasons):
+    """The reason codes the verdict gives with these sentences (models.stability.REASON_CODES)."""
+    kinds = (("unstable", "unstable"), ("equilibrium", "no_return"), ("over-stroke", "over_stroke"),
+             ("lift-off", "lift_off"), ("diverged", "diverged"))
+    return [code for word, code in kinds if any(word in r for r in reasons)]
 
 
 def _curve(coupling, sign, points):

@@ -172,10 +172,11 @@ def test_the_latch_of_issue_8_is_rejected_and_the_paper_gains_are_not(fokker, bu
     text = " ".join(verdict["reasons"])
     assert "does not return to equilibrium: strut_left" in text and "strut_right" in text
     assert "describing function" in text
+    assert verdict["reason_codes"] == ["unstable", "no_return"]  # what code branches on, not the text
     assert verdict["valve_at_limit_fraction"]["left"] > 0.3
     good_system, good_vector, _ = pid_gear(fokker, sign=1)
     good = assess(good_system, good_vector, run(good_system, good_vector, bump_grid), fokker)
-    assert good["stable"] and good["reasons"] == []
+    assert good["stable"] and good["reasons"] == [] and good["reason_codes"] == []
     assert max(good["stroke_used"].values()) < 0.2
 
 
@@ -205,3 +206,4 @@ def test_a_short_record_does_not_reject_a_stable_linear_loop_but_does_a_servo_lo
     system, vector, _ = pid_gear(fokker)
     servo = assess(system, vector, record, fokker)
     assert not servo["stable"] and any("does not return to equilibrium" in r for r in servo["reasons"])
+    assert servo["reason_codes"] == ["no_return"] and passive["reason_codes"] == []
