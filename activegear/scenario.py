@@ -86,7 +86,7 @@ def initial_state(gear, runway) -> np.ndarray:
     A random or measured profile does not start at zero (class E, seeds 1–20: −126 to +67 mm);
     starting on flat ground there would be a step input at t = 0 (lift-off in the first 0.5 s)."""
     x0 = np.zeros(gear.system.n_states)
-    x0[:12] = ground_equilibrium_state(gear.parameters, runway.elevation(np.zeros(1))[0])
+    x0[:12] = ground_equilibrium_state(gear.parameters, runway.elevation(np.zeros(1))[0], gear.system)
     return x0
 
 

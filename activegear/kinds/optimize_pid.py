@@ -106,7 +106,7 @@ def run(study: Study, progress) -> StudyResult:
     runs = []
     for name, gains in progress.iterate(starts, "starts"):
         outcome = solve(problem, np.clip(gains, 0, upper))
-        vector = with_gains(gear.parameters, outcome["gains"])
+        vector = with_gains(gear.parameters, outcome["gains"], gear.system)
         verdict = assess(gear.system, vector, resimulate(vector), study.parameters)
         outcome["stability"] = {k: verdict[k] for k in ("stable", "reasons", "spectral_abscissa", "end_offset",
                                                         "drift_rate", "stroke_used")}
@@ -122,14 +122,14 @@ def run(study: Study, progress) -> StudyResult:
     results = {}
     for name, gains in (("optimized", best["gains"] if best else None), *candidates.items()):
         if gains is not None:
-            results[name] = resimulate(with_gains(gear.parameters, gains))
+            results[name] = resimulate(with_gains(gear.parameters, gains, gear.system))
     results["passive"] = resimulate(study.parameters.vector(), passive_system())
     for name in ("optimized", "zn_paper", "zn_model", "passive"):
         evaluated[name] = M.rms(results[name]["bounce_acc"]) if name in results else None
     # every candidate with its verdict: a lower RMS from a latching loop is not a better result
-    vectors = {"optimized": with_gains(gear.parameters, best["gains"]) if best else None,
-               "zn_paper": with_gains(gear.parameters, candidates["zn_paper"]),
-               "zn_model": with_gains(gear.parameters, zn_model) if zn_model is not None else None}
+    vectors = {"optimized": with_gains(gear.parameters, best["gains"], gear.system) if best else None,
+               "zn_paper": with_gains(gear.parameters, candidates["zn_paper"], gear.system),
+               "zn_model": with_gains(gear.parameters, zn_model, gear.system) if zn_model is not None else None}
     verdicts = {}
     for name, vector in vectors.items():
         if vector is not None and name in results:
@@ -163,7 +163,7 @@ def run(study: Study, progress) -> StudyResult:
     }
     if best:
         table = gains_table(best["gains"])
-        final_gear = GearModel(gear.system, with_gains(gear.parameters, best["gains"]),
+        final_gear = GearModel(gear.system, with_gains(gear.parameters, best["gains"], gear.system),
                                {**gear.description, "gains": {"nose": table["nose"], "left": table["main"],
                                                               "right": table["main"]}})
     else:

@@ -7,8 +7,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from activegear.models.analysis import valve_oscillation
-from activegear.models.controllers import CONTROLLER_PARAMETER_NAMES, GAIN_PRESETS, PidGains
-from activegear.models.parameters import GEARS, SYMBOL_NAMES
+from activegear.models.controllers import GAIN_PRESETS, PidGains
+from activegear.models.parameters import GEARS
 from activegear.models.tuning import ZN_RULES, describing_gain, gear_loop, ultimate_gain, zn_gains
 
 from .. import report
@@ -41,21 +41,12 @@ def prepare(data: dict, parameters, checker) -> dict:
     return {"gear": gear} if gear is not None else {}
 
 
-def _offset(name: str) -> int:
-    return len(SYMBOL_NAMES) + CONTROLLER_PARAMETER_NAMES.index(name)
-
-
 def p_only(gear: GearModel, tuned_gear: str, kp: float) -> GearModel:
     """The study's gear with P-only control kp on one gear and no servo on the others."""
-    vector = gear.parameters.copy()
-    for g in GEARS:
-        on = g == tuned_gear
-        vector[_offset(f"kp_{g}")] = kp if on else 0.0
-        vector[_offset(f"ki_{g}")] = 0.0
-        vector[_offset(f"kd_{g}")] = 0.0
-        if not on:
-            vector[_offset(f"servo_gain_{g}")] = 0.0
-    return GearModel(gear.system, vector, gear.description)
+    named = {f"{k}_{g}": 0.0 for k in GAIN_NAMES for g in GEARS}
+    named[f"kp_{tuned_gear}"] = kp
+    named.update({f"servo_gain_{g}": 0.0 for g in GEARS if g != tuned_gear})
+    return GearModel(gear.system, gear.system.parameter_vector(gear.parameters, named), gear.description)
 
 
 def gear_ultimate_gain(parameters, gear: GearModel, tuned_gear: str, amplitude: float = 1.0,
@@ -110,10 +101,8 @@ def run(study: Study, progress) -> StudyResult:
         table[g] = rules.get(settings["rule"], paper_gains[g])
         source[g] = "zn_model" if settings["rule"] in rules else "zn_paper"
     tuned = PidGains.from_table(table)
-    vector = gear.parameters.copy()
-    for i, g in enumerate(GEARS):
-        for k in GAIN_NAMES:
-            vector[_offset(f"{k}_{g}")] = getattr(tuned, k)[i]
+    vector = gear.system.parameter_vector(gear.parameters, {f"{k}_{g}": getattr(tuned, k)[i]
+                                                            for i, g in enumerate(GEARS) for k in GAIN_NAMES})
     model = GearModel(gear.system, vector, {**d, "gains": tuned.as_table(), "gain_source": source})
     scenario = study.scenario()
     build_stage(scenario, model, progress)

@@ -74,9 +74,14 @@ def compare_folders(api: Path, cli: Path) -> list[str]:
             if len(la) != len(lb):
                 problems.append(f"{name}: {len(la)} lines != {len(lb)}")
                 continue
+            header = ""
             for x, y in zip(la, lb):
-                if x != y and not (name.endswith(".md") and TIMING_LINE.search(x)
-                                   and NUMBER.sub("#", x) == NUMBER.sub("#", y)):
+                if x.startswith("|") and not header:
+                    header = x  # a table's header: its rows quote wall times when it has a wall column
+                elif not x.startswith("|"):
+                    header = ""
+                timing = TIMING_LINE.search(x) or (x.startswith("|") and "wall" in header)
+                if x != y and not (name.endswith(".md") and timing and NUMBER.sub("#", x) == NUMBER.sub("#", y)):
                     problems.append(f"{name}: {x!r} != {y!r}")
     return problems
 
