@@ -12,7 +12,7 @@ The Python API (no file I/O but reading the study and the files it names):
 The physics lives in `activegear.models`, the optimisation in `activegear.optimize`; this package is
 the app layer (study schema, kinds, reports, CLI).
 """
-__version__ = "0.1.0"
+from ._version import __version__
 
 __all__ = ["load", "run", "StudyResult", "CaseResult", "StudyError", "RunFailure", "__version__"]
 

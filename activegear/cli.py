@@ -7,7 +7,7 @@ import argparse
 import os
 import sys
 
-from . import __version__
+from ._version import __version__
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 

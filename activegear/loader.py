@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import __version__
+from ._version import __version__
 from .kinds import KINDS
 from .runways import build_runway
 from .schema import Checker, Section, StudyError, apply_set, parse_set, read_yaml

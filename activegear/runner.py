@@ -28,7 +28,7 @@ from pathlib import Path
 
 from activegear.models.errors import RunFailure
 
-from . import __version__
+from ._version import __version__
 from .formats import write_json
 from .interrupts import held
 from .progress import Progress
