@@ -26,12 +26,14 @@ def load(source, overrides: dict | None = None, base_dir=None):
     return load_study(source, overrides=overrides, base_dir=base_dir)
 
 
-def run(study, progress=None):
+def run(study, progress=None, jobs: int | None = None):
     """Run a loaded study in memory and return its StudyResult (nothing is written; `save` writes).
+    `jobs`: worker processes for its independent runs (seeds, sweep curves; default
+    ACTIVEGEAR_JOBS, else the cores available) — the numbers are the same for any value.
     Raises activegear.RunFailure when a run diverges or its solver fails."""
     from .runner import run_in_memory
 
-    return run_in_memory(study, progress)
+    return run_in_memory(study, progress, jobs)
 
 
 def __getattr__(name):  # PEP 562: the result and error classes without importing CasADi up front

@@ -41,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "file)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr (errors are still shown)")
+    run.add_argument("--jobs", metavar="N", help="worker processes for independent runs (seeds, sweep curves); "
+                                                 "default ACTIVEGEAR_JOBS, else the cores available")
     validate = sub.add_parser("validate", help="check studies and the files they name; run nothing", epilog=EPILOG)
     validate.add_argument("study", nargs="+", help="study file(s) (YAML); one 'ok:' line per valid file")
     validate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key (in every file)")
@@ -117,8 +119,15 @@ def _run(args, received: list) -> int:
     from .schema import StudyError
     from .loader import load_study
 
+    from . import parallel
+
     progress = Progress(quiet=args.quiet)  # from the start: the closing `done in` is the whole command
     try:
+        try:
+            parallel.set_jobs(None if args.jobs is None else parallel.parse_jobs(args.jobs, "--jobs"))
+            parallel.jobs()  # an invalid ACTIVEGEAR_JOBS is bad input too, before anything runs
+        except parallel.JobsError as exc:
+            raise StudyError([str(exc)]) from None
         study = load_study(args.study, args.set)
         return run_study(study, args.out, progress, force=args.force)
     except StudyError as exc:

@@ -73,6 +73,29 @@ class Progress:
         self.stage(f"{label}: {len(items)} done")
 
 
+    def counter(self, total: int, label: str):
+        """A callback to call once per finished item of `total` (in any order, e.g. as worker
+        processes finish): a progress bar on a terminal (tqdm), and one closing line when all are done."""
+        bar = None
+        if not self.quiet and not self._broken and getattr(self.stream, "isatty", lambda: False)() and total:
+            bar = tqdm(total=total, desc=label, file=_Guarded(self), leave=False)
+        done = [0]
+
+        def tick(_index=None) -> None:
+            done[0] += 1
+            if bar is not None:
+                bar.update(1)
+            if done[0] == total:
+                if bar is not None:
+                    bar.close()
+                if not self.quiet:
+                    self.stage(f"{label}: {total} done")
+
+        if total == 0 and not self.quiet:
+            self.stage(f"{label}: 0 done")
+        return tick
+
+
 class _Guarded:
     """The progress stream for tqdm, dropping writes once the stream has failed."""
 

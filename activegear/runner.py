@@ -31,6 +31,7 @@ from activegear.models.errors import RunFailure
 from ._version import __version__
 from .formats import write_json
 from .interrupts import held
+from .parallel import set_jobs
 from .progress import Progress
 from .results import StudyResult
 from .schema import StudyError, cut
@@ -94,8 +95,11 @@ def run_study(study: Study, out: Path | str | None = None, progress: Progress | 
     return result.exit_code
 
 
-def run_in_memory(study: Study, progress: Progress | None = None) -> StudyResult:
-    """Run a validated study and return its result; nothing is written."""
+def run_in_memory(study: Study, progress: Progress | None = None, jobs: int | None = None) -> StudyResult:
+    """Run a validated study and return its result; nothing is written. `jobs`: worker processes
+    for its independent runs (None: as set before, activegear.parallel)."""
+    if jobs is not None:
+        set_jobs(jobs)
     return study.kind.run(study, progress or Progress(quiet=True))
 
 

@@ -21,6 +21,7 @@ from activegear.models.runway import PAPER_BUMPS
 from activegear.models.sampled_simulation import prepare_sampled, simulate_sampled
 from activegear.models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
 
+from .parallel import ordered_map
 from .runways import build_runway
 from .schema import Checker
 
@@ -185,25 +186,32 @@ def seed_spread(scenario: Scenario, gear, progress, parameters=None) -> dict:
     own_mapping = scenario.runway_data["mapping"]
     mappings = [own_mapping] + [m for m in var["mappings"] if m != own_mapping]
     start = time.perf_counter()
+    tasks = [(mapping, seed) for mapping in mappings for seed in seeds]
+    bar = progress.counter(len(tasks), "seeds" if len(mappings) == 1 else f"seeds × {len(mappings)} mappings")
+    rows = ordered_map(seed_row, (scenario, gear, parameters, var["integrator"]), tasks, bar)
     by_mapping = {}
     for mapping in mappings:
-        rows = []
-        for seed in progress.iterate(seeds, f"seeds ({mapping})"):
-            runway = scenario.rebuild_runway(seed=seed, mapping=mapping)
-            result = run_case(scenario, gear, runway, var["integrator"])
-            rec = M.record_metrics(result)
-            verdict = assess(gear.system, gear.parameters, result, parameters, gear.sampled)
-            rows.append({"seed": seed, **{k: rec["rms"][k] for k in SPREAD_KEYS[:-1]},
-                         "strut_mean": float(np.mean(list(rec["rms"]["strut"].values()))),
-                         "lift_off": any(rec["lift_off"].values()), "stable": verdict["stable"],
-                         "reasons": verdict["reasons"]})
-        by_mapping[mapping] = {"per_seed": rows, "summary": _summary(rows, SPREAD_KEYS),
-                               "lift_off_seeds": sum(r["lift_off"] for r in rows),
-                               "unstable_seeds": sum(not r["stable"] for r in rows)}
+        mine = [row for (m, _), row in zip(tasks, rows) if m == mapping]
+        by_mapping[mapping] = {"per_seed": mine, "summary": _summary(mine, SPREAD_KEYS),
+                               "lift_off_seeds": sum(r["lift_off"] for r in mine),
+                               "unstable_seeds": sum(not r["stable"] for r in mine)}
     own = by_mapping[own_mapping]
     return {"seeds": seeds, "integrator": var["integrator"], "mapping": own_mapping,
             "per_seed": own["per_seed"], "summary": own["summary"], "mappings": by_mapping,
             "wall_s": time.perf_counter() - start}
+
+
+def seed_row(context, task) -> dict:
+    """One seed of seed_spread (a task of activegear.parallel): its RMS values, lift-off and verdict."""
+    scenario, gear, parameters, integrator = context
+    mapping, seed = task
+    runway = scenario.rebuild_runway(seed=seed, mapping=mapping)
+    result = run_case(scenario, gear, runway, integrator)
+    rec = M.record_metrics(result)
+    verdict = assess(gear.system, gear.parameters, result, parameters, gear.sampled)
+    return {"seed": seed, **{k: rec["rms"][k] for k in SPREAD_KEYS[:-1]},
+            "strut_mean": float(np.mean(list(rec["rms"]["strut"].values()))),
+            "lift_off": any(rec["lift_off"].values()), "stable": verdict["stable"], "reasons": verdict["reasons"]}
 
 
 def paper_reproduction(scenario: Scenario, metrics: dict, result, column: str = "passive") -> dict | None:

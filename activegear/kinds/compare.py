@@ -33,6 +33,7 @@ from ..gear import GEAR, build_gear, is_active
 from ..scenario import (Scenario, build_stage, case_settings, initial_state, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
+from ..parallel import ordered_map
 from ..runways import RUNWAY, build_runway
 from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_name, check_simulation, check_variability,
                      check_windows)
@@ -301,31 +302,38 @@ def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
     sweep = study.data["servo_gain_sweep"]
     name, params, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
     start = time.perf_counter()
-    curves = []
     factors = sweep_factors(sweep)
-    for coupling in sweep["couplings"]:
-        system = gear.law.servo_gain_sweep.system(coupling, gear.description)
-        build_stage(scenario, _sweep_model(gear, system, 1.0, sweep["valve_signs"][0]), progress, sweep["integrator"])
-        for sign in sweep["valve_signs"]:
-            points = []
-            for factor in progress.iterate(factors, f"G sweep ({scenario.name}, {coupling}, sign {sign:+d})"):
-                points.append(sweep_point(scenario, _sweep_model(gear, system, factor, sign), params, factor,
-                                          sweep["integrator"])[0])
-            base = points[0]
-            for p in points:
-                p["score"], p["displacement_score"] = point_score(p, base), displacement_score(p, base)
-            end = curve_end(points) or {"reason": "still improving at the last listed factor",
-                                        "factor": points[-1]["factor"]}
-            if sweep["extend"]:
-                end = _extend(points, base, scenario, gear, system, params, sign, sweep)
-            curves.append({"coupling": coupling, "valve_sign": sign, "points": points, "best": best_point(points),
-                           "ends": end})
+    systems = {}
+    for coupling in sweep["couplings"]:  # built (compiled) here, before the workers start: they inherit it
+        systems[coupling] = gear.law.servo_gain_sweep.system(coupling, gear.description)
+        build_stage(scenario, _sweep_model(gear, systems[coupling], 1.0, sweep["valve_signs"][0]), progress,
+                    sweep["integrator"])
+    tasks = [(coupling, sign) for coupling in sweep["couplings"] for sign in sweep["valve_signs"]]
+    bar = progress.counter(len(tasks), f"G sweep ({scenario.name}: {len(factors)} factors × {len(tasks)} curves)")
+    curves = ordered_map(sweep_curve, (scenario, gear, params, sweep, factors, systems), tasks, bar)
     return {"case": name, "scenario": scenario.name, "integrator": sweep["integrator"],
             "metric": sweep_metric(bool(scenario.windows)), "score_unit": "%",
             "metric_short": BUMP_SHORT if scenario.windows else RANDOM_SHORT,
             "base_servo_gain": dict(zip(M.GEARS, gear.law.servo_gain_sweep.servo_gain(gear.parameters))),
             "curves": curves,
             "wall_s": time.perf_counter() - start}
+
+
+def sweep_curve(context, task) -> dict:
+    """One curve of the servo-gain sweep (a task of activegear.parallel): every listed factor, then
+    the extension while it still improves (a curve is sequential: each doubling looks at the last)."""
+    scenario, gear, params, sweep, factors, systems = context
+    coupling, sign = task
+    system = systems[coupling]
+    points = [sweep_point(scenario, _sweep_model(gear, system, factor, sign), params, factor, sweep["integrator"])[0]
+              for factor in factors]
+    base = points[0]
+    for p in points:
+        p["score"], p["displacement_score"] = point_score(p, base), displacement_score(p, base)
+    end = curve_end(points) or {"reason": "still improving at the last listed factor", "factor": points[-1]["factor"]}
+    if sweep["extend"]:
+        end = _extend(points, base, scenario, gear, system, params, sign, sweep)
+    return {"coupling": coupling, "valve_sign": sign, "points": points, "best": best_point(points), "ends": end}
 
 
 def _extend(points, base, scenario, gear, system, params, sign, sweep) -> dict:

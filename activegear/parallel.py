@@ -1,0 +1,109 @@
+"""Independent runs on every core: seeds of a random runway, the curves of a servo-gain sweep.
+
+`jobs()` is the number of worker processes a run may use: `set_jobs(n)` (the CLI's `--jobs`,
+`activegear.run(..., jobs=n)`), else `ACTIVEGEAR_JOBS`, else the cores this process may run on.
+`ordered_map(task, context, items)` runs `task(context, item)` for each item and returns the results
+in the order of `items` — in this process when one job is allowed or there is one item, else in a
+pool of worker processes. Each task is a whole, deterministic computation, so the results are the
+same numbers as a serial run (a test checks they are bit-identical).
+
+Workers are forked where the platform can (Linux): they start with everything this process has
+built and JIT-compiled, and `context` (scenario, gear models: large objects holding CasADi
+Functions) reaches them without being pickled; elsewhere they are spawned and receive `context`
+once each. A worker ignores SIGINT: the interrupt is the parent's to handle, and leaving the pool
+stops the workers. No physics here and no file I/O.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Callable, Iterable
+
+_JOBS: int | None = None
+_CONTEXT = None  # the worker's context, set by _start_worker
+
+
+class JobsError(ValueError):
+    """An invalid number of jobs (from --jobs or ACTIVEGEAR_JOBS)."""
+
+
+def available_cores() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def parse_jobs(value, source: str) -> int:
+    """A positive whole number of jobs, or JobsError naming `source` (e.g. '--jobs')."""
+    try:
+        jobs = int(str(value).strip())
+    except ValueError:
+        raise JobsError(f"{source}: expected a whole number of jobs ≥ 1, got {value!r}") from None
+    if jobs < 1:
+        raise JobsError(f"{source}: expected a whole number of jobs ≥ 1, got {jobs}")
+    return jobs
+
+
+def set_jobs(jobs: int | None) -> None:
+    """Fix the number of worker processes for the runs that follow (None: back to the default)."""
+    global _JOBS
+    _JOBS = None if jobs is None else parse_jobs(jobs, "jobs")
+
+
+def jobs() -> int:
+    if _JOBS is not None:
+        return _JOBS
+    env = os.environ.get("ACTIVEGEAR_JOBS")
+    if env not in (None, ""):
+        return parse_jobs(env, "ACTIVEGEAR_JOBS")
+    return available_cores()
+
+
+def _start_worker(context) -> None:
+    global _CONTEXT
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _CONTEXT = context
+
+
+def _run_task(task: Callable, item):
+    return task(_CONTEXT, item)
+
+
+def _method() -> str:
+    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+
+
+def ordered_map(task: Callable, context, items: Iterable, on_result: Callable | None = None) -> list:
+    """[task(context, item) for item in items], on up to jobs() processes; `task` must be a
+    module-level function. `on_result(i)` is called as each result arrives (for progress)."""
+    items = list(items)
+    n = min(jobs(), len(items))
+    if n <= 1:
+        out = []
+        for i, item in enumerate(items):
+            out.append(task(context, item))
+            if on_result:
+                on_result(i)
+        return out
+    results = [None] * len(items)
+    pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context(_method()), initializer=_start_worker,
+                               initargs=(context,))
+    try:
+        futures = {pool.submit(_run_task, task, item): i for i, item in enumerate(items)}
+        for future in as_completed(futures):
+            i = futures[future]
+            results[i] = future.result()  # a task's exception is raised here, in the parent
+            if on_result:
+                on_result(i)
+    except BaseException:  # a task failed, or an interrupt: stop the others rather than wait for them
+        workers = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in workers:
+            process.terminate()
+        raise
+    pool.shutdown(wait=True)
+    return results
