@@ -331,6 +331,6 @@ def test_side_by_side_rows_and_claims():
 def test_the_analysis_imports_no_app_module():
     """models.analysis is the physics layer's: importing it loads nothing of the app layer."""
     code = ("import sys, activegear.models.analysis; print(sorted(m for m in sys.modules if m.startswith('activegear.')"
-            " and not m.startswith(('activegear.models', 'activegear.optimize'))))")
+            " and not m.startswith(('activegear.models', 'activegear.optimize', 'activegear._version'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
