@@ -5,6 +5,8 @@ accelerations; bounce displacement; strut strokes; the random profile.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import matplotlib
@@ -61,13 +63,41 @@ def plot_or_roundoff(ax, t, y, info: dict, unit: str, **style) -> None:
         ax.plot(t, y, **style)
 
 
-def _save(fig, path: Path, layout: bool = True) -> str:
+# Whether figures are drawn: `activegear run --no-figures` (StudyResult.save(figures=False)) writes
+# report.md without them. Drawing is what costs (the layout pass and savefig render the figure;
+# building it is cheap), so _save is the one place that decides, and the report skips the links.
+_DRAWING: ContextVar[bool] = ContextVar("activegear_drawing", default=True)
+
+
+@contextmanager
+def drawing(enabled: bool):
+    """Figures drawn (True) or skipped (False) by the reports written inside this block."""
+    token = _DRAWING.set(bool(enabled))
+    try:
+        yield
+    finally:
+        _DRAWING.reset(token)
+
+
+def _save(fig, path: Path, layout: bool = True) -> str | None:
+    """Lay out, write and close a figure; its path relative to the output folder (None when figures
+    are off: nothing drawn, nothing written)."""
+    if not _DRAWING.get():
+        plt.close(fig)
+        return None
     path.parent.mkdir(parents=True, exist_ok=True)
     if layout:
-        fig.tight_layout()
+        fig.tight_layout()  # measured here cheaper than constrained layout (0.15 against 0.24 s a figure)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return f"figures/{path.name}"
+
+
+def image(title: str, rel: str | None, heading: str | None = None) -> list[str]:
+    """The report lines of a figure (with a heading if given); none when it was not drawn."""
+    if rel is None:
+        return []
+    return ([heading, ""] if heading else []) + [f"![{title}]({rel})", ""]
 
 
 def simulate_figures(out: Path, result, windows: dict, runway=None) -> dict:
@@ -459,9 +489,9 @@ def write_simulate_report(out: Path, study: dict, runway, result, metrics: dict)
         out / "figures" / "third_octave.png", {study["gear"]["type"]: metrics["comfort"]},
         "1/3-octave bounce acceleration (cf. Figs 18, 24)")
     parts += static_and_modes(metrics)
-    parts += ["## Figures", ""]
+    parts += ["## Figures", ""] if any(figures.values()) else []
     for title, rel in figures.items():
-        parts += [f"### {title}", "", f"![{title}]({rel})", ""]
+        parts += image(title, rel, f"### {title}")
     (out / "report.md").write_text("\n".join(parts))
 
 
@@ -517,9 +547,9 @@ def write_zn_report(out: Path, study: dict, result, metrics: dict) -> None:
     parts += windows_section(metrics)
     parts += record_section(metrics)
     parts += stability_section({"resimulation": metrics.get("stability")})
-    parts += ["## Figures", ""]
+    parts += ["## Figures", ""] if any(figures.values()) else []
     for title, rel in figures.items():
-        parts += [f"### {title}", "", f"![{title}]({rel})", ""]
+        parts += image(title, rel, f"### {title}")
     (out / "report.md").write_text("\n".join(parts))
 
 
@@ -568,7 +598,7 @@ def write_optimize_report(out: Path, study: dict, results: dict, metrics: dict, 
               table(["check", "value", "limit", "satisfied", "meaning"], rows), ""]
     parts += record_section(metrics)
     parts += stability_section({"optimized": metrics.get("stability")})
-    parts += [f"![candidates]({overlay})", ""]
+    parts += image("candidates", overlay)
     for title, rel in figures.items():
-        parts += [f"### {title}", "", f"![{title}]({rel})", ""]
+        parts += image(title, rel, f"### {title}")
     (out / "report.md").write_text("\n".join(parts))

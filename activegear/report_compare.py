@@ -19,7 +19,7 @@ from activegear.models.plant import COUPLINGS  # noqa: E402
 from activegear.models.reference import PAPER_CLAIMS, SOURCE, TABLE4, TABLE6  # noqa: E402
 
 from .gear import is_active, law_spec  # noqa: E402
-from .report import (_fmt, _save, _shade_windows, comfort_section, plot_or_roundoff, reproduction_section,  # noqa: E402
+from .report import (_fmt, _save, _shade_windows, comfort_section, image, plot_or_roundoff, reproduction_section,  # noqa: E402
                      roundoff_columns, runway_input_plot, stability_section, static_and_modes, table,
                      third_octave_figure, variability_section)
 
@@ -266,9 +266,9 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
         parts += comfort_section(comforts, level="###")
         rel = third_octave_figure(out / "figures" / f"{scenario.name}_third_octave.png", comforts,
                                   f"{scenario.name}: 1/3-octave bounce acceleration (cf. Figs 18, 24)")
-        parts += [f"![{scenario.name}: 1/3-octave]({rel})", ""]
+        parts += image(f"{scenario.name}: 1/3-octave", rel)
         for title, rel in overlay_figures(out, scenario, results, names).items():
-            parts += [f"![{title}]({rel})", ""]
+            parts += image(title, rel)
         if "servo_gain_sweep" in entry:
             sweep = entry["servo_gain_sweep"]
             rel = sweep_figure(out, sweep, scenario)
@@ -278,8 +278,8 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
                       f"improving), for each valve sign and actuator coupling, `{sweep['integrator']}` path, "
                       f"{sweep['wall_s']:.1f} s. Score: {sweep['metric']}. First panel: the score, with the paper's "
                       "claim dashed; the others: the peak-to-peak (or RMS) bounce acceleration itself, with the paper's "
-                      "active value dashed and its passive value dotted. The horizontal line is G = 0.", "",
-                      f"![servo-gain sweep]({rel})", ""]
+                      "active value dashed and its passive value dotted. The horizontal line is G = 0.", ""]
+            parts += image("servo-gain sweep", rel)
             parts += sweep_summary(sweep)
             rep = entry.get("reproduction")
             change = None

@@ -15,6 +15,7 @@ import numpy as np
 from activegear.models.simulation import SimulationResult
 
 from .formats import write_json, write_study, write_timeseries
+from .report import drawing
 
 
 def _same(a, b) -> bool:
@@ -118,11 +119,11 @@ class StudyResult:
         """A column of the single case (`result["bounce_acc"]`); with several cases use result.cases."""
         return self.case[name]
 
-    def save(self, out) -> Path:
+    def save(self, out, figures: bool = True) -> Path:
         """Write the output folder's files into `out` (created if missing): study.yaml, metrics.json,
         each case's timeseries.csv (and metrics.json in its folder), further JSON documents, report.md
-        and figures/. Returns `out`. The CLI adds the run marker and the atomic replacement
-        (activegear.runner); this writes in place."""
+        and figures/ (`figures=False`: report.md without them, nothing drawn). Returns `out`. The
+        CLI adds the run marker and the atomic replacement (activegear.runner); this writes in place."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         write_study(out / "study.yaml", self.study)
@@ -135,7 +136,8 @@ class StudyResult:
         write_json(out / "metrics.json", self.metrics)
         for name, document in self.documents.items():
             write_json(out / name, document)
-        self.writer(out, self)
+        with drawing(figures):
+            self.writer(out, self)
         return out
 
     def __eq__(self, other) -> bool:

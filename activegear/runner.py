@@ -67,7 +67,7 @@ def default_out(study: Study) -> Path:
 
 
 def run_study(study: Study, out: Path | str | None = None, progress: Progress | None = None,
-              force: bool = False) -> int:
+              force: bool = False, figures: bool = True) -> int:
     """Execute `study` into `out` (default runs/<name>): run it in memory (activegear.run), then
     save the result into a temporary folder that replaces `out`. Returns the exit code of
     docs/study_format.md (0 success, 1 ran but did not succeed, with everything written). Raises
@@ -81,7 +81,7 @@ def run_study(study: Study, out: Path | str | None = None, progress: Progress | 
         progress.stage(f"study {study.name} ({study.data['kind']}) -> {target}")
         try:
             result = run_in_memory(study, progress)
-            result.save(folder.tmp)
+            result.save(folder.tmp, figures)
         except RunFailure as exc:
             exc.output_note = folder.kept_note()
             raise
