@@ -46,6 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
     validate = sub.add_parser("validate", help="check studies and the files they name; run nothing", epilog=EPILOG)
     validate.add_argument("study", nargs="+", help="study file(s) (YAML); one 'ok:' line per valid file")
     validate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key (in every file)")
+    cache = sub.add_parser("cache", help="the cache of compiled code (folder: ACTIVEGEAR_CACHE_DIR, else the "
+                                         "user's cache folder)", epilog="exit codes: 0 success; 1 the folder "
+                                                                        "cannot be read or emptied")
+    cache.add_argument("action", choices=("info", "clear"), help="info: folder, entries, size; clear: delete the entries")
     return parser
 
 
@@ -78,6 +82,10 @@ def main(argv=None) -> int:
 
 def _command(args, received: list) -> int:
     try:
+        if args.command == "cache":
+            from .cache_command import run as cache_command
+
+            return cache_command(args.action, _out, _err)
         return _validate(args) if args.command == "validate" else _run(args, received)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED

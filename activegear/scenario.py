@@ -117,9 +117,12 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
     """Build (JIT-compile, on the fixed path) what simulating `gear` on the scenario needs, ahead
     of the run, and show it as a stage with its time; nothing is shown when it was built before.
     Returns the seconds spent. (The compile is otherwise silent inside the first simulate().)"""
+    from activegear.models.compiled import counters, fresh_note
+
     sim = scenario.simulation
     integrator = integrator or sim["integrator"]
     runway = runway or scenario.runway
+    compiles = counters()["compiles"]
     if gear.sampled is not None:
         seconds = prepare_sampled(gear.system, scenario.grid, gear.sampled.control_dt, integrator, sim["max_step"],
                                   sim["jit"], runway.breakpoints())
@@ -130,10 +133,15 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
         if integrator == "fixed":
             n_sub = substeps(scenario.grid.output_dt, sim["max_step"])
             what = "compiled" if sim["jit"] and compiler_available() else "built (not compiled: jit off or no C compiler)"
+            if what == "compiled" and counters()["compiles"] == compiles:
+                what = "compiled (loaded from the cache)"
             progress.stage(f"{what} the fixed-path RK4 block ({gear.system.name}, {n_sub} steps of "
                            f"{1e3 * scenario.grid.output_dt / n_sub:.4g} ms per output interval) in {seconds:.1f} s")
         else:
             progress.stage(f"built the CVODES integrators ({gear.system.name}) in {seconds:.1f} s")
+    note = fresh_note()  # no C compiler, or compiling failed: once per process
+    if note:
+        progress.stage(note)
     return seconds
 
 

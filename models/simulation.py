@@ -31,6 +31,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled
 from .errors import DivergenceError, SolverError
 from .parameters import GEARS
 from .plant import N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, plant_function, plant_output_function
@@ -297,9 +298,11 @@ def block_size(n_intervals: int, n_sub: int = 2) -> int:
 
 
 @lru_cache(maxsize=None)
-def rk4_block(system: System, output_dt: float, n_sub: int, n_block: int, jit: bool) -> ca.Function:
+def rk4_block(system: System, output_dt: float, n_sub: int, n_block: int, jit: bool,
+              derivatives: tuple = ()) -> ca.Function:
     """n_block output intervals of n_sub classic RK4 steps each, inputs from each interval's cubic.
-    (x0, C[4·n_inputs × n_block], p) -> (x at the block's end, outputs y at each interval's start)."""
+    (x0, C[4·n_inputs × n_block], p) -> (x at the block's end, outputs y at each interval's start).
+    `jit`: compiled through the persistent cache, with `derivatives` (see _compiled)."""
     x0 = ca.SX.sym("x", system.n_states)
     coeffs = ca.SX.sym("c", 4 * system.n_inputs, n_block)
     p = ca.SX.sym("p", system.n_parameters)
@@ -320,21 +323,25 @@ def rk4_block(system: System, output_dt: float, n_sub: int, n_block: int, jit: b
             k3 = f(x + 0.5 * h * k2, s + 0.5 * h)
             k4 = f(x + h * k3, s + h)
             x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function(f"rk4_{system.name}_{n_sub}x{n_block}", [x0, coeffs, p], [x, ca.horzcat(*outputs)],
-                       ["x0", "c", "p"], ["xf", "y"], _function_options(system, jit))
+    block = ca.Function(f"rk4_{system.name}_{n_sub}x{n_block}", [x0, coeffs, p], [x, ca.horzcat(*outputs)],
+                        ["x0", "c", "p"], ["xf", "y"], _function_options(system, jit))
+    return _compiled(block, jit, derivatives)
 
 
 def _function_options(system: System, jit: bool) -> dict:
-    """Options of a compiled RK4 block or chunk: CSE always, JIT when asked for and a C compiler
-    is present."""
+    """Options of an RK4 block or chunk, built plain (compiled afterwards by `_compiled`)."""
     # Common-subexpression elimination shares the parameter-only terms (Tᵀ Ks T, M⁻¹ …) across the
     # block's stages: 21 729 -> 12 617 instructions for 2 × 8 steps.
-    opts = {"cse": True}
-    if jit and compiler_available():
-        # Temporary C and object files go to the system temp folder, never the working directory.
-        opts |= {"jit": True, "compiler": "shell", "jit_temp_suffix": True, "jit_name": f"activegear_rk4_{system.name}",
-                 "jit_options": {"flags": JIT_FLAGS, "verbose": False, "directory": tempfile.gettempdir() + os.sep}}
-    return opts
+    return {"cse": True}
+
+
+def _compiled(function: ca.Function, jit: bool, derivatives: tuple) -> ca.Function:
+    """The block as compiled code from the persistent cache (models.compiled) when `jit`, else as
+    built (interpreted). `derivatives` ("reverse", "forward"…) are compiled into the same library:
+    only those can be taken of a compiled block (the NLP asks for them, simulations need none)."""
+    if not jit:
+        return function
+    return compiled(function, derivatives=derivatives, flags=JIT_FLAGS)
 
 
 def chunk_split(n_sub: int) -> tuple[int, int, int]:
@@ -347,7 +354,8 @@ def chunk_split(n_sub: int) -> tuple[int, int, int]:
 
 
 @lru_cache(maxsize=None)
-def rk4_chunk(system: System, output_dt: float, n_sub: int, m: int, jit: bool) -> ca.Function:
+def rk4_chunk(system: System, output_dt: float, n_sub: int, m: int, jit: bool,
+              derivatives: tuple = ()) -> ca.Function:
     """m classic RK4 steps (m ≤ MAX_BLOCK_STEPS) of an interval of n_sub steps, starting at the
     given step starts: (x, c[4·n_inputs], s[1 × m] (step starts in s = (t − t_k)/Δt), p) -> x.
     The step starts are numbers j/n_sub passed in, so every step is the step rk4_block takes."""
@@ -369,12 +377,14 @@ def rk4_chunk(system: System, output_dt: float, n_sub: int, m: int, jit: bool) -
         k3 = f(x + 0.5 * h * k2, s + 0.5 * h)
         k4 = f(x + h * k3, s + h)
         x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function(f"rk4_{system.name}_{n_sub}_chunk{m}", [x0, c, starts, p], [x], ["x0", "c", "s", "p"], ["xf"],
-                       _function_options(system, jit))
+    chunk = ca.Function(f"rk4_{system.name}_{n_sub}_chunk{m}", [x0, c, starts, p], [x], ["x0", "c", "s", "p"], ["xf"],
+                        _function_options(system, jit))
+    return _compiled(chunk, jit, derivatives)
 
 
 @lru_cache(maxsize=None)
-def rk4_interval(system: System, output_dt: float, n_sub: int, jit: bool) -> ca.Function:
+def rk4_interval(system: System, output_dt: float, n_sub: int, jit: bool,
+                 derivatives: tuple = ()) -> ca.Function:
     """One output interval of n_sub > MAX_BLOCK_STEPS RK4 steps without unrolling them: a compiled
     chunk of m steps `mapaccum`-ed q times, then a chunk of the r remaining steps (chunk_split).
     Same signature as rk4_block with n_block = 1: (x0, c[4·n_inputs × 1], p) -> (xf, y at the start)."""
@@ -384,10 +394,10 @@ def rk4_interval(system: System, output_dt: float, n_sub: int, jit: bool) -> ca.
     p = ca.MX.sym("p", system.n_parameters)
     h = 1.0 / n_sub
     steps = np.arange(n_sub) * h  # step j starts at s = j·h, as in rk4_block
-    chunk = rk4_chunk(system, output_dt, n_sub, m, jit).mapaccum(f"rk4_{system.name}_{n_sub}_{m}x{q}", q, [0], [0])
+    chunk = rk4_chunk(system, output_dt, n_sub, m, jit, derivatives).mapaccum(f"rk4_{system.name}_{n_sub}_{m}x{q}", q, [0], [0])
     x = chunk(x0, ca.repmat(c, 1, q), ca.DM(steps[:q * m].reshape(1, q * m)), ca.repmat(p, 1, q))[:, -1]
     if r:
-        x = rk4_chunk(system, output_dt, n_sub, r, jit)(x, c, ca.DM(steps[q * m:].reshape(1, r)), p)
+        x = rk4_chunk(system, output_dt, n_sub, r, jit, derivatives)(x, c, ca.DM(steps[q * m:].reshape(1, r)), p)
     w0, w0_rate = _cubic_eval(c, 0.0, system.n_inputs, output_dt)
     y = system.outputs(x0, w0, w0_rate, p)
     return ca.Function(f"rk4_{system.name}_{n_sub}x1", [x0, c, p], [x, y], ["x0", "c", "p"], ["xf", "y"])

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
 from activegear.models.controllers import GEARS, pid_system
-from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
+from activegear.models.simulation import (DEFAULT_MAX_STEP, MAX_BLOCK_STEPS, System, TimeGrid, block_size, rk4_block,
+                                         rk4_interval, substeps)
 from activegear.models.stability import END_FRACTION, MIN_END_S
 
 # The decision list: each decision variable, in the order of the NLP's vector, and the named
@@ -117,6 +119,33 @@ class PidProblem:
     parameters: ca.Function | None = None  # z -> the closed loop's parameter vector the NLP integrates
 
 
+# The NLP's gradient (issue 10, item 5): reverse mode through the RK4 map, the block's adjoint
+# (adj1_<block>) compiled into the block's own library in the persistent cache (models.compiled).
+NLP_DERIVATIVES = ("reverse",)
+NLP_MAP_BASE = 40
+
+
+@lru_cache(maxsize=None)
+def nlp_integrator(system: System, grid: TimeGrid, max_step: float = DEFAULT_MAX_STEP, jit: bool = True,
+                   derivatives: tuple = NLP_DERIVATIVES) -> ca.Function:
+    """models.simulation.fixed_integrator with the compiled block's `derivatives` compiled with it
+    (a compiled block has no others): the same block, steps and signature, so the same numbers."""
+    n_sub = substeps(grid.output_dt, max_step)
+    if n_sub > MAX_BLOCK_STEPS:
+        n_block, block = 1, rk4_interval(system, grid.output_dt, n_sub, jit, derivatives)
+    else:
+        n_block = block_size(grid.n_intervals, n_sub)
+        block = rk4_block(system, grid.output_dt, n_sub, n_block, jit, derivatives)
+    n_blocks = grid.n_intervals // n_block
+    mapped = block.mapaccum(f"nlp_{system.name}_map", n_blocks, [0], [0], {"base": NLP_MAP_BASE})
+    x0 = ca.MX.sym("x0", system.n_states)
+    coeffs = ca.MX.sym("c", 4 * system.n_inputs, grid.n_intervals)
+    p = ca.MX.sym("p", system.n_parameters)
+    ends, outputs = mapped(x0, coeffs, ca.repmat(p, 1, n_blocks))
+    return ca.Function(f"nlp_fixed_{system.name}", [x0, coeffs, p], [ends, outputs],
+                       ["x0", "c", "p"], ["x_block_ends", "y"])
+
+
 def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: TimeGrid, scale: np.ndarray,
                   upper: np.ndarray, max_step: float = DEFAULT_MAX_STEP, ipopt: dict | None = None,
                   x0: np.ndarray | None = None, jit: bool = True, solver: bool = True) -> PidProblem:
@@ -128,7 +157,7 @@ def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: Ti
     z = ca.MX.sym("z", len(GAIN_ORDER))
     gains = z * ca.DM(scale)
     parameters = decision_parameters(system, base, gains)
-    integrate = fixed_integrator(system, grid, max_step, jit)
+    integrate = nlp_integrator(system, grid, max_step, jit)
     x0 = np.zeros(system.n_states) if x0 is None else np.asarray(x0, dtype=float)
     _, outputs = integrate(ca.DM(x0), ca.DM(coeffs), parameters)
     acceleration = outputs[system.output_names.index("bounce_acc"), :]

@@ -1,7 +1,17 @@
 """Shared fixtures: the Fokker preset and the 10-s, 1-ms grid of the paper's cases."""
+import atexit
+import os
+import shutil
 import signal
+import tempfile
 
 import pytest
+
+# The suite never writes into the user's cache of compiled code (models/compiled.py): a folder of
+# its own for the session, set at import so every subprocess a test starts inherits it.
+if "ACTIVEGEAR_CACHE_DIR" not in os.environ:
+    os.environ["ACTIVEGEAR_CACHE_DIR"] = tempfile.mkdtemp(prefix="activegear-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["ACTIVEGEAR_CACHE_DIR"], True)
 
 # The interrupt tests deliver SIGINT as a terminal's Ctrl-C does. A suite started in the background
 # by a shell without job control (as CI may be) inherits SIGINT *ignored*; the kernel then discards

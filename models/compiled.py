@@ -1,0 +1,257 @@
+"""A persistent cache of compiled CasADi Functions (issue 10, items 1 and 5).
+
+What it is for. CasADi's own JIT compiles a Function anew in every process (the RK4 blocks of the
+fixed path took ~45 % of a study's time in gcc; the reverse-mode block that nlpsol differentiates
+through, 20 s). `compiled(f)` instead generates f's C source (with the derivative Functions asked
+for), and keeps the shared library in the user's cache folder, keyed by a sha256 of that source, the
+compiler (path and `--version` first line), the flags, the CasADi version and the platform/CPU; it
+is loaded with `casadi.external`, which finds the derivatives by CasADi's naming (`adj1_<name>`,
+`fwd<n>_<name>`), so a `mapaccum`'s reverse over the block calls compiled code too.
+
+Cache folder: $ACTIVEGEAR_CACHE_DIR, else `platformdirs.user_cache_dir("activegear")` (XDG on
+Linux). An entry is one file `<name>-<key>-<digest>.so`, `digest` the first 16 hex digits of the
+sha256 of its bytes; it is compiled under a temporary name in the folder and renamed into place
+(`os.replace`), so two processes compiling the same block at once both end with a valid entry,
+and a truncated, corrupt or foreign file fails the digest check, is deleted and rebuilt, never
+loaded.
+
+What it must not do: print or log (the app layer shows `compiled_note()` once), load a file whose
+digest does not match, leave temporary files behind on success or failure, or change a Function's
+numbers: without a C compiler, or when compiling fails, `compiled` returns the Function as given
+(interpreted by CasADi's virtual machine) and records one line for `compiled_note()`.
+"""
+from __future__ import annotations
+
+import glob
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from functools import lru_cache
+
+import casadi as ca
+
+CACHE_ENV = "ACTIVEGEAR_CACHE_DIR"
+SUFFIX = ".so"  # dlopen takes any name; one suffix on every platform keeps `cache info` simple
+# Bump when the entry layout or the way a key is built changes: old entries are then never hit.
+FORMAT = "1"
+DERIVATIVES = ("reverse", "forward")  # 1 direction each; "forwardN" for N directions
+
+_counts = {"compiles": 0, "hits": 0, "rebuilt": 0, "compile_s": 0.0}
+_note: list[str] = []
+_note_taken: list[bool] = []
+_loaded: dict[str, ca.Function] = {}
+
+
+def cache_dir() -> str:
+    """The cache folder (not created here): $ACTIVEGEAR_CACHE_DIR, else the user's cache folder."""
+    folder = os.environ.get(CACHE_ENV)
+    if folder:
+        return os.path.abspath(os.path.expanduser(folder))
+    try:
+        import platformdirs
+    except ImportError:  # a dependency of the project; the XDG default if it is missing
+        return os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "activegear")
+    return platformdirs.user_cache_dir("activegear", appauthor=False)
+
+
+def find_compiler() -> str | None:
+    """Path of the C compiler: $CC if set and found, else gcc, else cc; None when there is none."""
+    for name in (os.environ.get("CC"), "gcc", "cc"):
+        path = shutil.which(name) if name else None
+        if path:
+            return path
+    return None
+
+
+@lru_cache(maxsize=None)
+def _compiler_version(path: str) -> str:
+    try:
+        out = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.splitlines()[0].strip() if out.strip() else "unknown"
+
+
+@lru_cache(maxsize=None)
+def _cpu() -> str:
+    """The CPU model (-march=native code is only valid on it), best effort."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith(("model name", "cpu model", "Processor")):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def counters() -> dict:
+    """This process's counts: compiler invocations, cache hits, entries found bad and rebuilt, and
+    the seconds spent compiling."""
+    return dict(_counts)
+
+
+def compiled_note() -> str | None:
+    """One line for the app layer to show when a Function that should have been compiled runs
+    interpreted (no C compiler, or compiling failed); None when everything asked for compiled."""
+    return _note[0] if _note else None
+
+
+def fresh_note() -> str | None:
+    """`compiled_note()` the first time it is asked for after it was recorded, else None: the app
+    layer shows the line once per process."""
+    if _note and not _note_taken:
+        _note_taken.append(True)
+        return _note[0]
+    return None
+
+
+def _derivative_functions(function: ca.Function, derivatives) -> list[ca.Function]:
+    out = []
+    for d in derivatives:
+        if d == "reverse":
+            out.append(function.reverse(1))
+        elif d.startswith("forward") and (d == "forward" or d[7:].isdigit()):
+            out.append(function.forward(int(d[7:] or 1)))
+        else:
+            raise ValueError(f"unknown derivative {d!r}: one of {DERIVATIVES} or 'forwardN'")
+    return out
+
+
+def source(function: ca.Function, derivatives=()) -> str:
+    """The C source of `function` and its derivatives, as `compiled` builds it."""
+    cg = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
+    cg.add(function)
+    for d in _derivative_functions(function, derivatives):
+        cg.add(d)
+    return cg.dump()
+
+
+def cache_key(code: str, compiler: str, flags) -> str:
+    """sha256 of everything the library depends on."""
+    parts = [FORMAT, code, compiler, _compiler_version(compiler), " ".join(flags), ca.__version__,
+             sys.platform, platform.system(), platform.machine(), _cpu()]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+
+def _digest(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def _valid_entry(folder: str, stem: str) -> str | None:
+    """Path of a valid entry of `stem` (name-key), deleting any that fails its digest."""
+    for path in sorted(glob.glob(os.path.join(glob.escape(folder), glob.escape(stem) + "-*" + SUFFIX))):
+        expected = os.path.basename(path)[len(stem) + 1:-len(SUFFIX)]
+        try:
+            ok = _digest(path) == expected
+        except OSError:
+            continue
+        if ok:
+            return path
+        _counts["rebuilt"] += 1
+        try:
+            os.remove(path)
+        except OSError:
+            pass
+    return None
+
+
+def _compile(code: str, compiler: str, flags, folder: str, stem: str) -> str:
+    """Compile `code` into a new entry of `stem`; returns its path. Raises on failure."""
+    os.makedirs(folder, exist_ok=True)
+    fd, c_file = tempfile.mkstemp(prefix=f".{stem}-", suffix=".c", dir=folder)
+    so_file = c_file[:-2] + ".tmp"
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(code)
+        start = time.perf_counter()
+        _counts["compiles"] += 1
+        done = subprocess.run([compiler, *flags, "-shared", "-fPIC", c_file, "-o", so_file, "-lm"],
+                              capture_output=True, text=True)
+        _counts["compile_s"] += time.perf_counter() - start
+        if done.returncode != 0:
+            lines = (done.stderr or done.stdout).strip().splitlines()
+            raise RuntimeError(lines[-1] if lines else f"{os.path.basename(compiler)} exited with {done.returncode}")
+        final = os.path.join(folder, f"{stem}-{_digest(so_file)}{SUFFIX}")
+        os.replace(so_file, final)  # atomic: a reader sees no entry or a whole one
+        return final
+    finally:
+        for path in (c_file, so_file):
+            try:
+                os.remove(path)
+            except FileNotFoundError:
+                pass
+
+
+def compiled(function: ca.Function, *, derivatives=(), flags=("-O2",)) -> ca.Function:
+    """`function` (an SX or MX Function that CasADi can code-generate) as compiled code from the
+    cache, compiled on a miss; same name, inputs, outputs and sparsity. `derivatives`: derivative
+    Functions compiled into the same library, found by CasADi when it differentiates the result:
+    "reverse" (adj1_<name>: gradients, nlpsol's grad_f), "forward" / "forwardN" (fwdN_<name>). A
+    derivative not included cannot be taken of the result. `flags`: compiler flags (part of the
+    key). Without a C compiler, or when compiling fails, returns `function` unchanged and records
+    the note of `compiled_note()`."""
+    derivatives, flags = tuple(derivatives), tuple(flags)
+    compiler = find_compiler()
+    if compiler is None:
+        _remember("no C compiler found: compiled blocks run interpreted (slower; set CC or install gcc)")
+        return function
+    code = source(function, derivatives)
+    key = cache_key(code, compiler, flags)
+    if key in _loaded:
+        _counts["hits"] += 1
+        return _loaded[key]
+    folder = cache_dir()
+    stem = f"{function.name()}-{key[:32]}"
+    try:
+        path = _valid_entry(folder, stem)
+        if path is not None:
+            _counts["hits"] += 1
+        else:
+            path = _compile(code, compiler, flags, folder, stem)
+        loaded = ca.external(function.name(), path)
+    except (OSError, RuntimeError) as exc:
+        _remember(f"compiling {function.name()} failed ({_short(exc)}): running interpreted (slower)")
+        return function
+    _loaded[key] = loaded
+    return loaded
+
+
+def _short(exc: Exception) -> str:
+    text = " ".join(str(exc).split())
+    return text[:160] + ("…" if len(text) > 160 else "")
+
+
+def _remember(line: str) -> None:
+    if not _note:
+        _note.append(line)
+
+
+def cache_entries(folder: str | None = None) -> list[str]:
+    """Paths of the entries (compiled libraries) in the cache folder."""
+    folder = cache_dir() if folder is None else folder
+    return sorted(glob.glob(os.path.join(glob.escape(folder), "*" + SUFFIX)))
+
+
+def clear_cache(folder: str | None = None) -> int:
+    """Delete every entry (and temporary files of interrupted compiles); returns the number of
+    entries deleted. The folder itself stays."""
+    folder = cache_dir() if folder is None else folder
+    removed = 0
+    for path in cache_entries(folder) + glob.glob(os.path.join(glob.escape(folder), ".*-*.[ct]*")):
+        try:
+            os.remove(path)
+            removed += path.endswith(SUFFIX)
+        except FileNotFoundError:
+            pass
+    _loaded.clear()
+    return removed
