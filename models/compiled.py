@@ -37,6 +37,7 @@ import casadi as ca
 
 CACHE_ENV = "ACTIVEGEAR_CACHE_DIR"
 SUFFIX = ".so"  # dlopen takes any name; one suffix on every platform keeps `cache info` simple
+TEMP_PREFIX = ".compiling-"  # a compile's private folder inside the cache folder
 # Bump when the entry layout or the way a key is built changes: old entries are then never hit.
 FORMAT = "1"
 DERIVATIVES = ("reverse", "forward")  # 1 direction each; "forwardN" for N directions
@@ -168,10 +169,12 @@ def _valid_entry(folder: str, stem: str) -> str | None:
 def _compile(code: str, compiler: str, flags, folder: str, stem: str) -> str:
     """Compile `code` into a new entry of `stem`; returns its path. Raises on failure."""
     os.makedirs(folder, exist_ok=True)
-    fd, c_file = tempfile.mkstemp(prefix=f".{stem}-", suffix=".c", dir=folder)
-    so_file = c_file[:-2] + ".tmp"
+    # A private folder per compile, the file names fixed within it: the compiler's output does not
+    # depend on which process made it (one entry when two compile at once), and nothing is shared.
+    work = tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=folder)
+    c_file, so_file = os.path.join(work, f"{stem}.c"), os.path.join(work, f"{stem}{SUFFIX}")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
+        with open(c_file, "w", encoding="utf-8") as f:
             f.write(code)
         start = time.perf_counter()
         _counts["compiles"] += 1
@@ -185,11 +188,7 @@ def _compile(code: str, compiler: str, flags, folder: str, stem: str) -> str:
         os.replace(so_file, final)  # atomic: a reader sees no entry or a whole one
         return final
     finally:
-        for path in (c_file, so_file):
-            try:
-                os.remove(path)
-            except FileNotFoundError:
-                pass
+        shutil.rmtree(work, ignore_errors=True)
 
 
 def compiled(function: ca.Function, *, derivatives=(), flags=("-O2",)) -> ca.Function:
@@ -243,15 +242,17 @@ def cache_entries(folder: str | None = None) -> list[str]:
 
 
 def clear_cache(folder: str | None = None) -> int:
-    """Delete every entry (and temporary files of interrupted compiles); returns the number of
-    entries deleted. The folder itself stays."""
+    """Delete every entry (and the folders of interrupted compiles); returns the number of entries
+    deleted. The folder itself stays."""
     folder = cache_dir() if folder is None else folder
     removed = 0
-    for path in cache_entries(folder) + glob.glob(os.path.join(glob.escape(folder), ".*-*.[ct]*")):
+    for path in cache_entries(folder):
         try:
             os.remove(path)
-            removed += path.endswith(SUFFIX)
+            removed += 1
         except FileNotFoundError:
             pass
+    for path in glob.glob(os.path.join(glob.escape(folder), TEMP_PREFIX + "*")):
+        shutil.rmtree(path, ignore_errors=True)
     _loaded.clear()
     return removed

@@ -120,7 +120,17 @@ class PidProblem:
 
 
 # The NLP's gradient (issue 10, item 5): reverse mode through the RK4 map, the block's adjoint
-# (adj1_<block>) compiled into the block's own library in the persistent cache (models.compiled).
+# (adj1_<block>) compiled into the block's own library in the persistent cache (models.compiled),
+# so it is compiled once per machine (block + adjoint, -O3 -march=native: ≈ 30 s on the 2-core
+# machine, ≈ 1 s to load from the cache) instead of JIT-compiled by nlpsol in every process (20 s).
+# Measured on optimize_pid_right_bump (6 variables, 1500 blocks of 2 × 8 RK4 steps, z = 1):
+#   objective 13.5–14.5 ms; reverse gradient 92–94 ms (6.8–6.9×) with mapaccum base 40, 106 ms
+#   (7.4×) with CasADi's default base 10 (each level of mapaccum's tower of Functions evaluates its
+#   part of the record again in the reverse sweep; base 1500, one level, builds in 112 s);
+#   the adjoint is 61 241 instructions against the block's 21 326 (2.9×); forward mode needs a
+#   6-direction block of 244 451 instructions (11.5×, ≈ 70 s to compile) and, interpreted, costs
+#   what reverse does (5.6× vs 5.7× of the objective): reverse, compiled, is the choice;
+#   -O1 instead of -O3 -march=native halves the compile but makes the gradient 2.4× slower.
 NLP_DERIVATIVES = ("reverse",)
 NLP_MAP_BASE = 40
 

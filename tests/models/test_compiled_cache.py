@@ -97,7 +97,7 @@ def test_two_processes_compiling_into_an_empty_cache_both_succeed(cache):
         result = json.loads(out.strip().splitlines()[-1])
         assert result["external"]
         np.testing.assert_allclose(result["value"], EXPECTED, rtol=1e-14)
-    assert 1 <= len(valid_entries(cache)) <= 2  # identical compiler output: one entry
+    assert len(valid_entries(cache)) == 1  # the same compiler output: one entry, replaced atomically
     assert not [n for n in os.listdir(cache) if not n.endswith(C.SUFFIX)]
     assert run_script()["compiles"] == 0
 
