@@ -127,10 +127,11 @@ class PidProblem:
 #   objective 13.5–14.5 ms; reverse gradient 92–94 ms (6.8–6.9×) with mapaccum base 40, 106 ms
 #   (7.4×) with CasADi's default base 10 (each level of mapaccum's tower of Functions evaluates its
 #   part of the record again in the reverse sweep; base 1500, one level, builds in 112 s);
-#   the adjoint is 61 241 instructions against the block's 21 326 (2.9×); forward mode needs a
-#   6-direction block of 244 451 instructions (11.5×, ≈ 70 s to compile) and, interpreted, costs
-#   what reverse does (5.6× vs 5.7× of the objective): reverse, compiled, is the choice;
-#   -O1 instead of -O3 -march=native halves the compile but makes the gradient 2.4× slower.
+#   the adjoint is 61 241 instructions against the block's 21 326 (2.9×); forward mode needs the
+#   6-direction block (244 451 instructions, 11.5×; CasADi takes it only beside fwd1_): compiled,
+#   173 s to compile and the gradient 26× the objective; interpreted, forward and reverse cost the
+#   same (5.6× and 5.7×). Reverse, compiled, is the choice. -O1 instead of -O3 -march=native
+#   halves the compile but makes the gradient 2.4× slower.
 NLP_DERIVATIVES = ("reverse",)
 NLP_MAP_BASE = 40
 
