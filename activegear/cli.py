@@ -41,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "file)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr (errors are still shown)")
+    run.add_argument("--no-figures", action="store_true", help="write report.md without figures (nothing drawn: "
+                                                                 "faster when only the numbers are wanted)")
     run.add_argument("--jobs", metavar="N", help="worker processes for independent runs (seeds, sweep curves); "
                                                  "default ACTIVEGEAR_JOBS, else the cores available")
     validate = sub.add_parser("validate", help="check studies and the files they name; run nothing", epilog=EPILOG)
@@ -137,7 +139,7 @@ def _run(args, received: list) -> int:
         except parallel.JobsError as exc:
             raise StudyError([str(exc)]) from None
         study = load_study(args.study, args.set)
-        return run_study(study, args.out, progress, force=args.force)
+        return run_study(study, args.out, progress, force=args.force, figures=not args.no_figures)
     except StudyError as exc:
         return _invalid(exc)
     except RunFailure as exc:
