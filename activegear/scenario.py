@@ -91,18 +91,27 @@ def initial_state(gear, runway) -> np.ndarray:
     return x0
 
 
+def integrator_for(gear, integrator: str) -> str:
+    """The path a run of `gear` takes: `auto` is `exact` for a linear continuous loop (GearModel.linear,
+    no sampled law), else `fixed`; any other choice as given (validation refused `exact` elsewhere)."""
+    if integrator == "auto":
+        return "exact" if gear.linear and gear.sampled is None else "fixed"
+    return integrator
+
+
 def run_case(scenario: Scenario, gear, runway=None, integrator: str | None = None):
     """Simulate a GearModel on the scenario's runway (or another), from static equilibrium on the
     profile under the wheels at t = 0; returns the SimulationResult."""
     sim = scenario.simulation
     runway = runway or scenario.runway
+    integrator = integrator_for(gear, integrator or sim["integrator"])
     if gear.sampled is not None:
         return simulate_sampled(gear.system, gear.sampled, gear.signal(runway), gear.parameters, scenario.grid,
-                                integrator or sim["integrator"], x0=initial_state(gear, runway),
+                                integrator, x0=initial_state(gear, runway),
                                 max_step=sim["max_step"], jit=sim["jit"], breakpoints=runway.breakpoints(),
                                 main_delay=runway_delay(gear, runway))
     return simulate(gear.system, gear.signal(runway), gear.parameters, scenario.grid,
-                    integrator or sim["integrator"], x0=initial_state(gear, runway), max_step=sim["max_step"],
+                    integrator, x0=initial_state(gear, runway), max_step=sim["max_step"],
                     jit=sim["jit"], breakpoints=runway.breakpoints())
 
 
@@ -120,7 +129,7 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
     from activegear.models.compiled import counters, fresh_note
 
     sim = scenario.simulation
-    integrator = integrator or sim["integrator"]
+    integrator = integrator_for(gear, integrator or sim["integrator"])
     runway = runway or scenario.runway
     compiles = counters()["compiles"]
     if gear.sampled is not None:
@@ -137,6 +146,8 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
                 what = "compiled (loaded from the cache)"
             progress.stage(f"{what} the fixed-path RK4 block ({gear.system.name}, {n_sub} steps of "
                            f"{1e3 * scenario.grid.output_dt / n_sub:.4g} ms per output interval) in {seconds:.1f} s")
+        elif integrator == "exact":
+            progress.stage(f"built the exact path's recursion ({gear.system.name}) in {seconds:.1f} s")
         else:
             progress.stage(f"built the CVODES integrators ({gear.system.name}) in {seconds:.1f} s")
     note = fresh_note()  # no C compiler, or compiling failed: once per process

@@ -51,7 +51,7 @@ MAX_SIMULATED_SAMPLES = 1e8
 MIN_WINDOW_SAMPLES = 2
 
 SETTLING_DEFAULTS = {"signal": "bounce_acc", "band": 0.02}
-VARIABILITY_INTEGRATOR = "fixed"
+VARIABILITY_INTEGRATOR = "auto"
 
 COMMON_FIELDS = {
     "name": Text(None),
@@ -62,7 +62,7 @@ COMMON_FIELDS = {
     "simulation": Section(fields={
         "duration": Number(10.0, gt=0, unit="s"),
         "output_dt": Number(0.001, gt=0, unit="s"),
-        "integrator": Choice("cvodes", options=INTEGRATORS),
+        "integrator": Choice("auto", options=INTEGRATORS, doc="auto: exact for a linear loop, else fixed"),
         "max_step": Number(DEFAULT_MAX_STEP, gt=0, le=0.001, unit="s", doc="fixed path: largest RK4 step"),
         "jit": Flag(True, doc="fixed path: JIT-compile the RK4 block when a C compiler is present"),
         "require_contact": Flag(False, doc="exit 1 (after writing everything) if any tyre lifts off"),
@@ -77,7 +77,7 @@ COMMON_FIELDS = {
     }),
     "variability": Section(fields={
         "seeds": Integer(0, ge=0, doc="random runways: extra seeds to rerun for the spread of the RMS"),
-        "integrator": Choice(None, options=INTEGRATORS, doc="default fixed; needs seeds"),
+        "integrator": Choice(None, options=INTEGRATORS, doc="default auto; needs seeds"),
         "mappings": ListOf([], item=Choice(options=RANDOM_MAPPINGS),
                            doc="also rerun the seeds with these gear mappings, for comparison"),
     }),
@@ -155,6 +155,18 @@ def check_after_prepare(data: dict, built: dict, grid, runway, parameters, own_r
                                              enumerate(built.get("cases", []))]
     gears = [("gear", data["gear"])] if "gear" in data else \
         [(f"cases[{i}].gear", case["gear"]) for i, case in enumerate(data.get("cases", []))]
+    models = [("gear", built["gear"])] if built.get("gear") is not None else \
+        [(f"cases[{i}].gear", case[2]) for i, case in enumerate(built.get("cases", [])) if case[2] is not None]
+    linear = all(exact_refusal(model, key) is None for key, model in models)
+    for prefix, _, _, simulation, variability in scenarios:
+        check_exact(models, simulation["integrator"], checker, f"{prefix}simulation.integrator")
+        if variability["seeds"]:
+            check_exact(models, variability["integrator"], checker, f"{prefix}variability.integrator")
+    sweep = data.get("servo_gain_sweep") or {}
+    if sweep.get("enabled"):
+        swept = [(f"cases[{i}].gear", case[2]) for i, case in enumerate(built.get("cases", []))
+                 if case[0] == sweep.get("case") and case[2] is not None]
+        check_exact(swept, sweep.get("integrator"), checker, "servo_gain_sweep.integrator")
     held = 0
     for prefix, section, scenario_grid, simulation, variability in scenarios:
         if section is None or scenario_grid is None or checker.failed(f"{prefix}runway"):
@@ -163,7 +175,7 @@ def check_after_prepare(data: dict, built: dict, grid, runway, parameters, own_r
         for key, gear_section in gears:  # a sampled law's interval against this grid
             if not checker.failed(key):
                 check_control_interval(gear_section, scenario_grid, checker, key)
-        if uses_fixed_path(data, simulation, variability):
+        if uses_fixed_path(data, simulation, variability, linear):
             check_fixed_path(simulation, scenario_grid, aircraft, gears, checker, f"{prefix}simulation")
         held += (scenario_grid.n_intervals + 1) * max(1, len(built.get("cases", [])))
     simulated, biggest = 0.0, ("", 0.0)
@@ -193,12 +205,37 @@ def check_after_prepare(data: dict, built: dict, grid, runway, parameters, own_r
                                f"{MAX_SAMPLES:.3g} samples ({MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.2g} GB)")
 
 
-def uses_fixed_path(data: dict, simulation: dict, variability: dict) -> bool:
-    """Whether a run of this study uses the fixed RK4 path on this scenario: as its integrator, for
-    its seeds, or for what its kind runs on it (compare's sweep, zn_tune's check, optimize_pid's NLP)."""
-    if simulation["integrator"] == "fixed":
+def exact_refusal(model, key: str = "gear") -> str | None:
+    """Why the exact path cannot run this GearModel (a sentence naming its key), or None: it needs
+    a continuous linear loop (GearModel.linear, no sampled law)."""
+    if model.sampled is not None:
+        return f"{key}.control_interval makes the {model.description.get('type')} law sampled"
+    if not model.linear:
+        law = model.law
+        return (f"{key}.type {law.name} is not linear"
+                + (" with these options (they add a saturation, e.g. a force limit)" if law.linear else ""))
+    return None
+
+
+def check_exact(models: list, integrator: str | None, checker: Checker, key: str) -> None:
+    """`exact` needs a linear loop on every gear model it runs (models: [(key, GearModel)])."""
+    if integrator != "exact":
+        return
+    for where, model in models:
+        reason = exact_refusal(model, where)
+        if reason is not None:
+            _error_once(checker, key, f"exact needs a linear loop; {reason}; use auto, fixed or cvodes")
+            return
+
+
+def uses_fixed_path(data: dict, simulation: dict, variability: dict, linear: bool = False) -> bool:
+    """Whether a run of this study uses the fixed RK4 path on this scenario: as its integrator (or
+    `auto` when a gear is not linear: `linear` says whether all are), for its seeds, or for what its
+    kind runs on it (compare's sweep, zn_tune's check, optimize_pid's NLP)."""
+    fixed = ("fixed",) if linear else ("fixed", "auto")
+    if simulation["integrator"] in fixed:
         return True
-    if variability["seeds"] and (variability["integrator"] or VARIABILITY_INTEGRATOR) == "fixed":
+    if variability["seeds"] and (variability["integrator"] or VARIABILITY_INTEGRATOR) in fixed:
         return True
     kind = data["kind"]
     if kind == "optimize_pid":
@@ -206,7 +243,7 @@ def uses_fixed_path(data: dict, simulation: dict, variability: dict) -> bool:
     if kind == "zn_tune" and data.get("zn_tune", {}).get("check_by_simulation"):
         return True
     sweep = data.get("servo_gain_sweep") or {}
-    return kind == "compare" and bool(sweep.get("enabled")) and sweep.get("integrator") == "fixed"
+    return kind == "compare" and bool(sweep.get("enabled")) and sweep.get("integrator") in ("fixed", "auto")
 
 
 def check_fixed_path(simulation: dict, grid: TimeGrid, aircraft: list, gears: list, checker: Checker,
@@ -245,7 +282,7 @@ def check_fixed_path(simulation: dict, grid: TimeGrid, aircraft: list, gears: li
     if h * fastest > RK4_STABLE:
         checker.error(f"{key}.max_step", f"the fixed path's RK4 step {h:.3g} s is unstable for {source} "
                                          f"(|λ| = {fastest:.3g} 1/s needs a step <= {RK4_STABLE / fastest:.3g} s); "
-                                         f"lower max_step or use integrator cvodes")
+                                         f"lower max_step or use integrator cvodes (or exact, for a linear loop)")
 
 
 def check_input_cost(section: dict, grid: TimeGrid, checker: Checker, key: str = "runway") -> None:

@@ -58,6 +58,17 @@ def control_steps(control_dt: float, grid: TimeGrid) -> int:
     return m
 
 
+def sampled_integrator(integrator: str) -> str:
+    """The path of a sampled run: `auto` is `fixed`; `exact` is refused (ValueError): the law closes
+    the loop in Python at every control instant, so the record is no single linear map."""
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    if integrator == "exact":
+        raise ValueError("the exact path is not available with a sampled law (the law closes the loop at every "
+                         "control instant); use auto, fixed or cvodes")
+    return "fixed" if integrator == "auto" else integrator
+
+
 def interval_grid(grid: TimeGrid, m: int) -> TimeGrid:
     """The TimeGrid of one control interval of m output steps (the key of its fixed-path block)."""
     return TimeGrid(m * grid.output_dt, grid.output_dt)
@@ -77,8 +88,7 @@ def prepare_sampled(system: System, grid: TimeGrid, control_dt: float, integrato
     `simulate_sampled` needs for these settings; the seconds it took, 0.0 when all were built
     before in this process (the builders are simulation's caches). Raises ValueError on a bad
     integrator or control interval."""
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    integrator = sampled_integrator(integrator)
     m = control_steps(control_dt, grid)
     before, start = _builds(), time.perf_counter()
     if integrator == "fixed":
@@ -156,8 +166,7 @@ def simulate_sampled(system: System, law, signal, parameters: np.ndarray, grid: 
     `preview`. Raises ValueError on a bad control interval, preview or law output size,
     DivergenceError on a diverging record (or a law output that is not finite) and SolverError
     when an integrator fails."""
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    integrator = sampled_integrator(integrator)
     n_held = int(law.n_outputs)
     if not 1 <= n_held < system.n_inputs:
         raise ValueError(f"the law's {n_held} outputs must be among the {system.n_inputs} inputs of {system.name}, "
@@ -295,4 +304,5 @@ def simulate_sampled(system: System, law, signal, parameters: np.ndarray, grid: 
     return SimulationResult(grid.times, columns, info)
 
 
-__all__ = ["RELATIVE_TOLERANCE", "control_steps", "interval_grid", "prepare_sampled", "simulate_sampled"]
+__all__ = ["RELATIVE_TOLERANCE", "control_steps", "interval_grid", "prepare_sampled", "sampled_integrator",
+           "simulate_sampled"]

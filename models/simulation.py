@@ -12,7 +12,9 @@ piecewise-constant integrator controls; CVODES does not restart when a control c
 record is integrated in pieces that restart at every input kink (`restart_pieces`). `fixed`:
 classic RK4 with n_sub steps per output interval; a block of a few intervals is JIT-compiled when a
 C compiler is available and `mapaccum`-ed over the record (docs/model.md §2 and the field notes: JIT a
-step, never the whole map), then called through a FunctionBuffer on NumPy memory.
+step, never the whole map), then called through a FunctionBuffer on NumPy memory. `exact` (a System affine in its state and
+inputs): the discrete map of one output interval from one matrix exponential (models.exact); `auto`
+(the study default) is exact where the System is affine, fixed otherwise.
 
 Functions and integrators are built once per (system, grid, options) and cached; the parameter
 vector is always a symbolic input. No file I/O here.
@@ -33,10 +35,13 @@ import numpy as np
 
 from .compiled import compiled
 from .errors import DivergenceError, SolverError
+from .exact import METHOD as EXACT_METHOD, block_function, discrete_map, is_affine, map_builds, record_outputs, \
+    recursion_for, require_affine
 from .parameters import GEARS
 from .plant import N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, plant_function, plant_output_function
 
-INTEGRATORS = ("cvodes", "fixed")
+# `auto`: `exact` for a System affine in its state and inputs (models.exact), else `fixed`.
+INTEGRATORS = ("auto", "exact", "fixed", "cvodes")
 # Largest RK4 step of the fixed path (s), chosen from measurement (tests/models/test_plant.py and
 # test_simulation.py). Stability alone allows ≈ 1 ms (fastest real pole ≈ −2700 s⁻¹, RK4 stable for
 # h·|λ| ≲ 2.78). Accuracy, worst column against CVODES in units of its peak: paper bumps 6.9e-4 at
@@ -455,7 +460,7 @@ class SimulationResult:
         return (self.t >= start - tol) & upper
 
 
-_BUILDERS = (fixed_integrator, rk4_block, rk4_chunk, rk4_interval, cvodes_piece, _mapped_outputs)
+_BUILDERS = (fixed_integrator, rk4_block, rk4_chunk, rk4_interval, cvodes_piece, _mapped_outputs, block_function)
 
 
 def _builds() -> int:
@@ -468,10 +473,12 @@ def prepare(system: System, grid: TimeGrid, integrator: str = "cvodes", max_step
     """Build (for the fixed path: JIT-compile) every Function `simulate` needs for these settings,
     ahead of the run, so that the build can be shown as a stage. Returns the seconds it took:
     0.0 when everything was already built in this process (the builders are cached)."""
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    integrator = resolve_integrator(system, integrator)
     before, start = _builds(), time.perf_counter()
-    if integrator == "fixed":
+    if integrator == "exact":  # the map itself needs the parameters: built (and cached) by simulate
+        require_affine(system)
+        recursion_for(system)
+    elif integrator == "fixed":
         fixed_integrator(system, grid, max_step, jit)
     else:
         for _, length in restart_pieces(grid.n_intervals, np.empty(0) if breakpoints is None else breakpoints,
@@ -481,22 +488,39 @@ def prepare(system: System, grid: TimeGrid, integrator: str = "cvodes", max_step
     return time.perf_counter() - start if _builds() != before else 0.0
 
 
+def resolve_integrator(system: System, integrator: str) -> str:
+    """The path a run takes: `auto` is `exact` for a System affine in (x, w, ẇ), else `fixed`;
+    `exact` on a System that is not affine is a ValueError naming it (models.exact)."""
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    if integrator == "auto":
+        return "exact" if is_affine(system) else "fixed"
+    if integrator == "exact":
+        require_affine(system)
+    return integrator
+
+
 def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, integrator: str = "cvodes",
              x0: np.ndarray | None = None, max_step: float = DEFAULT_MAX_STEP, jit: bool = True,
              breakpoints: np.ndarray | None = None) -> SimulationResult:
     """Integrate `system` over `grid` with exogenous inputs `signal(t) -> (len(t), n_inputs)`.
-    `breakpoints` (s): where the inputs' slope jumps; CVODES restarts there (the fixed path needs none).
+    `breakpoints` (s): where the inputs' slope jumps; CVODES restarts there (the other paths need none).
+    `integrator`: `exact` (a System affine in x, w, ẇ: models.exact), `fixed`, `cvodes`, or `auto`
+    (exact where the System is affine, else fixed: `resolve_integrator`).
     Starts at rest (x0 = 0: static equilibrium) unless x0 is given. `wall_s` in the result covers
     input fitting, integration and outputs; `build_s` the building and JIT compilation of Functions
     on this call (0 when they were built before: see `prepare`).
     Raises DivergenceError when the record becomes non-finite or leaves DIVERGENCE_BOUNDS, and
     SolverError when CVODES (or a Function evaluation) fails."""
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    integrator = resolve_integrator(system, integrator)
     x0 = np.zeros(system.n_states) if x0 is None else np.asarray(x0, float)
     p = np.asarray(parameters, dtype=float)
     breakpoints = np.empty(0) if breakpoints is None else breakpoints
     build_s = prepare(system, grid, integrator, max_step, jit, breakpoints)
+    if integrator == "exact":  # the discrete map at these parameters: built once per (system, Δt, p)
+        maps, tic = map_builds(), time.perf_counter()
+        discrete_map(system, grid.output_dt, p)
+        build_s += 0.0 if map_builds() == maps else time.perf_counter() - tic
     start = time.perf_counter()
     coeffs = input_cubics(grid, signal)
     w, w_rate = grid_inputs(coeffs, system.n_inputs, grid.output_dt)
@@ -533,6 +557,12 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
                 raise DivergenceError(f"the run diverged at t = {t_bad:.6g} s: a state exceeded {STATE_ABORT:g}", t_bad)
         (y,) = call_buffered(_mapped_outputs(system, grid.n_intervals + 1), states, w, w_rate, p)
         info = {"integrator": "cvodes", **CVODES_TOLERANCES, "restarts": len(pieces)}
+    elif integrator == "exact":  # outputs from the same map, in the same call
+        try:
+            y = record_outputs(system, coeffs, p, grid.output_dt, x0)
+        except RuntimeError as exc:
+            raise SolverError(f"the exact-path recursion failed: {solver_message(exc)}") from None
+        info = {"integrator": "exact", "method": EXACT_METHOD}
     else:
         try:
             block_ends, y_starts = call_buffered(fixed_integrator(system, grid, max_step, jit), x0, coeffs, p)

@@ -121,7 +121,7 @@ def test_run_is_in_memory_and_columns_are_named(tiny, tmp_path, monkeypatch):
     assert case["bounce_acc"].shape == case.t.shape == (501,)
     assert np.sqrt(np.mean(case["bounce_acc"] ** 2)) == pytest.approx(tiny.metrics["rms"]["bounce_acc"], rel=1e-12)
     assert case.settings["gear"]["type"] == "passive" and case.settings["simulation"]["duration"] == 0.5
-    assert case.solver["integrator"] == "cvodes"
+    assert case.solver["integrator"] == "exact"  # the default `auto` on a passive (linear) gear
     with pytest.raises(KeyError, match="no column 'nope'"):
         case["nope"]
 

@@ -111,11 +111,11 @@ def test_variability_keys_without_seeds_are_refused(tmp_path, variability, key):
     assert f": {key}: " in line and "seeds > 0" in line, line
 
 
-def test_variability_integrator_acts_with_seeds_and_defaults_to_fixed(tmp_path):
+def test_variability_integrator_acts_with_seeds_and_defaults_to_auto(tmp_path):
     given = load_study(write(tmp_path, {"type": "random"}, {"variability": {"seeds": 2, "integrator": "cvodes"}}))
     assert given.scenario().variability["integrator"] == "cvodes"
     default = load_study(write(tmp_path, {"type": "random"}, {"variability": {"seeds": 2}}))
-    assert default.scenario().variability["integrator"] == "fixed"
+    assert default.scenario().variability["integrator"] == "auto"  # exact on a linear gear, else fixed
     plain = load_study(write(tmp_path, {"type": "random"}))
     assert plain.data["variability"]["integrator"] is None  # no seeds: nothing to integrate
     write_study(tmp_path / "resolved.yaml", plain.data)

@@ -40,8 +40,11 @@ CASES = {
                                     "runway.n_harmonics", "evaluations; the limit is 1e+11"),
     "fixed_max_step_1e-7": ("kind: simulate\n", ["simulation.integrator=fixed", "simulation.max_step=1e-7"],
                             "simulation.max_step", "1e+08 RK4 steps on the fixed path; the limit is 1e+07"),
-    "seeds_use_the_fixed_path": ("kind: simulate\n" + RANDOM, ["variability.seeds=2", "simulation.max_step=1e-7"],
+    "seeds_use_the_fixed_path": ("kind: simulate\n" + RANDOM, ["variability.seeds=2", "variability.integrator=fixed",
+                                                              "simulation.max_step=1e-7"],
                                  "simulation.max_step", "RK4 steps"),
+    "auto_is_fixed_for_pid": ("kind: simulate\n" + PID, ["simulation.max_step=1e-7"], "simulation.max_step",
+                              "RK4 steps"),
     "compare_holds_every_record": (
         "kind: compare\ncases: [{name: a, gear: {type: passive}}, {name: b, gear: {type: passive}},"
         " {name: c, gear: {type: passive}}]\n" + RANDOM, ["simulation.duration=1000"],
@@ -152,10 +155,12 @@ def test_large_but_bounded_studies_validate(tmp_path, sets):
 
 
 def test_a_stiff_aircraft_is_fine_for_cvodes(tmp_path):
-    """The step check applies to the fixed path only: CVODES (implicit BDF) integrates stiff poles."""
+    """The step check applies to the fixed path only: CVODES (implicit BDF) integrates stiff poles,
+    and the exact path (`auto` on this passive gear) takes no step."""
     path = tmp_path / "study.yaml"
     path.write_text("kind: simulate\naircraft: {overrides: {m1: 1, kt1: 1e10}}\n")
-    assert load_study(path).data["simulation"]["integrator"] == "cvodes"
+    assert load_study(path).data["simulation"]["integrator"] == "auto"
+    assert load_study(path, ["simulation.integrator=cvodes"]).data["simulation"]["integrator"] == "cvodes"
 
 
 PROFILE_CASES = {

@@ -1,0 +1,279 @@
+"""The exact path: the discrete map of a System that is affine in its state and inputs, over one
+output interval with the cubic input of `simulation.input_cubics`, from one matrix exponential.
+
+What. For ẋ = A x + B_w w + B_ẇ ẇ + f₀ and y = C x + D w + D_ẇ ẇ + y₀ (A … y₀ the System's own
+Jacobians and constant terms at numeric parameters p, read off with CasADi), and over the output
+interval [t_k, t_k + Δt] the input w(s) = c₀ + c₁ s + c₂ s² + c₃ s³ (s = (t − t_k)/Δt, ẇ = w'(s)/Δt),
+the state at the interval's end is x_{k+1} = A_d x_k + Σ_j E_j c_j + e₀, exactly. The cubic is the
+state of a chain of integrators, u = (w, w', w'', w''') in s, u' = N u (N the shift), so
+
+    d/ds [x; u; 1] = [[Δt A, Δt B_w, B_ẇ, 0, 0, Δt f₀], [0, N, 0], [0, 0, 0]] [x; u; 1],
+
+and one expm of this (n + 4m + 1)-square matrix (models.discretise.expm) gives A_d (top left) and
+Γ (top right); u(0) = (c₀, c₁, 2c₂, 6c₃), so E_j = j!·Γ_j and e₀ is Γ's last column. The outputs at
+the interval starts are y_k = C x_k + D c₀ + D_ẇ c₁/Δt + y₀ (and the final sample from the last
+cubic re-expanded at s = 1), from the same step: [x_{k+1}; y_k] = M [x_k; c_k; 1] with
+M = [[A_d, E, e₀], [C, F, y₀]], so the record is one recursion and nothing else.
+
+What not. A System whose Jacobians w.r.t. x, w or ẇ depend on x, w or ẇ (a PID with the quadratic
+servo, a force or valve limit, any saturation) has no such map: `affine_terms` refuses it with a
+ValueError naming the System. No step control, no tolerance: the only errors are the expm's and the
+recursion's round-off (docs/model.md §8.8 gives the measured error against CVODES). Takes duck-typed
+Systems (name, ode, outputs, n_states, n_inputs, n_parameters) and arrays: it does not import
+models.simulation (which dispatches to it), so there is no import cycle. No file I/O.
+
+Caches. The symbolic affinity check and the Jacobian Function: once per System. The map M: once per
+(System, output_dt, p) in a small LRU (`map_builds` counts the builds), so repeated runs with the
+same parameters never rebuild it; the recursion's block Function: once per System size.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from math import factorial
+
+import casadi as ca
+import numpy as np
+
+from .discretise import expm
+
+METHOD = "discrete map (matrix exponential of the augmented system)"
+# Maps kept (System, output_dt, p): a few, so that a sweep over p does not hold them all.
+MAP_CACHE_SIZE = 16
+# Output intervals per block of the recursion: one MX Function of BLOCK steps (`block_function`; M
+# an input, so nothing is compiled and nothing depends on p): per block one product E·C for every
+# input term and one C·X + F·C for the outputs, per step one n × n matrix-vector product; called
+# block after block through one FunctionBuffer bound to NumPy memory (`run_recursion`).
+# Measured, the recursion alone (outputs included), 10⁴ steps, n = 12, n_y = 24, best of 15, on the
+# 2-core machine while other work shared it (absolute times ≈ 5–10× an idle machine's; the ratios
+# held): a plain C loop of the same map (gcc -O3 -march=native, ctypes) 8.5–9.4 ms; this block,
+# BLOCK 100–400: 14 ms (BLOCK 25–50: 16–17 ms, 10: 25 ms); the same block with per-step
+# [x; c] products: 19–21 ms; `mapaccum` of the block over the record: the same speed but a build
+# that grows with the record (1.6 s for 100 blocks of 200, 17 s for 1000), so the blocks are called
+# from Python (≈ 50 calls); an SX block with M symbolic, JIT-compiled: 21–22 ms after 18–50 s of
+# compilation; interpreted SX: 77–340 ms; a NumPy loop x = A_d x + g_k: 70–155 ms.
+BLOCK = 200
+
+
+def _sx_callable(f: ca.Function) -> ca.Function:
+    """An SX-evaluable version of f (an MX Function is expanded)."""
+    return f.expand() if f.is_a("MXFunction") else f
+
+
+@lru_cache(maxsize=None)
+def _affine_check(system) -> tuple[str, ca.Function | None]:
+    """("", Function p -> (A, B_w, B_ẇ, f₀, C, D, D_ẇ, y₀)) for an affine System, else
+    (what is not affine, None)."""
+    x = ca.SX.sym("x", system.n_states)
+    w = ca.SX.sym("w", system.n_inputs)
+    w_rate = ca.SX.sym("w_rate", system.n_inputs)
+    p = ca.SX.sym("p", system.n_parameters)
+    xdot = _sx_callable(system.ode)(x, w, w_rate, p)
+    y = _sx_callable(system.outputs)(x, w, w_rate, p)
+    variables = (("x", x), ("w", w), ("ẇ", w_rate))
+    jacobians = {}
+    for what, expr in (("ode", xdot), ("outputs", y)):
+        for name, v in variables:
+            jac = ca.jacobian(expr, v)
+            dependent = [n for n, u in variables if ca.depends_on(jac, u)]
+            if dependent:
+                return (f"the {what}' Jacobian with respect to {name} depends on {', '.join(dependent)}", None)
+            jacobians[what, name] = jac
+    symbols = ca.vertcat(x, w, w_rate)
+    constants = [ca.substitute(e, symbols, ca.SX.zeros(symbols.numel())) for e in (xdot, y)]
+    outputs = [jacobians["ode", "x"], jacobians["ode", "w"], jacobians["ode", "ẇ"], constants[0],
+               jacobians["outputs", "x"], jacobians["outputs", "w"], jacobians["outputs", "ẇ"], constants[1]]
+    return "", ca.Function(f"{system.name}_affine_terms", [p], outputs, ["p"],
+                           ["A", "B_w", "B_wdot", "f0", "C", "D", "D_wdot", "y0"])
+
+
+def is_affine(system) -> bool:
+    """Whether the System's ode and outputs are affine in (x, w, ẇ) (their Jacobians w.r.t. x, w, ẇ
+    do not depend on x, w, ẇ): whether the exact path applies."""
+    return _affine_check(system)[1] is not None
+
+
+def require_affine(system) -> ca.Function:
+    """The Function p -> affine terms of the System; ValueError naming the System if it is not affine."""
+    reason, terms = _affine_check(system)
+    if terms is None:
+        raise ValueError(f"System {system.name!r} is not linear in its state and inputs ({reason}): the exact "
+                         f"path needs a linear loop; use the fixed or cvodes integrator")
+    return terms
+
+
+def affine_terms(system, parameters) -> dict:
+    """{A, B_w, B_wdot, f0, C, D, D_wdot, y0} at numeric parameters (arrays; f0, y0 vectors).
+    Raises ValueError naming the System when it is not affine."""
+    terms = require_affine(system)
+    values = terms(np.asarray(parameters, dtype=float))
+    out = {name: np.array(v) for name, v in zip(terms.name_out(), values)}
+    out["f0"], out["y0"] = out["f0"].ravel(), out["y0"].ravel()
+    return out
+
+
+def balance(matrix: np.ndarray, sweeps: int = 100) -> np.ndarray:
+    """Diagonal d (powers of 2) such that diag(d)⁻¹ M diag(d) has rows and columns of comparable
+    1-norms (Parlett & Reinsch 1969, the scaling of LAPACK's gebal, without permutations).
+    A loop mixes units (forces of 1e4 N and lags of ms with displacements of mm: entries of 1e8 next
+    to 1e-3); the exponential of the balanced matrix needs fewer squarings and keeps the small
+    entries: on the sky-hook loop with its lag, 7.8e-5 of peak against CVODES unbalanced, 2e-8 balanced."""
+    a = np.array(matrix, dtype=float)
+    d = np.ones(a.shape[0])
+    off = ~np.eye(a.shape[0], dtype=bool)
+    for _ in range(sweeps):
+        converged = True
+        for i in range(a.shape[0]):
+            c = np.abs(a[:, i][off[:, i]]).sum()
+            r = np.abs(a[i, :][off[i, :]]).sum()
+            if c == 0.0 or r == 0.0:
+                continue
+            total, f = c + r, 1.0
+            while c < r / 2.0:
+                f, c, r = f * 2.0, c * 2.0, r / 2.0
+            while c > r * 2.0:
+                f, c, r = f / 2.0, c / 2.0, r * 2.0
+            if c + r < 0.95 * total:
+                converged = False
+                d[i] *= f
+                a[:, i] *= f
+                a[i, :] /= f
+        if converged:
+            break
+    return d
+
+
+def balanced_expm(matrix: np.ndarray) -> np.ndarray:
+    """e^M as diag(d) e^{diag(d)⁻¹ M diag(d)} diag(d)⁻¹ (d: `balance`; exact in floating point,
+    powers of 2)."""
+    d = balance(matrix)
+    scaled = matrix * d[None, :] / d[:, None]
+    return expm(scaled) * d[:, None] / d[None, :]
+
+
+def discrete_matrices(terms: dict, output_dt: float) -> dict:
+    """A_d (n × n), E (n × 4m: E_0 … E_3 side by side, acting on c₀ … c₃), e0 (n) of
+    x_{k+1} = A_d x_k + E c_k + e₀ over one output interval of output_dt (s), from one expm."""
+    a, bw, bwd, f0 = terms["A"], terms["B_w"], terms["B_wdot"], terms["f0"]
+    n, m = a.shape[0], bw.shape[1]
+    size = n + 4 * m + 1
+    z = np.zeros((size, size))
+    z[:n, :n] = output_dt * a
+    z[:n, n:n + m] = output_dt * bw  # w = u₀
+    z[:n, n + m:n + 2 * m] = bwd  # ẇ·Δt = u₁ = w'(s), so Δt·B_ẇ·ẇ = B_ẇ u₁
+    z[:n, -1] = output_dt * f0
+    for i in range(3):  # u_i' = u_{i+1}: the chain of integrators of the cubic
+        z[n + i * m:n + (i + 1) * m, n + (i + 1) * m:n + (i + 2) * m] = np.eye(m)
+    e = balanced_expm(z)
+    gamma = e[:n, n:n + 4 * m]
+    scale = np.repeat([float(factorial(j)) for j in range(4)], m)  # u(0) = (c₀, c₁, 2c₂, 6c₃)
+    return {"A_d": e[:n, :n], "E": gamma * scale[None, :], "e0": e[:n, -1]}
+
+
+def step_matrix(terms: dict, output_dt: float) -> np.ndarray:
+    """M (n + n_y) × (n + 4m + 1) of [x_{k+1}; y_k] = M [x_k; c_k; 1]."""
+    d = discrete_matrices(terms, output_dt)
+    n, m = terms["A"].shape[0], terms["B_w"].shape[1]
+    n_y = terms["C"].shape[0]
+    f = np.zeros((n_y, 4 * m))
+    f[:, :m] = terms["D"]
+    f[:, m:2 * m] = terms["D_wdot"] / output_dt  # ẇ_k = c₁/Δt at s = 0
+    top = np.hstack([d["A_d"], d["E"], d["e0"][:, None]])
+    bottom = np.hstack([terms["C"], f, terms["y0"][:, None]])
+    return np.vstack([top, bottom])
+
+
+@lru_cache(maxsize=MAP_CACHE_SIZE)
+def _cached_map(system, output_dt: float, key: bytes) -> np.ndarray:
+    step = step_matrix(affine_terms(system, np.frombuffer(key, dtype=float)), output_dt)
+    step.setflags(write=False)
+    return step
+
+
+def discrete_map(system, output_dt: float, parameters) -> np.ndarray:
+    """The step matrix M of `system` at these parameters over output_dt (s), from the LRU cache of
+    (System, output_dt, p): built once per distinct p."""
+    p = np.ascontiguousarray(np.asarray(parameters, dtype=float).ravel())
+    return _cached_map(system, float(output_dt), p.tobytes())
+
+
+def map_builds() -> int:
+    """How many discrete maps have been built in this process (the LRU's misses)."""
+    return _cached_map.cache_info().misses
+
+
+@lru_cache(maxsize=None)
+def block_function(n: int, n_c: int, n_y: int, steps: int = BLOCK) -> ca.Function:
+    """`steps` steps of [x_{k+1}; y_k] = M [x_k; c_k; 1]: (x0, c[n_c × steps], M) -> (x at the
+    end, y[n_y × steps]). The input terms of the whole block are one product, the outputs another."""
+    x0 = ca.MX.sym("x", n)
+    c = ca.MX.sym("c", n_c, steps)
+    m = ca.MX.sym("M", n + n_y, n + n_c)
+    a = m[:n, :n]
+    driven = ca.horzsplit(ca.mtimes(m[:n, n:], c))  # E c_k + e₀ of every step, in one product
+    x, states = x0, []
+    for j in range(steps):
+        states.append(x)
+        x = ca.mtimes(a, x) + driven[j]
+    y = ca.mtimes(m[n:, :n], ca.horzcat(*states)) + ca.mtimes(m[n:, n:], c)
+    return ca.Function(f"exact_block_{n}_{n_c}_{n_y}_{steps}", [x0, c, m], [x, y], ["x0", "c", "M"], ["xf", "y"])
+
+
+def recursion_for(system) -> ca.Function:
+    """The block Function of the recursion for this System's sizes (built once per sizes)."""
+    return block_function(system.n_states, 4 * system.n_inputs + 1, len(system.output_names))
+
+
+def run_recursion(block: ca.Function, step: np.ndarray, inputs: np.ndarray, x0) -> np.ndarray:
+    """y (n_y × columns) of the recursion from x0 over the input columns (a whole number of the
+    block's steps: `step_inputs`), block after block through one FunctionBuffer bound to NumPy
+    memory: each call reads its slice of the inputs and writes its slice of the outputs in place."""
+    n, n_c, steps, n_y = block.size1_in(0), block.size1_in(1), block.size2_in(1), block.size1_out(1)
+    n_cols = inputs.shape[1]
+    if inputs.shape[0] != n_c or n_cols % steps:
+        raise ValueError(f"{block.name()}: inputs of shape {inputs.shape}, need {n_c} rows and a multiple of {steps} "
+                         f"columns")
+    flat_c = np.asarray(inputs, dtype=float).ravel(order="F")  # column-major: a block's columns are contiguous
+    y = np.empty(n_y * n_cols)
+    x = np.array(x0, dtype=float).ravel()
+    x_end = np.empty(n)
+    m = np.asarray(step, dtype=float).ravel(order="F").copy()
+    buffer, evaluate = block.buffer()
+    buffer.set_arg(0, memoryview(x))
+    buffer.set_arg(2, memoryview(m))
+    buffer.set_res(0, memoryview(x_end))
+    for b in range(n_cols // steps):
+        buffer.set_arg(1, memoryview(flat_c[b * steps * n_c:(b + 1) * steps * n_c]))
+        buffer.set_res(1, memoryview(y[b * steps * n_y:(b + 1) * steps * n_y]))
+        evaluate()
+        if buffer.ret() != 0:
+            raise RuntimeError(f"{block.name()}: evaluation failed (return code {buffer.ret()})")
+        x[:] = x_end
+    return y.reshape(n_cols, n_y).T
+
+
+def record_outputs(system, coeffs: np.ndarray, parameters, output_dt: float, x0) -> np.ndarray:
+    """The outputs y (n_y × N+1) at t_0 … t_N of `system` from x0 under the per-interval cubics
+    `coeffs` (4·n_inputs × N, simulation.input_cubics), by the discrete map at these parameters."""
+    step = discrete_map(system, output_dt, parameters)
+    n = np.shape(coeffs)[1]
+    return run_recursion(recursion_for(system), step, step_inputs(coeffs, system.n_inputs), x0)[:, :n + 1]
+
+
+def step_inputs(coeffs: np.ndarray, n_inputs: int) -> np.ndarray:
+    """The recursion's input columns: each interval's cubic coefficients and a 1, then for the final
+    sample the last cubic re-expanded at s = 1 (value and s-rate; what y_N needs), padded with zero
+    columns to whole blocks."""
+    c = np.asarray(coeffs, dtype=float).reshape(4, n_inputs, -1)
+    n = c.shape[2]
+    n_cols = -(-(n + 1) // BLOCK) * BLOCK
+    out = np.zeros((4 * n_inputs + 1, n_cols))
+    out[:4 * n_inputs, :n] = coeffs
+    out[:n_inputs, n] = c[:, :, -1].sum(axis=0)
+    out[n_inputs:2 * n_inputs, n] = c[1, :, -1] + 2 * c[2, :, -1] + 3 * c[3, :, -1]
+    out[-1, :n + 1] = 1.0
+    return out
+
+
+__all__ = ["BLOCK", "METHOD", "affine_terms", "block_function", "discrete_map", "discrete_matrices", "is_affine",
+           "map_builds", "record_outputs", "recursion_for", "require_affine", "run_recursion", "step_inputs",
+           "step_matrix"]
