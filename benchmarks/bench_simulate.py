@@ -270,9 +270,18 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if min(args.repeats, args.repeats_cvodes, args.repeats_scipy) < 1:
         parser.error("repeats must be >= 1")
-    result = run(args.repeats, args.repeats_cvodes, args.repeats_scipy)
-    if not args.no_pid:
-        result["pid"] = run_pid(args.repeats, args.repeats_cvodes, args.repeats_scipy)
+    # An empty cache of compiled code (models/compiled.py), so that the warm-up call's build is the
+    # one-off compilation, not a load from the user's cache (benchmarks/bench_compile_cache.py has both).
+    import shutil
+    import tempfile
+
+    os.environ["ACTIVEGEAR_CACHE_DIR"] = cache = tempfile.mkdtemp(prefix="activegear-bench-cache-")
+    try:
+        result = run(args.repeats, args.repeats_cvodes, args.repeats_scipy)
+        if not args.no_pid:
+            result["pid"] = run_pid(args.repeats, args.repeats_cvodes, args.repeats_scipy)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:
