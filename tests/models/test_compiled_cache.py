@@ -153,3 +153,21 @@ def test_the_gradient_through_a_mapaccum_of_the_cached_block_is_the_uncompiled_o
     value0, grad0 = (np.array(v) for v in gradient(block)(P0))
     np.testing.assert_allclose(value, value0, rtol=1e-12)
     np.testing.assert_allclose(grad, grad0, rtol=1e-10, atol=1e-10 * np.abs(grad0).max())
+
+
+def test_the_fixed_path_from_the_cache_gives_the_interpreted_numbers(fokker):
+    """The RK4 block through the cache (compiled or loaded) computes what CasADi's virtual machine
+    computes from the same Function, to rounding."""
+    from activegear.models.simulation import TimeGrid, passive_system, simulate
+
+    def signal(t):
+        t = np.asarray(t, float)
+        return np.column_stack([0.01 * np.sin(40 * t), 0.02 * (1 - np.cos(30 * t)), 0.005 * t])
+
+    grid = TimeGrid(0.04, 0.001)
+    interpreted = simulate(passive_system(), signal, fokker.vector(), grid, "fixed", jit=False)
+    compiled = simulate(passive_system(), signal, fokker.vector(), grid, "fixed", jit=True)
+    assert compiled.solver["jit"] and not interpreted.solver["jit"]
+    for name, column in interpreted.columns.items():
+        scale = max(np.max(np.abs(column)), 1e-300)
+        assert np.max(np.abs(compiled[name] - column)) <= 1e-12 * scale, name
