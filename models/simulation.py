@@ -33,7 +33,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled
+from .compiled import compiled, find_compiler
 from .errors import DivergenceError, SolverError
 from .exact import METHOD as EXACT_METHOD, block_function, discrete_map, is_affine, map_builds, record_outputs, \
     recursion_for, require_affine
@@ -250,7 +250,8 @@ def _cubic_eval(coeffs, s, n_inputs, dt):
 
 
 def compiler_available() -> bool:
-    return shutil.which("gcc") is not None or shutil.which("cc") is not None
+    """Whether a C compiler is found (models.compiled: $CC, gcc or cc): whether jit compiles."""
+    return find_compiler() is not None
 
 
 @lru_cache(maxsize=None)
