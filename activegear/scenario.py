@@ -215,7 +215,7 @@ def seed_spread(scenario: Scenario, gear, progress, parameters=None) -> dict:
                                "lift_off_seeds": sum(r["lift_off"] for r in mine),
                                "unstable_seeds": sum(not r["stable"] for r in mine)}
     own = by_mapping[own_mapping]
-    return {"seeds": seeds, "integrator": var["integrator"], "mapping": own_mapping,
+    return {"seeds": seeds, "integrator": integrator_for(gear, var["integrator"]), "mapping": own_mapping,
             "per_seed": own["per_seed"], "summary": own["summary"], "mappings": by_mapping,
             "wall_s": time.perf_counter() - start}
 

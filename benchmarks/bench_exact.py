@@ -76,19 +76,23 @@ def numpy_recursion(m, c, n):
     return np.array(ys).T
 
 
-def timed(call, repeats):
-    call()  # warm-up (builds)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = call()
-        times.append(time.perf_counter() - start)
-    return out, {"best_s": min(times), "median_s": statistics.median(times)}
+def timed(calls: dict, repeats: dict) -> tuple[dict, dict]:
+    """Each call once to warm up (builds), then round-robin, so that a load that comes and goes on a
+    shared machine falls on every method alike: ({name: last output}, {name: best and median s})."""
+    out = {name: call() for name, call in calls.items()}
+    times = {name: [] for name in calls}
+    for r in range(max(repeats.values())):
+        for name, call in calls.items():
+            if r < repeats[name]:
+                start = time.perf_counter()
+                out[name] = call()
+                times[name].append(time.perf_counter() - start)
+    return out, {name: {"best_s": min(t), "median_s": statistics.median(t)} for name, t in times.items()}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--repeats", type=int, default=30)
     args = parser.parse_args(argv)
     params, system, grid, runway = load_parameters(), passive_system(), TimeGrid(10.0, 0.001), PaperBumps()
     p = params.vector()
@@ -102,13 +106,12 @@ def main(argv=None):
         inputs = exact.step_inputs(coeffs, system.n_inputs)[:, :grid.n_intervals + 1]
         return recursion(step, inputs, system.n_states)
 
-    results, times = {}, {}
-    for name, call in [("auto", lambda: simulate(system, runway.elevation, p, grid, "auto")),
-                       ("reference_recursion", reference),
-                       ("fixed", lambda: simulate(system, runway.elevation, p, grid, "fixed")),
-                       ("cvodes", lambda: simulate(system, runway.elevation, p, grid, "cvodes",
-                                                   breakpoints=runway.breakpoints()))]:
-        results[name], times[name] = timed(call, args.repeats if name != "cvodes" else max(3, args.repeats // 3))
+    calls = {"auto": lambda: simulate(system, runway.elevation, p, grid, "auto"),
+             "reference_recursion": reference,
+             "fixed": lambda: simulate(system, runway.elevation, p, grid, "fixed"),
+             "cvodes": lambda: simulate(system, runway.elevation, p, grid, "cvodes", breakpoints=runway.breakpoints())}
+    repeats = {name: args.repeats if name != "cvodes" else max(3, args.repeats // 3) for name in calls}
+    results, times = timed(calls, repeats)
     assert results["auto"].solver["integrator"] == "exact"
     reference_y = dict(zip(system.output_names, results["reference_recursion"]))
     errors = {}

@@ -24,7 +24,7 @@ models.simulation (which dispatches to it), so there is no import cycle. No file
 
 Caches. The symbolic affinity check and the Jacobian Function: once per System. The map M: once per
 (System, output_dt, p) in a small LRU (`map_builds` counts the builds), so repeated runs with the
-same parameters never rebuild it; the recursion's block Function: once per System size.
+same parameters never rebuild it; the recursion's block Function: once per System size and pattern.
 """
 from __future__ import annotations
 
@@ -50,7 +50,11 @@ MAP_CACHE_SIZE = 16
 # [x; c] products: 19–21 ms; `mapaccum` of the block over the record: the same speed but a build
 # that grows with the record (1.6 s for 100 blocks of 200, 17 s for 1000), so the blocks are called
 # from Python (≈ 50 calls); an SX block with M symbolic, JIT-compiled: 21–22 ms after 18–50 s of
-# compilation; interpreted SX: 77–340 ms; a NumPy loop x = A_d x + g_k: 70–155 ms.
+# compilation; interpreted SX: 77–340 ms; a NumPy loop x = A_d x + g_k: 70–155 ms. M as an input
+# with its own nonzero pattern (`step_pattern`: the output rows are sparse) instead of dense: 25 %
+# faster again, 1.0–1.3× the C loop (which does the dense 900 multiply-adds a step). A strided
+# variant (A^q for every q-th state, the rest by block products: 20× fewer MX nodes) was no faster:
+# the arithmetic, not the virtual machine, is the cost.
 BLOCK = 200
 
 
@@ -201,26 +205,42 @@ def map_builds() -> int:
     return _cached_map.cache_info().misses
 
 
-@lru_cache(maxsize=None)
-def block_function(n: int, n_c: int, n_y: int, steps: int = BLOCK) -> ca.Function:
+def step_pattern(step: np.ndarray) -> bytes:
+    """The nonzero pattern of a step matrix (column-major bits): the key of its block Function."""
+    return np.packbits((np.asarray(step) != 0).ravel(order="F")).tobytes()
+
+
+@lru_cache(maxsize=64)
+def block_function(n: int, n_c: int, n_y: int, steps: int = BLOCK, pattern: bytes | None = None) -> ca.Function:
     """`steps` steps of [x_{k+1}; y_k] = M [x_k; c_k; 1]: (x0, c[n_c × steps], M) -> (x at the
-    end, y[n_y × steps]). The input terms of the whole block are one product, the outputs another."""
+    end, y[n_y × steps]). The input terms of the whole block are one product, the outputs another.
+    M is an input with the nonzero `pattern` of `step_pattern` (None: dense): the products skip
+    its zeros (the output rows are sparse: 75 of 600 entries for the passive aircraft)."""
+    shape = (n + n_y, n + n_c)
+    if pattern is None:
+        sparsity = ca.Sparsity.dense(*shape)
+    else:
+        bits = np.unpackbits(np.frombuffer(pattern, dtype=np.uint8), count=shape[0] * shape[1])
+        cols, rows = np.divmod(np.flatnonzero(bits), shape[0])  # column-major bits
+        sparsity = ca.Sparsity.triplet(shape[0], shape[1], rows.tolist(), cols.tolist())
     x0 = ca.MX.sym("x", n)
     c = ca.MX.sym("c", n_c, steps)
-    m = ca.MX.sym("M", n + n_y, n + n_c)
+    m = ca.MX.sym("M", sparsity)
     a = m[:n, :n]
-    driven = ca.horzsplit(ca.mtimes(m[:n, n:], c))  # E c_k + e₀ of every step, in one product
+    driven = ca.horzsplit(ca.densify(ca.mtimes(m[:n, n:], c)))  # E c_k + e₀ of every step, in one product
     x, states = x0, []
     for j in range(steps):
         states.append(x)
-        x = ca.mtimes(a, x) + driven[j]
-    y = ca.mtimes(m[n:, :n], ca.horzcat(*states)) + ca.mtimes(m[n:, n:], c)
+        x = ca.densify(ca.mtimes(a, x) + driven[j])
+    y = ca.densify(ca.mtimes(m[n:, :n], ca.horzcat(*states)) + ca.mtimes(m[n:, n:], c))
     return ca.Function(f"exact_block_{n}_{n_c}_{n_y}_{steps}", [x0, c, m], [x, y], ["x0", "c", "M"], ["xf", "y"])
 
 
-def recursion_for(system) -> ca.Function:
-    """The block Function of the recursion for this System's sizes (built once per sizes)."""
-    return block_function(system.n_states, 4 * system.n_inputs + 1, len(system.output_names))
+def recursion_for(system, step: np.ndarray | None = None) -> ca.Function:
+    """The block Function of the recursion for this System's sizes and the step matrix's pattern
+    (built once per both; dense without a step matrix)."""
+    return block_function(system.n_states, 4 * system.n_inputs + 1, len(system.output_names), BLOCK,
+                          None if step is None else step_pattern(step))
 
 
 def run_recursion(block: ca.Function, step: np.ndarray, inputs: np.ndarray, x0) -> np.ndarray:
@@ -236,7 +256,8 @@ def run_recursion(block: ca.Function, step: np.ndarray, inputs: np.ndarray, x0) 
     y = np.empty(n_y * n_cols)
     x = np.array(x0, dtype=float).ravel()
     x_end = np.empty(n)
-    m = np.asarray(step, dtype=float).ravel(order="F").copy()
+    rows, cols = block.sparsity_in(2).get_triplet()
+    m = np.ascontiguousarray(np.asarray(step, dtype=float)[rows, cols])  # M's nonzeros in the block's order
     buffer, evaluate = block.buffer()
     buffer.set_arg(0, memoryview(x))
     buffer.set_arg(2, memoryview(m))
@@ -256,7 +277,7 @@ def record_outputs(system, coeffs: np.ndarray, parameters, output_dt: float, x0)
     `coeffs` (4·n_inputs × N, simulation.input_cubics), by the discrete map at these parameters."""
     step = discrete_map(system, output_dt, parameters)
     n = np.shape(coeffs)[1]
-    return run_recursion(recursion_for(system), step, step_inputs(coeffs, system.n_inputs), x0)[:, :n + 1]
+    return run_recursion(recursion_for(system, step), step, step_inputs(coeffs, system.n_inputs), x0)[:, :n + 1]
 
 
 def step_inputs(coeffs: np.ndarray, n_inputs: int) -> np.ndarray:
@@ -276,4 +297,4 @@ def step_inputs(coeffs: np.ndarray, n_inputs: int) -> np.ndarray:
 
 __all__ = ["BLOCK", "METHOD", "affine_terms", "block_function", "discrete_map", "discrete_matrices", "is_affine",
            "map_builds", "record_outputs", "recursion_for", "require_affine", "run_recursion", "step_inputs",
-           "step_matrix"]
+           "step_matrix", "step_pattern"]

@@ -476,9 +476,8 @@ def prepare(system: System, grid: TimeGrid, integrator: str = "cvodes", max_step
     0.0 when everything was already built in this process (the builders are cached)."""
     integrator = resolve_integrator(system, integrator)
     before, start = _builds(), time.perf_counter()
-    if integrator == "exact":  # the map itself needs the parameters: built (and cached) by simulate
+    if integrator == "exact":  # the map and its block need the parameters: built (and cached) by simulate
         require_affine(system)
-        recursion_for(system)
     elif integrator == "fixed":
         fixed_integrator(system, grid, max_step, jit)
     else:
@@ -519,9 +518,9 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
     breakpoints = np.empty(0) if breakpoints is None else breakpoints
     build_s = prepare(system, grid, integrator, max_step, jit, breakpoints)
     if integrator == "exact":  # the discrete map at these parameters: built once per (system, Δt, p)
-        maps, tic = map_builds(), time.perf_counter()
-        discrete_map(system, grid.output_dt, p)
-        build_s += 0.0 if map_builds() == maps else time.perf_counter() - tic
+        builds, tic = map_builds() + _builds(), time.perf_counter()
+        recursion_for(system, discrete_map(system, grid.output_dt, p))
+        build_s += 0.0 if map_builds() + _builds() == builds else time.perf_counter() - tic
     start = time.perf_counter()
     coeffs = input_cubics(grid, signal)
     w, w_rate = grid_inputs(coeffs, system.n_inputs, grid.output_dt)

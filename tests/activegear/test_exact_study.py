@@ -78,3 +78,15 @@ def test_a_passive_run_takes_the_exact_path_by_default(cli, tmp_path):
     assert code == 0, err
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["solver"]["integrator"] == "exact"
+
+
+def test_seed_reruns_record_the_path_taken():
+    """`variability.integrator` defaults to `auto`; the record names the path it took (exact here)."""
+    import activegear
+
+    study = activegear.load({"name": "t", "kind": "simulate", "gear": GEARS["passive"],
+                             "runway": {"type": "random", "class": "E", "speed": 5.0},
+                             "simulation": {"duration": 1.0}, "variability": {"seeds": 2}})
+    result = activegear.run(study, jobs=1)
+    assert result.metrics["solver"]["integrator"] == "exact"
+    assert result.metrics["variability"]["integrator"] == "exact"
