@@ -131,7 +131,10 @@ class PidProblem:
 #   6-direction block (244 451 instructions, 11.5×; CasADi takes it only beside fwd1_): compiled,
 #   173 s to compile and the gradient 26× the objective; interpreted, forward and reverse cost the
 #   same (5.6× and 5.7×). Reverse, compiled, is the choice. -O1 instead of -O3 -march=native
-#   halves the compile but makes the gradient 2.4× slower.
+#   halves the compile but makes the gradient 2.4× slower. A flat chain of the 1500 block calls
+#   instead of mapaccum (inlined, nothing evaluated twice) gives 4.8× against 6.3× in the same
+#   process, the same iterates to the last digit, but building nlpsol over it takes 8 s against
+#   0.3 s (CasADi's reverse over 1500 call nodes): a loss unless a run takes > 150 gradients.
 NLP_DERIVATIVES = ("reverse",)
 NLP_MAP_BASE = 40
 
@@ -148,10 +151,10 @@ def nlp_integrator(system: System, grid: TimeGrid, max_step: float = DEFAULT_MAX
         n_block = block_size(grid.n_intervals, n_sub)
         block = rk4_block(system, grid.output_dt, n_sub, n_block, jit, derivatives)
     n_blocks = grid.n_intervals // n_block
-    mapped = block.mapaccum(f"nlp_{system.name}_map", n_blocks, [0], [0], {"base": NLP_MAP_BASE})
     x0 = ca.MX.sym("x0", system.n_states)
     coeffs = ca.MX.sym("c", 4 * system.n_inputs, grid.n_intervals)
     p = ca.MX.sym("p", system.n_parameters)
+    mapped = block.mapaccum(f"nlp_{system.name}_map", n_blocks, [0], [0], {"base": NLP_MAP_BASE})
     ends, outputs = mapped(x0, coeffs, ca.repmat(p, 1, n_blocks))
     return ca.Function(f"nlp_fixed_{system.name}", [x0, coeffs, p], [ends, outputs],
                        ["x0", "c", "p"], ["x_block_ends", "y"])
