@@ -10,10 +10,13 @@ is loaded with `casadi.external`, which finds the derivatives by CasADi's naming
 
 Cache folder: $ACTIVEGEAR_CACHE_DIR, else `platformdirs.user_cache_dir("activegear")` (XDG on
 Linux). An entry is one file `<name>-<key>-<digest>.so`, `digest` the first 16 hex digits of the
-sha256 of its bytes; it is compiled under a temporary name in the folder and renamed into place
-(`os.replace`), so two processes compiling the same block at once both end with a valid entry,
-and a truncated, corrupt or foreign file fails the digest check, is deleted and rebuilt, never
-loaded.
+sha256 of its bytes; it is compiled in a private temporary folder inside the cache folder and
+renamed into place (`os.replace`), so two processes compiling the same block at once both end
+with a valid entry, and a truncated, corrupt or foreign file fails the digest check, is deleted
+and rebuilt, never loaded. Forward derivatives: CasADi uses `fwdN_<name>` only when `fwd1_<name>`
+is in the library too.
+
+The one module of models/ that touches files, and only its own cache folder.
 
 What it must not do: print or log (the app layer shows `compiled_note()` once), load a file whose
 digest does not match, leave temporary files behind on success or failure, or change a Function's
