@@ -12,9 +12,10 @@ piecewise-constant integrator controls; CVODES does not restart when a control c
 record is integrated in pieces that restart at every input kink (`restart_pieces`). `fixed`:
 classic RK4 with n_sub steps per output interval; a block of a few intervals is JIT-compiled when a
 C compiler is available and `mapaccum`-ed over the record (docs/model.md §2 and the field notes: JIT a
-step, never the whole map), then called through a FunctionBuffer on NumPy memory. `exact` (a System affine in its state and
-inputs): the discrete map of one output interval from one matrix exponential (models.exact); `auto`
-(the study default) is exact where the System is affine, fixed otherwise.
+step, never the whole map), then called through a FunctionBuffer on NumPy memory. `exact` (a
+System affine in its state and inputs): the discrete map of one output interval from one matrix
+exponential (models.exact); `auto` (the study default) is exact where the System is affine, fixed
+otherwise.
 
 Functions and integrators are built once per (system, grid, options) and cached; the parameter
 vector is always a symbolic input. No file I/O here.
@@ -53,6 +54,10 @@ DEFAULT_MAX_STEP = 1.25e-4
 # Output intervals per compiled block, tried in order (the first that divides the record wins).
 # Few sizes, so that few blocks are ever JIT-compiled.
 BLOCK_SIZES = (10, 8, 5, 4, 2, 1)
+# Output intervals per call of the fixed path (fixed_chunk): measured on the passive 10-s case, a
+# 1000-interval mapaccum builds in ≈ 0.15 s against 1.4 s for the whole 10 000, and ten calls cost
+# no more than one; a 100-s record is a hundred calls of the same Function.
+CHUNK_INTERVALS = 1000
 MAX_BLOCK_STEPS = 16  # 2 intervals of 8 steps: ≈ 2.4 s to compile, ≈ 19 ms per 10-s passive run
 # No compiled Function ever unrolls more than MAX_BLOCK_STEPS RK4 steps: compile time grows with
 # the unrolled code (an output interval of 4000 steps, output_dt 0.5 s at the default step, did not
@@ -237,7 +242,7 @@ def input_cubics(grid: TimeGrid, signal) -> np.ndarray:
     n = grid.n_intervals
     idx = 3 * np.arange(n)[:, None] + np.arange(4)[None, :]  # (N, 4) sample indices per interval
     samples = values[idx]  # (N, 4, n_inputs)
-    coeffs = np.einsum("ij,njk->nik", CUBIC_FIT, samples)  # (N, 4, n_inputs): c0..c3 per input
+    coeffs = CUBIC_FIT @ samples  # (N, 4, n_inputs): c0..c3 per input (a batched matrix product, not einsum)
     return coeffs.reshape(n, -1).T  # rows: c0 of every input, then c1, …
 
 
@@ -411,15 +416,19 @@ def rk4_interval(system: System, output_dt: float, n_sub: int, jit: bool,
 
 @lru_cache(maxsize=None)
 def fixed_integrator(system: System, grid: TimeGrid, max_step: float = DEFAULT_MAX_STEP,
-                     jit: bool = True) -> ca.Function:
+                     jit: bool = True, n_block: int | None = None) -> ca.Function:
     """The RK4 block `mapaccum`-ed over the grid:
     (x0, C[4·n_inputs × N], p) -> (states at the block ends, outputs y at t_0 … t_{N−1}).
-    Intervals of more than MAX_BLOCK_STEPS steps are one block each, built by rk4_interval."""
+    Intervals of more than MAX_BLOCK_STEPS steps are one block each, built by rk4_interval.
+    `n_block`: output intervals per block (default: block_size of the grid; it must divide N).
+    Its build grows with N (a 100-s record at 1 ms: ≈ 6.5 s and 300 MB, against 1.4 s for 10 s):
+    `simulate` runs long records through one of fixed length (fixed_chunk); the NLP, which
+    differentiates the whole record, builds it whole."""
     n_sub = substeps(grid.output_dt, max_step)
     if n_sub > MAX_BLOCK_STEPS:
         n_block, block = 1, rk4_interval(system, grid.output_dt, n_sub, jit)
     else:
-        n_block = block_size(grid.n_intervals, n_sub)
+        n_block = n_block or block_size(grid.n_intervals, n_sub)
         block = rk4_block(system, grid.output_dt, n_sub, n_block, jit)
     n_blocks = grid.n_intervals // n_block
     mapped = block.mapaccum(f"fixed_{system.name}_map", n_blocks, [0], [0])
@@ -430,6 +439,19 @@ def fixed_integrator(system: System, grid: TimeGrid, max_step: float = DEFAULT_M
     ends, outputs = mapped(x0, coeffs, ca.repmat(p, 1, n_blocks))
     return ca.Function(f"fixed_{system.name}", [x0, coeffs, p], [ends, outputs],
                        ["x0", "c", "p"], ["x_block_ends", "y"])
+
+
+def fixed_chunk(system: System, grid: TimeGrid, max_step: float = DEFAULT_MAX_STEP,
+                jit: bool = True) -> tuple[ca.Function, int, int]:
+    """(the fixed-path Function of one chunk, its output intervals m, intervals per block) for a
+    record on `grid`: the same compiled block as the whole record's (block_size of the record, so
+    the arithmetic is the same), `mapaccum`-ed over m = the multiple of the block nearest above
+    CHUNK_INTERVALS (or the whole record when shorter). `simulate` calls it chunk after chunk, the
+    inputs zero-padded past the end: building a 100-s case costs what a 10-s one does."""
+    n_sub = substeps(grid.output_dt, max_step)
+    n_block = 1 if n_sub > MAX_BLOCK_STEPS else block_size(grid.n_intervals, n_sub)
+    m = min(grid.n_intervals, n_block * -(-CHUNK_INTERVALS // n_block))
+    return fixed_integrator(system, TimeGrid(m * grid.output_dt, grid.output_dt), max_step, jit, n_block), m, n_block
 
 
 @lru_cache(maxsize=None)
@@ -479,7 +501,7 @@ def prepare(system: System, grid: TimeGrid, integrator: str = "cvodes", max_step
     if integrator == "exact":  # the map and its block need the parameters: built (and cached) by simulate
         require_affine(system)
     elif integrator == "fixed":
-        fixed_integrator(system, grid, max_step, jit)
+        fixed_chunk(system, grid, max_step, jit)
     else:
         for _, length in restart_pieces(grid.n_intervals, np.empty(0) if breakpoints is None else breakpoints,
                                         grid.output_dt):
@@ -565,7 +587,7 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
         info = {"integrator": "exact", "method": EXACT_METHOD}
     else:
         try:
-            block_ends, y_starts = call_buffered(fixed_integrator(system, grid, max_step, jit), x0, coeffs, p)
+            block_ends, y_starts = _run_chunks(system, grid, max_step, jit, x0, coeffs, p)
         except RuntimeError as exc:
             raise SolverError(f"the fixed-path RK4 evaluation failed: {solver_message(exc)}") from None
         y_end = np.array(system.outputs(block_ends[:, -1], w[:, -1], w_rate[:, -1], p)).ravel()
@@ -579,6 +601,24 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
     info["wall_s"] = time.perf_counter() - start
     info["build_s"] = build_s
     return SimulationResult(grid.times, columns, info)
+
+
+def _run_chunks(system, grid, max_step, jit, x0, coeffs, p) -> tuple[np.ndarray, np.ndarray]:
+    """The fixed path over the record, one chunk (fixed_chunk) after another, the last one's inputs
+    zero-padded (its outputs past the end are dropped): the states at the block ends and the outputs
+    at t_0 … t_{N−1}, as one fixed_integrator over the whole record would give them."""
+    chunk, m, n_block = fixed_chunk(system, grid, max_step, jit)
+    n = grid.n_intervals
+    n_chunks = -(-n // m)
+    padded = np.zeros((coeffs.shape[0], n_chunks * m))
+    padded[:, :n] = coeffs
+    ends, outputs, x = [], [], np.asarray(x0, float)
+    for k in range(n_chunks):
+        e, y = call_buffered(chunk, x, padded[:, k * m:(k + 1) * m], p)
+        ends.append(e)
+        outputs.append(y)
+        x = e[:, -1]
+    return np.hstack(ends)[:, :n // n_block], np.hstack(outputs)[:, :n]
 
 
 def solver_message(exc: Exception) -> str:

@@ -292,3 +292,22 @@ def test_a_chattering_loop_stops_cvodes_with_a_solver_error_not_a_hang(fokker):
         simulate(system_for(act), signal, pid_parameter_vector(fokker, gains, act), TimeGrid(0.1, 0.001), "cvodes",
                  breakpoints=runway.breakpoints())
     assert "CV_TOO_MUCH_WORK" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_chunked_fixed_path_equals_the_whole_record_map(fokker):
+    """simulate runs the fixed path chunk by chunk (fixed_chunk, the last one zero-padded): the
+    same numbers as one fixed_integrator over the whole record, and a longer record builds
+    nothing new."""
+    from activegear.models.simulation import CHUNK_INTERVALS, call_buffered, fixed_chunk, fixed_integrator, input_cubics
+
+    system, p = passive_system(), fokker.vector()
+    grid = TimeGrid(2.5, 0.001)  # 2500 intervals: two chunks and a padded third
+    assert grid.n_intervals % CHUNK_INTERVALS != 0
+    result = simulate(system, PaperBumps().elevation, p, grid, "fixed", jit=False)
+    coeffs = input_cubics(grid, PaperBumps().elevation)
+    _, whole = call_buffered(fixed_integrator(system, grid, DEFAULT_MAX_STEP, False), np.zeros(12), coeffs, p)
+    for i, name in enumerate(system.output_names):
+        scale = max(1.0, float(np.max(np.abs(whole[i]))))
+        assert np.max(np.abs(result[name][:-1] - whole[i])) <= 1e-12 * scale, name
+    chunk = fixed_chunk(system, grid, DEFAULT_MAX_STEP, False)
+    assert fixed_chunk(system, TimeGrid(100.0, 0.001), DEFAULT_MAX_STEP, False)[0] is chunk[0]
