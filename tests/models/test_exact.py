@@ -163,3 +163,19 @@ def test_discrete_map_matches_scipy_for_a_held_input(fokker):
     vl[:n, :n], vl[:n, n:] = terms["A"] * 0.002, terms["B_w"] * 0.002
     gamma = linalg.expm(vl)[:n, n:]
     np.testing.assert_allclose(d["E"][:, :m], gamma, rtol=0, atol=1e-12 * np.max(np.abs(gamma)))
+
+
+def test_a_diverging_linear_loop_is_a_divergence_at_cvodes_time(fokker):
+    """Negative sky-hook damping (K = −3 × the preset) makes the loop unstable: the exact record
+    is refused by the same check, at the same time and column as CVODES's (0.911 s, strut_nose)."""
+    from activegear.models.errors import DivergenceError
+
+    system, runway = state_feedback_system("consistent"), PaperBumps()
+    vector = state_feedback_parameter_vector(fokker, -3 * skyhook_gain(fokker))
+    failures = []
+    for integrator in ("exact", "cvodes"):
+        with pytest.raises(DivergenceError) as info:
+            simulate(system, runway.elevation, vector, TimeGrid(2.0, 0.001), integrator,
+                     breakpoints=runway.breakpoints())
+        failures.append(info.value)
+    assert failures[0].time_s == pytest.approx(failures[1].time_s) and "strut_nose reached" in str(failures[0])
