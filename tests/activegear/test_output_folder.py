@@ -50,7 +50,7 @@ class _Written:
     exit_code: int
     then: object
 
-    def save(self, out):
+    def save(self, out, figures=True):
         (out / "study.yaml").write_text("kind: simulate\n")  # as StudyResult.save
         for name in self.names:
             (out / name).parent.mkdir(parents=True, exist_ok=True)
