@@ -79,6 +79,11 @@ def drawing(enabled: bool):
         _DRAWING.reset(token)
 
 
+def drawing_enabled() -> bool:
+    """Whether the reports being written draw their figures (see `drawing`)."""
+    return _DRAWING.get()
+
+
 def _save(fig, path: Path, layout: bool = True) -> str | None:
     """Lay out, write and close a figure; its path relative to the output folder (None when figures
     are off: nothing drawn, nothing written)."""

@@ -19,9 +19,11 @@ from activegear.models.plant import COUPLINGS  # noqa: E402
 from activegear.models.reference import PAPER_CLAIMS, SOURCE, TABLE4, TABLE6  # noqa: E402
 
 from .gear import is_active, law_spec  # noqa: E402
-from .report import (_fmt, _save, _shade_windows, comfort_section, image, plot_or_roundoff, reproduction_section,  # noqa: E402
-                     roundoff_columns, runway_input_plot, stability_section, static_and_modes, table,
-                     third_octave_figure, variability_section)
+from .parallel import ordered_map
+from .report import (  # noqa: E402
+    _fmt, _save, _shade_windows, comfort_section, drawing_enabled, image, plot_or_roundoff, reproduction_section,
+    roundoff_columns, runway_input_plot, stability_section, static_and_modes, table, third_octave_figure,
+    variability_section)
 
 QUANTITY_LABELS = {"bounce_acc_p2p": "bounce acceleration p-p (m/s²)", "bounce_p2p": "bounce p-p (m)",
                    "pitch_acc_p2p": "pitch acceleration p-p (rad/s²)", "roll_acc_p2p": "roll acceleration p-p (rad/s²)",
@@ -241,6 +243,7 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
              f"`{study['reference_case']}`. Source of the paper's numbers: {SOURCE}.", ""]
     parts += summary(study, scenarios, top)
     parts += ["## Cases", ""] + cases_table(gears)
+    figures = draw_figures(out, scenarios, results, top)
     for scenario in scenarios:
         entry = top["scenarios"][scenario.name]
         names = entry["cases"]
@@ -264,14 +267,12 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
         parts += stability_section(stabilities, level="###")
         comforts = {n: m["comfort"] for n, m in case_metrics.items()}
         parts += comfort_section(comforts, level="###")
-        rel = third_octave_figure(out / "figures" / f"{scenario.name}_third_octave.png", comforts,
-                                  f"{scenario.name}: 1/3-octave bounce acceleration (cf. Figs 18, 24)")
-        parts += image(f"{scenario.name}: 1/3-octave", rel)
-        for title, rel in overlay_figures(out, scenario, results, names).items():
+        parts += image(f"{scenario.name}: 1/3-octave", figures[(scenario.name, "third_octave")])
+        for title, rel in figures[(scenario.name, "overlays")].items():
             parts += image(title, rel)
         if "servo_gain_sweep" in entry:
             sweep = entry["servo_gain_sweep"]
-            rel = sweep_figure(out, sweep, scenario)
+            rel = figures[(scenario.name, "sweep")]
             listed = ", ".join(f"{p['factor']:g}" for p in sweep["curves"][0]["points"] if not p.get("extended"))
             parts += ["### Servo-gain sweep", "",
                       f"Case `{sweep['case']}` with its G scaled ({listed} ×, and further where a curve was still "
@@ -293,6 +294,35 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
             parts += coupling_audit_section(entry["coupling_audit"], parameters)
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
+
+
+FIGURES = ("third_octave", "overlays", "sweep")
+
+
+def draw_figures(out: Path, scenarios, results: dict, top: dict) -> dict:
+    """Every figure of the report, drawn on every core (activegear.parallel: each figure is a
+    task; matplotlib's layout and PNG rendering, not the plotting, is the cost): {(scenario name,
+    figure): relative path, or {title: path} for the overlays}. Nothing when figures are off."""
+    tasks = [(scenario.name, what) for scenario in scenarios for what in FIGURES
+             if what != "sweep" or "servo_gain_sweep" in top["scenarios"][scenario.name]]
+    if not drawing_enabled():
+        return {task: ({} if task[1] == "overlays" else None) for task in tasks}
+    context = (out, {s.name: s for s in scenarios}, results, top, len(scenarios))
+    return dict(zip(tasks, ordered_map(draw_figure, context, tasks)))
+
+
+def draw_figure(context, task):
+    """One figure of draw_figures (a module-level task, so that a worker process can run it)."""
+    out, scenarios, results, top, n_scenarios = context
+    name, what = task
+    scenario, entry = scenarios[name], top["scenarios"][name]
+    if what == "third_octave":
+        comforts = {n: top["cases"][_folder(scenario, n, n_scenarios)]["comfort"] for n in entry["cases"]}
+        return third_octave_figure(out / "figures" / f"{name}_third_octave.png", comforts,
+                                   f"{name}: 1/3-octave bounce acceleration (cf. Figs 18, 24)")
+    if what == "overlays":
+        return overlay_figures(out, scenario, results, entry["cases"])
+    return sweep_figure(out, entry["servo_gain_sweep"], scenario)
 
 
 def cases_table(cases: dict) -> list[str]:

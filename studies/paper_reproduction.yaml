@@ -25,7 +25,10 @@ scenarios:
 simulation:
   duration: 10.0
   output_dt: 0.001
-  integrator: cvodes
+  # auto: the exact discrete map for the passive gear, the fixed RK4 path for the PID (within 1e-4
+  # of CVODES's peak, tested). Measured on this job against integrator: cvodes, every metric with a
+  # magnitude above 1e-6 agrees to 4e-6 relative; the run takes a third of the time.
+  integrator: auto
 servo_gain_sweep:
   enabled: true
   factors: [0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0]
