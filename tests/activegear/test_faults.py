@@ -21,19 +21,23 @@ REPO = Path(__file__).resolve().parents[2]
 TINY = ("kind: simulate\nsimulation: {duration: 0.5}\n"
         "runway: {type: bumps, bumps: [{position: 5, length: 2, height: 0.01}]}\n")
 
-# `python -c WAITING TAG GO OUT STUDY [args]`: the simulate kind writes TAG.txt, says it started
-# (GO.started-TAG), then waits for the file GO before it ends.
+# `python -c WAITING TAG GO OUT STUDY [args]`: the simulate kind's result, as it is saved, writes
+# study.yaml and TAG.txt, says it started (GO.started-TAG), then waits for the file GO before it ends.
 WAITING = textwrap.dedent("""
     import dataclasses, pathlib, sys, time
     from activegear.cli import main
     from activegear.kinds import KINDS
     tag, go, out, study = sys.argv[1], pathlib.Path(sys.argv[2]), sys.argv[3], sys.argv[4]
-    def run(study_, folder, progress):
-        (folder / f"{tag}.txt").write_text(tag)
-        pathlib.Path(f"{go}.started-{tag}").write_text(str(folder))
-        while not go.exists():
-            time.sleep(0.02)
-        return 0
+    class Waiting:
+        exit_code = 0
+        def save(self, folder, figures=True):
+            (folder / "study.yaml").write_text("kind: simulate")
+            (folder / f"{tag}.txt").write_text(tag)
+            pathlib.Path(f"{go}.started-{tag}").write_text(str(folder))
+            while not go.exists():
+                time.sleep(0.02)
+    def run(study_, progress):
+        return Waiting()
     KINDS["simulate"] = dataclasses.replace(KINDS["simulate"], run=run)
     sys.exit(main(["run", study, "--out", out, "--quiet", *sys.argv[5:]]))
 """)
