@@ -48,28 +48,24 @@ ROUND_OFF = 1e-12  # m: offsets below this are zero whatever the scale
 
 
 @lru_cache(maxsize=None)
-def _jacobian_function(system) -> ca.Function:
+def linearisation(system) -> ca.Function:
+    """(x, w, p) -> (∂ẋ/∂x, ∂ẋ/∂w) of `system` (ẇ = 0): its state and input Jacobians."""
     x = ca.SX.sym("x", system.n_states)
     w = ca.SX.sym("w", system.n_inputs)
     p = ca.SX.sym("p", system.n_parameters)
     xdot = system.ode(x, w, ca.SX.zeros(system.n_inputs), p)
-    return ca.Function(f"{system.name}_state_jacobian", [x, w, p], [ca.jacobian(xdot, x)])
+    return ca.Function(f"{system.name}_linearisation", [x, w, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, w)])
+
+
+def _at_rest(system, vector) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) at static equilibrium on flat ground (x = 0, w = 0)."""
+    a, b = linearisation(system)(np.zeros(system.n_states), np.zeros(system.n_inputs), np.asarray(vector, float))
+    return np.array(a), np.array(b)
 
 
 def linearised_eigenvalues(system, vector: np.ndarray) -> np.ndarray:
     """Eigenvalues (1/s) of ∂ẋ/∂x at static equilibrium on flat ground (x = 0, w = 0)."""
-    jac = np.array(_jacobian_function(system)(np.zeros(system.n_states), np.zeros(system.n_inputs),
-                                               np.asarray(vector, float)))
-    return np.linalg.eigvals(jac)
-
-
-@lru_cache(maxsize=None)
-def _input_jacobian_function(system) -> ca.Function:
-    x = ca.SX.sym("x", system.n_states)
-    w = ca.SX.sym("w", system.n_inputs)
-    p = ca.SX.sym("p", system.n_parameters)
-    xdot = system.ode(x, w, ca.SX.zeros(system.n_inputs), p)
-    return ca.Function(f"{system.name}_input_jacobian", [x, w, p], [ca.jacobian(xdot, w)])
+    return np.linalg.eigvals(_at_rest(system, vector)[0])
 
 
 def sampled_loop_eigenvalues(system, vector: np.ndarray, law) -> np.ndarray | None:
@@ -79,9 +75,8 @@ def sampled_loop_eigenvalues(system, vector: np.ndarray, law) -> np.ndarray | No
     the law's outputs as its last inputs. None for a law that is not linear (no exact map)."""
     if not hasattr(law, "linear_gain"):
         return None
-    zeros = (np.zeros(system.n_states), np.zeros(system.n_inputs), np.asarray(vector, float))
-    a = np.array(_jacobian_function(system)(*zeros))
-    b = np.array(_input_jacobian_function(system)(*zeros))[:, system.n_inputs - law.n_outputs:]
+    a, b = _at_rest(system, vector)
+    b = b[:, system.n_inputs - law.n_outputs:]
     phi, gamma = zero_order_hold(a, b, law.control_dt)
     gain = np.zeros((law.n_outputs, system.n_states))
     k = np.asarray(law.linear_gain(), float)

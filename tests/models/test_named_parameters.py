@@ -15,6 +15,7 @@ from activegear.models.coupling_audit import forced_system
 from activegear.models.plant import COUPLINGS, PLANT_PARAMETER_NAMES, ground_equilibrium_state
 from activegear.models.simulation import ParameterNameError, System, passive_system
 from tests.oracle import _attachment_matrix, oracle_accelerations, oracle_closed_loop_rhs
+from tests.stubs import ConstantRunway
 
 GEARS = ("nose", "left", "right")
 # The Table 1 symbols as docs/model.md lists them, typed here (not read from the code).
@@ -195,17 +196,6 @@ def test_plant_names_are_the_entries_the_plant_reads(system, fokker):
         got = np.array(system.ode(x, w, w_rate, vector)).ravel()
         expected = np.concatenate([x[6:], oracle_accelerations(values, x[:6], x[6:], ground, ground_rate, force, coupling)])
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.max(np.abs(expected)))
-
-
-class ConstantRunway:
-    def __init__(self, ground, ground_rate):
-        self.ground, self.ground_rate = ground, ground_rate
-
-    def elevation(self, t):
-        return np.tile(self.ground, (np.size(t), 1))
-
-    def elevation_rate(self, t):
-        return np.tile(self.ground_rate, (np.size(t), 1))
 
 
 PID_STRUCTURES = [("consistent", True), ("consistent", False), ("paper", True)]

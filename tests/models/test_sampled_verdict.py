@@ -10,7 +10,7 @@ from activegear.models.controllers.state_feedback import (skyhook_gain, state_fe
 from activegear.models.discretise import zero_order_hold
 from activegear.models.sampled_simulation import simulate_sampled
 from activegear.models.simulation import TimeGrid
-from activegear.models.stability import (_input_jacobian_function, _jacobian_function, linearised_eigenvalues,
+from activegear.models.stability import (linearisation, linearised_eigenvalues,
                                          sampled_loop_eigenvalues, spectral_abscissa)
 
 
@@ -29,8 +29,8 @@ def test_discrete_map_predicts_the_sampled_simulation(fokker):
     grid = TimeGrid(0.2, 0.001)
     result = simulate_sampled(system, law, _flat, vector, grid, "cvodes", x0=x0)
     zeros = (np.zeros(12), np.zeros(6), vector)
-    a = np.array(_jacobian_function(system)(*zeros))
-    b = np.array(_input_jacobian_function(system)(*zeros))[:, 3:]
+    a, b = (np.array(m) for m in linearisation(system)(*zeros))
+    b = b[:, 3:]
     phi, gamma = zero_order_hold(a, b, law.control_dt)
     m = phi - gamma @ law.gain
     x, worst = x0.copy(), 0.0

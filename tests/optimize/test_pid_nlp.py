@@ -13,6 +13,7 @@ from activegear.loader import load_study
 from activegear.models.simulation import input_cubics, simulate
 from activegear.optimize.pid import GAIN_ORDER, build_problem, with_gains
 from tests.oracle import oracle_closed_loop_rhs
+from tests.stubs import ConstantRunway
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "studies" / "optimize_pid_right_bump.yaml"
@@ -51,17 +52,6 @@ def test_gradient_is_exact(problem):
 # entry of the mapping changes the closed loop.
 TRIAL_GAINS = np.array([0.7, 11.0, 0.013, 3.1, 170.0, 0.0042])
 TRIAL_TABLE = {"nose": {"kp": 0.7, "ki": 11.0, "kd": 0.013}, "main": {"kp": 3.1, "ki": 170.0, "kd": 0.0042}}
-
-
-class ConstantRunway:
-    def __init__(self, ground, ground_rate):
-        self.ground, self.ground_rate = ground, ground_rate
-
-    def elevation(self, t):
-        return np.tile(self.ground, (np.size(t), 1))
-
-    def elevation_rate(self, t):
-        return np.tile(self.ground_rate, (np.size(t), 1))
 
 
 def test_gains_land_where_the_controller_reads_them():
