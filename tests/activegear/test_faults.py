@@ -221,9 +221,9 @@ def _compiler_running(pid: int) -> bool:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["group_sigint", "sigint", "sigterm"])
-def test_interrupt_during_the_jit_compilation(tmp_path, how):
-    """CasADi compiles with system(), which ignores SIGINT in our process while the compiler runs:
-    still exit 130 at once, no folder, no compiler left running."""
+def test_interrupt_during_the_jit_compilation(tmp_path, tmp_path_factory, how):
+    """An interrupt while the compiler runs: still exit 130 at once, no folder, no compiler left
+    running. The run gets an empty cache of compiled code of its own, so that it compiles."""
     from activegear.models.simulation import compiler_available
 
     if not compiler_available():
@@ -232,14 +232,15 @@ def test_interrupt_during_the_jit_compilation(tmp_path, how):
     study.write_text("kind: simulate\nsimulation: {duration: 0.5, integrator: fixed, jit: true}\ngear: {type: pid}\n"
                      "runway: {type: bumps, bumps: [{position: 5, length: 2, height: 0.01}]}\n")
     out = tmp_path / "out"
+    cache = tmp_path_factory.mktemp("empty_cache")
     proc = subprocess.Popen([sys.executable, "-m", "activegear.cli", "run", str(study), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env(),
-                            start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                            env={**env(), "ACTIVEGEAR_CACHE_DIR": str(cache)}, start_new_session=True)
     deadline = time.monotonic() + 120
     while not _compiler_running(proc.pid):
         if proc.poll() is not None or time.monotonic() > deadline:
             proc.kill()
-            pytest.skip("the run did not compile (a cached block?)")
+            pytest.fail(f"the run did not compile into an empty cache: {proc.communicate()}")
         time.sleep(0.02)
     {"group_sigint": lambda: os.killpg(proc.pid, signal.SIGINT), "sigint": lambda: proc.send_signal(signal.SIGINT),
      "sigterm": lambda: proc.send_signal(signal.SIGTERM)}[how]()
