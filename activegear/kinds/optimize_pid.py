@@ -21,7 +21,7 @@ from activegear.optimize.pid import END_LIMIT, GAIN_ORDER, build_problem, gains_
 from .. import report
 from ..results import CaseResult, StudyResult
 from ..gear import GEAR, GearModel, build_gear
-from ..scenario import build_stage, case_metrics, case_settings, initial_state, run_case
+from ..scenario import case_metrics, case_settings, initial_state, run_case
 from ..schema import Integer, ListOf, Number, Section, Text
 from ..study import Study
 from .kind import Kind
@@ -92,12 +92,15 @@ def run(study: Study, progress) -> StudyResult:
                            f"{'spring' if name.startswith('ki') else 'damper'} at full valve")
     first = starts[0][1] if starts else preset_gains("zn_paper")
     scale = np.where(first > 0, np.minimum(first, upper), 1e-2 * upper)
-    build_stage(scenario, gear, progress, "fixed")  # the NLP integrates through the fixed path
+    # The NLP integrates through its own compiled block with the block's adjoint (optimize.pid); the
+    # plain simulation block is not needed here (the candidates are re-simulated with CVODES).
+    built = time.perf_counter()
     coeffs = input_cubics(study.grid, gear.signal(scenario.runway))
     problem = build_problem(gear.system, gear.parameters, coeffs, study.grid, scale, upper,
                             study.data["simulation"]["max_step"], {"max_iter": settings["max_iter"]},
                             x0=initial_state(gear, scenario.runway))
-    progress.stage(f"NLP built (fixed path, exact gradients; struts' end offset and drift within ±{1e3 * END_LIMIT:g} mm)")
+    progress.stage(f"NLP built in {time.perf_counter() - built:.1f} s (fixed path, exact gradients; struts' end offset "
+                   f"and drift within ±{1e3 * END_LIMIT:g} mm)")
 
     def resimulate(vector, system=None):
         model = GearModel(system or gear.system, vector, gear.description)
