@@ -416,28 +416,33 @@ def rk4_interval(system: System, output_dt: float, n_sub: int, jit: bool,
 
 @lru_cache(maxsize=None)
 def fixed_integrator(system: System, grid: TimeGrid, max_step: float = DEFAULT_MAX_STEP,
-                     jit: bool = True, n_block: int | None = None) -> ca.Function:
+                     jit: bool = True, n_block: int | None = None, derivatives: tuple = (),
+                     map_base: int | None = None) -> ca.Function:
     """The RK4 block `mapaccum`-ed over the grid:
     (x0, C[4·n_inputs × N], p) -> (states at the block ends, outputs y at t_0 … t_{N−1}).
     Intervals of more than MAX_BLOCK_STEPS steps are one block each, built by rk4_interval.
     `n_block`: output intervals per block (default: block_size of the grid; it must divide N).
+    `derivatives`: compiled into the block's library with it (a compiled block has no others; the
+    NLP asks for its adjoint); `map_base`: mapaccum's `base` option (the NLP's, measured).
     Its build grows with N (a 100-s record at 1 ms: ≈ 6.5 s and 300 MB, against 1.4 s for 10 s):
     `simulate` runs long records through one of fixed length (fixed_chunk); the NLP, which
     differentiates the whole record, builds it whole."""
     n_sub = substeps(grid.output_dt, max_step)
     if n_sub > MAX_BLOCK_STEPS:
-        n_block, block = 1, rk4_interval(system, grid.output_dt, n_sub, jit)
+        n_block, block = 1, rk4_interval(system, grid.output_dt, n_sub, jit, derivatives)
     else:
         n_block = n_block or block_size(grid.n_intervals, n_sub)
-        block = rk4_block(system, grid.output_dt, n_sub, n_block, jit)
+        block = rk4_block(system, grid.output_dt, n_sub, n_block, jit, derivatives)
     n_blocks = grid.n_intervals // n_block
-    mapped = block.mapaccum(f"fixed_{system.name}_map", n_blocks, [0], [0])
+    prefix = "nlp_" if derivatives else ""
+    mapped = block.mapaccum(f"{prefix}fixed_{system.name}_map", n_blocks, [0], [0],
+                            {} if map_base is None else {"base": map_base})
     # A thin MX wrapper so that p is one column (mapaccum maps every non-accumulated input).
     x0 = ca.MX.sym("x0", system.n_states)
     coeffs = ca.MX.sym("c", 4 * system.n_inputs, grid.n_intervals)
     p = ca.MX.sym("p", system.n_parameters)
     ends, outputs = mapped(x0, coeffs, ca.repmat(p, 1, n_blocks))
-    return ca.Function(f"fixed_{system.name}", [x0, coeffs, p], [ends, outputs],
+    return ca.Function(f"{prefix}fixed_{system.name}", [x0, coeffs, p], [ends, outputs],
                        ["x0", "c", "p"], ["x_block_ends", "y"])
 
 

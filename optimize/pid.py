@@ -17,8 +17,7 @@ import casadi as ca
 import numpy as np
 
 from activegear.models.controllers import GEARS, pid_system
-from activegear.models.simulation import (DEFAULT_MAX_STEP, MAX_BLOCK_STEPS, System, TimeGrid, block_size, rk4_block,
-                                         rk4_interval, substeps)
+from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
 from activegear.models.stability import END_FRACTION, MIN_END_S
 
 # The decision list: each decision variable, in the order of the NLP's vector, and the named
@@ -143,21 +142,9 @@ NLP_MAP_BASE = 40
 def nlp_integrator(system: System, grid: TimeGrid, max_step: float = DEFAULT_MAX_STEP, jit: bool = True,
                    derivatives: tuple = NLP_DERIVATIVES) -> ca.Function:
     """models.simulation.fixed_integrator with the compiled block's `derivatives` compiled with it
-    (a compiled block has no others): the same block, steps and signature, so the same numbers."""
-    n_sub = substeps(grid.output_dt, max_step)
-    if n_sub > MAX_BLOCK_STEPS:
-        n_block, block = 1, rk4_interval(system, grid.output_dt, n_sub, jit, derivatives)
-    else:
-        n_block = block_size(grid.n_intervals, n_sub)
-        block = rk4_block(system, grid.output_dt, n_sub, n_block, jit, derivatives)
-    n_blocks = grid.n_intervals // n_block
-    x0 = ca.MX.sym("x0", system.n_states)
-    coeffs = ca.MX.sym("c", 4 * system.n_inputs, grid.n_intervals)
-    p = ca.MX.sym("p", system.n_parameters)
-    mapped = block.mapaccum(f"nlp_{system.name}_map", n_blocks, [0], [0], {"base": NLP_MAP_BASE})
-    ends, outputs = mapped(x0, coeffs, ca.repmat(p, 1, n_blocks))
-    return ca.Function(f"nlp_fixed_{system.name}", [x0, coeffs, p], [ends, outputs],
-                       ["x0", "c", "p"], ["x_block_ends", "y"])
+    (a compiled block has no others) and the measured mapaccum base: the same block, steps and
+    signature, so the same numbers."""
+    return fixed_integrator(system, grid, max_step, jit, None, tuple(derivatives), NLP_MAP_BASE)
 
 
 def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: TimeGrid, scale: np.ndarray,
