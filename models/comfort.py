@@ -220,6 +220,29 @@ def weight_signal(name: str, signal, dt: float) -> np.ndarray:
     return _sosfilt(sos(name, dt), x)
 
 
+def state_space(name: str, dt: float, method: str = "matched") -> tuple[np.ndarray, ...]:
+    """The digital weighting `name` at sampling interval dt (s) as one discrete state-space filter
+    (A, B, C, D): s_{k+1} = A s_k + B x_k, y_k = C s_k + D x_k, from rest (s_0 = 0). The cascade of
+    `sos` sections in series, each section's direct-form-II-transposed state (z1, z2) as two states,
+    so it gives weight_signal's numbers (to round-off) and can be carried as filter states by a
+    simulation, an NLP or a QP (optimize/): what they differentiate is what the report shows."""
+    sections = sos(name, dt, method)
+    n = 2 * len(sections)
+    a, b, c = np.zeros((n, n)), np.zeros(n), np.zeros(n)
+    d = 1.0
+    # Section j sees as input the cascade so far: x_j = c_prev·s + d_prev·x.
+    for j, (b0, b1, b2, _, a1, a2) in enumerate(sections.tolist()):
+        i = 2 * j
+        feed = np.array([b1 - a1 * b0, b2 - a2 * b0])
+        a[i:i + 2, i:i + 2] = [[-a1, 1.0], [-a2, 0.0]]
+        a[i:i + 2, :] += np.outer(feed, c)
+        b[i:i + 2] = feed * d
+        c = b0 * c
+        c[i] += 1.0
+        d = b0 * d
+    return a, b.reshape(n, 1), c.reshape(1, n), np.array([[d]])
+
+
 # --- metrics (ISO 2631-1 §6) ---------------------------------------------------------------------
 
 def weighted_rms(a_w) -> float:

@@ -295,3 +295,18 @@ def test_seated_factors_and_table_values():
     assert SEATED_FACTORS == {"z": 1.0, "roll": 0.63, "pitch": 0.40, "yaw": 0.20}
     assert WEIGHTINGS["Wk"]["f5"] == 2.37 and WEIGHTINGS["Wd"]["f5"] == math.inf
     assert comfort.sos("Wk", DT).shape == (5, 6) and comfort.sos("We", DT, method="prewarped").shape == (3, 6)
+
+
+@pytest.mark.parametrize("name", ["Wk", "We", "Wd"])
+@pytest.mark.parametrize("dt", [1e-3, 2e-3])
+def test_state_space_filter_equals_the_sections(name, dt):
+    """comfort.state_space (the weighting as filter states, for the NLP and the QP) gives
+    weight_signal's numbers: a scrambled feed or a wrong cascade order fails by orders of magnitude."""
+    x = np.random.default_rng(7).normal(size=2000)
+    a, b, c, d = comfort.state_space(name, dt)
+    s, y = np.zeros(a.shape[0]), np.empty_like(x)
+    for k, xk in enumerate(x):
+        y[k] = (c @ s)[0] + d[0, 0] * xk
+        s = a @ s + b[:, 0] * xk
+    reference = comfort.weight_signal(name, x, dt)
+    assert np.max(np.abs(y - reference)) <= 1e-10 * np.max(np.abs(reference))
