@@ -52,7 +52,14 @@ def valve_stroke_limit(system: System, vector: np.ndarray) -> np.ndarray | None:
     return law.valve_stroke_limit(system, vector) if law else None
 
 
-__all__ = [
+def smooth_twin(system: System) -> System | None:
+    """The loop with its kinked limits smoothed (LawSpec.smooth_twin); None when it has none (a law
+    without hard limits is already smooth)."""
+    law = law_of(system)
+    return law.smooth_twin(system) if law else None
+
+
+__all__ = ["smooth_twin", 
     "LAWS", "LAW_MODULES", "LAW_NAMES", "REGISTERED", "REQUIRED", "ClosedLoop", "LawParameter", "LawSpec",
     "ServoGainSweep", "law_of", "integral_mode_count", "describing_function_twin", "valve_stroke_limit",
     "CLOSED_LOOP_OUTPUT_NAMES", "CONTROLLER_PARAMETER_NAMES", "DEFAULT_DERIVATIVE_FILTER", "DEFAULT_TRACKING_TIME",

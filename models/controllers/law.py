@@ -98,8 +98,23 @@ def _no_integral(system) -> int:
     return 0
 
 
+def _no_smooth_twin(system):
+    return None
+
+
 def _no_summary(description: dict) -> dict:
     return {}
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """A law parameter an optimiser may tune, one per gear: `pattern` names the System parameter of
+    each gear ("kp_{gear}"), with its unit and default bounds (a study may narrow them)."""
+
+    pattern: str
+    unit: str
+    lower: float
+    upper: float
 
 
 @dataclass(frozen=True)
@@ -116,7 +131,8 @@ class LawSpec:
     amplitude) -> (System, vector) | None, the loop with a nonlinear servo replaced by its
     describing function; valve_stroke_limit(system, vector) -> array | None;
     summary(description) -> {column label: text}, a few words per setting for report tables;
-    servo_gain_sweep: a ServoGainSweep if the compare kind may sweep its servo gain."""
+    servo_gain_sweep: a ServoGainSweep if the compare kind may sweep its servo gain;
+    tunable: its Tunable parameters (optimize_gains; none: nothing to tune)."""
 
     name: str
     doc: str
@@ -127,8 +143,10 @@ class LawSpec:
     integral_modes: Callable[[System], int] = _no_integral
     describing_function_twin: Callable = _no_twin
     valve_stroke_limit: Callable = _no_limit
+    smooth_twin: Callable = _no_smooth_twin
     summary: Callable[[dict], dict] = _no_summary
     servo_gain_sweep: ServoGainSweep | None = None
+    tunable: tuple = ()
 
     def parameter(self, name: str) -> LawParameter:
         return next(p for p in self.parameters if p.name == name)

@@ -32,7 +32,7 @@ from ..parameters import AircraftParameters
 from ..plant import (N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, kinematic_matrix, plant_function,
                      plant_output_function)
 from ..simulation import System
-from .law import (GEARS, ClosedLoop, LawParameter, LawSpec, ServoGainSweep, gathered, make_system, named_entries,
+from .law import (GEARS, ClosedLoop, LawParameter, LawSpec, ServoGainSweep, Tunable, gathered, make_system, named_entries,
                   register_system)
 DEFAULT_DERIVATIVE_FILTER = 0.002  # s: τ_d, well above the 0.125 ms RK4 step, below the 5 Hz body modes
 DEFAULT_TRACKING_TIME = 0.05  # s: T_t of the anti-windup
@@ -79,19 +79,31 @@ class PidGains:
 
 
 SERVO_FORMS = ("quadratic", "linear")
-_PID_STRUCTURE: dict = {}  # system name -> (coupling, valve_lag, servo form), filled by pid_system
+SATURATIONS = ("hard", "smooth")
+# The smooth valve limit of the optimiser (issue 11): sat_ε(c) = (√((c+L)²+ε²) − √((c−L)²+ε²))/2
+# with ε = SMOOTH_SATURATION·L. It is odd, increasing and C∞; |sat_ε(c) − clip(c, ±L)| ≤ ε/2 for
+# every c (the largest gap is at |c| = L; docs/model.md §13.1), i.e. 1 % of the valve limit. The
+# optimiser solves on it and the result is re-simulated with the hard clip.
+SMOOTH_SATURATION = 0.02
+_PID_STRUCTURE: dict = {}  # system name -> (coupling, valve_lag, servo form, saturation), filled by pid_system
 
 
 @lru_cache(maxsize=None)
-def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str = "quadratic") -> System:
+def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str = "quadratic",
+               saturation: str = "hard") -> System:
     """The closed loop. States: plant (12), integral terms I (3), derivative filters v (3) and, with
     `valve_lag`, valve strokes l (3). Inputs w: runway elevation (3, m) and strut reference r (3, m).
     Parameters: the plant's (PLANT_PARAMETER_NAMES) then CONTROLLER_PARAMETER_NAMES, named so
     (PID_PARAMETER_NAMES).
     `servo`: `quadratic` is the servo law F = G l|l|; `linear` is F = G l, the twin used for the
-    describing-function linearisation (its servo_gain entries then hold N(A), N per valve unit)."""
+    describing-function linearisation (its servo_gain entries then hold N(A), N per valve unit).
+    `saturation`: `hard` clips the valve command at its limit; `smooth` is the optimiser's twin
+    (SMOOTH_SATURATION): same parameters, same names, a valve target within 1 % of the limit of the
+    hard one everywhere."""
     if servo not in SERVO_FORMS:
         raise ValueError(f"servo must be one of {SERVO_FORMS}, got {servo!r}")
+    if saturation not in SATURATIONS:
+        raise ValueError(f"saturation must be one of {SATURATIONS}, got {saturation!r}")
     plant, plant_out = plant_function(coupling), plant_output_function(coupling)
     n_ctrl = 6 + (3 if valve_lag else 0)
     x = ca.SX.sym("x", N_STATES + n_ctrl)
@@ -114,7 +126,11 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str 
     error = reference_rate - strut_rate
     command = kp * error + integral + kd * (error - filtered) / tau_d
     valve_cmd = sign * command
-    valve_target = ca.fmax(-stroke_limit, ca.fmin(stroke_limit, valve_cmd))
+    if saturation == "hard":
+        valve_target = ca.fmax(-stroke_limit, ca.fmin(stroke_limit, valve_cmd))
+    else:
+        eps2 = (SMOOTH_SATURATION * stroke_limit) ** 2
+        valve_target = (ca.sqrt((valve_cmd + stroke_limit) ** 2 + eps2) - ca.sqrt((valve_cmd - stroke_limit) ** 2 + eps2)) / 2
     achieved = sign * valve_target
     valve = x[N_STATES + 6:] if valve_lag else valve_target
     force = servo_force(valve, gain) if servo == "quadratic" else gain * valve
@@ -127,8 +143,9 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str 
         (valve_target - valve) / tau_v if valve_lag else ca.SX(0, 1),
     )
     y = ca.vertcat(plant_out(x_plant, ground, ground_rate, force, p_plant), valve, valve_cmd, integral)
-    name = f"pid_{coupling}_{'lag' if valve_lag else 'nolag'}" + ("" if servo == "quadratic" else "_linear")
-    _PID_STRUCTURE[name] = (coupling, valve_lag, servo)
+    name = (f"pid_{coupling}_{'lag' if valve_lag else 'nolag'}" + ("" if servo == "quadratic" else "_linear")
+            + ("" if saturation == "hard" else "_smooth"))
+    _PID_STRUCTURE[name] = (coupling, valve_lag, servo, saturation)
     ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [xdot])
     outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(y)])
     return register_system("pid", make_system(
@@ -172,7 +189,7 @@ def describing_function_twin(system: System, vector: np.ndarray, amplitude) -> t
     structure = _PID_STRUCTURE.get(system.name)
     if structure is None or structure[2] != "quadratic":
         return None
-    twin = pid_system(structure[0], structure[1], "linear")
+    twin = pid_system(structure[0], structure[1], "linear", structure[3])
     gains = system.parameter_indices(_SERVO_GAINS)
     out = np.array(vector, dtype=float)
     out[gains] = 8.0 * out[gains] * np.broadcast_to(np.asarray(amplitude, float), (3,)) / (3.0 * np.pi)
@@ -184,6 +201,15 @@ def valve_stroke_limit(system: System, vector: np.ndarray) -> np.ndarray | None:
     if system.name not in _PID_STRUCTURE:
         return None
     return np.asarray(vector, float)[system.parameter_indices(_VALVE_LIMITS)]
+
+
+def smooth_twin(system: System) -> System | None:
+    """The loop with the smooth valve limit (SMOOTH_SATURATION) in place of the clip: the same
+    parameter vector drives both. None for a System that is not a hard-limited PID loop."""
+    structure = _PID_STRUCTURE.get(system.name)
+    if structure is None or structure[3] != "hard":
+        return None
+    return pid_system(structure[0], structure[1], structure[2], "smooth")
 
 
 def system_for(actuator: ActuatorSettings) -> System:
@@ -250,6 +276,10 @@ LAW = LawSpec(
     integral_modes=lambda system: integral_mode_count(system),
     describing_function_twin=lambda system, vector, amplitude: describing_function_twin(system, vector, amplitude),
     valve_stroke_limit=lambda system, vector: valve_stroke_limit(system, vector),
+    smooth_twin=lambda system: smooth_twin(system),
+    # Bounds as the first optimize_pid's: kp, kd unit-free, ki in 1/s (the paper's gains are inside).
+    tunable=(Tunable("kp_{gear}", "", 0.0, 100.0), Tunable("ki_{gear}", "1/s", 0.0, 1000.0),
+             Tunable("kd_{gear}", "s", 0.0, 10.0)),
     summary=summary,
     servo_gain_sweep=ServoGainSweep(system=lambda coupling, d: pid_system(coupling, d["valve_lag_s"] > 0),
                                     scaled=_scaled, servo_gain=_servo_gain),

@@ -34,7 +34,7 @@ from ..parameters import GRAVITY, AircraftParameters
 from ..plant import (COUPLINGS, N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, kinematic_matrix,
                      plant_function, plant_output_function)
 from ..simulation import System
-from .law import (GEARS, ClosedLoop, LawParameter, LawSpec, gathered, make_system, named_entries, per_gear_text,
+from .law import (GEARS, ClosedLoop, LawParameter, LawSpec, Tunable, gathered, make_system, named_entries, per_gear_text,
                   register_system)
 
 SKYHOOK_PARAMETER_NAMES = tuple(f"c_sky_{g}" for g in GEARS) + tuple(f"force_limit_{g}" for g in GEARS) + ("force_lag",)
@@ -134,4 +134,6 @@ LAW = LawSpec(
     build=build,
     linear=True,
     summary=summary,
+    # up to 4× the ζ = 0.7 design damping of the main gears (8.4e4 N·s/m): a strut damper's order
+    tunable=(Tunable("c_sky_{gear}", "N·s/m", 0.0, 4e5),),
 )

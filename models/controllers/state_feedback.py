@@ -23,7 +23,7 @@ from ..plant import (COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, 
                      plant_function, plant_output_function)
 from ..simulation import System
 from .sampled import GAIN_SHAPE, SampledStateFeedback, forced_plant_system
-from .law import GEARS, ClosedLoop, LawParameter, LawSpec, gathered, make_system, named_entries, register_system
+from .law import GEARS, ClosedLoop, LawParameter, LawSpec, Tunable, gathered, make_system, named_entries, register_system
 from .skyhook import design_damping
 
 STATE_NAMES = COORDINATE_NAMES + tuple(f"{c}_rate" for c in COORDINATE_NAMES)
@@ -125,4 +125,6 @@ LAW = LawSpec(
     build=build,
     linear=True,
     summary=summary,
+    # every gain entry; the bounds are wide: a study gives its own (optimize.bounds)
+    tunable=tuple(Tunable(f"K_{{gear}}_{s}", "N per state unit", -1e8, 1e8) for s in STATE_NAMES),
 )

@@ -1,0 +1,78 @@
+"""report.md and figures of the optimisation kinds (optimize_gains, optimize_design): the objective
+of every candidate re-simulated with CVODES beside its stability verdict, the optimum's decisions
+against their starts, every start, the constraints on the re-simulation, the convergence plot and
+the overlaid time histories. Reads the in-memory result only; no physics."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+from .report import _save, image, record_section, simulate_figures, stability_section, table
+
+
+def _fmt(value, digits: int = 5) -> str:
+    return "–" if value is None else f"{value:.{digits}g}"
+
+
+def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization: dict, what: str) -> None:
+    """`candidates`: {name: CaseResult} of the first runway, re-simulated with CVODES; `what`: one
+    sentence on what was optimised."""
+    fig, ax = plt.subplots(figsize=(8, 3.4))
+    for name, case in candidates.items():
+        ax.plot(case.t, case["bounce_acc"], lw=0.9, label=name)
+    ax.set(xlabel="time (s)", ylabel="bounce acc. (m/s²)", title="Bounce acceleration per candidate (CVODES)")
+    ax.legend(fontsize=8)
+    overlay = _save(fig, out / "figures" / "candidates_bounce_acc.png")
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    for start in optimization["solver"]["starts"]:
+        history = start.get("history", {}).get("objective") or []
+        if history:
+            ax.semilogy(range(len(history)), history, marker=".", lw=0.9, label=start["start"])
+    ax.set(xlabel="IPOPT iteration", ylabel="objective (NLP)", title="Convergence per start")
+    ax.legend(fontsize=8)
+    convergence = _save(fig, out / "figures" / "convergence.png")
+    objective, verdicts = optimization["objective"], optimization["candidate_stability"]
+    weights = optimization["objective_definition"]["weights"]
+    rows = []
+    for name, value in objective.items():
+        v = verdicts.get(name)
+        state = "–" if v is None else ("accepted" if v["accepted"] else "**rejected**: " + "; ".join(v["reasons"]))
+        rows.append([name, _fmt(value), state])
+    definition = " + ".join(f"{w:g}·{m}" for m, w in weights.items() if w)
+    parts = [f"# {study['name']}", "", study.get("description") or "", "", what, "",
+             f"Objective: {definition} (optimize.objectives; ISO 2631 weightings as filter states), the mean over "
+             f"{len(optimization['runways'])} runway(s): {', '.join(optimization['runways'])}. Every value below is "
+             "a CVODES re-simulation with the hard limits.", "",
+             "## Objective of every candidate", "", table(["candidate", "objective", "verdict"], rows), "",
+             "A rejected candidate's number is not a result: its loop is unstable, latches, drifts, over-strokes or "
+             "breaks a constraint (docs/model.md §11, §14).", "",
+             f"NLP objective at the optimum: {_fmt(optimization['nlp_objective'])}; CVODES re-simulation: "
+             f"{_fmt(optimization['resimulated_objective'])}"
+             + (f" ({100 * optimization['nlp_relative_gap']:+.3f} %)." if optimization.get("nlp_relative_gap") is not None
+                else "."), ""]
+    best = optimization.get("decisions")
+    if best:
+        rows = [[name, _fmt(d["value"]), _fmt(d["start"]), f"[{d['lower']:g}, {d['upper']:g}]", ", ".join(d["sets"])]
+                for name, d in best.items()]
+        parts += ["## Optimum", "", table(["decision", "optimum", "its start", "bounds", "sets"], rows), ""]
+    rows = [[s["start"], s["status"], s["iterations"], _fmt(s.get("objective")), _fmt(s.get("resimulated_objective")),
+             f"{s['wall_s']:.1f}", "yes" if s.get("accepted") else "no: " + "; ".join(s.get("reasons", []))]
+            for s in optimization["solver"]["starts"]]
+    parts += ["## Starts", "", table(["start", "IPOPT status", "iterations", "NLP objective", "CVODES objective",
+                                      "wall (s)", "accepted"], rows), ""]
+    rows = [[name, _fmt(c["value"]), _fmt(c["limit"]), "yes" if c["value"] <= c["limit"] else "**no**"]
+            for name, c in optimization["constraints"].items()]
+    parts += ["## Constraints on the CVODES re-simulation of the optimum", "",
+              table(["constraint", "value", "limit", "satisfied"], rows), "",
+              "value ≤ limit is satisfied. The NLP held each as one log-sum-exp aggregate over every sample, which "
+              "bounds the maximum from above (optimize.objectives).", ""]
+    parts += record_section(metrics)
+    parts += stability_section({"optimized": metrics.get("stability")})
+    parts += image("candidates", overlay)
+    parts += image("convergence", convergence)
+    final = candidates.get("optimized")
+    if final is not None:
+        for title, rel in simulate_figures(out, final, study.get("windows"), None).items():
+            parts += image(title, rel, f"### {title}")
+    (out / "report.md").write_text("\n".join(parts))
