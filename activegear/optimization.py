@@ -70,13 +70,13 @@ def check_section(settings: dict, runway: dict, checker, key: str = "optimize") 
         checker.error(f"{key}.speeds", f"runway type {runway.get('type')!r} has no speed")
 
 
-def check_bounds(settings: dict, allowed: dict, checker, key: str = "optimize.bounds") -> dict:
+def check_bounds(settings: dict, allowed: dict, checker, key: str = "optimize.bounds", allowed_text: str = "") -> dict:
     """{decision: (lower, upper)} from `optimize.bounds` over the defaults `allowed`
     ({decision: (lower, upper)}); unknown names and lower > upper are errors."""
     out = dict(allowed)
     for name, value in (settings.get("bounds") or {}).items():
         if name not in allowed:
-            checker.error(f"{key}.{name}", f"unknown decision (allowed: {', '.join(allowed)})")
+            checker.error(f"{key}.{name}", f"unknown decision (allowed: {allowed_text or ', '.join(allowed)})")
             continue
         if (not isinstance(value, (list, tuple)) or len(value) != 2
                 or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) for v in value)):

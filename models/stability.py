@@ -140,7 +140,10 @@ def stroke_check(result, parameters) -> dict:
     for i, g in enumerate(GEARS):
         s = result[f"strut_{g}"]
         extension, compression = float(max(0.0, np.max(s))), float(max(0.0, -np.min(s)))
-        used = max(extension / travel["extension"][i], compression / travel["compression"][i])
+        # A strut softer than its static load over its stroke (N/ks ≥ stroke: a strut design can
+        # ask for it) has no compression travel at all: it sits bottomed out, used = ∞.
+        used = (max(extension / travel["extension"][i], compression / travel["compression"][i])
+                if travel["compression"][i] > 0 else float("inf"))
         out[g] = {"extension_max": extension, "compression_max": compression,
                   "extension_travel": float(travel["extension"][i]), "compression_travel": float(travel["compression"][i]),
                   "stroke": float(travel["stroke"][i]), "used": float(used), "within": bool(used <= 1.0)}

@@ -240,10 +240,11 @@ def solve(problem: Problem, start: dict | np.ndarray, label: str = "") -> dict:
         return {**record, "status": f"failed: {str(exc).splitlines()[-1]}", "success": False, "iterations": 0,
                 "wall_s": time.perf_counter() - began}
     stats = problem.solver.stats()
-    z = np.array(result["x"]).ravel()
-    g = np.array(result["g"]).ravel()
+    # IPOPT may end a hair outside a bound (bound_relax_factor): the optimum is its point in the box.
+    z = np.clip(np.array(result["x"]).ravel(), problem.lower, problem.upper)
+    g = np.array(problem.constraints(z)).ravel()
     history = stats.get("iterations", {})
-    return {**record, "values": problem.values(z), "z": z.tolist(), "objective": float(result["f"]),
+    return {**record, "values": problem.values(z), "z": z.tolist(), "objective": float(problem.objective(z)),
             "constraints": {n: {"value": float(v), "limit": float(l)}
                             for n, v, l in zip(problem.constraint_names, g, problem.limits)},
             "status": stats["return_status"], "success": bool(stats["success"]),

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from activegear.models.parameters import GEARS
+from activegear.models.parameters import GEARS, static_loads
 from activegear.models.plant import PLANT_PARAMETER_NAMES
 from activegear.optimize import nlp
 
@@ -57,12 +57,28 @@ def prepare(data: dict, parameters, checker) -> dict:
                                          "(e.g. ks_main: [5.0e5, 2.0e6]; Table 1 symbols or ks/cs/kt/ct/m by group "
                                          "_nose, _main, _left, _right)")
         return {}
-    bounds = O.check_bounds(settings, {n: (-np.inf, np.inf) for n in names}, checker)
+    bounds = O.check_bounds(settings, {n: (-np.inf, np.inf) for n in names}, checker,
+                            allowed_text="a Table 1 symbol such as ks2, or " + ", ".join(PER_GEAR)
+                                         + " by group: _nose, _main, _left, _right")
     chosen = {n: bounds[n] for n in settings["bounds"] if n in names}
     for name, (lower, upper) in chosen.items():
         if lower <= 0:
             checker.error(f"optimize.bounds.{name}", f"a design parameter is positive: lower bound must be > 0, "
                                                     f"got {lower:g}")
+    # A strut whose static compression N/ks reaches its stroke is bottomed out before it moves: the
+    # lower bound of a stiffness must keep N_i/ks_i below the stroke at the study's loads.
+    strut_load = static_loads(parameters.values)[0]
+    for name, (lower, _) in chosen.items():
+        for symbol in names[name]:
+            if symbol.startswith("ks") and lower > 0:
+                i = int(symbol[2:]) - 1
+                stroke = parameters.values[f"stroke{i + 1}"]
+                if strut_load[i] / lower >= stroke:
+                    checker.error(f"optimize.bounds.{name}",
+                                  f"lower bound {lower:g} N/m lets the {GEARS[i]} strut bottom out under its static "
+                                  f"load (N/ks = {strut_load[i] / lower:.3g} m ≥ stroke {stroke:g} m): it must be > "
+                                  f"{strut_load[i] / stroke:.4g} N/m")
+                    break
     if gear is None:
         return {}
     return {"gear": gear, "bounds": chosen}

@@ -106,6 +106,45 @@ CASES = {
     "optimize_pid_unknown_start": (
         "kind: optimize_pid\ngear: {type: pid}\noptimize: {starts: [best]}\n", {}, [],
         [(FILE, "optimize.starts[0]: ", "unknown value 'best' (allowed: zn_paper, zn_paper_pi, zn_paper_p, zn_model)")]),
+    "optimize_gains_unknown_metric": (
+        "kind: optimize_gains\ngear: {type: pid}\noptimize: {objective: {comfort: 1.0}}\n", {}, [],
+        [(FILE, "optimize.objective.comfort: ", "unknown metric (allowed: a_w_z, a_w_pitch")]),
+    "optimize_gains_all_weights_zero": (
+        "kind: optimize_gains\ngear: {type: pid}\noptimize: {objective: {a_w_z: 0, force_rms: 0}}\n", {}, [],
+        [(FILE, "optimize.objective: ", "all weights are zero")]),
+    "optimize_gains_negative_weight": (
+        "kind: optimize_gains\ngear: {type: pid}\noptimize: {objective: {a_w_z: -1}}\n", {}, [],
+        [(FILE, "optimize.objective.a_w_z: ", "weight must be a number >= 0")]),
+    "optimize_gains_bounds_reversed": (
+        "kind: optimize_gains\ngear: {type: pid}\noptimize: {bounds: {kp_main: [2.0, 1.0]}}\n", {}, [],
+        [(FILE, "optimize.bounds.kp_main: ", "lower bound 2 is above the upper bound 1")]),
+    "optimize_gains_unknown_decision": (
+        "kind: optimize_gains\ngear: {type: pid}\noptimize: {bounds: {kq_main: [0, 1]}}\n", {}, [],
+        [(FILE, "optimize.bounds.kq_main: ", "unknown decision (allowed: kp_nose, kp_main, ki_nose")]),
+    "optimize_gains_nothing_to_tune": (
+        "kind: optimize_gains\ngear: {type: passive}\n", {}, [],
+        [(FILE, "gear.type: ", "gear type 'passive' has no tunable parameters")]),
+    "optimize_gains_unknown_constraint": (
+        "kind: optimize_gains\ngear: {type: pid}\noptimize: {constraints: {lift: 1}}\n", {}, [],
+        [(FILE, "optimize.constraints.lift: ", "unknown key (allowed: stroke, tyre_contact")]),
+    "optimize_gains_zn_start_on_skyhook": (
+        "kind: optimize_gains\ngear: {type: skyhook, c_sky: 1.0e4}\noptimize: {starts: [zn_paper]}\n", {}, [],
+        [(FILE, "optimize.starts[0]: ", "zn_paper needs a PID gear")]),
+    "optimize_gains_seeds_on_bumps": (
+        "kind: optimize_gains\ngear: {type: pid}\noptimize: {seeds: [1, 2]}\n", {}, [],
+        [(FILE, "optimize.seeds: ", "seeds need a random runway")]),
+    "optimize_design_without_bounds": (
+        "kind: optimize_design\ngear: {type: passive}\n", {}, [],
+        [(FILE, "optimize.bounds: ", "name at least one design parameter")]),
+    "optimize_design_unknown_parameter": (
+        "kind: optimize_design\ngear: {type: passive}\noptimize: {bounds: {kz_main: [1, 2]}}\n", {}, [],
+        [(FILE, "optimize.bounds.kz_main: ", "unknown decision")]),
+    "optimize_design_nonpositive_bound": (
+        "kind: optimize_design\ngear: {type: passive}\noptimize: {bounds: {cs_main: [0, 2.0e5]}}\n", {}, [],
+        [(FILE, "optimize.bounds.cs_main: ", "lower bound must be > 0")]),
+    "optimize_design_strut_bottomed_out": (
+        "kind: optimize_design\ngear: {type: passive}\noptimize: {bounds: {ks_main: [1.0e5, 1.0e6]}}\n", {}, [],
+        [(FILE, "optimize.bounds.ks_main: ", "lets the left strut bottom out under its static load")]),
     "unknown_bump_gear": (
         "kind: simulate\nrunway:\n  type: paper_bumps\n"
         "  bumps: [{gear: tail, height: 0.04, start: 0.2, duration: 0.8}]\n", {}, [],

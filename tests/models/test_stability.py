@@ -207,3 +207,17 @@ def test_a_short_record_does_not_reject_a_stable_linear_loop_but_does_a_servo_lo
     servo = assess(system, vector, record, fokker)
     assert not servo["stable"] and any("does not return to equilibrium" in r for r in servo["reasons"])
     assert servo["reason_codes"] == ["no_return"] and passive["reason_codes"] == []
+
+
+def test_a_strut_bottomed_out_by_its_static_load_has_used_its_whole_travel(fokker):
+    """ks so soft that N/ks exceeds the stroke: no compression travel is left, so any record is
+    over-stroke (a strut design may ask for such a strut; the fraction must not flip sign)."""
+    import dataclasses
+
+    from activegear.models.stability import stroke_check
+
+    soft = dataclasses.replace(fokker, values={**fokker.values, "ks2": 1.0e5, "ks3": 1.0e5})
+    record = {f"strut_{g}": np.array([0.0, -1e-3, 0.0]) for g in ("nose", "left", "right")}
+    check = stroke_check(record, soft)
+    assert check["left"]["used"] == float("inf") and not check["left"]["within"]
+    assert check["nose"]["within"]

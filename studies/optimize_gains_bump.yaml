@@ -1,0 +1,22 @@
+# PID gains by NLP on the paper's 10-s bump case (Table 4's scenario: one bump under each gear in
+# turn, 55.5 m/s). Objective: the ISO 2631 Wk-weighted RMS bounce acceleration (a_w,z) plus the
+# We-weighted pitch and roll with their seated factors, i.e. the point vibration total value a_v.
+# Constraints on every sample: strut travel, tyre contact, return to equilibrium (end offset and
+# drift within 1 mm), and the loop's spectral abscissa ≤ 0 at equilibrium and at full valve
+# (describing function). Solved on the smooth valve limit (≤ 1 % of the limit from the hard one),
+# re-simulated with the hard limit and CVODES. Starts: the paper's gains (Tables 2–3) and the
+# model's own Ziegler–Nichols gains where its loop has an ultimate gain (with valve sign +1 it has
+# none: the start is skipped, and said so).
+name: optimize_gains_bump
+kind: optimize_gains
+description: PID gains minimising the ISO 2631 point vibration total value on the paper's bump case.
+gear:
+  type: pid
+  gains: zn_paper
+runway: {type: paper_bumps, speed: 55.5}
+simulation: {duration: 10.0, output_dt: 0.001}
+windows: {nose: [0.0, 2.6], right: [2.6, 5.0], left: [5.0, 10.0]}
+optimize:
+  objective: {a_v: 1.0}
+  starts: [zn_paper, zn_model]
+  max_iter: 60
