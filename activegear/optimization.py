@@ -25,7 +25,8 @@ from .schema import Flag, Free, Integer, ListOf, Number, Section, Text
 CONSTRAINT_FIELDS = {
     "stroke": Number(1.0, gt=0, doc="largest fraction of the strut travel used"),
     "tyre_contact": Number(0.0, le=0, doc="largest −tyre force / static tyre load (0: contact kept)"),
-    "end_offset": Number(1e-3, gt=0, unit="m", doc="largest strut end offset or drift over the end window"),
+    "end_offset": Number(None, gt=0, unit="m", doc="largest strut end offset or drift over the end window; "
+                                                  "default 1 mm on bump runways, off on rough ones"),
     "valve": Number(None, gt=0, doc="largest |valve command| / valve limit (laws with a valve; off by default)"),
     "stability_margin": Number(0.0, ge=0, unit="1/s", doc="spectral abscissa of the linearised loop ≤ −margin"),
 }
@@ -153,10 +154,20 @@ def evaluate(study, gear: GearModel, constraint_limits: dict, aircraft=None) -> 
             "violated": violated, "accepted": not reasons and not violated}
 
 
-def constraint_limits(settings: dict, system, vector) -> dict:
-    """{constraint: limit} the study asks for (valve only where set and the law has a valve)."""
+# Runways that are flat after their last bump, so the struts must come back to rest by the end of
+# the record: there end_offset is on by default. On a rough runway (random, ISO 8608, a measured
+# profile) the struts are still moving at the end and their end-window mean is a random number of a
+# few mm: the verdict's relative return test (models.stability) judges those records.
+FLAT_ENDING_RUNWAYS = ("paper_bumps", "bumps")
+
+
+def constraint_limits(settings: dict, system, vector, runway_type: str = "paper_bumps") -> dict:
+    """{constraint: limit} the study asks for (valve only where set and the law has a valve;
+    end_offset by default where the runway ends flat)."""
     from activegear.models.controllers import valve_stroke_limit
-    c = settings["constraints"]
+    c = dict(settings["constraints"])
+    if c.get("end_offset") is None and runway_type in FLAT_ENDING_RUNWAYS:
+        c["end_offset"] = CONSTRAINTS["end_offset"][1]
     out = {name: c[name] for name in CONSTRAINTS if c.get(name) is not None}
     if "valve" in out and valve_stroke_limit(system, vector) is None:
         del out["valve"]
@@ -179,7 +190,7 @@ def multistart(study, gear: GearModel, decisions: tuple, starts: list, progress,
     the study's). Returns {"problem", "runs", "best", "limits"}; a failed start is a record, never
     an exception."""
     settings = study.data["optimize"]
-    limits = constraint_limits(settings, gear.system, gear.parameters)
+    limits = constraint_limits(settings, gear.system, gear.parameters, study.data["runway"]["type"])
     system = (smooth_twin(gear.system) or gear.system) if settings["smooth"] else gear.system
     stroke = np.array([study.parameters.values[f"stroke{i}"] for i in (1, 2, 3)])
     spec = nlp.ProblemSpec(system, gear.parameters, decisions, scenarios_for_nlp(study, gear),

@@ -212,7 +212,17 @@ def build(spec: ProblemSpec, solver: bool = True) -> Problem:
     upper = np.array([d.upper for d in decisions]) / scale
     nlp = None
     if solver:
-        options = {"ipopt": {**DEFAULT_IPOPT, **spec.ipopt}, "print_time": False}
+        ipopt = {**DEFAULT_IPOPT, **spec.ipopt}
+        # IPOPT's tol is absolute: scaled by the objective at the base point it is relative to the
+        # objective's size (on a quarter car with f ≈ 5e-3 the unscaled default stopped 1.8e-4 off
+        # the closed-form optimum, 5e-8 scaled). IPOPT reports the unscaled objective.
+        if "obj_scaling_factor" not in ipopt:
+            z_base = np.clip(np.array([spec.system.parameter_value(spec.base, d.parameters[0]) for d in decisions])
+                             / scale, lower, upper)
+            f_base = abs(float(ca.Function("f_base", [z], [objective])(z_base)))
+            if np.isfinite(f_base) and f_base > 0:
+                ipopt["obj_scaling_factor"] = 1.0 / f_base
+        options = {"ipopt": ipopt, "print_time": False}
         # Reverse mode for the constraint Jacobian too (ad_weight 1): a few aggregate rows against
         # the decisions, and the compiled block carries only its adjoint (forward mode through it
         # measured 8.5 s a Jacobian against 0.6 s reverse on a 3-s record).
