@@ -77,12 +77,14 @@ def flat_qp(params, duration, dt, x0, weights):
     return B.transcribe(params.vector(), coeffs, grid, dt, x0, weights, limits)
 
 
+@pytest.mark.slow  # ~25 s: the 8-s record is 200 QP stages
 def test_qp_equals_lqr_on_a_flat_runway_with_the_gap_shrinking_with_the_record(aircraft):
     """From a displaced start on a flat runway (no constraint active: every force well inside its
     limit, the struts and tyres far from theirs) the QP's optimal cost is the truncated LQR cost;
     the truncation (no cost past the record's end) is what separates it from x0ᵀPx0, and that gap
-    shrinks as the record grows: at 4 s it is below 1e-4 relative, at 8 s below 1e-7 and at least
-    100× smaller (the slowest closed-loop mode decays at ~0.9 s⁻¹, measured)."""
+    shrinks as the record grows (measured: 3.2e-3 at 2 s, 3.7e-5 at 4 s, 1.9e-8 at 8 s relative — the
+    slowest closed-loop mode decays at ~0.9 s⁻¹), so the test holds 4 s below 1e-4, 8 s below 1e-7
+    and the 8-s gap at least 100× smaller than the 4-s one."""
     dt = 0.002  # 500 Hz: inside the weightings' range (≥ 250 Hz); control interval = output step
     weights = B.Weights(force=1e-3)
     x0 = np.zeros(12)
