@@ -79,6 +79,9 @@ STAGE_INTERVALS = 20
 # (1e-9 m of a 0.2 m travel, 1e-4 N of a 1e5 N tyre load: the model's round-off, not a tolerance
 # on the physics).
 SCREEN_FRACTION = 0.1
+# CasADi boxes every QP state, an infinite bound replaced by `inf` (default 1e8): at 1e8 the
+# complementarity residual never met the tolerance (200 iterations); the states here stay below 10
+# (m, m/s, filter states in m/s²), so 1e3 is never active and HPIPM converges in 15–26 iterations.
 HPIPM_INF = 1e3
 ROW_TOLERANCE = 1e-9
 MAX_ROUNDS = 8
