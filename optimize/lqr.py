@@ -1,0 +1,226 @@
+"""The LQR anchor of the MPC (issue 12, item 2): the infinite-horizon discrete LQR of the forced
+plant, the force per gear held over each control interval Δt_c = m·Δt (Δt the output step), with
+the comfort objective of optimize.bound as output weights on the ISO 2631 weighted accelerations
+carried as filter states. The reference a long-horizon MPC with no active constraint must equal,
+and the lifted per-control-interval model the MPC (optimize.mpc) predicts with.
+
+Lifted model (`lifted_step`). optimize.bound.augmented_step gives the exact map over one output
+interval of the augmented state z = [x (12 plant states); s (filter states)] with the force held
+(z_{i+1} = Ā z_i + B̄_F F + B̄_r r_i + ē, o_i = C̄ z_i + D̄_F F + D̄_r r_i + ō). Over a control
+interval the force is held for m output intervals, so the map is z⁺ = Ā^m z + Q_m F + (runway), and
+the m output samples i = 0 … m−1 of the interval are o_i = G_i z + H_i F + (runway), G_i = C̄ Ā^i,
+H_i = C̄ Q_i + D̄_F. The state is extended by the previous force F⁻ (so that a force-rate weight is a
+stage cost): z̃ = [z; F⁻/F_max], input v = F/F_max (order one).
+
+Cost per control interval (a sum over its m output samples, as the bound's objective is a sum over
+samples; the same weights, `MpcWeights`):
+
+    ℓ = Σ_i o_iᵀ W o_i + m·w_F Σ_g v_g² + m·w_Ḟ Σ_g (v_g − v⁻_g)²,
+
+W diagonal: w·k² on the three weighted accelerations (k the seated factors), w_s on the strut
+deflections, 0 on the tyre forces. Stacking the m samples, Q = CᵀWC, N = CᵀWD, R = DᵀWD + R_F.
+
+The discrete algebraic Riccati equation is solved by the structure-preserving doubling algorithm
+(`solve_dare`; Chu, Fan, Lin, Wang 2004), quadratically convergent, NumPy only (SciPy is the
+independent oracle of the tests, never used here). F = −K z̃ (N) with K = (R + BᵀPB)⁻¹(BᵀPA + Nᵀ)
+in scaled units, rescaled to N.
+
+What not: no constraints (the LQR is the unconstrained anchor), no simulation, no file I/O; only
+models.* and optimize.bound are imported.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bound import AXES, N_PLANT, N_RUNWAY, OUTPUT_ROWS, augmented_step
+
+N_FORCE = 3
+SDA_TOLERANCE = 1e-13  # relative change of the Riccati iterate at which the doubling stops
+SDA_MAX_ITER = 100  # doubling steps (each squares the horizon: 100 is far beyond any need)
+
+
+@dataclass(frozen=True)
+class MpcWeights:
+    """Weights of the MPC's and the LQR's cost (module docstring): bounce, pitch, roll on (k·a_w)²
+    (dimensionless), strut in (m/s²)² per m² of strut deflection, per gear; force in (m/s²)² per
+    unit (F/F_max)², per gear (> 0: R positive definite); force_rate in (m/s²)² per unit
+    ((F_k − F_{k−1})/F_max)², per gear and control interval. Unlike optimize.bound.Weights all the
+    response weights may be 0 (then the optimum is no force: the passive gear)."""
+
+    bounce: float = 1.0
+    pitch: float = 1.0
+    roll: float = 1.0
+    strut: float = 0.0
+    force: float = 1e-6
+    force_rate: float = 0.0
+
+    def __post_init__(self):
+        for name in ("bounce", "pitch", "roll", "strut", "force", "force_rate"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+                raise ValueError(f"weights.{name} must be a finite number ≥ 0, got {value!r}")
+        if self.force <= 0:
+            raise ValueError(f"weights.force must be > 0 (it makes the problem strictly convex), got {self.force!r}")
+
+    def output_weights(self) -> np.ndarray:
+        """The diagonal of W over OUTPUT_ROWS (weighted bounce, pitch, roll; strut ×3; tyre ×3)."""
+        w = np.zeros(len(OUTPUT_ROWS))
+        for j, (key, _, _, factor) in enumerate(AXES):
+            w[j] = getattr(self, key) * factor ** 2
+        w[3:6] = self.strut
+        return w
+
+
+@dataclass(frozen=True)
+class LiftedStep:
+    """The per-control-interval model (module docstring), in the scaled input v = F/F_max.
+    n_z: augmented state without F⁻; A (n_z × n_z) = Ā^m; B (n_z × 3) on v; Br (n_z × 12m) on the
+    interval's runway cubics (12 per output interval, c0..c3 of nose/left/right, interval after
+    interval); e (n_z) the drift; G (m × n_o × n_z), H (m × n_o × 3), J (m × n_o × 12m), c (m × n_o):
+    the outputs OUTPUT_ROWS at the interval's samples i = 0 … m−1. force_limit (N, per gear)."""
+
+    m: int
+    output_dt: float
+    n_z: int
+    A: np.ndarray
+    B: np.ndarray
+    Br: np.ndarray
+    e: np.ndarray
+    G: np.ndarray
+    H: np.ndarray
+    J: np.ndarray
+    c: np.ndarray
+    force_limit: np.ndarray
+
+    @property
+    def control_dt(self) -> float:
+        return self.m * self.output_dt
+
+
+def lifted_step(parameters, output_dt: float, m: int, force_limit, coupling: str = "consistent") -> LiftedStep:
+    """The lifted model over a control interval of m output steps of output_dt (s), force limit
+    F_max (N, per gear or one for all) scaling the input. parameters: AircraftParameters.vector()."""
+    if int(m) != m or m < 1:
+        raise ValueError(f"the control interval must be a whole number ≥ 1 of output steps, got {m!r}")
+    m = int(m)
+    f_lim = np.broadcast_to(np.asarray(force_limit, float), (N_FORCE,)).copy()
+    if np.any(~np.isfinite(f_lim)) or np.any(f_lim <= 0):
+        raise ValueError(f"the force limit must be finite and > 0 per gear, got {f_lim}")
+    step = augmented_step(parameters, output_dt, coupling)
+    a, c_out = step["A"], step["C"]
+    bf = step["B_F"] * f_lim[None, :]
+    df = step["D_F"] * f_lim[None, :]
+    n_z, n_o, n_r = step["n_z"], c_out.shape[0], 4 * N_RUNWAY
+    G = np.empty((m, n_o, n_z))
+    H = np.empty((m, n_o, N_FORCE))
+    J = np.zeros((m, n_o, n_r * m))
+    c = np.empty((m, n_o))
+    power = np.eye(n_z)
+    q_u = np.zeros((n_z, N_FORCE))  # z_i's dependence on v
+    q_r = np.zeros((n_z, n_r * m))  # on the runway cubics
+    drift = np.zeros(n_z)
+    for i in range(m):
+        G[i] = c_out @ power
+        H[i] = c_out @ q_u + df
+        J[i] = c_out @ q_r
+        J[i][:, i * n_r:(i + 1) * n_r] += step["D_r"]
+        c[i] = c_out @ drift + step["o"]
+        power = a @ power
+        q_u = a @ q_u + bf
+        q_r = a @ q_r
+        q_r[:, i * n_r:(i + 1) * n_r] += step["B_r"]
+        drift = a @ drift + step["e"]
+    return LiftedStep(m, float(output_dt), n_z, power, q_u, q_r, drift, G, H, J, c, f_lim)
+
+
+def extended_cost(model: LiftedStep, weights: MpcWeights) -> dict:
+    """The stage cost ℓ(z̃, v) = [z̃; v]ᵀ [[Q, N], [Nᵀ, R]] [z̃; v] of the module docstring on the
+    extended state z̃ = [z; v⁻] (n_z + 3) and v (3): {Q, N, R}; and the extended dynamics
+    {A, B} (z̃⁺ = A z̃ + B v, runway aside)."""
+    w = weights.output_weights()
+    n_z, m = model.n_z, model.m
+    nx = n_z + N_FORCE
+    q = np.zeros((nx, nx))
+    cross = np.zeros((nx, N_FORCE))
+    r = np.zeros((N_FORCE, N_FORCE))
+    for i in range(m):
+        q[:n_z, :n_z] += model.G[i].T @ (w[:, None] * model.G[i])
+        cross[:n_z] += model.G[i].T @ (w[:, None] * model.H[i])
+        r += model.H[i].T @ (w[:, None] * model.H[i])
+    r += m * weights.force * np.eye(N_FORCE)
+    if weights.force_rate:  # m·w_Ḟ |v − v⁻|²
+        wr = m * weights.force_rate
+        q[n_z:, n_z:] += wr * np.eye(N_FORCE)
+        cross[n_z:] -= wr * np.eye(N_FORCE)
+        r += wr * np.eye(N_FORCE)
+    a = np.zeros((nx, nx))
+    a[:n_z, :n_z] = model.A
+    b = np.zeros((nx, N_FORCE))
+    b[:n_z] = model.B
+    b[n_z:] = np.eye(N_FORCE)
+    sym = lambda x: 0.5 * (x + x.T)  # noqa: E731
+    return {"Q": sym(q), "N": cross, "R": sym(r), "A": a, "B": b}
+
+
+def solve_dare(a, b, q, r, s=None, tolerance: float = SDA_TOLERANCE, max_iter: int = SDA_MAX_ITER) -> np.ndarray:
+    """P of the discrete algebraic Riccati equation
+    P = AᵀPA − (AᵀPB + S)(R + BᵀPB)⁻¹(BᵀPA + Sᵀ) + Q by the structure-preserving doubling
+    algorithm on the cross-term-free form (A − BR⁻¹Sᵀ, Q − SR⁻¹Sᵀ). Needs R > 0, (A, B) stabilisable
+    and the unobservable modes of (Q − SR⁻¹Sᵀ, A − BR⁻¹Sᵀ) inside the unit circle. Raises
+    ValueError when the doubling does not converge in max_iter steps."""
+    a, b, q, r = (np.asarray(v, float) for v in (a, b, q, r))
+    n = a.shape[0]
+    s = np.zeros((n, b.shape[1])) if s is None else np.asarray(s, float)
+    r_inv_st = np.linalg.solve(r, s.T)
+    a_k = a - b @ r_inv_st
+    h_k = q - s @ r_inv_st
+    h_k = 0.5 * (h_k + h_k.T)
+    g_k = b @ np.linalg.solve(r, b.T)
+    g_k = 0.5 * (g_k + g_k.T)
+    eye = np.eye(n)
+    for _ in range(max_iter):
+        w = eye + g_k @ h_k
+        w_a = np.linalg.solve(w, a_k)  # (I + G H)⁻¹ A
+        w_g = np.linalg.solve(w, g_k)  # (I + G H)⁻¹ G
+        h_next = h_k + a_k.T @ h_k @ w_a
+        g_k = g_k + a_k @ w_g @ a_k.T
+        a_k = a_k @ w_a
+        h_next = 0.5 * (h_next + h_next.T)
+        g_k = 0.5 * (g_k + g_k.T)
+        change = np.linalg.norm(h_next - h_k) / max(np.linalg.norm(h_next), np.finfo(float).tiny)
+        h_k = h_next
+        if change < tolerance:
+            return h_k
+    raise ValueError(f"the Riccati doubling did not converge in {max_iter} steps (last relative change {change:.3g}): "
+                     "is the plant stabilisable and the cost detectable?")
+
+
+@dataclass(frozen=True)
+class LqrSolution:
+    """The LQR on the extended state z̃ = [z; F⁻/F_max]: P (Riccati solution, scaled units; the
+    cost-to-go z̃ᵀPz̃ in the sum-over-samples units of the stage cost), K_scaled (v = −K_scaled z̃)
+    and K (N: F = −K z̃, F_max·K_scaled), the closed-loop spectral radius of A − B K_scaled, and the
+    model and cost matrices it was computed from."""
+
+    P: np.ndarray
+    K_scaled: np.ndarray
+    K: np.ndarray
+    spectral_radius: float
+    model: LiftedStep
+    cost: dict
+
+
+def lqr(model: LiftedStep, weights: MpcWeights) -> LqrSolution:
+    """The infinite-horizon discrete LQR of the lifted model with the weights (module docstring)."""
+    cost = extended_cost(model, weights)
+    a, b, q, r, s = cost["A"], cost["B"], cost["Q"], cost["R"], cost["N"]
+    p = solve_dare(a, b, q, r, s)
+    k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a + s.T)
+    rho = float(np.max(np.abs(np.linalg.eigvals(a - b @ k))))
+    return LqrSolution(p, k, model.force_limit[:, None] * k, rho, model, cost)
+
+
+__all__ = ["MpcWeights", "LiftedStep", "LqrSolution", "extended_cost", "lifted_step", "lqr", "solve_dare",
+           "N_PLANT", "N_FORCE"]
