@@ -245,5 +245,5 @@ def random_starts(bounds: dict, scales: dict, count: int, seed: int) -> list:
 def start_record(run: dict) -> dict:
     """A start as optimization.json lists it (no arrays)."""
     keep = ("start", "start_values", "values", "objective", "resimulated_objective", "constraints", "status",
-            "success", "iterations", "wall_s", "accepted", "reasons", "history")
+            "success", "iterations", "wall_s", "accepted", "reasons", "rounds", "history")
     return {k: run[k] for k in keep if k in run}

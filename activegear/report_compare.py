@@ -292,6 +292,8 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
             parts += sweep_points_table(sweep)
         if entry.get("coupling_audit"):
             parts += coupling_audit_section(entry["coupling_audit"], parameters)
+        if entry.get("optimal_control"):
+            parts += optimal_control_section(entry["optimal_control"])
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
 
@@ -549,3 +551,30 @@ def coupling_audit_section(audit: dict, parameters) -> list[str]:
                   f"{'come from' if gap > 0 else 'are lost through'} the missing reaction: with it the same forces give "
                   f"{_pct(audited['replay_consistent']['score'])}.", ""]
     return parts
+
+
+def optimal_control_section(entry: dict) -> list[str]:
+    """"What optimisation changes": every case and the optimal-control bound on one objective."""
+    objective, reach = entry["objective"], entry["share_of_bound_reached"]
+    base = objective[entry["reference_case"]]
+    rows = [[name, f"{j:.4g}", "–" if name == entry["reference_case"] else f"{100 * (j - base) / base:+.1f} %",
+             "–" if name == "bound" else ("–" if reach.get(name) is None else f"{100 * reach[name]:.0f} %")]
+            for name, j in objective.items()]
+    w = entry["weights"]
+    limits = " / ".join(f"{entry['force_limit'][g] / 1e3:.1f}" for g in ("nose", "left", "right"))
+    return ["### What optimisation changes", "",
+            f"The **optimal-control bound**: the force history per gear, held over {1e3 * entry['control_interval']:g} ms, "
+            "that minimises the comfort objective below over the whole record with full knowledge of the runway, "
+            f"within the actuator's reach ({limits} kN nose / left / right), the struts' travel and tyre contact: one "
+            f"convex QP on the linear plant ({entry['solver']['name']}: "
+            + ("converged" if entry["solver"].get("success") else f"status {entry['solver']['status']}")
+            + f" in {entry['solver']['iterations']} iterations), its forces re-simulated ({entry['resimulation']} path). "
+            f"Objective J = {w['bounce']:g}·(a_w,z)² + {w['pitch']:g}·(0.40·a_w,pitch)² + {w['roll']:g}·(0.63·a_w,roll)² "
+            f"+ {w['force']:g}·Σ mean (F/F_max)² (m/s²)², each case scored by the same code. No controller can go "
+            "below the bound on this runway; the last column is the share of the bound's improvement over "
+            f"`{entry['reference_case']}` that a case reaches.", "",
+            table(["case", "J ((m/s²)²)", f"vs {entry['reference_case']}", "share of the bound reached"], rows), "",
+            "PID gains tuned for the same comfort measure (a_v = √J without the force term): "
+            "`studies/optimize_gains_bump.yaml`; the passive strut redesigned: "
+            "`studies/optimize_design.yaml`; the bound against more controllers: `studies/optimal_control_bump.yaml`.",
+            ""]

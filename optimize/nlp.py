@@ -19,7 +19,8 @@ optimize.objectives, so what the NLP minimises is what the re-simulation reports
 
 The exact Hessian would differentiate tens of thousands of RK4 steps twice; L-BFGS is the choice
 (measured in docs/model.md §14). Built once per problem; every start of a multi-start reuses the
-solver; a failed start is recorded, not raised. No file I/O.
+solver; a constraint far from its limit is left out until a solve violates it (constraint
+generation, NEAR); a failed start is recorded, not raised. No file I/O.
 """
 from __future__ import annotations
 
@@ -39,8 +40,17 @@ from .objectives import AGGREGATE_TOLERANCE, CONSTRAINTS, aggregate, constraint_
 # library in the persistent cache, mapaccum base 40 (optimize.pid documents the measurements).
 NLP_DERIVATIVES = ("reverse",)
 NLP_MAP_BASE = 40
-DEFAULT_IPOPT = {"max_iter": 100, "tol": 1e-6, "acceptable_tol": 1e-4, "acceptable_iter": 5,
-                 "hessian_approximation": "limited-memory", "print_level": 0, "sb": "yes"}
+# L-BFGS on these problems reaches its objective in a few tens of iterations and then creeps
+# (the 10-s bump PID case: 0.294898 at iteration 18, 0.294876 at 60, never meeting tol): 'acceptable'
+# stops once the objective has changed by less than 1e-6 relatively for 5 iterations in a row.
+# The L-BFGS start matrix: IPOPT's default (scalar1, s'y/s's) left the 10-s bump PID case creeping
+# along nearly flat directions with steps equal to the gradient (60 iterations, 0.30619, not
+# converged); a constant B0 = 1e-3·I on the scaled problem (objective ≈ 1 at the study's point,
+# decisions of order one) takes long first steps: Solve_Succeeded in 21 iterations at 0.28724.
+DEFAULT_IPOPT = {"max_iter": 100, "tol": 1e-6, "acceptable_tol": 1e-3, "acceptable_iter": 5,
+                 "acceptable_obj_change_tol": 1e-6,
+                 "hessian_approximation": "limited-memory", "limited_memory_initialization": "constant",
+                 "limited_memory_init_val": 1e-3, "print_level": 0, "sb": "yes"}
 
 
 @dataclass(frozen=True)
@@ -106,11 +116,12 @@ def stability_abscissa(system: System, vector) -> float:
 
 
 class _StabilityCallback(ca.Callback):
-    """p -> stability_abscissa(system, p), derivatives by finite differences."""
+    """z -> stability_abscissa(system, p(z)), derivatives by central finite differences in the
+    decisions (2 eigenproblems per decision; through p's length it would be 2 per parameter)."""
 
-    def __init__(self, system: System):
+    def __init__(self, system: System, parameters: ca.Function):
         ca.Callback.__init__(self)
-        self.system = system
+        self.system, self.parameters = system, parameters
         self.construct(f"stability_{system.name}", {"enable_fd": True, "fd_method": "central"})
 
     def get_n_in(self):
@@ -120,10 +131,20 @@ class _StabilityCallback(ca.Callback):
         return 1
 
     def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.system.n_parameters, 1)
+        return ca.Sparsity.dense(self.parameters.size1_in(0), 1)
 
     def eval(self, arg):
-        return [stability_abscissa(self.system, np.array(arg[0]).ravel())]
+        return [stability_abscissa(self.system, np.array(self.parameters(arg[0])).ravel())]
+
+
+# Constraint generation: a constraint whose value at the start is further than NEAR below its limit
+# is left out of the NLP (each aggregate row costs a reverse sweep through the record per IPOPT
+# iteration: measured 0.55 s a row against 0.7 s for the objective's gradient on the 10-s bump
+# case); after the solve every constraint is evaluated, any violated one is added and the NLP
+# re-solved from there. A point that satisfies every constraint and is optimal with the rest is
+# optimal for the whole problem (the left-out constraints are inactive there).
+NEAR = {"stroke": 0.1, "tyre_contact": 0.1, "valve": 0.1, "end_offset": 5e-4, "stability": 0.1}
+MAX_ROUNDS = 4
 
 
 @dataclass
@@ -145,6 +166,22 @@ class Problem:
     scale: np.ndarray
     build_s: float = 0.0
     keep: list = field(default_factory=list)  # Callbacks must outlive the Functions that call them
+    parts: tuple | None = None  # (z, objective, constraint rows, IPOPT options, name): subset NLPs
+    solvers: dict = field(default_factory=dict)  # active constraints (tuple of indices) -> nlpsol
+
+    def solver_for(self, active: tuple) -> ca.Function:
+        """IPOPT over the constraints `active` (indices into constraint_names), built once."""
+        active = tuple(sorted(active))
+        if active not in self.solvers:
+            z, objective, rows, options, name = self.parts
+            g = ca.vertcat(*(rows[i] for i in active)) if active else ca.MX(0, 1)
+            # Reverse mode for the constraint Jacobian too (ad_weight 1): a few aggregate rows
+            # against the decisions, and the compiled block carries only its adjoint (forward mode
+            # through it measured 8.5 s a Jacobian against 0.6 s reverse on a 3-s record).
+            oracle = ca.Function(f"nlp_{name}", [z, ca.MX.sym("p", 0)], [objective, g], ["x", "p"], ["f", "g"],
+                                 {"ad_weight": 1.0, "ad_weight_sp": 1.0})
+            self.solvers[active] = ca.nlpsol(f"nlp_{name}", "ipopt", oracle, options)
+        return self.solvers[active]
 
     def to_z(self, values) -> np.ndarray:
         return np.asarray(values, float) / self.scale
@@ -196,21 +233,22 @@ def build(spec: ProblemSpec, solver: bool = True) -> Problem:
         for name in samples:
             limit = None if name != "valve" else valve_limit
             samples[name] += constraint_samples(system, y, scenario.grid.output_dt, p, spec.stroke, name, limit)
-    g, limits, keep = [], [], []
-    for name, rows in samples.items():
-        g.append(aggregate(rows, AGGREGATE_TOLERANCE[name]))
+    rows, limits, keep = [], [], []
+    for name, samples_of in samples.items():
+        rows.append(aggregate(samples_of, AGGREGATE_TOLERANCE[name]))
         limits.append(float(spec.constraints[name]))
     constraint_names = tuple(samples)
+    parameters = ca.Function("parameters", [z], [p])
     if spec.stability_margin is not None:
-        callback = _StabilityCallback(system)
+        callback = _StabilityCallback(system, parameters)
         keep.append(callback)
-        g.append(callback(p))
+        rows.append(callback(z))
         limits.append(-float(spec.stability_margin))
         constraint_names += ("stability",)
-    g = ca.vertcat(*g) if g else ca.MX(0, 1)
+    g = ca.vertcat(*rows) if rows else ca.MX(0, 1)
     lower = np.array([d.lower for d in decisions]) / scale
     upper = np.array([d.upper for d in decisions]) / scale
-    nlp = None
+    parts = None
     if solver:
         ipopt = {**DEFAULT_IPOPT, **spec.ipopt}
         # IPOPT's tol is absolute: scaled by the objective at the base point it is relative to the
@@ -222,42 +260,60 @@ def build(spec: ProblemSpec, solver: bool = True) -> Problem:
             f_base = abs(float(ca.Function("f_base", [z], [objective])(z_base)))
             if np.isfinite(f_base) and f_base > 0:
                 ipopt["obj_scaling_factor"] = 1.0 / f_base
-        options = {"ipopt": ipopt, "print_time": False}
-        # Reverse mode for the constraint Jacobian too (ad_weight 1): a few aggregate rows against
-        # the decisions, and the compiled block carries only its adjoint (forward mode through it
-        # measured 8.5 s a Jacobian against 0.6 s reverse on a 3-s record).
-        oracle = ca.Function(f"nlp_{system.name}", [z, ca.MX.sym("p", 0)], [objective, g], ["x", "p"], ["f", "g"],
-                             {"ad_weight": 1.0, "ad_weight_sp": 1.0})
-        nlp = ca.nlpsol(f"nlp_{system.name}", "ipopt", oracle, options)
-    return Problem(spec, nlp, ca.Function("objective", [z], [objective]),
-                   ca.Function("terms", [z], [ca.horzcat(*terms)]), ca.Function("constraints", [z], [g]),
-                   ca.Function("parameters", [z], [p]), constraint_names, np.array(limits), lower, upper, scale,
-                   time.perf_counter() - began, keep)
+        parts = (z, objective, rows, {"ipopt": ipopt, "print_time": False}, system.name)
+    problem = Problem(spec, None, ca.Function("objective", [z], [objective]),
+                      ca.Function("terms", [z], [ca.horzcat(*terms)]), ca.Function("constraints", [z], [g]),
+                      parameters, constraint_names, np.array(limits), lower, upper, scale, 0.0, keep, parts)
+    if solver:
+        problem.solver = problem.solver_for(tuple(range(len(rows))))  # the whole problem, for callers that want it
+    problem.build_s = time.perf_counter() - began
+    return problem
 
 
-def solve(problem: Problem, start: dict | np.ndarray, label: str = "") -> dict:
-    """One IPOPT run from `start` ({decision: value} or values in decision order), clipped into the
-    bounds. Never raises for a failed solve: the record says what happened."""
+def solve(problem: Problem, start: dict | np.ndarray, label: str = "", generation: bool = True) -> dict:
+    """IPOPT from `start` ({decision: value} or values in decision order), clipped into the bounds,
+    with constraint generation (NEAR; `generation=False`: every constraint from the start). Never
+    raises for a failed solve: the record says what happened, round by round."""
     names = [d.name for d in problem.spec.decisions]
     values = np.array([start[n] for n in names], float) if isinstance(start, dict) else np.asarray(start, float)
-    z0 = np.clip(problem.to_z(values), problem.lower, problem.upper)
+    z = np.clip(problem.to_z(values), problem.lower, problem.upper)
     began = time.perf_counter()
-    record = {"start": label, "start_values": dict(zip(names, map(float, z0 * problem.scale)))}
-    try:
-        result = problem.solver(x0=z0, lbx=problem.lower, ubx=problem.upper, ubg=problem.limits,
-                                lbg=-np.inf * np.ones(problem.limits.size))
-    except RuntimeError as exc:
-        return {**record, "status": f"failed: {str(exc).splitlines()[-1]}", "success": False, "iterations": 0,
-                "wall_s": time.perf_counter() - began}
-    stats = problem.solver.stats()
-    # IPOPT may end a hair outside a bound (bound_relax_factor): the optimum is its point in the box.
-    z = np.clip(np.array(result["x"]).ravel(), problem.lower, problem.upper)
-    g = np.array(problem.constraints(z)).ravel()
-    history = stats.get("iterations", {})
+    record = {"start": label, "start_values": dict(zip(names, map(float, z * problem.scale)))}
+    limits, n_g = problem.limits, len(problem.constraint_names)
+    if generation:
+        g0 = np.array(problem.constraints(z)).ravel()
+        active = [i for i, n in enumerate(problem.constraint_names) if g0[i] > limits[i] - NEAR[n]]
+    else:
+        active = list(range(n_g))
+    rounds, history = [], {"objective": [], "infeasibility": []}
+    iterations, stats, g = 0, {}, np.zeros(n_g)
+    for _ in range(MAX_ROUNDS):
+        solver = problem.solver_for(tuple(active))
+        chosen = sorted(active)
+        try:
+            result = solver(x0=z, lbx=problem.lower, ubx=problem.upper, ubg=limits[chosen],
+                            lbg=-np.inf * np.ones(len(chosen)))
+        except RuntimeError as exc:
+            return {**record, "status": f"failed: {str(exc).splitlines()[-1]}", "success": False,
+                    "iterations": iterations, "wall_s": time.perf_counter() - began, "rounds": rounds}
+        stats = solver.stats()
+        iterations += int(stats["iter_count"])
+        for key, source in (("objective", "obj"), ("infeasibility", "inf_pr")):
+            history[key] += [float(v) for v in stats.get("iterations", {}).get(source, [])]
+        # IPOPT may end a hair outside a bound (bound_relax_factor): the optimum is its point in the box.
+        z = np.clip(np.array(result["x"]).ravel(), problem.lower, problem.upper)
+        g = np.array(problem.constraints(z)).ravel()
+        added = [i for i in range(n_g) if i not in active and g[i] > limits[i]]
+        rounds.append({"constraints": [problem.constraint_names[i] for i in chosen], "status": stats["return_status"],
+                       "iterations": int(stats["iter_count"]),
+                       "violated_after": [problem.constraint_names[i] for i in added]})
+        if not added or not stats["success"]:
+            break
+        active += added
+    problem.solver = solver
+    success = bool(stats["success"]) and not any(g[i] > limits[i] for i in range(n_g) if i not in active)
     return {**record, "values": problem.values(z), "z": z.tolist(), "objective": float(problem.objective(z)),
             "constraints": {n: {"value": float(v), "limit": float(l)}
-                            for n, v, l in zip(problem.constraint_names, g, problem.limits)},
-            "status": stats["return_status"], "success": bool(stats["success"]),
-            "iterations": int(stats["iter_count"]), "wall_s": time.perf_counter() - began,
-            "history": {"objective": [float(v) for v in history.get("obj", [])],
-                        "infeasibility": [float(v) for v in history.get("inf_pr", [])]}}
+                            for n, v, l in zip(problem.constraint_names, g, limits)},
+            "status": stats["return_status"], "success": success, "iterations": iterations,
+            "wall_s": time.perf_counter() - began, "rounds": rounds, "history": history}

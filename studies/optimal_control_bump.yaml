@@ -6,7 +6,9 @@
 # QP on the linear plant, forces held over 5 ms (optimize/bound.py, docs/optimal_control.md).
 # Beside it, each simulated with CVODES and scored by the same objective: the passive gear, the
 # paper's PID gains (Ziegler–Nichols) through the default servo, and the ζ = 0.7 sky-hook at the
-# PID's reach (studies/skyhook_bumps.yaml). A further controller is one more entry of `controllers`.
+# PID's reach (studies/skyhook_bumps.yaml), and the PID with the gains studies/optimize_gains_bump.yaml
+# finds for a_v on this case (rounded to 3 digits; tests/test_readme_numbers.py checks they are that
+# study's optimum). A further controller is one more entry of `controllers`.
 name: optimal_control_bump
 kind: optimal_control
 description: The optimal-control bound on the paper's bump case, beside passive, PID (paper gains) and sky-hook.
@@ -26,6 +28,10 @@ controllers:
     gear: {type: passive}
   - name: zn_paper
     gear: {type: pid, gains: zn_paper}
+  - name: pid_optimised
+    gear:
+      type: pid
+      gains: {nose: {kp: 0.0, ki: 0.0, kd: 1.61}, main: {kp: 0.0, ki: 0.0, kd: 2.26}}
   - name: skyhook
     gear:
       type: skyhook

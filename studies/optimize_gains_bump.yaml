@@ -4,9 +4,10 @@
 # Constraints on every sample: strut travel, tyre contact, return to equilibrium (end offset and
 # drift within 1 mm), and the loop's spectral abscissa ≤ 0 at equilibrium and at full valve
 # (describing function). Solved on the smooth valve limit (≤ 1 % of the limit from the hard one),
-# re-simulated with the hard limit and CVODES. Starts: the paper's gains (Tables 2–3) and the
-# model's own Ziegler–Nichols gains where its loop has an ultimate gain (with valve sign +1 it has
-# none: the start is skipped, and said so).
+# re-simulated with the hard limit and CVODES. Starts: the paper's gains (Tables 2–3), the model's
+# own Ziegler–Nichols gains where its loop has an ultimate gain (with valve sign +1 it has none: the
+# start is skipped, and said so) and two seeded random points (the problem is not convex: starts
+# end at different local optima).
 name: optimize_gains_bump
 kind: optimize_gains
 description: PID gains minimising the ISO 2631 point vibration total value on the paper's bump case.
@@ -19,4 +20,5 @@ windows: {nose: [0.0, 2.6], right: [2.6, 5.0], left: [5.0, 10.0]}
 optimize:
   objective: {a_v: 1.0}
   starts: [zn_paper, zn_model]
+  random_starts: 2
   max_iter: 60

@@ -5,8 +5,8 @@
 # the upper bound. Groups nose / left / right: the mains may differ (the runway's two tracks do).
 # Constraints on every sample of every seed: strut travel, tyre contact, stability (no end-offset
 # constraint on a rough runway: the struts still move at the end; the verdict's relative return
-# test judges each record). Starts: the textbook ζ = 0.7 design (studies/skyhook_bumps.yaml) and two seeded random
-# points.
+# test judges each record). Starts: the textbook ζ = 0.7 design (studies/skyhook_bumps.yaml)
+# and one seeded random point.
 name: optimize_gains_random
 kind: optimize_gains
 description: Sky-hook damping per gear, robust over five class-E random runways (mean a_w,z + force price).
@@ -19,6 +19,6 @@ simulation: {duration: 4.0, output_dt: 0.001}
 optimize:
   objective: {a_w_z: 1.0, force_rms: 1.0e-6}
   seeds: [1, 2, 3, 4, 5]
-  random_starts: 2
+  random_starts: 1
   seed: 7
   max_iter: 60

@@ -29,6 +29,9 @@ simulation:
   # of CVODES's peak, tested). Measured on this job against integrator: cvodes, every metric with a
   # magnitude above 1e-6 agrees to 4e-6 relative; the run takes a third of the time.
   integrator: auto
+# The optimal-control bound on the bump case (optimize/bound.py): what any actuator of the default
+# servo's reach could do with full knowledge of the runway; the report's "What optimisation changes".
+optimal_control: {enabled: true, scenario: bump}
 servo_gain_sweep:
   enabled: true
   factors: [0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0]

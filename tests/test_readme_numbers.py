@@ -147,3 +147,87 @@ def test_skyhook_numbers(shipped_run):
     assert_in_readme(f"gives {free:.1f} % and {limited:.1f} % peak-to-peak bounce acceleration on the paper's metric, "
                      f"both accepted by the stability verdict, against {pct(claims['pid_zn']['acceleration_p2p_change_pct'])} "
                      "for the PID")
+
+
+def _optimization(shipped_run, stem):
+    import json
+
+    code, out = shipped_run(stem)
+    return code, json.loads((out / "optimization.json").read_text())
+
+
+def _pct_of(value, reference) -> str:
+    return f"{100 * (value - reference) / reference:+.1f} %"
+
+
+@pytest.mark.slow
+def test_optimize_gains_bump_numbers(shipped_run):
+    code, o = _optimization(shipped_run, "optimize_gains_bump")
+    assert code == 0
+    j, passive, paper = o["objective"]["optimized"], o["objective"]["passive"], o["objective"]["zn_paper"]
+    g = o["gains"]
+    starts = o["solver"]["starts"]
+    assert all(s["accepted"] for s in starts)
+    spread = max(s["resimulated_objective"] for s in starts) / min(s["resimulated_objective"] for s in starts) - 1
+    assert_in_readme(
+        f"a_v {j:.4f} m/s² against {passive:.4f} passive ({_pct_of(j, passive)}) and {paper:.4f} with the "
+        f"paper's gains ({_pct_of(j, paper)})",
+        f"kd {g['nose']['kd']:.2f} (nose) and {g['main']['kd']:.2f} (main)",
+        f"all {len(starts)} starts end within {spread:.0e} of each other",
+        f"{abs(o['nlp_relative_gap']):.0e}")
+    assert max(g["nose"]["kp"], g["main"]["kp"], g["nose"]["ki"], g["main"]["ki"]) < 1e-3  # "kp = ki = 0"
+
+
+@pytest.mark.slow
+def test_optimal_control_study_uses_the_optimised_gains(shipped_run):
+    """studies/optimal_control_bump.yaml's pid_optimised entry is the optimize_gains_bump optimum to
+    the 3 digits it is written with."""
+    import yaml
+
+    _, o = _optimization(shipped_run, "optimize_gains_bump")
+    study = yaml.safe_load((ROOT / "studies" / "optimal_control_bump.yaml").read_text())
+    entry = next(c for c in study["controllers"] if c["name"] == "pid_optimised")["gear"]["gains"]
+    for group in ("nose", "main"):
+        for k in ("kp", "ki", "kd"):
+            assert entry[group][k] == pytest.approx(float(f"{o['gains'][group][k]:.3g}"), abs=1e-3)
+
+
+@pytest.mark.slow
+def test_optimize_design_numbers(shipped_run):
+    code, o = _optimization(shipped_run, "optimize_design")
+    assert code == 0
+    j, fokker = o["objective"]["optimized"], o["objective"]["study"]
+    p = o["parameters"]
+    assert_in_readme(
+        f"a_v {j:.4f} m/s² against {fokker:.4f} for the Fokker 100 ({_pct_of(j, fokker)})",
+        f"ks {p['ks_main'] / 1e3:.0f} kN/m and cs {p['cs_main'] / 1e3:.0f} kN·s/m per main gear")
+
+
+@pytest.mark.slow
+def test_optimize_gains_random_numbers(shipped_run):
+    code, o = _optimization(shipped_run, "optimize_gains_random")
+    assert code == 0
+    design = o["candidate_stability"]["study"]
+    assert_in_readme(f"{o['objective']['optimized']:.4f} against {o['objective']['study']:.4f} for the ζ = 0.7 design")
+    assert not design["accepted"] and any("tyre_contact" in r for r in design["reasons"])
+
+
+@pytest.mark.slow
+def test_optimal_control_numbers(shipped_run):
+    code, o = _optimization(shipped_run, "optimal_control_bump")
+    assert code == 0
+    j = o["objective"]
+    passive = j["passive"]
+    assert o["bound_not_above"]["holds"]
+    assert_in_readme(*(f"| {name} | {j[name]:.4f} | {_pct_of(j[name], passive) if name != 'passive' else '–'} |"
+                       for name in ("passive", "zn_paper", "pid_optimised", "skyhook", "bound")))
+
+
+@pytest.mark.slow
+def test_main_job_bound_numbers(shipped_run):
+    code, m, _ = metrics(shipped_run, "paper_reproduction")
+    entry = m["scenarios"]["bump"]["optimal_control"]
+    j = entry["objective"]
+    assert entry["bound_not_above"]
+    assert_in_readme(f"bound J = {j['bound']:.4f} (m/s²)² against {j['passive']:.4f} passive and "
+                     f"{j['pid_zn']:.4f} for the paper's PID")

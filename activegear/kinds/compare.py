@@ -38,6 +38,8 @@ from ..runways import RUNWAY, build_runway
 from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_name, check_simulation, check_variability,
                      check_windows)
 from .kind import Kind
+from .optimal_control import FIELDS as BOUND_FIELDS
+from .optimal_control import force_limits
 
 CASE = Section(fields={"name": Text(), "gear": GEAR, "aircraft": Section(fields={
     "preset": Choice(None, options=COMMON_FIELDS["aircraft"].fields["preset"].options), "overrides": Free(None)})})
@@ -65,8 +67,17 @@ SWEEP = Section(fields={
     "couplings": ListOf(list(COUPLINGS), item=Choice(options=COUPLINGS), min_length=1),
     "integrator": Choice("fixed", options=INTEGRATORS),
 })
+OPTIMAL_CONTROL = Section(fields={
+    "enabled": Flag(False, doc="compute the optimal-control bound (optimize/bound.py) on one scenario and score "
+                               "every case against it"),
+    "scenario": Text(None, doc="the scenario it is computed on; default: the first"),
+    "integrator": Choice("fixed", options=("fixed", "cvodes"),
+                         doc="the re-simulation of the bound's force history (optimal_control itself: CVODES)"),
+    **BOUND_FIELDS["bound"].fields,
+})
 FIELDS = {
     "cases": ListOf(item=CASE, min_length=1),
+    "optimal_control": OPTIMAL_CONTROL,
     "reference_case": Text(None, doc="the case others are compared with; default: the first"),
     "scenarios": ListOf([], item=SCENARIO, doc="runways to run every case on; default: the top-level runway"),
     "servo_gain_sweep": SWEEP,
@@ -128,7 +139,57 @@ def prepare(data: dict, parameters, checker) -> dict:
         sweep["case"] = sweep["case"] or (sweepable[0] if sweepable else None)
         if sweep["case"] not in sweepable:
             checker.error("servo_gain_sweep.case", f"needs a {laws} case ({laws} cases: {', '.join(sweepable) or 'none'})")
+    bound = data["optimal_control"]
+    if bound["enabled"]:
+        known = [sc.name for sc in scenarios]
+        bound["scenario"] = bound["scenario"] or (known[0] if known else None)
+        if known and bound["scenario"] not in known:
+            checker.error("optimal_control.scenario", f"unknown scenario {bound['scenario']!r} (allowed: {', '.join(known)})")
+        w = bound["weights"]
+        if all(isinstance(w[k], float) for k in w) and w["bounce"] + w["pitch"] + w["roll"] + w["strut"] == 0:
+            checker.error("optimal_control.weights", "all weights on the objective are zero (bounce, pitch, roll, "
+                                                     "strut): nothing to minimise")
     return {"cases": cases, "scenarios": scenarios}
+
+
+def optimal_control_entry(study: Study, scenario: Scenario, results: dict, single: bool, progress) -> dict:
+    """The optimal-control bound on `scenario` (optimize.bound: one QP, forces held over the control
+    interval, full runway knowledge) and every case's score on the same objective (the same code,
+    optimize.bound.objective_terms), with the share of the bound's improvement over the reference
+    case each one reaches. The bound's force history is re-simulated on the forced plant."""
+    from activegear.optimize import bound as B
+    from activegear.models.plant import ground_equilibrium_state
+
+    section, params = study.data["optimal_control"], study.parameters
+    grid, dt = scenario.grid, scenario.grid.output_dt
+    weights = B.Weights(**section["weights"])
+    f_max = force_limits(section, params)
+    limits = B.Limits.of(f_max, params, section["tyre_force_min"])
+    x0 = ground_equilibrium_state(params.vector(), scenario.runway.elevation(np.zeros(1))[0])
+    began = time.perf_counter()
+    qp = B.transcribe(params.vector(), B.runway_cubics(grid, scenario.runway), grid, section["control_interval"], x0,
+                      weights, limits, section["coupling"])
+    solution = B.solve(qp, section["solver"])
+    run = B.resimulate(solution.forces, section["control_interval"], params.vector(), scenario.runway, grid, x0,
+                       section["coupling"], integrator=section["integrator"])
+    bound = B.objective_terms(run.columns, dt, weights, f_max)
+    progress.stage(f"{scenario.name}: optimal-control bound J = {bound['total']:.5g} (m/s²)² "
+                   f"({solution.solver['name']} {solution.solver['status']}, {time.perf_counter() - began:.1f} s)")
+    reference = study.data["reference_case"]
+    scores = {}
+    for name, _, gear in study.built["cases"]:
+        case = results[case_folder(scenario, name, single)]
+        scores[name] = B.objective_terms(case.columns, dt, weights, f_max)["total"]
+    base = scores[reference]
+    reach = {name: ((base - j) / (base - bound["total"]) if base > bound["total"] else None) for name, j in scores.items()}
+    return {"scenario": scenario.name, "objective": {**scores, "bound": bound["total"]}, "unit": "(m/s²)²",
+            "weights": dict(section["weights"]), "control_interval": section["control_interval"],
+            "force_limit": dict(zip(M.GEARS, map(float, f_max))), "reference_case": reference,
+            "share_of_bound_reached": reach, "qp_objective": solution.objective,
+            "solver": {k: solution.solver[k] for k in ("name", "status", "success", "iterations", "wall_s")},
+            "resimulation": run.solver["integrator"], "wall_s": time.perf_counter() - began,
+            "bound_not_above": all(j >= bound["total"] * (1 - 1e-9) for j in scores.values()),
+            "constraints": B.constraint_report(run.columns, limits)}
 
 
 def case_folder(scenario: Scenario, case: str, single: bool) -> str:
@@ -444,6 +505,10 @@ def run(study: Study, progress) -> StudyResult:
             if audit is not None:
                 entry["coupling_audit"] = audit
         top["scenarios"][scenario.name] = entry
+    if study.data["optimal_control"]["enabled"]:
+        scenario = next(sc for sc in scenarios if sc.name == study.data["optimal_control"]["scenario"])
+        top["scenarios"][scenario.name]["optimal_control"] = optimal_control_entry(study, scenario, results, single,
+                                                                                   progress)
     code = contact_outcome(top["cases"], study.data["simulation"]["require_contact"], progress)
     return StudyResult(study.data, "compare", code, top, results, write,
                        context={"scenarios": scenarios, "gears": gears, "parameters": study.parameters})

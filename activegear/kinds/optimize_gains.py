@@ -40,7 +40,7 @@ FIELDS = {
 def decisions_for(gear: GearModel, groups: str, bounds: dict | None = None) -> tuple:
     """The NLP's decisions of `gear`'s law: one per tunable parameter and gear group, named by the
     law's pattern with the group ("kp_main" sets kp_left and kp_right), scaled by the study's value
-    (or by a hundredth of the range where that is zero)."""
+    or a hundredth of the range, whichever is larger."""
     vector, system = gear.parameters, gear.system
     out = []
     for tunable in gear.law.tunable:
@@ -49,8 +49,11 @@ def decisions_for(gear: GearModel, groups: str, bounds: dict | None = None) -> t
             lower, upper = (bounds or {}).get(name, (tunable.lower, tunable.upper))
             names = tuple(tunable.pattern.format(gear=g) for g in members)
             value = float(np.mean([system.parameter_value(vector, n) for n in names]))
-            scale = abs(value) if value != 0 else 1e-2 * (upper - lower) if np.isfinite(upper - lower) else 1.0
-            out.append(nlp.Decision(name, names, lower, upper, scale or 1.0))
+            # Scale: the study's value, but never below a hundredth of the range. The paper's kd are
+            # 1e-4–2.5e-3 against optima near 1: scaled by them, z ran to 1e4 and L-BFGS crawled.
+            span = 1e-2 * (upper - lower) if np.isfinite(upper - lower) else 0.0
+            scale = max(abs(value), span) or 1.0
+            out.append(nlp.Decision(name, names, lower, upper, scale))
     return tuple(out)
 
 

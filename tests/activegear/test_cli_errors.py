@@ -145,6 +145,9 @@ CASES = {
     "optimize_design_strut_bottomed_out": (
         "kind: optimize_design\ngear: {type: passive}\noptimize: {bounds: {ks_main: [1.0e5, 1.0e6]}}\n", {}, [],
         [(FILE, "optimize.bounds.ks_main: ", "lets the left strut bottom out under its static load")]),
+    "compare_bound_unknown_scenario": (
+        "kind: compare\ncases: [{name: a, gear: {type: passive}}]\noptimal_control: {enabled: true, scenario: z}\n",
+        {}, [], [(FILE, "optimal_control.scenario: ", "unknown scenario 'z' (allowed: main)")]),
     "unknown_bump_gear": (
         "kind: simulate\nrunway:\n  type: paper_bumps\n"
         "  bumps: [{gear: tail, height: 0.04, start: 0.2, duration: 0.8}]\n", {}, [],
