@@ -247,3 +247,38 @@ def start_record(run: dict) -> dict:
     keep = ("start", "start_values", "values", "objective", "resimulated_objective", "constraints", "status",
             "success", "iterations", "wall_s", "accepted", "reasons", "rounds", "history")
     return {k: run[k] for k in keep if k in run}
+
+
+def document(study, decisions: tuple, outcome: dict, evaluated: dict, began: float) -> dict:
+    """optimization.json of an optimisation kind (docs/study_format.md §7.6b), without the kind's
+    own `gains` / `parameters`: the optimum's decisions, every candidate's objective and verdict,
+    the NLP-versus-CVODES gap, the constraints on the re-simulation, the solver record per start."""
+    best, problem = outcome["best"], outcome["problem"]
+    decided = None
+    if best is not None:
+        decided = {d.name: {"value": best["values"][d.name], "start": best["start_values"][d.name], "lower": d.lower,
+                            "upper": d.upper, "sets": list(d.parameters)} for d in decisions}
+    gap = None
+    if best is not None and best["resimulated_objective"]:
+        gap = best["resimulated_objective"] / best["objective"] - 1.0
+    objective = {"optimized": None, "zn_paper": None, "zn_model": None, "passive": None}
+    objective.update({name: e["objective"] for name, e in evaluated.items()})
+    return {
+        "decisions": decided,
+        "objective": objective,
+        "objective_definition": {"weights": {m: float(w) for m, w in study.data["optimize"]["objective"].items()},
+                                 "runways": "mean over runways"},
+        "per_runway": {name: e["per_runway"] for name, e in evaluated.items()},
+        "runways": [label for label, _ in runways(study)],
+        "nlp_objective": best["objective"] if best else None,
+        "resimulated_objective": best["resimulated_objective"] if best else None,
+        "nlp_relative_gap": gap,
+        "constraints": best["check"]["constraints"] if best else {},
+        "candidate_stability": {name: {"accepted": bool(e.get("accepted", e["stable"])),
+                                       "reasons": e["reasons"] + e.get("violated", [])} for name, e in evaluated.items()},
+        "solver": {"status": best["status"] if best else "no accepted start",
+                   "iterations": best["iterations"] if best else 0, "wall_s": time.perf_counter() - began,
+                   "build_s": problem.build_s, "starts": [start_record(r) for r in outcome["runs"]],
+                   "hessian": "limited-memory (L-BFGS)", "transcription": "single shooting, fixed-step RK4",
+                   "smooth": bool(study.data["optimize"]["smooth"])},
+    }

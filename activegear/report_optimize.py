@@ -76,3 +76,10 @@ def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization:
         for title, rel in simulate_figures(out, final, study.get("windows"), None).items():
             parts += image(title, rel, f"### {title}")
     (out / "report.md").write_text("\n".join(parts))
+
+
+def write_result(out: Path, result, what: str) -> None:
+    """An optimisation kind's `write`: its report from the in-memory StudyResult (the cases without
+    a folder are the candidates' CVODES records)."""
+    candidates = {name: case for name, case in result.cases.items() if case.folder is None}
+    write(out, result.study, candidates, result.metrics, result.documents["optimization.json"], what)

@@ -146,45 +146,21 @@ def run(study: Study, progress) -> StudyResult:
 
 
 def document(study, decisions, outcome, evaluated, began) -> dict:
-    best, problem = outcome["best"], outcome["problem"]
-    decided = None
-    if best is not None:
-        decided = {d.name: {"value": best["values"][d.name], "start": best["start_values"][d.name], "lower": d.lower,
-                            "upper": d.upper, "sets": list(d.parameters)} for d in decisions}
-    gap = None
-    if best is not None and best["resimulated_objective"]:
-        gap = best["resimulated_objective"] / best["objective"] - 1.0
-    objective = {"optimized": None, "zn_paper": None, "zn_model": None,
-                 "passive": evaluated["study"]["objective"] if not study.built["gear"].law.active else None}
-    objective.update({name: e["objective"] for name, e in evaluated.items()})
-    return {
-        "gains": None,  # a design has no gains: its optimum is "parameters"
-        "parameters": {n: best["values"][n] for n in best["values"]} if best else None,
-        "decisions": decided,
-        "objective": objective,
-        "objective_definition": {"weights": {m: float(w) for m, w in study.data["optimize"]["objective"].items()},
-                                 "runways": "mean over runways"},
-        "per_runway": {name: e["per_runway"] for name, e in evaluated.items()},
-        "runways": [label for label, _ in O.runways(study)],
-        "nlp_objective": best["objective"] if best else None,
-        "resimulated_objective": best["resimulated_objective"] if best else None,
-        "nlp_relative_gap": gap,
-        "constraints": best["check"]["constraints"] if best else {},
-        "candidate_stability": {name: {"accepted": bool(e.get("accepted", e["stable"])),
-                                       "reasons": e["reasons"] + e.get("violated", [])} for name, e in evaluated.items()},
-        "solver": {"status": best["status"] if best else "no accepted start",
-                   "iterations": best["iterations"] if best else 0, "wall_s": time.perf_counter() - began,
-                   "build_s": problem.build_s, "starts": [O.start_record(r) for r in outcome["runs"]],
-                   "hessian": "limited-memory (L-BFGS)", "transcription": "single shooting, fixed-step RK4"},
-    }
+    """optimization.json (docs/study_format.md §7.6b): the shared record, the optimum as
+    `parameters` {decision: value}, `passive` the study's own passive aircraft."""
+    best = outcome["best"]
+    out = {"gains": None,  # a design has no gains: its optimum is "parameters"
+           "parameters": dict(best["values"]) if best else None,
+           **O.document(study, decisions, outcome, evaluated, began)}
+    if not study.built["gear"].law.active:
+        out["objective"]["passive"] = evaluated["study"]["objective"]
+    return out
 
 
 def write(out: Path, result: StudyResult) -> None:
-    candidates = {name: case for name, case in result.cases.items() if case.folder is None}
-    report_optimize.write(out, result.study, candidates, result.metrics, result.documents["optimization.json"],
-                          "Strut design by NLP: the named aircraft parameters minimising the objective under the "
-                          "constraints, IPOPT on the fixed-step path with exact gradients; 'study' is the study's "
-                          "own aircraft (the Fokker 100 of Table 1 unless overridden).")
+    report_optimize.write_result(out, result, "Strut design by NLP: the named aircraft parameters minimising the "
+                                 "objective under the constraints, IPOPT on the fixed-step path with exact gradients; "
+                                 "'study' is the study's own aircraft (the Fokker 100 of Table 1 unless overridden).")
 
 
 KIND = Kind("optimize_design", FIELDS, prepare, run, "passive strut design (ks, cs, … per gear group) by NLP")

@@ -150,20 +150,9 @@ def run(study: Study, progress) -> StudyResult:
 
 
 def document(study, decisions, outcome, evaluated, began) -> dict:
-    """optimization.json (docs/study_format.md §6.4)."""
-    best, problem = outcome["best"], outcome["problem"]
-    weights = {m: float(w) for m, w in study.data["optimize"]["objective"].items()}
-    decided = None
-    if best is not None:
-        decided = {d.name: {"value": best["values"][d.name], "start": best["start_values"][d.name], "lower": d.lower,
-                            "upper": d.upper, "sets": list(d.parameters)} for d in decisions}
-    stability = {}
-    for name, e in evaluated.items():
-        stability[name] = {"accepted": bool(e.get("accepted", e["stable"])),
-                           "reasons": e["reasons"] + e.get("violated", [])}
-    gap = None
-    if best is not None and best["resimulated_objective"]:
-        gap = best["resimulated_objective"] / best["objective"] - 1.0
+    """optimization.json (docs/study_format.md §7.6b): the shared record and the optimum's gains
+    by group, {group: {kp, ki, kd}} (the law's tunables without their gear)."""
+    best = outcome["best"]
     gains = None
     if best is not None:
         gains = {}
@@ -172,34 +161,13 @@ def document(study, decisions, outcome, evaluated, began) -> dict:
                 for group in GROUPS[study.data["groups"]]:
                     if t.pattern.format(gear=group) == d.name:
                         gains.setdefault(group, {})[t.pattern.replace("_{gear}", "")] = best["values"][d.name]
-    objective = {"optimized": None, "zn_paper": None, "zn_model": None, "passive": None}
-    objective.update({name: e["objective"] for name, e in evaluated.items()})
-    return {
-        "gains": gains,
-        "decisions": decided,
-        "objective": objective,
-        "objective_definition": {"weights": weights, "runways": "mean over runways"},
-        "per_runway": {name: e["per_runway"] for name, e in evaluated.items()},
-        "runways": [label for label, _ in O.runways(study)],
-        "nlp_objective": best["objective"] if best else None,
-        "resimulated_objective": best["resimulated_objective"] if best else None,
-        "nlp_relative_gap": gap,
-        "constraints": best["check"]["constraints"] if best else {},
-        "candidate_stability": stability,
-        "solver": {"status": best["status"] if best else "no accepted start",
-                   "iterations": best["iterations"] if best else 0, "wall_s": time.perf_counter() - began,
-                   "build_s": problem.build_s, "starts": [O.start_record(r) for r in outcome["runs"]],
-                   "hessian": "limited-memory (L-BFGS)", "transcription": "single shooting, fixed-step RK4",
-                   "smooth": bool(study.data["optimize"]["smooth"])},
-    }
+    return {"gains": gains, **O.document(study, decisions, outcome, evaluated, began)}
 
 
 def write(out: Path, result: StudyResult) -> None:
-    candidates = {name: case for name, case in result.cases.items() if case.folder is None}
-    report_optimize.write(out, result.study, candidates, result.metrics, result.documents["optimization.json"],
-                          "Gains of the study's control law by NLP: IPOPT on the fixed-step path with exact "
-                          "gradients (AD through the compiled RK4 map), limited-memory Hessian, one NLP for every "
-                          "start.")
+    report_optimize.write_result(out, result, "Gains of the study's control law by NLP: IPOPT on the fixed-step "
+                                 "path with exact gradients (AD through the compiled RK4 map), limited-memory Hessian, "
+                                 "one NLP for every start.")
 
 
 KIND = Kind("optimize_gains", FIELDS, prepare, run, "control-law gains by NLP under stroke, tyre, stability limits")
