@@ -1,0 +1,172 @@
+"""The MPC law (optimize.mpc): with no active constraint it is the LQR anchor (terminal cost P)
+step for step; with no response weight it is the passive gear; its constraints hold on the
+CVODES-simulated plant or the steps are listed; the wheelbase preview is never worse than none on
+a full-width bump; bad settings are refused by name."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from activegear.models.controllers.sampled import ConstantForce, forced_plant_system
+from activegear.models.parameters import GEARS, load_parameters
+from activegear.models.runway import GearTrack, PaperBumps, PhysicalBumps, PlacedBump, TimedBump
+from activegear.models.sampled_simulation import simulate_sampled
+from activegear.models.simulation import TimeGrid
+from activegear.optimize import bound as B
+from activegear.optimize import mpc as M
+from activegear.optimize.lqr import MpcWeights
+
+CONTROL_DT = 0.01  # s
+SAMPLE_DT = 0.002  # s: the prediction's sample step (5 per control interval)
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    return load_parameters("fokker_paper")
+
+
+def limits(aircraft, **kw):
+    return M.MpcLimits.of(aircraft, 0.25 * aircraft.static_state()["strut_load"], **kw)
+
+
+def model_loop(law, z0, steps):
+    """The law on its own prediction model (flat runway): the forces (N) it applies, step by step."""
+    model = law.model
+    z, forces = z0.copy(), []
+    for k in range(steps):
+        force = law(k * law.control_dt, z[:12], None)
+        v = force / model.force_limit
+        z = np.concatenate([model.A @ z[:model.n_z] + model.B @ v + model.e, v])
+        forces.append(force)
+    return np.array(forces)
+
+
+def lqr_loop(law, z0, steps):
+    model, k_scaled = law.model, law.anchor.K_scaled
+    z, forces = z0.copy(), []
+    for _ in range(steps):
+        v = -k_scaled @ z
+        z = np.concatenate([model.A @ z[:model.n_z] + model.B @ v + model.e, v])
+        forces.append(model.force_limit * v)
+    return np.array(forces)
+
+
+@pytest.mark.parametrize("weights", [MpcWeights(), MpcWeights(strut=10.0, force_rate=1e-2)], ids=["comfort", "rate"])
+@pytest.mark.parametrize("horizon", [3, 15])
+def test_with_no_active_constraint_the_mpc_is_the_lqr_closed_loop(aircraft, weights, horizon):
+    """From a displaced state on a flat runway, forces well inside every limit: the MPC's force
+    sequence (terminal cost the LQR's P) equals the LQR closed loop's within 1e-6 relative to its
+    peak (measured ≈ 1e-9: the QP's tolerance) at any horizon, no slack active, no failed solve."""
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, horizon, weights, limits(aircraft), sample_dt=SAMPLE_DT)
+    z0 = np.zeros(law.model.n_z + 3)
+    z0[6], z0[7] = 0.005, 0.002  # bounce rate 5 mm/s, pitch rate 2 mrad/s
+    mpc, lqr = model_loop(law, z0, 25), lqr_loop(law, z0, 25)
+    assert np.all(np.abs(lqr) < 0.5 * law.model.force_limit[None, :])  # no force limit near
+    assert np.max(np.abs(mpc - lqr)) <= 1e-6 * np.max(np.abs(lqr))
+    record = law.record()
+    assert record["slack_active_steps"] == 0 and record["failed_solves"] == 0
+    assert record["solve_ms"]["median"] <= record["solve_ms"]["p95"] <= record["solve_ms"]["max"]
+
+
+def small_bump():
+    return PaperBumps((TimedBump("left", 0.01, 0.1, 0.2),))
+
+
+def test_with_no_response_weight_the_mpc_is_the_passive_gear(aircraft):
+    """Zero comfort and strut weights, force weight 1: the optimum is no force at every step, and
+    the CVODES record equals the forced plant with a zero force (the passive gear) to 1e-8 of each
+    column's peak — CVODES's own sensitivity to a held input that is not exactly zero, the bound
+    test_sampled_simulation holds the forced plant to (measured: forces ≤ 6e-10 N, columns ≤ 3.7e-9)."""
+    grid = TimeGrid(0.6, 0.001)
+    runway = small_bump()
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 5, MpcWeights(0.0, 0.0, 0.0, 0.0, 1.0), limits(aircraft),
+                   sample_dt=SAMPLE_DT)
+    system, p = forced_plant_system(), aircraft.vector()
+    mpc = simulate_sampled(system, law, runway.elevation, p, grid, "cvodes", breakpoints=runway.breakpoints())
+    passive = simulate_sampled(system, ConstantForce(0.0, CONTROL_DT), runway.elevation, p, grid, "cvodes",
+                               breakpoints=runway.breakpoints())
+    assert np.max(np.abs(np.array(law.forces))) <= 1e-6
+    for column in ("bounce_acc", "pitch_acc", "roll_acc", "strut_left", "tyre_force_left"):
+        peak = np.max(np.abs(passive[column] - np.mean(passive[column]))) or 1.0
+        assert np.max(np.abs(mpc[column] - passive[column])) <= 1e-8 * max(peak, np.max(np.abs(passive[column]))), column
+    assert law.record()["slack_active_steps"] == 0
+
+
+@pytest.mark.slow  # ~23 s: 150 QPs and a CVODES run
+def test_every_constraint_holds_on_the_cvodes_plant_or_its_steps_are_listed(aircraft):
+    """A 30 mm bump under the left main with the force limit at 5 % of the static load, a
+    force-rate limit and strut travel cut to 4 mm extension, 2.5 mm compression (the passive gear
+    compresses the left strut 3.6 mm): on the CVODES record the force and its rate never exceed
+    their limits (hard), no QP fails, and the stroke limit the record exceeds (the force cannot
+    prevent it) is exceeded in a run whose law listed its slack-active steps; the report
+    (optimize.bound.constraint_report) gives each violation's size (measured: nose extension
+    0.58 mm, nose compression 0.18 mm, left compression 0.08 mm beyond; 12 steps listed; 36 of the
+    150 QPs, those with an active slack, stop at HPIPM's iteration limit and are counted as
+    inaccurate, their last iterate applied, none failed)."""
+    grid = TimeGrid(1.5, 0.001)
+    runway = PaperBumps((TimedBump("left", 0.03, 0.3, 0.2),))
+    force = 0.05 * aircraft.static_state()["strut_load"]
+    rate = 2.0 * force / 0.1  # N/s: full force in 50 ms
+    lim = M.MpcLimits(tuple(force), (0.004,) * 3, (0.0025,) * 3, force_rate=rate)
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 10, MpcWeights(strut=1.0), lim, sample_dt=SAMPLE_DT, preview="full")
+    result = simulate_sampled(forced_plant_system(), law, runway.elevation, aircraft.vector(), grid, "cvodes",
+                              breakpoints=runway.breakpoints())
+    forces = np.array(law.forces)
+    assert np.all(np.abs(forces) <= np.asarray(force) * (1 + 1e-9))
+    assert np.all(np.abs(np.diff(forces, axis=0)) <= rate * CONTROL_DT * (1 + 1e-6))
+    report = B.constraint_report(result.columns, B.Limits(tuple(force), lim.extension, lim.compression))
+    violated = {k: v["violation"] for k, v in report.items() if v["violation"] > 1e-6}
+    record = law.record()
+    assert record["failed_solves"] == 0
+    assert violated and record["slack_active_steps"] > 0, (violated, record["slack_active_steps"])
+    assert set(violated) <= {f"strut_{side}_{g}" for side in ("extension", "compression") for g in GEARS}
+    assert all(step["slack"][name] >= 0 for step in record["slack_steps"] for name in step["slack"])
+
+
+@pytest.mark.slow  # ~18 s: two closed-loop runs of 100 QPs
+def test_wheelbase_preview_is_never_worse_than_none(aircraft):
+    """A full-width 20 mm bump met by the nose then, (a + b)/V later, by the mains: the closed-loop
+    objective (optimize.bound.objective_terms of the CVODES record, the MPC's weights) with the
+    wheelbase preview is at most that without preview (measured on 1.2 s: 0.197 against 0.223
+    (m/s²)², 12 % less)."""
+    track = GearTrack(40.0, 9.7)
+    runway = PhysicalBumps((PlacedBump(4.0, 4.0, 0.02),), track)
+    grid = TimeGrid(1.0, 0.001)
+    weights = MpcWeights(strut=1.0)
+    lim = limits(aircraft)
+    out = {}
+    for preview in ("none", "wheelbase"):
+        law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 15, weights, lim, sample_dt=SAMPLE_DT, preview=preview)
+        result = simulate_sampled(forced_plant_system(), law, runway.elevation, aircraft.vector(), grid, "cvodes",
+                                  breakpoints=runway.breakpoints(), main_delay=track.main_delay)
+        out[preview] = B.objective_terms(result.columns, grid.output_dt,
+                                         B.Weights(weights.bounce, weights.pitch, weights.roll, weights.strut,
+                                                   weights.force), lim.force)["total"]
+        assert law.record()["failed_solves"] == 0
+    assert out["wheelbase"] <= out["none"], out
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"horizon": 0}, "horizon"),
+    ({"horizon": -3}, "horizon"),
+    ({"solver": "gurobi"}, "solver"),
+    ({"preview": "psychic"}, "preview"),
+    ({"terminal": "maybe"}, "terminal"),
+    ({"control_dt": 0.0105}, "control interval"),
+    ({"slack_penalty": 0.0}, "slack penalty"),
+])
+def test_bad_settings_are_refused_by_name(aircraft, change, message):
+    settings = {"control_dt": CONTROL_DT, "horizon": 3, "weights": MpcWeights(), "limits": limits(aircraft),
+                "sample_dt": SAMPLE_DT}
+    settings.update(change)
+    with pytest.raises(ValueError, match=message):
+        M.MpcLaw(aircraft.vector(), **settings)
+
+
+def test_bad_limits_and_weights_are_refused_by_name(aircraft):
+    with pytest.raises(ValueError, match="limits.force"):
+        M.MpcLimits.of(aircraft, 0.0)
+    with pytest.raises(ValueError, match="limits.force_rate"):
+        M.MpcLimits.of(aircraft, 1e4, force_rate=-1.0)
+    with pytest.raises(ValueError, match="weights.bounce"):
+        MpcWeights(bounce=-1.0)
