@@ -336,9 +336,9 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     return MpcQP(f, solver, N, nx, stride, n_var, hess, amat, ng, positions, parts, time.perf_counter() - began)
 
 
-def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
-    """One QP at extended state z (nx) and runway stages r (N × 12m): (solution vector, outcome:
-    solved | inaccurate | failed)."""
+def qp_arguments(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> dict:
+    """The conic call's arguments {h, a, g, lbx, ubx, lba, uba} (and x0, the warm start) of the QP
+    at extended state z (nx) and runway stages r (N × 12m)."""
     qp, model, limits = law.qp, law.model, law.limits
     N, nx, stride, m, n_z = qp.horizon, qp.nx, qp.stride, model.m, model.n_z
     p = qp.parts
@@ -376,7 +376,14 @@ def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
     if law._warm is not None:
         args["x0"] = law._warm
         args["x0"][:nx] = z
-    out = qp.solver(**args)
+    return args
+
+
+def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
+    """One QP at extended state z (nx) and runway stages r (N × 12m): (solution vector, outcome:
+    solved | inaccurate | failed)."""
+    qp = law.qp
+    out = qp.solver(**qp_arguments(law, z, r))
     stats = qp.solver.stats()
     x = np.array(out["x"]).ravel()
     if not np.all(np.isfinite(x)):

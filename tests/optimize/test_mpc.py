@@ -170,3 +170,38 @@ def test_bad_limits_and_weights_are_refused_by_name(aircraft):
         M.MpcLimits.of(aircraft, 1e4, force_rate=-1.0)
     with pytest.raises(ValueError, match="weights.bounce"):
         MpcWeights(bounce=-1.0)
+
+
+def test_a_sample_step_satisfies_the_kkt_conditions(aircraft):
+    """One QP (HPIPM, through the law's conic Function) of a step with active constraints: the
+    body falling at 0.3 m/s onto struts cut to 4 mm / 2.5 mm of travel, the force limited to 5 % of
+    the static load. Stationarity H x + g + Aᵀλ_a + λ_x = 0 to 1e-6 of ‖g‖∞, every row and bound
+    within 1e-8 of its limits, multipliers zero (1e-6 of their largest) where no limit is active
+    and of the right sign where one is; a slack and a force bound are active."""
+    force = 0.05 * aircraft.static_state()["strut_load"]
+    lim = M.MpcLimits(tuple(force), (0.004,) * 3, (0.0025,) * 3)
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 10, MpcWeights(strut=1.0), lim, sample_dt=SAMPLE_DT)
+    x0 = np.zeros(12)
+    x0[6] = -0.3  # bounce rate (m/s), downward
+    z = law.state_estimate(x0)
+    args = M.qp_arguments(law, z, law.runway_stages(0.0, None))
+    out = law.qp.solver(**args)
+    x = np.array(out["x"]).ravel()
+    lam_a, lam_x = np.array(out["lam_a"]).ravel(), np.array(out["lam_x"]).ravel()
+    h, a = np.array(args["h"]), np.array(args["a"])
+    g = np.asarray(args["g"])
+    stationarity = h @ x + g + a.T @ lam_a + lam_x
+    assert np.max(np.abs(stationarity)) <= 1e-6 * np.max(np.abs(g))
+    ax = a @ x
+    for value, low, up, lam in ((ax, args["lba"], args["uba"], lam_a), (x, args["lbx"], args["ubx"], lam_x)):
+        assert np.all(value >= low - 1e-8) and np.all(value <= up + 1e-8)
+        scale = np.max(np.abs(lam)) or 1.0
+        at_low, at_up = np.abs(value - low) <= 1e-7, np.abs(value - up) <= 1e-7
+        free = ~at_low & ~at_up
+        assert np.all(np.abs(lam[free]) <= 1e-6 * scale)
+        assert np.all(lam[at_low & ~at_up] <= 1e-6 * scale)  # CasADi's sign: λ ≤ 0 at a lower limit
+        assert np.all(lam[at_up & ~at_low] >= -1e-6 * scale)
+    qp = law.qp
+    slack = np.concatenate([x[k * qp.stride + qp.nx + 3:(k + 1) * qp.stride] for k in range(law.horizon)])
+    forces = np.concatenate([x[k * qp.stride + qp.nx:k * qp.stride + qp.nx + 3] for k in range(law.horizon)])
+    assert np.max(slack) > 1e-6 and np.max(np.abs(forces)) > 1 - 1e-6  # active: the check covers them
