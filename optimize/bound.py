@@ -493,7 +493,7 @@ def solve(qp: BoundQP, solver: str = "hpipm", options: dict | None = None, max_r
         forces = qp.forces_of(x)
         beyond = constraint_values(qp, forces)
         violated = beyond > ROW_TOLERANCE
-        rounds.append({"rows": int(mask.sum()), "setup_s": setup, "solve_s": wall,
+        rounds.append({"rows": int(mask.sum()), "setup_wall_s": setup, "solve_wall_s": wall,
                        "iterations": stats.get("iter_count"), "status": str(stats.get("return_status")),
                        "success": bool(stats.get("success", False)), "violated_rows": int(violated.sum()),
                        "largest_violation": float(np.max(beyond))})

@@ -260,7 +260,7 @@ def write(out: Path, result: StudyResult) -> None:
              f"{s['details']['n_variables']} variables in {s['details']['n_stages']} stages of "
              f"{s['details']['stage_intervals']} control intervals; {s['details']['constraint_rows']} of "
              f"{s['details']['constraint_rows_total']} stroke and tyre rows brought in by constraint generation "
-             f"({len(s['details']['rounds'])} round(s)); build {s['details']['build_s']:.2f} s.", "",
+             f"({len(s['details']['rounds'])} round(s)); build wall time {s['details']['build_s']:.2f} s.", "",
              "## Constraints on the CVODES re-simulation of the bound", "",
              table(["constraint", "value", "limit", "satisfied", "violation", "meaning"],
                    [[name, c["value"], c["limit"], "yes" if c["violation"] == 0 else "**no**", c["violation"], c["meaning"]]

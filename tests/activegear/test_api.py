@@ -22,7 +22,13 @@ ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted(p.stem for p in (ROOT / "studies").glob("*.yaml"))
 TINY = {"kind": "simulate", "simulation": {"duration": 0.5},
         "runway": {"type": "bumps", "bumps": [{"position": 5, "length": 2, "height": 0.01}]}}
-TIMING_KEYS = ("wall_s", "build_s")  # wall-clock records: the only numbers two runs may differ in
+# wall-clock records, the only numbers two runs may differ in: a key named so or ending so
+# (law_wall_s, setup_wall_s, …)
+TIMING_KEYS = ("wall_s", "build_s")
+
+
+def is_timing(key: str) -> bool:
+    return key in TIMING_KEYS or key.endswith(tuple(f"_{k}" for k in TIMING_KEYS))
 RTOL = 1e-12
 
 
@@ -31,7 +37,7 @@ def same_numbers(a, b, where="", rtol=RTOL) -> list[str]:
     if isinstance(a, dict) and isinstance(b, dict):
         if a.keys() != b.keys():
             return [f"{where}: keys {sorted(set(a) ^ set(b))}"]
-        return [d for k in a if k not in TIMING_KEYS for d in same_numbers(a[k], b[k], f"{where}.{k}", rtol)]
+        return [d for k in a if not is_timing(k) for d in same_numbers(a[k], b[k], f"{where}.{k}", rtol)]
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         if len(a) != len(b):
             return [f"{where}: lengths {len(a)} != {len(b)}"]
