@@ -127,8 +127,8 @@ def test_every_constraint_holds_on_the_cvodes_plant_or_its_steps_are_listed(airc
 def test_wheelbase_preview_is_never_worse_than_none(aircraft):
     """A full-width 20 mm bump met by the nose then, (a + b)/V later, by the mains: the closed-loop
     objective (optimize.bound.objective_terms of the CVODES record, the MPC's weights) with the
-    wheelbase preview is at most that without preview (measured on 1.2 s: 0.197 against 0.223
-    (m/s²)², 12 % less)."""
+    wheelbase preview is at most that without preview (measured: 0.237 against 0.268 (m/s²)²,
+    12 % less; horizon 0.15 s)."""
     track = GearTrack(40.0, 9.7)
     runway = PhysicalBumps((PlacedBump(4.0, 4.0, 0.02),), track)
     grid = TimeGrid(1.0, 0.001)
