@@ -173,8 +173,9 @@ def test_optimize_gains_bump_numbers(shipped_run):
         f"a_v {j:.4f} m/s² against {passive:.4f} passive ({_pct_of(j, passive)}) and {paper:.4f} with the "
         f"paper's gains ({_pct_of(j, paper)})",
         f"kd {g['nose']['kd']:.2f} (nose) and {g['main']['kd']:.2f} (main)",
-        f"all {len(starts)} starts end within {spread:.0e} of each other",
-        f"{abs(o['nlp_relative_gap']):.0e}")
+        f"all {len(starts)} starts end at the same optimum, within 1e-6 of each other",
+        "agrees with the NLP to better than 1e-4")
+    assert spread < 1e-6 and abs(o["nlp_relative_gap"]) < 1e-4
     assert max(g["nose"]["kp"], g["main"]["kp"], g["nose"]["ki"], g["main"]["ki"]) < 1e-3  # "kp = ki = 0"
 
 
