@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from activegear.models.controllers import smooth_twin
+from activegear.models.controllers import smooth_twin, valve_stroke_limit
 from activegear.models.errors import DivergenceError, SolverError
 from activegear.models.simulation import input_cubics
 from activegear.models.stability import assess
@@ -119,7 +119,6 @@ def evaluate(study, gear: GearModel, constraint_limits: dict, aircraft=None) -> 
     scenario, weights = study.scenario(), study.data["optimize"]["objective"]
     names = [n for n, w in weights.items() if w]
     stroke = np.array([study.parameters.values[f"stroke{i}"] for i in (1, 2, 3)])
-    from activegear.models.controllers import valve_stroke_limit
     valve = valve_stroke_limit(gear.system, gear.parameters)
     per, results, failures = [], [], []
     worst = {}
@@ -164,7 +163,6 @@ FLAT_ENDING_RUNWAYS = ("paper_bumps", "bumps")
 def constraint_limits(settings: dict, system, vector, runway_type: str = "paper_bumps") -> dict:
     """{constraint: limit} the study asks for (valve only where set and the law has a valve;
     end_offset by default where the runway ends flat)."""
-    from activegear.models.controllers import valve_stroke_limit
     c = dict(settings["constraints"])
     if c.get("end_offset") is None and runway_type in FLAT_ENDING_RUNWAYS:
         c["end_offset"] = CONSTRAINTS["end_offset"][1]
