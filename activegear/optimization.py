@@ -105,6 +105,11 @@ def runways(study) -> list:
     return out
 
 
+def strokes(study) -> np.ndarray:
+    """The struts' strokes (m, nose, left, right): limits, not in any parameter vector."""
+    return np.array([study.parameters.values[f"stroke{i}"] for i in (1, 2, 3)])
+
+
 def objective_of(metrics_by_runway: list, weights: dict) -> float:
     """The study's objective from each runway's metric values (equal weights over runways)."""
     return float(np.mean([sum(w * m[name] for name, w in weights.items() if w) for m in metrics_by_runway]))
@@ -118,7 +123,7 @@ def evaluate(study, gear: GearModel, constraint_limits: dict, aircraft=None) -> 
     aircraft = aircraft or study.parameters
     scenario, weights = study.scenario(), study.data["optimize"]["objective"]
     names = [n for n, w in weights.items() if w]
-    stroke = np.array([study.parameters.values[f"stroke{i}"] for i in (1, 2, 3)])
+    stroke = strokes(study)
     valve = valve_stroke_limit(gear.system, gear.parameters)
     per, results, failures = [], [], []
     worst = {}
@@ -190,7 +195,7 @@ def multistart(study, gear: GearModel, decisions: tuple, starts: list, progress,
     settings = study.data["optimize"]
     limits = constraint_limits(settings, gear.system, gear.parameters, study.data["runway"]["type"])
     system = (smooth_twin(gear.system) or gear.system) if settings["smooth"] else gear.system
-    stroke = np.array([study.parameters.values[f"stroke{i}"] for i in (1, 2, 3)])
+    stroke = strokes(study)
     spec = nlp.ProblemSpec(system, gear.parameters, decisions, scenarios_for_nlp(study, gear),
                            {n: float(w) for n, w in settings["objective"].items()}, limits, stroke,
                            settings["constraints"]["stability_margin"], study.data["simulation"]["max_step"],

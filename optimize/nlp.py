@@ -31,15 +31,13 @@ import casadi as ca
 import numpy as np
 
 from activegear.models.controllers import describing_function_twin, integral_mode_count, valve_stroke_limit
-from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
+from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid
 from activegear.models.stability import linearised_eigenvalues, spectral_abscissa
 
+# The integrator with the block's compiled adjoint and the measured mapaccum base (optimize.pid).
+from .pid import nlp_integrator
 from .objectives import AGGREGATE_TOLERANCE, CONSTRAINTS, aggregate, constraint_samples, metric_expressions
 
-# The gradient's cost (issue 10, item 5): reverse mode, the block's adjoint compiled into its
-# library in the persistent cache, mapaccum base 40 (optimize.pid documents the measurements).
-NLP_DERIVATIVES = ("reverse",)
-NLP_MAP_BASE = 40
 # L-BFGS on these problems reaches its objective in a few tens of iterations and then creeps
 # (the 10-s bump PID case: 0.294898 at iteration 18, 0.294876 at 60, never meeting tol): 'acceptable'
 # stops once the objective has changed by less than 1e-6 relatively for 5 iterations in a row.
@@ -220,8 +218,7 @@ def build(spec: ProblemSpec, solver: bool = True) -> Problem:
     for scenario in spec.scenarios:
         key = (scenario.grid.duration, scenario.grid.output_dt)
         if key not in integrators:
-            integrators[key] = fixed_integrator(system, scenario.grid, spec.max_step, spec.jit, None,
-                                                NLP_DERIVATIVES, NLP_MAP_BASE)
+            integrators[key] = nlp_integrator(system, scenario.grid, spec.max_step, spec.jit)
         ends, y = integrators[key](ca.DM(scenario.x0), ca.DM(scenario.coeffs), p)
         # The last sample (t_N) from the last state, as models.simulation.simulate adds it.
         c = scenario.coeffs.reshape(4, system.n_inputs, -1)[:, :, -1]

@@ -18,7 +18,8 @@ import numpy as np
 
 from activegear.models.controllers import GEARS, pid_system
 from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
-from activegear.models.stability import END_FRACTION, MIN_END_S
+
+from .objectives import end_window_weights
 
 # The decision list: each decision variable, in the order of the NLP's vector, and the named
 # parameters of the closed loop (models.controllers.pid, PID_PARAMETER_NAMES) it sets. The mains
@@ -163,12 +164,8 @@ def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: Ti
     _, outputs = integrate(ca.DM(x0), ca.DM(coeffs), parameters)
     acceleration = outputs[system.output_names.index("bounce_acc"), :]
     mean_square = ca.sumsqr(acceleration) / acceleration.numel()
-    t = grid.times[:-1]  # outputs are at the start of each interval
-    window = t >= t[-1] - max(MIN_END_S, END_FRACTION * t[-1]) - 1e-12
-    centred = t[window] - t[window].mean()
-    mean_weights = np.where(window, 1.0 / window.sum(), 0.0)
-    drift_weights = np.zeros_like(t)
-    drift_weights[window] = centred / np.sum(centred ** 2) * (centred[-1] - centred[0])
+    # outputs are at the start of each interval: t_0 … t_{N−1}
+    mean_weights, drift_weights = end_window_weights(grid.n_intervals, grid.output_dt)
     end = []
     for g in GEARS:
         strut = outputs[system.output_names.index(f"strut_{g}"), :]

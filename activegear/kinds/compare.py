@@ -39,7 +39,7 @@ from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_na
                      check_windows)
 from .kind import Kind
 from .optimal_control import FIELDS as BOUND_FIELDS
-from .optimal_control import force_limits
+from .optimal_control import compute_bound
 
 CASE = Section(fields={"name": Text(), "gear": GEAR, "aircraft": Section(fields={
     "preset": Choice(None, options=COMMON_FIELDS["aircraft"].fields["preset"].options), "overrides": Free(None)})})
@@ -158,23 +158,12 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
     optimize.bound.objective_terms), with the share of the bound's improvement over the reference
     case each one reaches. The bound's force history is re-simulated on the forced plant."""
     from activegear.optimize import bound as B
-    from activegear.models.plant import ground_equilibrium_state
 
-    section, params = study.data["optimal_control"], study.parameters
-    grid, dt = scenario.grid, scenario.grid.output_dt
-    weights = B.Weights(**section["weights"])
-    f_max = force_limits(section, params)
-    limits = B.Limits.of(f_max, params, section["tyre_force_min"])
-    x0 = ground_equilibrium_state(params.vector(), scenario.runway.elevation(np.zeros(1))[0])
+    section = study.data["optimal_control"]
     began = time.perf_counter()
-    qp = B.transcribe(params.vector(), B.runway_cubics(grid, scenario.runway), grid, section["control_interval"], x0,
-                      weights, limits, section["coupling"])
-    solution = B.solve(qp, section["solver"])
-    run = B.resimulate(solution.forces, section["control_interval"], params.vector(), scenario.runway, grid, x0,
-                       section["coupling"], integrator=section["integrator"])
-    bound = B.objective_terms(run.columns, dt, weights, f_max)
-    progress.stage(f"{scenario.name}: optimal-control bound J = {bound['total']:.5g} (m/s²)² "
-                   f"({solution.solver['name']} {solution.solver['status']}, {time.perf_counter() - began:.1f} s)")
+    computed = compute_bound(section, study.parameters, scenario, progress, section["integrator"])
+    weights, f_max, solution, run = computed["weights"], computed["f_max"], computed["solution"], computed["run"]
+    bound, limits, dt = computed["score"], computed["limits"], scenario.grid.output_dt
     reference = study.data["reference_case"]
     scores = {}
     for name, _, gear in study.built["cases"]:

@@ -110,15 +110,15 @@ def _x0(parameters, runway) -> np.ndarray:
     return ground_equilibrium_state(parameters.vector(), runway.elevation(np.zeros(1))[0])
 
 
-def run(study: Study, progress) -> StudyResult:
-    scenario, params = study.scenario(), study.parameters
-    section = study.data["bound"]
-    grid, dt = study.grid, study.grid.output_dt
+def compute_bound(section: dict, params, scenario, progress, integrator: str = "cvodes") -> dict:
+    """The bound of one scenario from a `bound` section (this kind's, or compare's optimal_control):
+    the QP built and solved, its forces re-simulated on the forced plant with `integrator`, and
+    that record scored. {weights, f_max, limits, qp, solution, run, score}."""
+    grid = scenario.grid
     weights = B.Weights(**section["weights"])
     f_max = force_limits(section, params)
     limits = B.Limits.of(f_max, params, section["tyre_force_min"])
     x0 = _x0(params, scenario.runway)
-
     qp = B.transcribe(params.vector(), B.runway_cubics(grid, scenario.runway), grid, section["control_interval"], x0,
                       weights, limits, section["coupling"])
     progress.stage(f"QP built in {qp.build_s:.2f} s ({qp.n_variables} variables, {qp.n_stages} stages of "
@@ -127,9 +127,20 @@ def run(study: Study, progress) -> StudyResult:
     s = solution.solver
     progress.stage(f"bound: {s['name']} {s['status']} after {s['iterations']} iterations in {s['wall_s']:.2f} s, "
                    f"J = {solution.objective:.6g} (m/s²)²")
-    bound_run = B.resimulate(solution.forces, section["control_interval"], params.vector(), scenario.runway, grid, x0,
-                             section["coupling"])
-    resim = B.objective_terms(bound_run.columns, dt, weights, f_max)
+    run = B.resimulate(solution.forces, section["control_interval"], params.vector(), scenario.runway, grid, x0,
+                       section["coupling"], integrator=integrator)
+    return {"weights": weights, "f_max": f_max, "limits": limits, "qp": qp, "solution": solution, "run": run,
+            "score": B.objective_terms(run.columns, grid.output_dt, weights, f_max)}
+
+
+def run(study: Study, progress) -> StudyResult:
+    scenario, params = study.scenario(), study.parameters
+    section = study.data["bound"]
+    dt = study.grid.output_dt
+    bound = compute_bound(section, params, scenario, progress)
+    weights, f_max, limits, qp = bound["weights"], bound["f_max"], bound["limits"], bound["qp"]
+    solution, bound_run, resim = bound["solution"], bound["run"], bound["score"]
+    s = solution.solver
     predicted = B.predicted_objective(qp, solution.forces)
     constraints = B.constraint_report(bound_run.columns, limits)
     violations = {k: c["violation"] for k, c in constraints.items() if c["violation"] > 0}
