@@ -52,7 +52,7 @@ from .bound import HPIPM_INF, N_PLANT, N_RUNWAY
 from .lqr import N_FORCE, MpcWeights, lifted_step, lqr
 
 QP_SOLVERS = ("hpipm", "osqp", "qpoases")
-TERMINALS = ("lqr", "none")
+TERMINALS = ("lqr", "none", "sample")
 N_SOFT = 6  # slacks per stage: strut per gear, tyre contact per gear
 DEFAULT_SLACK_PENALTY = 1e4  # ρ: per unit of scaled violation (travel; static tyre load), cost units
 SLACK_QUADRATIC = 1e-6  # the slacks' quadratic weight: strict convexity, negligible against ρ
@@ -123,7 +123,7 @@ class MpcLaw:
     def __init__(self, parameters, control_dt: float, horizon: int, weights: MpcWeights, limits: MpcLimits,
                  sample_dt: float = 1e-3, preview: str = "none", solver: str = "hpipm", terminal: str = "lqr",
                  slack_penalty: float = DEFAULT_SLACK_PENALTY, coupling: str = "consistent",
-                 solver_options: dict | None = None):
+                 solver_options: dict | None = None, constraint_stride: int = 1, shortcut: bool = True):
         began = time.perf_counter()
         if preview not in PREVIEWS:
             raise ValueError(f"preview must be one of {PREVIEWS}, got {preview!r}")
@@ -144,6 +144,10 @@ class MpcLaw:
         self.control_dt, self.sample_dt, self.m, self.horizon = float(control_dt), float(sample_dt), m, int(horizon)
         self.preview, self.weights, self.limits = preview, weights, limits
         self.terminal, self.slack_penalty, self.solver_name = terminal, float(slack_penalty), solver
+        if int(constraint_stride) != constraint_stride or constraint_stride < 1:
+            raise ValueError(f"the constraint stride must be a whole number ≥ 1 of samples, got {constraint_stride!r}")
+        self.constraint_stride = int(constraint_stride)
+        self.shortcut = bool(shortcut)
         self.model = lifted_step(parameters, sample_dt, m, limits.force, coupling)
         self.anchor = lqr(self.model, weights)
         self.qp = _build(self, solver, solver_options)
@@ -157,6 +161,7 @@ class MpcLaw:
         self._warm = None
         self.solve_s, self.slack_steps, self.failed, self.forces, self.times = [], [], [], [], []
         self.inaccurate = []
+        self.shortcut_steps = 0
         self.plans = []
         self.keep_plans = getattr(self, "keep_plans", False)
 
@@ -192,6 +197,8 @@ class MpcLaw:
         nx = qp.nx
         if outcome == "inaccurate":
             self.inaccurate.append(float(t))
+        elif outcome == "shortcut":
+            self.shortcut_steps += 1
         if outcome != "failed":
             v = solution[nx:nx + N_FORCE]
             slack = solution[nx + N_FORCE:qp.stride]
@@ -228,7 +235,9 @@ class MpcLaw:
                 "solve_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
                              "max": float(np.max(ms))},
                 "slack_active_steps": len(self.slack_steps), "slack_steps": list(self.slack_steps),
-                "failed_solves": len(self.failed), "inaccurate_solves": len(self.inaccurate), "build_s": self.build_s}
+                "failed_solves": len(self.failed), "inaccurate_solves": len(self.inaccurate), "build_s": self.build_s,
+                "shortcut_steps": self.shortcut_steps, "constraint_stride": self.constraint_stride,
+                "sample_dt": self.sample_dt}
 
     def describe(self) -> dict:
         return {"type": "mpc", "control_dt_s": self.control_dt, "horizon": self.horizon, "preview": self.preview,
@@ -257,7 +266,13 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     hs[nx:nx + N_FORCE, :nx] = 2 * cost["N"].T
     hs[nx:nx + N_FORCE, nx:nx + N_FORCE] = 2 * cost["R"]
     hs[nx + N_FORCE:, nx + N_FORCE:] = 2 * SLACK_QUADRATIC * np.eye(N_SOFT)
-    terminal = 2 * law.anchor.P if law.terminal == "lqr" else np.zeros((nx, nx))
+    terminal = np.zeros((nx, nx))
+    if law.terminal == "lqr":
+        terminal = 2 * law.anchor.P
+    elif law.terminal == "sample":  # the horizon's final sample as one more stage sample (optimize.bound)
+        t_out = np.hstack([model.G[0], model.H[0]])  # o_N = [C̄, D̄_F] z̃_N + (runway): v⁻ held
+        terminal = 2 * t_out.T @ (w[:, None] * t_out)
+        terminal[n_z:, n_z:] += 2 * weights.force * np.eye(N_FORCE)
     blocks = [hs] * N + [terminal]
     offs = [k * stride for k in range(N)] + [N * stride]
     rows, cols, vals = [], [], []
@@ -273,52 +288,40 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     gz_c = 2 * sum(model.G[i].T @ (w * model.c[i]) for i in range(m))
     gv_c = 2 * sum(model.H[i].T @ (w * model.c[i]) for i in range(m))
 
-    # constraint rows
+    # constraint rows: per stage the dynamics (nx), the soft rows of its constrained samples, the rate rows
     ext, comp = np.asarray(limits.extension), np.asarray(limits.compression)
     travel = np.maximum(ext, comp)
     tyre_scale = np.abs(model.c[0, 6:9])  # the static tyre load per gear (N)
     tyre_scale = np.where(tyre_scale > 0, tyre_scale, 1.0)
     rate = np.asarray(limits.force_rate) * law.control_dt / model.force_limit  # in units of v per interval
     has_rate = np.isfinite(rate)
-    positions = [list(range(1, m)) if k == 0 else list(range(m)) for k in range(N)]
+    positions = law.qp_positions = constrained_positions(N, m, law.constraint_stride)
+    specs = [_soft_rows(model, p, travel, tyre_scale, limits) for p in positions]
     dyn = np.hstack([cost["A"], cost["B"], np.zeros((nx, N_SOFT))])
     di, dj = np.nonzero(dyn)
-    a_rows, a_cols, a_vals, ng = [], [], [], []
+    rate_g = np.flatnonzero(has_rate)
+    a_rows, a_cols, a_vals, ng, row_start = [], [], [], [], []
     row = 0
     for k in range(N):
         off = k * stride
+        row_start.append(row)
         a_rows += [row + di, row + np.arange(nx)]
         a_cols += [off + dj, off + stride + np.arange(nx)]
         a_vals += [dyn[di, dj], -np.ones(nx)]
         row += nx
-        count = 0
-        for i in positions[k]:
-            for g in range(3):
-                base = np.zeros(stride)
-                base[:n_z] = model.G[i][3 + g] / travel[g]
-                base[nx:nx + N_FORCE] = model.H[i][3 + g] / travel[g]
-                for sign in (+1.0, -1.0):  # lower row: y + σ ≥ lo; upper row: y − σ ≤ hi
-                    vec = base.copy()
-                    vec[nx + N_FORCE + g] = sign
-                    nz = np.flatnonzero(vec)
-                    a_rows.append(row + np.zeros(nz.size, int)), a_cols.append(off + nz), a_vals.append(vec[nz])
-                    row += 1
-                    count += 1
-            for g in range(3):
-                vec = np.zeros(stride)
-                vec[:n_z] = model.G[i][6 + g] / tyre_scale[g]
-                vec[nx:nx + N_FORCE] = model.H[i][6 + g] / tyre_scale[g]
-                vec[nx + N_FORCE + 3 + g] = 1.0
-                nz = np.flatnonzero(vec)
-                a_rows.append(row + np.zeros(nz.size, int)), a_cols.append(off + nz), a_vals.append(vec[nz])
-                row += 1
-                count += 1
-        for g in np.flatnonzero(has_rate):  # v_g − v⁻_g
+        spec = specs[k]
+        blk = np.zeros((spec["n"], stride))
+        blk[:, :n_z] = spec["Gz"]
+        blk[:, nx:nx + N_FORCE] = spec["Hv"]
+        blk[np.arange(spec["n"]), nx + N_FORCE + spec["slack"]] = spec["sign"]
+        bi, bj = np.nonzero(blk)
+        a_rows.append(row + bi), a_cols.append(off + bj), a_vals.append(blk[bi, bj])
+        row += spec["n"]
+        for g in rate_g:  # v_g − v⁻_g
             a_rows.append(np.array([row, row])), a_cols.append(off + np.array([nx + g, n_z + g]))
             a_vals.append(np.array([1.0, -1.0]))
             row += 1
-            count += 1
-        ng.append(count)
+        ng.append(spec["n"] + rate_g.size)
     ng.append(0)
     amat = ca.DM.triplet(np.concatenate(a_rows).tolist(), np.concatenate(a_cols).tolist(),
                          ca.DM(np.concatenate(a_vals)), row, n_var)
@@ -331,58 +334,187 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     else:
         opts.update({**QPOASES_MPC_OPTIONS, **(options or {})})
     f = ca.conic("mpc", solver, {"h": hess.sparsity(), "a": amat.sparsity()}, opts)
-    parts = {"gz_r": gz_r, "gv_r": gv_r, "gz_c": gz_c, "gv_c": gv_c, "travel": travel, "tyre_scale": tyre_scale,
-             "rate": rate, "has_rate": has_rate, "ext": ext, "comp": comp}
+    condensed = _condense(law, cost, hs, terminal, specs) if law.shortcut else None
+    parts = {"condensed": condensed, "hs": hs, "terminal": terminal, "gz_r": gz_r, "gv_r": gv_r, "gz_c": gz_c, "gv_c": gv_c, "travel": travel, "tyre_scale": tyre_scale,
+             "rate": rate, "has_rate": has_rate, "ext": ext, "comp": comp, "specs": specs,
+             "row_start": np.array(row_start), "n_rows": row}
+    if law.terminal == "sample":
+        t_out = np.hstack([model.G[0], model.H[0]])
+        parts["terminal_r"] = 2 * t_out.T @ (w[:, None] * model.J[0][:, :4 * N_RUNWAY])
+        parts["terminal_c"] = 2 * t_out.T @ (w * model.c[0])
     return MpcQP(f, solver, N, nx, stride, n_var, hess, amat, ng, positions, parts, time.perf_counter() - began)
+
+
+def constrained_positions(horizon: int, m: int, stride: int) -> list:
+    """Per stage, the sample positions (0 … m−1) whose soft rows the QP holds: every `stride`-th
+    sample of the horizon counted from the current one, the current sample (not a decision's
+    consequence) excluded."""
+    return [[i for i in range(m) if (k * m + i) % stride == 0 and k * m + i > 0] for k in range(horizon)]
+
+
+def _soft_rows(model, positions, travel, tyre_scale, limits) -> dict:
+    """The soft rows of one stage at sample positions `positions`, in the order: per position,
+    strut lower/upper per gear, then the tyre rows. Row r: Gz z + Hv v + sign·σ_slack against
+    lo − (Jr r + cr) … up − (Jr r + cr) (scaled units)."""
+    out, pos, scale, slack, sign, lo, up = [], [], [], [], [], [], []
+    for i in positions:
+        for g in range(3):
+            for s, bounds in ((+1.0, (-limits.compression[g], np.inf)), (-1.0, (-np.inf, limits.extension[g]))):
+                out.append(3 + g), pos.append(i), scale.append(travel[g]), slack.append(g), sign.append(s)
+                lo.append(bounds[0] / travel[g]), up.append(bounds[1] / travel[g])
+        for g in range(3):
+            out.append(6 + g), pos.append(i), scale.append(tyre_scale[g]), slack.append(3 + g), sign.append(1.0)
+            lo.append(limits.tyre_force_min / tyre_scale[g]), up.append(np.inf)
+    out, pos, scale = np.array(out, int), np.array(pos, int), np.array(scale, float)
+    return {"n": out.size, "Gz": model.G[pos, out] / scale[:, None], "Hv": model.H[pos, out] / scale[:, None],
+            "Jr": model.J[pos, out] / scale[:, None], "cr": model.c[pos, out] / scale,
+            "slack": np.array(slack, int), "sign": np.array(sign, float), "lo": np.array(lo), "up": np.array(up)}
 
 
 def qp_arguments(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> dict:
     """The conic call's arguments {h, a, g, lbx, ubx, lba, uba} (and x0, the warm start) of the QP
     at extended state z (nx) and runway stages r (N × 12m)."""
-    qp, model, limits = law.qp, law.model, law.limits
-    N, nx, stride, m, n_z = qp.horizon, qp.nx, qp.stride, model.m, model.n_z
+    qp, model = law.qp, law.model
+    N, nx, stride, n_z = qp.horizon, qp.nx, qp.stride, model.n_z
     p = qp.parts
     g = np.zeros(qp.n_var)
-    gz = p["gz_r"] @ r.T + p["gz_c"][:, None]  # n_z × N
-    gv = p["gv_r"] @ r.T + p["gv_c"][:, None]
+    stages = g[:N * stride].reshape(N, stride)
+    stages[:, :n_z] = (p["gz_r"] @ r.T + p["gz_c"][:, None]).T
+    stages[:, nx:nx + N_FORCE] = (p["gv_r"] @ r.T + p["gv_c"][:, None]).T
+    stages[:, nx + N_FORCE:] = law.slack_penalty
+    if law.terminal == "sample":
+        g[N * stride:] = p["terminal_r"] @ final_runway(r) + p["terminal_c"]
     lbx = np.full(qp.n_var, -np.inf)
     ubx = np.full(qp.n_var, np.inf)
     lbx[:nx] = ubx[:nx] = z
+    lo, up = lbx[:N * stride].reshape(N, stride), ubx[:N * stride].reshape(N, stride)
+    lo[:, nx:nx + N_FORCE], up[:, nx:nx + N_FORCE] = -1.0, 1.0
+    lo[:, nx + N_FORCE:] = 0.0
+    lba, uba = np.zeros(p["n_rows"]), np.zeros(p["n_rows"])
     drift = model.Br @ r.T + model.e[:, None]  # n_z × N
-    lba, uba = [], []
+    rate = p["rate"][p["has_rate"]]
     for k in range(N):
-        off = k * stride
-        g[off:off + n_z] = gz[:, k]
-        g[off + nx:off + nx + N_FORCE] = gv[:, k]
-        g[off + nx + N_FORCE:off + stride] = law.slack_penalty
-        lbx[off + nx:off + nx + N_FORCE] = -1.0
-        ubx[off + nx:off + nx + N_FORCE] = 1.0
-        lbx[off + nx + N_FORCE:off + stride] = 0.0
-        d = np.concatenate([-drift[:, k], np.zeros(N_FORCE)])
-        lba.append(d), uba.append(d)
-        for i in qp.constraint_positions[k]:
-            h = model.J[i] @ r[k] + model.c[i]
-            for gi in range(3):
-                y = h[3 + gi] / p["travel"][gi]
-                lba += [np.array([-p["comp"][gi] / p["travel"][gi] - y]), np.array([-np.inf])]
-                uba += [np.array([np.inf]), np.array([p["ext"][gi] / p["travel"][gi] - y])]
-            y = h[6:9] / p["tyre_scale"]
-            lba.append(limits.tyre_force_min / p["tyre_scale"] - y)
-            uba.append(np.full(3, np.inf))
-        lba.append(-p["rate"][p["has_rate"]])
-        uba.append(p["rate"][p["has_rate"]])
-    args = {"h": qp.H, "a": qp.A, "g": g, "lbx": lbx, "ubx": ubx, "lba": np.concatenate(lba),
-            "uba": np.concatenate(uba)}
+        at = p["row_start"][k]
+        lba[at:at + n_z] = uba[at:at + n_z] = -drift[:, k]
+        at += nx
+        spec = p["specs"][k]
+        if spec["n"]:
+            y = spec["Jr"] @ r[k] + spec["cr"]
+            lba[at:at + spec["n"]] = spec["lo"] - y
+            uba[at:at + spec["n"]] = spec["up"] - y
+            at += spec["n"]
+        lba[at:at + rate.size], uba[at:at + rate.size] = -rate, rate
+    args = {"h": qp.H, "a": qp.A, "g": g, "lbx": lbx, "ubx": ubx, "lba": lba, "uba": uba}
     if law._warm is not None:
         args["x0"] = law._warm
         args["x0"][:nx] = z
     return args
 
 
+def final_runway(r: np.ndarray) -> np.ndarray:
+    """The runway input at the horizon's final sample (12): the last sample interval's cubic
+    re-expanded at its end (value, rate·Δt, 0, 0), as optimize.bound.sample_inputs."""
+    c = np.asarray(r[-1, -4 * N_RUNWAY:], float).reshape(4, N_RUNWAY)
+    out = np.zeros(4 * N_RUNWAY)
+    out[:N_RUNWAY] = c.sum(axis=0)
+    out[N_RUNWAY:2 * N_RUNWAY] = c[1] + 2 * c[2] + 3 * c[3]
+    return out
+
+
+def _condense(law: MpcLaw, cost: dict, hs: np.ndarray, terminal: np.ndarray, specs: list) -> dict:
+    """The QP with every slack at zero and the states eliminated, on the forces v (3N) alone:
+    z̃_k = X_k + S_k v (X_k the free response), cost ½vᵀH_c v + g_cᵀv, soft rows A_c v + offsets.
+    H_c's inverse is kept (H_c ≥ 2·m·w_F·I: positive definite)."""
+    N, nx, nv = law.horizon, cost["A"].shape[0], N_FORCE * law.horizon
+    a, b = cost["A"], cost["B"]
+    s = np.zeros((N + 1, nx, nv))
+    for k in range(N):
+        s[k + 1] = a @ s[k]
+        s[k + 1][:, N_FORCE * k:N_FORCE * (k + 1)] += b
+    hxx, hxv, hvv = hs[:nx, :nx], hs[:nx, nx:nx + N_FORCE], hs[nx:nx + N_FORCE, nx:nx + N_FORCE]
+    h_c = np.einsum("kia,ij,kjb->ab", s[:N], hxx, s[:N], optimize=True) + s[N].T @ terminal @ s[N]
+    cross = np.einsum("kia,ij->kaj", s[:N], hxv)  # N × nv × 3
+    for k in range(N):
+        sl = slice(N_FORCE * k, N_FORCE * (k + 1))
+        h_c[:, sl] += cross[k]
+        h_c[sl, :] += cross[k].T
+        h_c[sl, sl] += hvv
+    h_c = 0.5 * (h_c + h_c.T)
+    # the soft rows, stages with the same constrained positions grouped (one product per group)
+    groups, a_c, lo, up = {}, [], [], []
+    for k in range(N):
+        groups.setdefault(tuple(law.qp_positions[k]), []).append(k)
+    group_data = []
+    for stages in groups.values():
+        spec = specs[stages[0]]
+        if not spec["n"]:
+            continue
+        az = np.zeros((spec["n"], nx))
+        az[:, :law.model.n_z] = spec["Gz"]
+        for k in stages:
+            ac = az @ s[k]
+            ac[:, N_FORCE * k:N_FORCE * (k + 1)] += spec["Hv"]
+            a_c.append(ac)
+            lo.append(spec["lo"]), up.append(spec["up"])
+        group_data.append((np.array(stages), az.T.copy(), spec["Jr"].T.copy(), spec["cr"]))
+    empty = np.zeros((0, nv))
+    return {"S": s, "S_flat": s[:N].reshape(N * nx, nv), "H_inv": np.linalg.inv(h_c), "hxx": hxx, "hxv": hxv,
+            "groups": group_data, "A_c": np.vstack(a_c) if a_c else empty,
+            "lo": np.concatenate(lo) if lo else np.zeros(0), "up": np.concatenate(up) if up else np.zeros(0)}
+
+
+def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
+    """The QP's optimum when no limit binds: the condensed problem's unconstrained minimiser with
+    every slack zero; returned (as the full solution vector) only if it keeps every force bound,
+    rate row and soft row with zero slack — then it satisfies the QP's KKT conditions with zero
+    multipliers on every row (ρ on the slacks' lower bounds), so it is the QP's unique optimum.
+    None otherwise."""
+    qp, model = law.qp, law.model
+    p, c = qp.parts, qp.parts["condensed"]
+    N, nx, n_z, stride = qp.horizon, qp.nx, model.n_z, qp.stride
+    drift = model.Br @ r.T + model.e[:, None]  # n_z × N
+    x = np.zeros((N + 1, nx))
+    x[0] = z
+    a = law.anchor.cost["A"]
+    for k in range(N):
+        x[k + 1] = a @ x[k]
+        x[k + 1, :n_z] += drift[:, k]
+    gz = np.zeros((N, nx))
+    gz[:, :n_z] = (p["gz_r"] @ r.T + p["gz_c"][:, None]).T
+    gz += x[:N] @ c["hxx"]
+    gv = x[:N] @ c["hxv"] + (p["gv_r"] @ r.T + p["gv_c"][:, None]).T
+    g_end = p["terminal"] @ x[N]
+    if law.terminal == "sample":
+        g_end = g_end + p["terminal_r"] @ final_runway(r) + p["terminal_c"]
+    g_c = c["S_flat"].T @ gz.ravel() + gv.ravel() + c["S"][N].T @ g_end
+    v = -c["H_inv"] @ g_c
+    if np.max(np.abs(v)) > 1.0:
+        return None
+    steps = np.diff(np.concatenate([z[n_z:], v]).reshape(N + 1, N_FORCE), axis=0)
+    if np.any(np.abs(steps[:, p["has_rate"]]) > p["rate"][p["has_rate"]]):
+        return None
+    if c["groups"]:
+        y = c["A_c"] @ v + np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel()
+                                           for ks, az_t, jr_t, cr in c["groups"]])
+        if np.any(y < c["lo"]) or np.any(y > c["up"]):
+            return None
+    states = x + c["S"] @ v
+    solution = np.zeros(qp.n_var)
+    stages = solution[:N * stride].reshape(N, stride)
+    stages[:, :nx] = states[:N]
+    stages[:, nx:nx + N_FORCE] = v.reshape(N, N_FORCE)
+    solution[N * stride:] = states[N]
+    return solution
+
+
 def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
     """One QP at extended state z (nx) and runway stages r (N × 12m): (solution vector, outcome:
-    solved | inaccurate | failed)."""
+    shortcut (no limit binds: `_shortcut`) | solved | inaccurate | failed)."""
     qp = law.qp
+    if law.shortcut:
+        solution = _shortcut(law, z, r)
+        if solution is not None:
+            return solution, "shortcut"
     out = qp.solver(**qp_arguments(law, z, r))
     stats = qp.solver.stats()
     x = np.array(out["x"]).ravel()
