@@ -79,6 +79,8 @@ def run_study(study: Study, out: Path | str | None = None, progress: Progress | 
     with OutputFolder(target, study, force) as folder:  # locked before the run: a second run is refused at once
         progress.show_path_as(folder.tmp, target)
         progress.stage(f"study {study.name} ({study.data['kind']}) -> {target}")
+        # where a kind that keeps results as it goes (sweep) writes them, and the earlier run it may reuse
+        study.built["resume"] = {"journal": folder.journal, "previous": target if folder.had_run else None}
         try:
             result = run_in_memory(study, progress)
             result.save(folder.tmp, figures)
@@ -89,6 +91,8 @@ def run_study(study: Study, out: Path | str | None = None, progress: Progress | 
             if exc.errno in _WRITE_ERRNOS or _inside(getattr(exc, "filename", None), folder.tmp):
                 raise WriteFailure(folder.write_failure_message(exc)) from None
             raise
+        finally:
+            study.built.pop("resume", None)
         progress.stage(f"wrote {folder.tmp}")
         folder.commit(result.exit_code)
     progress.finish()
@@ -157,6 +161,9 @@ class OutputFolder:
         self.tmp: Path | None = None
         self._lock_fd: int | None = None
         self._lock_path = self.parent / f".{self.label}.activegear-lock"
+        # results a run keeps as it goes (a sweep's finished cases), beside the target and under its
+        # lock: they survive an interrupted run, and are removed once a run is committed
+        self.journal = self.parent / f".{self.label}.activegear-journal"
         self.had_run = False
 
     # -- entering: lock, check, make the temporary folder
@@ -278,6 +285,7 @@ class OutputFolder:
             self.tmp = None
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
+            shutil.rmtree(self.journal, ignore_errors=True)
 
     def _unused_name(self, what: str) -> Path:
         while True:  # under the lock: only this run makes names with this label
