@@ -1,18 +1,393 @@
-"""`sweep`: placeholder (issue 13) — being written; not usable yet."""
+"""`sweep`: a base `simulate` study run over a set of cases, each the base with some numeric keys
+overridden (`aircraft.overrides.ks2`, `runway.speed`, a gain, …): a grid of explicit values,
+linspace or logspace ranges, or a sampled design (Latin hypercube, Sobol) with bounds and a seed.
+Every case is validated by the base study's own validation before anything runs; each one's
+metrics become one row of sweep.csv; a case that fails to run (RunFailure) is a row with its reason.
+Finished cases are kept as they finish (activegear.sweep_cases), so that a rerun into the same
+--out computes only the missing ones. docs/sweep.md is the reference of every key.
+"""
 from __future__ import annotations
 
+import importlib.util
+import time
+from pathlib import Path
+
+from .. import report_sweep
+from .. import sweep_cases as S
+from ..results import StudyResult
+from ..schema import Checker, Choice, Integer, ListOf, Number, Section, Spec, StudyError, Text, _describe_type, \
+    read_yaml, short_repr
+from ..study import COMMON_FIELDS, MAX_SIMULATED_SAMPLES
 from .kind import Kind
 
-FIELDS: dict = {}
+DEFAULT_METRICS = ["rms.bounce_acc", "rms.pitch_acc", "comfort.total.a_v", "peaks.bounce_acc_abs_max",
+                   "stability.stroke_used", "peaks.tyre_force_min"]
+# the top-level keys of a simulate case's metrics.json a metric path may start with
+METRIC_ROOTS = ("windows", "rms", "mean", "peaks", "lift_off", "comfort", "static", "modes", "runway", "gear",
+                "stability", "solver", "reproduction", "variability")
+MAX_CASES = 2000
+MAX_ERROR_LINES = 5  # case validation: at most this many distinct errors are listed
+UNSWEPT_ROOTS = ("kind", "name", "description", "activegear_version")
+
+
+class AnyValue(Spec):
+    """Any YAML value (an explicit axis value may be a number, a string or a whole mapping)."""
+
+
+class BaseSpec(Spec):
+    """The base study: a path to a simulate study file (relative to the sweep file) or a mapping."""
+
+    def check(self, checker, key, value):
+        if not isinstance(value, (str, dict)):
+            checker.error(key, f"expected the path of a simulate study file or a mapping, got "
+                               f"{_describe_type(value)} {short_repr(value)}")
+            return None
+        return value
+
+
+AXIS = Section(fields={
+    "key": Text(doc="dotted key of the base study (e.g. aircraft.overrides.ks2, runway.speed)"),
+    "values": ListOf(None, item=AnyValue(), doc="explicit values (grid design)"),
+    "linspace": ListOf(None, item=Number(), doc="[lo, hi, n]: n values evenly spaced (grid design)"),
+    "logspace": ListOf(None, item=Number(), doc="[lo, hi, n]: n values evenly spaced in log, lo > 0 (grid design)"),
+    "bounds": ListOf(None, item=Number(), doc="[lo, hi]: the range of a sampled design (latin, sobol)"),
+    "labels": ListOf(None, item=Text(), doc="names of explicit values in sweep.csv and figures"),
+})
+FIELDS = {
+    "base": BaseSpec(doc="the base study: a simulate study file's path, or its content as a mapping"),
+    "sweep": Section(fields={
+        "axes": ListOf(item=AXIS, min_length=1),
+        "design": Choice("grid", options=S.DESIGNS),
+        "n": Integer(None, ge=1, doc="latin: samples; sobol: base samples N (a power of 2), N·(D + 2) cases"),
+        "seed": Integer(1, ge=0, doc="seed of a sampled design"),
+        "tie": ListOf([], item=ListOf(item=Text(), min_length=2),
+                      doc="[[axis key, tied key, ...]]: tied keys take the axis key's value"),
+        "metrics": ListOf(DEFAULT_METRICS, item=Text(), min_length=1,
+                          doc="dotted paths into each case's metrics.json (mappings give one column per leaf)"),
+        "max_cases": Integer(MAX_CASES, ge=1, doc="more cases than this is refused (raise it with --set)"),
+        "executor": Choice("local", options=S.EXECUTORS),
+        "address": Text(None, doc="dask: the scheduler's address (tcp://host:8786); default a LocalCluster"),
+        "workers": Integer(None, ge=1, doc="dask LocalCluster: worker processes; default the jobs (--jobs)"),
+        "chunk": Integer(None, ge=1, doc="cases per task; default about four tasks per worker, at most 50"),
+    }),
+}
+
+
+def _defaults() -> dict:
+    checker = Checker("<defaults>")
+    out = {}
+    for name in ("aircraft", "runway", "simulation", "windows", "settling", "variability"):
+        spec = COMMON_FIELDS[name]
+        out[name] = spec.check(checker, name, spec.default if not isinstance(spec, Section) else {})
+    return out
+
+
+def _check_axes(sweep: dict, checker: Checker) -> bool:
+    ok = True
+    design = sweep["design"]
+    keys = []
+    for i, axis in enumerate(sweep["axes"]):
+        at = f"sweep.axes[{i}]"
+        if axis is None or axis.get("key") is None:
+            ok = False
+            continue
+        key = axis["key"]
+        parts = key.split(".")
+        if any(not p for p in parts) or parts[0] in UNSWEPT_ROOTS:
+            checker.error(f"{at}.key", f"must be a dotted key of the base study other than "
+                                       f"{', '.join(UNSWEPT_ROOTS)}, got {short_repr(key)}")
+            ok = False
+        if key in keys:
+            checker.error(f"{at}.key", f"{key} is swept twice (axes {keys.index(key)} and {i})")
+            ok = False
+        keys.append(key)
+        given = [f for f in ("values", "linspace", "logspace", "bounds") if axis.get(f) is not None]
+        allowed = ("values", "linspace", "logspace") if design == "grid" else ("bounds",)
+        if len(given) != 1 or given[0] not in allowed:
+            checker.error(at, f"{key}: give exactly one of {', '.join(allowed)} for design {design} "
+                              f"(got {', '.join(given) or 'none'})")
+            ok = False
+            continue
+        form = given[0]
+        value = axis[form]
+        if form == "values":
+            if not value:
+                checker.error(f"{at}.values", f"{key}: empty (no values to sweep)")
+                ok = False
+            elif len({S.label(v) for v in value}) != len(value):
+                checker.error(f"{at}.values", f"{key}: a value is repeated ({short_repr(value)})")
+                ok = False
+            if axis.get("labels") is not None and len(axis["labels"]) != len(value):
+                checker.error(f"{at}.labels", f"{key}: {len(axis['labels'])} labels for {len(value)} values")
+                ok = False
+            continue
+        if axis.get("labels") is not None:
+            checker.error(f"{at}.labels", f"{key}: labels name explicit values only")
+            ok = False
+        if any(v is None for v in value):
+            ok = False
+            continue
+        if form in ("linspace", "logspace"):
+            if len(value) != 3:
+                checker.error(f"{at}.{form}", f"{key}: expected [lo, hi, n], got {short_repr(value)}")
+                ok = False
+                continue
+            lo, hi, n = value
+            if n != int(n) or n < 1:
+                checker.error(f"{at}.{form}", f"{key}: n must be a whole number >= 1 (an empty range has no "
+                                              f"cases), got {n:g}")
+                ok = False
+            elif lo > hi:
+                checker.error(f"{at}.{form}", f"{key}: lower {lo:g} > upper {hi:g}")
+                ok = False
+            elif lo == hi and n > 1:
+                checker.error(f"{at}.{form}", f"{key}: lower = upper = {lo:g} with n = {n:g} gives {n:g} "
+                                              "identical cases (an empty range)")
+                ok = False
+            elif form == "logspace" and lo <= 0:
+                checker.error(f"{at}.logspace", f"{key}: lower must be > 0 for a log range, got {lo:g}")
+                ok = False
+        else:
+            if len(value) != 2:
+                checker.error(f"{at}.bounds", f"{key}: expected [lo, hi], got {short_repr(value)}")
+                ok = False
+            elif value[0] > value[1]:
+                checker.error(f"{at}.bounds", f"{key}: lower {value[0]:g} > upper {value[1]:g}")
+                ok = False
+            elif value[0] == value[1]:
+                checker.error(f"{at}.bounds", f"{key}: lower = upper = {value[0]:g} (an empty range)")
+                ok = False
+    if design != "grid":
+        if sweep["n"] is None:
+            checker.error("sweep.n", f"design {design} needs n (its number of samples)")
+            ok = False
+        elif design == "sobol" and sweep["n"] & (sweep["n"] - 1):
+            checker.error("sweep.n", f"the Sobol design needs a power of 2, got {sweep['n']}")
+            ok = False
+        if importlib.util.find_spec("SALib") is None:
+            checker.error("sweep.design", f"{design} needs SALib (pip install 'activegear[sensitivity]')")
+            ok = False
+    elif sweep["n"] is not None:
+        checker.error("sweep.n", "has no effect on a grid design (its cases are the product of the axes)")
+        ok = False
+    for g, group in enumerate(sweep["tie"] or []):
+        if group is None or any(k is None for k in group):
+            ok = False
+            continue
+        if group[0] not in keys:
+            checker.error(f"sweep.tie[{g}]", f"its first key {group[0]} must be an axis key "
+                                             f"(axes: {', '.join(k for k in keys if k)})")
+            ok = False
+        for k in group[1:]:
+            if k in keys:
+                checker.error(f"sweep.tie[{g}]", f"{k} is an axis itself; a tied key follows an axis")
+                ok = False
+    return ok
+
+
+def _check_metrics(sweep: dict, checker: Checker) -> None:
+    for i, path in enumerate(sweep["metrics"] or []):
+        if path is None:
+            continue
+        root = path.split(".")[0]
+        if root not in METRIC_ROOTS:
+            checker.error(f"sweep.metrics[{i}]", f"{short_repr(path)} is not a path into a case's metrics.json "
+                                                 f"(its top-level keys: {', '.join(METRIC_ROOTS)})")
+
+
+def _load_base(data: dict, checker: Checker):
+    """The base study's content (a mapping) and the folder its files are looked for in."""
+    from ..loader import load_study
+
+    base = data["base"]
+    if isinstance(base, str):
+        path = Path(base) if Path(base).is_absolute() else Path(checker.base_dir) / base
+        inner = Checker(str(path))
+        try:
+            raw = read_yaml(path, inner)
+        except StudyError as exc:
+            for line in exc.lines:
+                checker.error("base", line)
+            return None, None
+        folder = path.parent
+    else:
+        raw, folder = dict(base), Path(checker.base_dir)
+    if raw.get("kind") != "simulate":
+        checker.error("base.kind", f"the base of a sweep must be a simulate study, got {short_repr(raw.get('kind'))}")
+        return None, None
+    try:
+        study = load_study(raw, base_dir=folder)
+    except StudyError as exc:
+        for line in exc.lines:
+            checker.error("base", line)
+        return None, None
+    return raw, (folder, study)
 
 
 def prepare(data: dict, parameters, checker) -> dict:
-    checker.error("kind", "the sweep kind is not available yet")
-    return {}
+    from ..loader import load_study
+
+    defaults = _defaults()
+    for name, default in defaults.items():
+        if data.get(name) != default:
+            checker.error(name, f"belongs in the base study: a sweep runs the base study's own {name} "
+                                f"(set it there, or sweep it as an axis: key {name}.…)")
+    sweep = data["sweep"]
+    if data["base"] is None or sweep is None or sweep.get("axes") is None:
+        return {}
+    raw, loaded = _load_base(data, checker)
+    axes_ok = _check_axes(sweep, checker)
+    _check_metrics(sweep, checker)
+    if sweep["executor"] == "dask" and importlib.util.find_spec("distributed") is None:
+        checker.error("sweep.executor", "dask needs dask.distributed (pip install 'activegear[dask]')")
+    if sweep["executor"] == "local" and (sweep["address"] is not None or sweep["workers"] is not None):
+        checker.error("sweep.address" if sweep["address"] is not None else "sweep.workers",
+                      "acts only with executor: dask")
+    if raw is None or not axes_ok:
+        return {}
+    folder, base_study = loaded
+    n_cases = S.design_size(sweep)
+    if n_cases > sweep["max_cases"]:
+        checker.error("sweep.max_cases", f"the sweep has {n_cases} cases, more than max_cases {sweep['max_cases']}; "
+                                         f"confirm with --set sweep.max_cases={n_cases}")
+        return {}
+    samples = (base_study.grid.n_intervals + 1.0) * (1 + base_study.data["variability"]["seeds"])
+    if n_cases * samples > MAX_SIMULATED_SAMPLES:
+        checker.error("sweep.axes", f"{n_cases} cases of {samples:.3g} output samples each is "
+                                    f"{n_cases * samples:.3g} in all; the limit is {MAX_SIMULATED_SAMPLES:.3g} "
+                                    f"(fewer cases, or a shorter base study)")
+        return {}
+    cases, errors, failing = [], {}, 0
+    keys = [a["key"] for a in sweep["axes"]]
+    for index, params in enumerate(S.case_parameters(sweep)):
+        overrides = S.case_overrides(params, sweep["tie"] or [])
+        try:
+            case = load_study(raw, overrides=overrides, base_dir=folder)
+        except StudyError as exc:
+            failing += 1
+            for line in exc.lines:
+                rest = line.split(": ", 1)[1] if ": " in line else line
+                where = _axis_of(rest, keys, sweep["tie"] or [])
+                values = ", ".join(f"{k} = {S.label(v)}" for k, v in params.items())
+                errors.setdefault(rest, (where, f"case {index} ({values}) fails the base study's validation: {rest}"))
+            continue
+        cases.append({"index": index, "parameters": params, "overrides": overrides, "key": S.case_key(case.data)})
+    for where, message in list(errors.values())[:MAX_ERROR_LINES]:
+        checker.error(where, message)
+    if len(errors) > MAX_ERROR_LINES:
+        checker.error("sweep.axes", f"… {failing} case(s) fail the base study's validation in all "
+                                    f"({len(errors)} distinct errors)")
+    if errors:
+        return {}
+    data["base"] = raw  # study.yaml holds the base it ran, so that it can be run again as it is
+    return {"sweep": {"base": raw, "base_dir": str(folder), "cases": cases, "base_key": S.case_key(base_study.data),
+                      "base_name": base_study.name}}
 
 
-def run(study, progress):
-    raise NotImplementedError("sweep")
+def _axis_of(message: str, keys: list, tie: list) -> str:
+    """The axis a case's error belongs to: the one whose key (or a key tied to it) starts it."""
+    for i, key in enumerate(keys):
+        tied = [g[1:] for g in tie if g and g[0] == key]
+        for k in [key] + [t for group in tied for t in group]:
+            if message.startswith(k + ":") or message.startswith(k + "."):
+                return f"sweep.axes[{i}]"
+    return "sweep.axes"
 
 
-KIND = Kind("sweep", FIELDS, prepare, run, "placeholder")
+def own_runways(data: dict) -> bool:
+    """A sweep runs on its base study's runway, not on a top-level one."""
+    return True
+
+
+def run(study, progress, resume: dict | None = None) -> StudyResult:
+    """Run every case not found finished in the store (`resume`: {"journal": folder written as cases
+    finish, "previous": an earlier run's folder whose cases/ are reused}; the runner passes it as
+    study.built["resume"]; without one every case runs and nothing is written)."""
+    built = study.built["sweep"]
+    sweep = study.data["sweep"]
+    resume = resume if resume is not None else study.built.get("resume") or {}
+    journal, previous = resume.get("journal"), resume.get("previous")
+    began = time.perf_counter()
+
+    def stored(key: str):
+        for folder in (journal, None if previous is None else Path(previous) / "cases"):
+            if folder is not None:
+                found = S.read_case(folder, key)
+                if found is not None:
+                    return found
+        return None
+
+    base_outcome = stored(built["base_key"])
+    base_reused = base_outcome is not None
+    if base_outcome is None:
+        base_outcome = S.evaluate_case(built["base"], built["base_dir"], {})
+        if journal is not None:
+            S.write_case(journal, built["base_key"], base_outcome)
+    if base_outcome["status"] != S.STATUS_OK:
+        from activegear.models.errors import RunFailure
+
+        raise RunFailure(f"the base study (the reference point of the sweep) failed: {base_outcome['reason']}")
+    for i, path in enumerate(sweep["metrics"]):
+        if S.metric_value(base_outcome["metrics"], path) is None:
+            raise StudyError([f"{study.path}: sweep.metrics[{i}]: {path!r} is not in the base case's metrics.json"])
+    progress.stage(f"base case {'reused' if base_reused else 'simulated'} ({built['base_name']})")
+
+    outcomes, pending = {}, []
+    for case in built["cases"]:
+        found = outcomes.get(case["key"]) or stored(case["key"])
+        if found is not None:
+            outcomes[case["key"]] = found
+        elif case["key"] not in [k for k, _ in pending]:
+            pending.append((case["key"], case["overrides"]))
+    reused = len(outcomes)
+    if reused:
+        progress.stage(f"{reused} of {len(built['cases'])} case(s) found finished in the output folder")
+    bar = progress.counter(len(pending), f"sweep cases ({sweep['executor']})")
+    on_case = (lambda n: [bar() for _ in range(n)]) if pending else None
+    started = time.perf_counter()
+    record = {"executor": sweep["executor"]}
+    if pending and sweep["executor"] == "dask":
+        done, record = S.run_dask(built["base"], built["base_dir"], pending, journal, sweep["chunk"], sweep["address"],
+                                  on_case, sweep["workers"])
+    elif pending:
+        from ..parallel import jobs
+
+        done = S.run_local(built["base"], built["base_dir"], pending, journal, sweep["chunk"], on_case)
+        record.update({"jobs": min(jobs(), len(pending))})
+    else:
+        done = {}
+    wall = time.perf_counter() - started
+    outcomes.update(done)
+    rows = [S.row(c["index"], c["key"], c["parameters"], outcomes[c["key"]], sweep["metrics"]) for c in built["cases"]]
+    base_row = S.row(-1, built["base_key"], {}, base_outcome, sweep["metrics"])
+    failed = [r for r in rows if r["status"] != S.STATUS_OK]
+    summary = {"design": sweep["design"], "axes": [a["key"] for a in sweep["axes"]], "tie": sweep["tie"],
+               "metrics": sweep["metrics"], "cases": len(rows), "ok": len(rows) - len(failed), "failed": len(failed),
+               "reused": reused, "computed": len(pending), "base_reused": base_reused,
+               "wall_s": wall, "cases_per_s": (len(pending) / wall) if pending and wall > 0 else None,
+               "total_wall_s": time.perf_counter() - began, "execution": record,
+               "failures": [{"case": r["case"], "reason": r["reason"]} for r in failed[:20]]}
+    progress.stage(f"{len(pending)} case(s) simulated in {wall:.2f} s, {reused} reused, {len(failed)} failed")
+    metrics = {**base_outcome["metrics"], "study": study.name, "kind": "sweep", "base_case": base_row,
+               "sweep": summary}
+    code = 0 if len(failed) < len(rows) else 1
+    if code:
+        progress.always("error: every case of the sweep failed (sweep.csv lists their reasons)")
+    context = {"rows": rows, "base_row": base_row, "outcomes": {k: outcomes[k] for k in dict.fromkeys(
+        c["key"] for c in built["cases"])}, "base_key": built["base_key"], "base_outcome": base_outcome,
+        "axes": sweep["axes"], "design": sweep["design"]}
+    return StudyResult(study.data, "sweep", code, metrics, {}, write, context=context)
+
+
+def write(out: Path, result: StudyResult) -> None:
+    """sweep.csv, cases/<key>/metrics.json (or failure.json) of every case and the base, report.md
+    and figures/ (activegear.report_sweep)."""
+    ctx = result.context
+    for key, outcome in {**ctx["outcomes"], ctx["base_key"]: ctx["base_outcome"]}.items():
+        S.write_case(out / "cases", key, outcome)
+    report_sweep.write_sweep_csv(out / "sweep.csv", ctx["rows"])
+    report_sweep.write_sweep_report(out, result)
+
+
+KIND = Kind("sweep", FIELDS, prepare, run, "a base simulate study over a grid or sampled design of its keys",
+            own_runways=own_runways)
