@@ -14,16 +14,18 @@ import numpy as np
 
 from activegear.models.actuator import (DEFAULT_FORCE_FRACTION, DEFAULT_VALVE_LAG, DEFAULT_VALVE_LIMIT, PHYSICAL_DEFAULTS,
                              SERVO_LAWS, ActuatorSettings, default_servo_gain, servo_gain)
-from activegear.models.controllers import GAIN_PRESETS, LAW_NAMES, LAWS
+from activegear.models.controllers import GAIN_PRESETS, LAWS
 from activegear.models.controllers import REQUIRED as LAW_REQUIRED
-from activegear.models.controllers import LawParameter, LawSpec, PidGains
+from activegear.models.controllers import LawOptionError, LawParameter, LawSpec, PidGains
 from activegear.models.parameters import GEARS
 from activegear.models.plant import COUPLINGS
 from activegear.models.sampled_simulation import control_steps
+from activegear.optimize import laws as optimisation_laws
 
 from .schema import REQUIRED, Choice, Number, Section, Spec, _describe_type, short_repr
 
-GEAR_TYPES = LAW_NAMES  # the registry's gear types (models.controllers.LAWS)
+optimisation_laws.register()  # mpc and lqr: laws of the optimisation layer, registered before the registry is read
+GEAR_TYPES = tuple(LAWS)  # the registry's gear types (models.controllers.LAWS)
 GAIN_NAMES = ("kp", "ki", "kd")
 
 
@@ -285,7 +287,11 @@ def build_gear(section: dict, parameters, checker, key: str = "gear") -> GearMod
         options[parameter.name] = option
     if failed:
         return None
-    closed = law.build(parameters, options)
+    try:
+        closed = law.build(parameters, options)
+    except LawOptionError as exc:
+        checker.error(f"{key}.{exc.option}", exc.message)
+        return None
     return GearModel(closed.system, closed.parameters, closed.description, closed.linear,
                      getattr(closed, "sampled", None))
 
@@ -306,3 +312,12 @@ def check_control_interval(section: dict, grid, checker, key: str = "gear") -> N
         control_steps(value, grid)
     except ValueError as exc:
         checker.error(f"{key}.control_interval", str(exc))
+
+
+def check_preview(section: dict, runway: dict, checker, key: str = "gear", runway_prefix: str = "") -> None:
+    """A sampled law's `wheelbase` preview needs a runway laid along a track (the mains meet what the
+    nose rolled over (a + b)/V later): the paper's bumps are given in time per gear, with no track."""
+    if (section or {}).get("preview") == "wheelbase" and (runway or {}).get("type") == "paper_bumps":
+        checker.error(f"{key}.preview", f"`wheelbase` needs a runway along a track ({runway_prefix}runway.type "
+                                        "bumps, random, iso8608 or profile); the paper's bumps are given in time "
+                                        "per gear (allowed here: none, full)")

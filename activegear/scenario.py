@@ -171,8 +171,21 @@ def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: 
     if gear is not None:
         out["gear"] = gear.description
         out["stability"] = assess(gear.system, gear.parameters, result, parameters, gear.sampled)
+        if gear.sampled is not None:
+            out["controller"] = controller_record(gear, result)
     out["solver"] = dict(result.solver)
     return out
+
+
+def controller_record(gear, result) -> dict:
+    """metrics.json `controller` of a sampled law's run (docs/study_format.md): the law's own
+    record() when it has one (the MPC's solve times, slack-active steps, failed solves), else its
+    type and interval with the wall time of its calls as the simulator measured them."""
+    law = gear.sampled
+    own = law.record() if hasattr(law, "record") else {}
+    return {"type": gear.description.get("type"), "control_interval": float(law.control_dt),
+            "solve_ms": dict(result.solver.get("law_call_ms") or {}), "slack_active_steps": 0, "failed_solves": 0,
+            **own}
 
 
 def case_settings(scenario_or_data, gear=None, aircraft: dict | None = None) -> dict:

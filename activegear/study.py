@@ -17,7 +17,7 @@ from activegear.models.parameters import ParameterError, load_parameters, PRESET
 from activegear.models.plant import modal_analysis
 from activegear.models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, MAX_TOTAL_STEPS, TimeGrid, substeps
 
-from .gear import check_control_interval, time_constants
+from .gear import check_preview, check_control_interval, time_constants
 from .runways import MAX_HARMONIC_EVALUATIONS, RANDOM_MAPPINGS, RUNWAY
 from .scenario import Scenario
 from .schema import (Checker, Choice, Flag, Free, Integer, ListOf, MapOf, Number, Pair, Section, StudyError,
@@ -175,6 +175,7 @@ def check_after_prepare(data: dict, built: dict, grid, runway, parameters, own_r
         for key, gear_section in gears:  # a sampled law's interval against this grid
             if not checker.failed(key):
                 check_control_interval(gear_section, scenario_grid, checker, key)
+                check_preview(gear_section, section, checker, key, prefix)
         if uses_fixed_path(data, simulation, variability, linear):
             check_fixed_path(simulation, scenario_grid, aircraft, gears, checker, f"{prefix}simulation")
         held += (scenario_grid.n_intervals + 1) * max(1, len(built.get("cases", [])))

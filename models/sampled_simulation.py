@@ -162,8 +162,8 @@ def simulate_sampled(system: System, law, signal, parameters: np.ndarray, grid: 
     The columns are the inputs (the runway as `ug_*`, the held outputs under the System's input
     names: `force_*` for the forced plant) and the outputs; at a control instant a column shows the
     value just after it (the new held value). `solver` adds to simulate's keys `control_dt` (s),
-    `control_steps` (m), `law_calls`, `law_wall_s` (time inside the law, part of `wall_s`) and
-    `preview`. Raises ValueError on a bad control interval, preview or law output size,
+    `control_steps` (m), `law_calls`, `law_wall_s` (time inside the law, part of `wall_s`),
+    `law_call_ms` (the wall time of one call: median, p95, max; ms) and `preview`. Raises ValueError on a bad control interval, preview or law output size,
     DivergenceError on a diverging record (or a law output that is not finite) and SolverError
     when an integrator fails."""
     integrator = sampled_integrator(integrator)
@@ -201,7 +201,7 @@ def simulate_sampled(system: System, law, signal, parameters: np.ndarray, grid: 
         raise DivergenceError(f"the runway input is not finite at t = {bad * dt:.6g} s", bad * dt)
     runway_peak = float(np.max(np.abs(samples[::3, :3]))) if n_exo else 0.0  # at the output times, as simulate
 
-    law_s, calls = 0.0, 0
+    law_s, calls, call_s = 0.0, 0, []
     if hasattr(law, "start"):
         tic = time.perf_counter()
         law.start(0.0, x0.copy(), p.copy())
@@ -236,7 +236,8 @@ def simulate_sampled(system: System, law, signal, parameters: np.ndarray, grid: 
         view = RunwayPreview(kind, t_k, samples[3 * k0].copy(), signal, main_delay, grid.duration)
         tic = time.perf_counter()
         held = law(t_k, x.copy(), view)
-        law_s += time.perf_counter() - tic
+        call_s.append(time.perf_counter() - tic)
+        law_s += call_s[-1]
         calls += 1
         held = np.asarray(held, dtype=float).ravel()
         if held.size != n_held:
@@ -299,7 +300,10 @@ def simulate_sampled(system: System, law, signal, parameters: np.ndarray, grid: 
     check_divergence(grid.times, dict(zip(y_names, y)), runway_peak)
     columns = {name: w[i] for i, name in enumerate(system.input_names)}
     columns.update({name: y[i] for i, name in enumerate(y_names)})
+    call_ms = 1e3 * np.asarray(call_s) if call_s else np.zeros(1)
     info.update({"control_dt": m * dt, "control_steps": m, "law_calls": calls, "law_wall_s": law_s,
+                 "law_call_ms": {"median": float(np.median(call_ms)), "p95": float(np.percentile(call_ms, 95)),
+                                 "max": float(np.max(call_ms))},
                  "preview": kind, "wall_s": time.perf_counter() - start, "build_s": build_s})
     return SimulationResult(grid.times, columns, info)
 

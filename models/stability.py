@@ -72,7 +72,11 @@ def sampled_loop_eigenvalues(system, vector: np.ndarray, law) -> np.ndarray | No
     """For a sampled linear law F_k = −K x(t_k) held over Δt_c (a law with `linear_gain()`), the
     continuous-equivalent eigenvalues ln(μ)/Δt_c (1/s) of its exact discrete loop
     x_{k+1} = (Φ − Γ K) x_k, Φ, Γ the zero-order hold of the System linearised at equilibrium with
-    the law's outputs as its last inputs. None for a law that is not linear (no exact map)."""
+    the law's outputs as its last inputs. A law with states of its own that knows its loop (an LQR
+    or MPC on an extended state: `loop_eigenvalues()`) gives them itself. None for a law with
+    neither (no exact map)."""
+    if hasattr(law, "loop_eigenvalues"):
+        return np.asarray(law.loop_eigenvalues())
     if not hasattr(law, "linear_gain"):
         return None
     a, b = _at_rest(system, vector)
@@ -168,7 +172,8 @@ def _eig_summary(system, vector, sampled=None) -> dict:
            "eigenvalues": [[float(e.real), float(e.imag)] for e in sorted(eigenvalues, key=lambda e: -e.real)]}
     if sampled is not None:
         out["control_interval"] = float(sampled.control_dt)
-        out["sampled_map"] = hasattr(sampled, "linear_gain")  # False: the open plant's, no exact map of the law
+        # False: the open plant's, no exact map of the law
+        out["sampled_map"] = hasattr(sampled, "linear_gain") or hasattr(sampled, "loop_eigenvalues")
     return out
 
 

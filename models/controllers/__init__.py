@@ -13,7 +13,7 @@ from importlib import import_module
 import numpy as np
 
 from ..simulation import System
-from .law import REQUIRED, ClosedLoop, LawParameter, LawSpec, ServoGainSweep, law_name_of
+from .law import REQUIRED, ClosedLoop, LawOptionError, LawParameter, LawSpec, ServoGainSweep, law_name_of
 from .pid import (CLOSED_LOOP_OUTPUT_NAMES, CONTROLLER_PARAMETER_NAMES, DEFAULT_DERIVATIVE_FILTER,
                   DEFAULT_TRACKING_TIME, GAIN_PRESETS, GEARS, SERVO_FORMS, PidGains, pid_parameter_vector,
                   pid_system, system_for)
@@ -22,8 +22,10 @@ LAW_MODULES = ("passive", "pid", "skyhook", "state_feedback")
 """The registered laws' modules, in the order the gear types are listed to the user."""
 REGISTERED = tuple(import_module(f"{__name__}.{module}").LAW for module in LAW_MODULES)
 LAWS: dict[str, LawSpec] = {law.name: law for law in REGISTERED}
-"""gear type name -> LawSpec."""
+"""gear type name -> LawSpec. Laws of other layers (optimize.laws: mpc, lqr) are added to it by
+their own `register()`, which the app layer calls before it reads the registry."""
 LAW_NAMES = tuple(LAWS)
+"""The laws of models.controllers only (LAWS may hold more once others registered)."""
 
 
 def law_of(system: System) -> LawSpec | None:
@@ -60,7 +62,7 @@ def smooth_twin(system: System) -> System | None:
 
 
 __all__ = ["smooth_twin", 
-    "LAWS", "LAW_MODULES", "LAW_NAMES", "REGISTERED", "REQUIRED", "ClosedLoop", "LawParameter", "LawSpec",
+    "LAWS", "LAW_MODULES", "LAW_NAMES", "REGISTERED", "REQUIRED", "ClosedLoop", "LawOptionError", "LawParameter", "LawSpec",
     "ServoGainSweep", "law_of", "integral_mode_count", "describing_function_twin", "valve_stroke_limit",
     "CLOSED_LOOP_OUTPUT_NAMES", "CONTROLLER_PARAMETER_NAMES", "DEFAULT_DERIVATIVE_FILTER", "DEFAULT_TRACKING_TIME",
     "GAIN_PRESETS", "GEARS", "SERVO_FORMS", "PidGains", "pid_parameter_vector", "pid_system", "system_for",

@@ -86,6 +86,16 @@ class ServoGainSweep:
     servo_gain: Callable[[np.ndarray], np.ndarray]
 
 
+class LawOptionError(ValueError):
+    """A law's builder refusing a combination of its options that no single option's range can
+    say (a horizon that is not a whole number of control intervals): `option` names the option,
+    the app layer turns it into the study key's error."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(f"{option}: {message}")
+        self.option, self.message = option, message
+
+
 def _no_twin(system, vector, amplitude):
     return None
 

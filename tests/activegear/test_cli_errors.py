@@ -148,6 +148,36 @@ CASES = {
     "compare_bound_unknown_scenario": (
         "kind: compare\ncases: [{name: a, gear: {type: passive}}]\noptimal_control: {enabled: true, scenario: z}\n",
         {}, [], [(FILE, "optimal_control.scenario: ", "unknown scenario 'z' (allowed: main)")]),
+    "mpc_horizon_zero": (
+        "kind: simulate\ngear: {type: mpc, horizon: 0}\n", {}, [], [(FILE, "gear.horizon: ", "> 0 s")]),
+    "mpc_horizon_not_whole": (
+        "kind: simulate\ngear: {type: mpc, horizon: 0.105}\n", {}, [],
+        [(FILE, "gear.horizon: ", "must be a whole number ≥ 1 of control intervals (0.01 s)")]),
+    "mpc_interval_not_output_multiple": (
+        "kind: simulate\ngear: {type: mpc, control_interval: 0.0105, sample_dt: 0.0015, horizon: 0.105}\n", {}, [],
+        [(FILE, "gear.control_interval: ", "output step")]),
+    "mpc_sample_not_dividing": (
+        "kind: simulate\ngear: {type: mpc, sample_dt: 0.003}\n", {}, [],
+        [(FILE, "gear.sample_dt: ", "must divide the control interval 0.01 s")]),
+    "mpc_unknown_solver": (
+        "kind: simulate\ngear: {type: mpc, solver: gurobi}\n", {}, [],
+        [(FILE, "gear.solver: ", "unknown value 'gurobi' (allowed: hpipm, osqp, qpoases)")]),
+    "mpc_negative_weight": (
+        "kind: simulate\ngear: {type: mpc, weight_pitch: -1}\n", {}, [], [(FILE, "gear.weight_pitch: ", ">= 0")]),
+    "mpc_zero_force_weight": (
+        "kind: simulate\ngear: {type: lqr, weight_force: 0}\n", {}, [], [(FILE, "gear.weight_force: ", "> 0")]),
+    "mpc_zero_force_limit": (
+        "kind: simulate\ngear: {type: mpc, force_limit: {nose: 0, main: 1e4}}\n", {}, [],
+        [(FILE, "gear.force_limit.nose: ", "> 0")]),
+    "mpc_negative_rate_limit": (
+        "kind: simulate\ngear: {type: mpc, force_rate_limit: -5}\n", {}, [],
+        [(FILE, "gear.force_rate_limit: ", "> 0")]),
+    "mpc_wheelbase_on_paper_bumps": (
+        "kind: simulate\ngear: {type: mpc, preview: wheelbase}\n", {}, [],
+        [(FILE, "gear.preview: ", "`wheelbase` needs a runway along a track")]),
+    "mpc_in_compare_case": (
+        "kind: compare\ncases: [{name: a, gear: {type: passive}}, {name: m, gear: {type: mpc, horizon: -1}}]\n",
+        {}, [], [(FILE, "cases[1].gear.horizon: ", "> 0")]),
     "unknown_bump_gear": (
         "kind: simulate\nrunway:\n  type: paper_bumps\n"
         "  bumps: [{gear: tail, height: 0.04, start: 0.2, duration: 0.8}]\n", {}, [],

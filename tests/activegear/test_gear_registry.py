@@ -38,6 +38,8 @@ COMPARED_CASES = [
     f"{{name: sky, gear: {SKYHOOK}}}",
     "{name: sky_limited, gear: {type: skyhook, c_sky: 8e4, F_max: 5e3}}",
     "{name: feedback_sky, gear: {type: state_feedback, K: skyhook}}",
+    "{name: lqr, gear: {type: lqr}}",
+    "{name: mpc, gear: {type: mpc, horizon: 0.05}}",
 ]
 
 
@@ -57,9 +59,9 @@ def test_the_gear_types_are_the_registry():
 
 
 def test_unknown_type_lists_the_registered_ones(tmp_path, cli):
-    code, _, err = cli("validate", _write(tmp_path, "kind: simulate\ngear: {type: lqr}\n"))
+    code, _, err = cli("validate", _write(tmp_path, "kind: simulate\ngear: {type: h_infinity}\n"))
     assert code == 2
-    assert f"gear.type: unknown value 'lqr' (allowed: {', '.join(LAWS)})" in err
+    assert f"gear.type: unknown value 'h_infinity' (allowed: {', '.join(LAWS)})" in err
     assert "passive, pid" in err and "state_feedback" in err
 
 
