@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from activegear.models.controllers.sampled import ConstantForce, forced_plant_system
+from activegear.models.controllers.sampled import ConstantForce, RunwayPreview, forced_plant_system
 from activegear.models.parameters import GEARS, load_parameters
 from activegear.models.runway import GearTrack, PaperBumps, PhysicalBumps, PlacedBump, TimedBump
 from activegear.models.sampled_simulation import simulate_sampled
@@ -205,3 +205,92 @@ def test_a_sample_step_satisfies_the_kkt_conditions(aircraft):
     slack = np.concatenate([x[k * qp.stride + qp.nx + 3:(k + 1) * qp.stride] for k in range(law.horizon)])
     forces = np.concatenate([x[k * qp.stride + qp.nx:k * qp.stride + qp.nx + 3] for k in range(law.horizon)])
     assert np.max(slack) > 1e-6 and np.max(np.abs(forces)) > 1 - 1e-6  # active: the check covers them
+
+
+# -- full preview over the whole record: the optimal-control bound --------------------------------------------------
+BOUND_T, BOUND_DT = 0.6, 0.002  # s: a 0.6-s record of 2-ms samples (the prediction's samples the same)
+
+
+def bound_case(aircraft, force_fraction, compression=None):
+    """A 30 mm, 0.2 s bump under the left main at 0.1 s; the force limit a fraction of the static
+    strut load; the compression travel cut to `compression` (m; None: the aircraft's)."""
+    runway = PaperBumps((TimedBump("left", 0.03, 0.1, 0.2),))
+    force = tuple(force_fraction * aircraft.static_state()["strut_load"])
+    travel = aircraft.strut_travel()
+    comp = tuple(travel["compression"]) if compression is None else (compression,) * 3
+    return runway, B.Limits(force, tuple(travel["extension"]), comp)
+
+
+def first_plan(law, runway, x0):
+    """The law's first QP at t = 0 with the full preview: (forces (N; horizon × 3), slacks, outcome)."""
+    law.start(0.0, x0, None)
+    preview = RunwayPreview("full", 0.0, runway.elevation(np.zeros(1))[0], runway.elevation, end=BOUND_T)
+    x, outcome = M._solve(law, law.state_estimate(x0), law.runway_stages(0.0, preview))
+    qp = law.qp
+    stages = x[:law.horizon * qp.stride].reshape(law.horizon, qp.stride)
+    return stages[:, qp.nx:qp.nx + 3] * law.model.force_limit[None, :], stages[:, qp.nx + 3:], outcome
+
+
+@pytest.mark.slow  # ~5 s: two QPs of 60 stages and their build
+@pytest.mark.parametrize("force_fraction, compression", [(0.05, None), (0.25, 0.004)], ids=["force", "force+stroke"])
+def test_full_preview_over_the_record_is_the_optimal_control_bound(aircraft, force_fraction, compression):
+    """Horizon = the record (60 intervals of 10 ms), full preview, the bound's weights (no
+    force-rate weight) and limits, terminal='sample' (the record's final sample, as the bound's
+    sum over all N + 1 samples): the MPC's first plan is the bound's force history (optimize.bound,
+    its own stage structure, hard rows by constraint generation) within 1e-6 of the peak force
+    (measured 9e-8 with the force limit active 99 % of the time; 3e-12 with the force and the 4 mm
+    compression limit active), its objective on the bound's model equal within 1e-9 relative
+    (measured ≤ 2e-13), no slack used (the exact penalty: where the hard problem is feasible the
+    soft one has its solution)."""
+    runway, lim = bound_case(aircraft, force_fraction, compression)
+    grid = TimeGrid(BOUND_T, BOUND_DT)
+    weights = B.Weights(strut=1.0)
+    x0 = np.zeros(12)  # static equilibrium: the runway is flat at t = 0
+    qp = B.transcribe(aircraft.vector(), B.runway_cubics(grid, runway), grid, CONTROL_DT, x0, weights, lim)
+    bound = B.solve(qp)
+    n = int(round(BOUND_T / CONTROL_DT))
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, n, MpcWeights(strut=1.0), M.MpcLimits(lim.force, lim.extension,
+                   lim.compression), sample_dt=BOUND_DT, preview="full", terminal="sample")
+    forces, slacks, outcome = first_plan(law, runway, x0)
+    assert outcome != "failed"
+    peak = np.max(np.abs(bound.forces))
+    assert np.max(np.abs(forces - bound.forces)) <= 1e-6 * peak
+    assert np.max(slacks) <= 1e-9
+    mpc_objective = B.predicted_objective(qp, forces)["total"]
+    assert abs(mpc_objective - bound.objective) <= 1e-9 * bound.objective
+    # the check covers active limits: forces at their bound, and with the cut travel a strut at it
+    assert np.mean(np.abs(bound.forces) >= np.asarray(lim.force) * (1 - 1e-6)) > 0.5
+    if compression is not None:
+        y = B.predict(qp, bound.forces)
+        assert min(np.min(y[f"strut_{g}"]) for g in GEARS) <= -compression * (1 - 1e-6)
+
+
+@pytest.mark.slow  # ~30 s: three closed loops on CVODES
+def test_no_controller_beats_the_bound(aircraft):
+    """The bound's force history re-simulated on CVODES (optimize.bound.resimulate) scores at most
+    every closed loop on the same 0.6-s bump, force limit 5 % of the static load (active), the
+    aircraft's travel (no stroke limit near): the passive gear, the MPC without preview and with
+    full preview (horizons 0.15 and 0.2 s). Each score is optimize.bound.objective_terms of the
+    CVODES record; the bound's re-simulation equals its QP objective within 1e-6 relative
+    (measured 3e-9). Measured: bound 0.7262, MPC full 0.7495 (+3.2 %), MPC none 0.7604 (+4.7 %),
+    passive 0.8556 (m/s²)² (+18 %)."""
+    runway, lim = bound_case(aircraft, 0.05)
+    grid = TimeGrid(BOUND_T, BOUND_DT)
+    weights = B.Weights(strut=1.0)
+    x0 = np.zeros(12)
+    qp = B.transcribe(aircraft.vector(), B.runway_cubics(grid, runway), grid, CONTROL_DT, x0, weights, lim)
+    bound = B.solve(qp)
+    p = aircraft.vector()
+    run = B.resimulate(bound.forces, CONTROL_DT, p, runway, grid, x0)
+    score = B.objective_terms(run.columns, grid.output_dt, weights, lim.force)["total"]
+    assert abs(score - bound.objective) <= 1e-6 * bound.objective  # the QP's model is CVODES's
+    mlim = M.MpcLimits(lim.force, lim.extension, lim.compression)
+    laws = {"passive": ConstantForce(0.0, CONTROL_DT),
+            "mpc_none": M.MpcLaw(p, CONTROL_DT, 15, MpcWeights(strut=1.0), mlim, sample_dt=BOUND_DT),
+            "mpc_full": M.MpcLaw(p, CONTROL_DT, 20, MpcWeights(strut=1.0), mlim, sample_dt=BOUND_DT, preview="full")}
+    scores = {}
+    for name, law in laws.items():
+        result = simulate_sampled(forced_plant_system(), law, runway.elevation, p, grid, "cvodes",
+                                  breakpoints=runway.breakpoints())
+        scores[name] = B.objective_terms(result.columns, grid.output_dt, weights, lim.force)["total"]
+    assert all(value >= score * (1 - 1e-9) for value in scores.values()), (score, scores)
