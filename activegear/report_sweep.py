@@ -80,10 +80,7 @@ def _numeric_axes(axes: list, rows: list) -> list[dict]:
 
 def _shown(rows, axis) -> list:
     """An axis's values as shown: its labels where it has them."""
-    if axis.get("labels"):
-        names = {label(v): n for v, n in zip(axis["values"], axis["labels"])}
-        return [names[label(r[axis["key"]])] for r in rows]
-    return [label(r[axis["key"]]) for r in rows]
+    return [label(r[axis["key"]]) for r in rows]  # a labelled axis's rows hold its labels
 
 
 def line_figures(out: Path, rows: list, axes: list, metric: str) -> dict:
@@ -104,6 +101,9 @@ def line_figures(out: Path, rows: list, axes: list, metric: str) -> dict:
                 ax.plot(_values(members, axis["key"]), _values(members, quantity), "o-", ms=3, label=name or None)
             if quantity == STROKE:
                 ax.axhline(1.0, color="k", lw=0.8, ls="--", label="stroke limit")
+            if quantity == TYRE and np.nanmax(_values(ok, TYRE), initial=0.0) > 1.0:
+                ax.axhline(1.0, color="r", lw=0.8, ls="--")
+                ax.set_title("above the red line a tyre lifts off (outside the linear model)", fontsize=8)
             ax.set_xlabel(axis["key"])
             ax.set_ylabel(NAMES.get(quantity, quantity))
             ax.grid(alpha=0.3)
@@ -216,8 +216,6 @@ def _fmt_params(r: dict, axes: list) -> list[str]:
     out = []
     for axis in axes:
         value = r[axis["key"]]
-        if axis.get("labels"):
-            value = dict(zip([label(v) for v in axis["values"]], axis["labels"]))[label(value)]
         out.append(value if isinstance(value, str) else (f"{value:.4g}" if _numeric(value) else label(value)))
     return out
 

@@ -218,8 +218,10 @@ def _load_base(data: dict, checker: Checker):
     try:
         study = load_study(raw, base_dir=folder)
     except StudyError as exc:
+        from ..loader import DICT_SOURCE
+
         for line in exc.lines:
-            checker.error("base", line)
+            checker.error("base", line[len(DICT_SOURCE) + 2:] if line.startswith(DICT_SOURCE + ": ") else line)
         return None, None
     return raw, (folder, study)
 
@@ -358,7 +360,9 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
         done = {}
     wall = time.perf_counter() - started
     outcomes.update(done)
-    rows = [S.row(c["index"], c["key"], c["parameters"], outcomes[c["key"]], sweep["metrics"]) for c in built["cases"]]
+    names = {a["key"]: {S.label(v): n for v, n in zip(a["values"], a["labels"])} for a in sweep["axes"] if a["labels"]}
+    rows = [S.row(c["index"], c["key"], {k: names[k][S.label(v)] if k in names else v for k, v in c["parameters"].items()},
+                  outcomes[c["key"]], sweep["metrics"]) for c in built["cases"]]
     base_row = S.row(-1, built["base_key"], {}, base_outcome, sweep["metrics"])
     failed = [r for r in rows if r["status"] != S.STATUS_OK]
     summary = {"design": sweep["design"], "axes": [a["key"] for a in sweep["axes"]], "tie": sweep["tie"],
