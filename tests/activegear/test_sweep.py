@@ -269,3 +269,30 @@ def test_case_keys_follow_the_resolved_study():
     c = activegear.load(sweep_study(base=changed)).built["sweep"]
     assert not {x["key"] for x in a["cases"]} & {x["key"] for x in c["cases"]}
     assert np.unique([x["key"] for x in a["cases"]]).size == len(KS)
+
+
+@pytest.mark.parametrize("gear", [{"type": "passive"},
+                                  pytest.param({"type": "pid"}, marks=pytest.mark.slow)],  # compiles the PID block
+                         ids=["exact", "fixed"])
+def test_batched_map_equals_a_loop_of_simulate(gear):
+    """activegear.sweep_batch: one mapped Function (2 threads) over the cases' parameter vectors gives
+    the records that a loop of run_case (simulate) gives, case by case."""
+    from activegear.scenario import initial_state, run_case
+    from activegear.sweep_batch import simulate_batch
+
+    study = activegear.load({**BASE, "gear": gear})
+    scenario, model = study.scenario(), study.built["gear"]
+    system = model.system
+    vectors = np.array([system.parameter_vector(model.parameters, ks2=k, ks3=k, cs2=c)
+                        for k, c in ((3e5, 5e5), (4.08e5, 6.25e5), (6e5, 8e5))])
+    models = [type(model)(system, p, model.description, model.linear, model.sampled) for p in vectors]
+    x0 = np.array([initial_state(m, scenario.runway) for m in models])
+    records = simulate_batch(system, model.signal(scenario.runway), vectors, scenario.grid, "auto", x0, threads=2)
+    for record, m in zip(records, models):
+        alone = run_case(scenario, m)
+        assert alone.solver["integrator"] == ("exact" if gear["type"] == "passive" else "fixed")
+        for j, name in enumerate(system.output_names):
+            scale = max(np.max(np.abs(alone[name])), 1e-300)
+            assert np.max(np.abs(record[j] - alone[name])) <= 1e-12 * scale, name
+    assert not np.allclose(records[0][system.output_names.index("bounce")],
+                           records[2][system.output_names.index("bounce")])
