@@ -217,3 +217,43 @@ def local(problem: Sensitivity, coeffs, g0, input_terms: dict | None = None) -> 
     gradient = np.column_stack(columns)
     return {"names": names, "values": np.array(values, float), "metrics": m, "gradient": gradient,
             "elasticities": elasticities(values, m, gradient), "how": how}
+
+
+# Global methods: SALib's samplers and estimators (never hand-written ones), imported when used
+# (SALib is the optional `sensitivity` extra). `problem`: SALib's {num_vars, names, bounds}.
+GLOBAL_METHODS = ("sobol", "morris")
+
+
+def salib_problem(names, bounds) -> dict:
+    return {"num_vars": len(names), "names": list(names), "bounds": [list(map(float, b)) for b in bounds]}
+
+
+def global_sample(method: str, problem: dict, samples: int, seed: int, levels: int = 4) -> np.ndarray:
+    """The design (cases × parameters): Saltelli's (SALib.sample.sobol, N·(D + 2) cases, no second
+    order) or Morris trajectories (SALib.sample.morris, N·(D + 1) cases on `levels` levels)."""
+    if method == "sobol":
+        from SALib.sample import sobol
+        return sobol.sample(problem, samples, calc_second_order=False, seed=seed)
+    if method == "morris":
+        from SALib.sample import morris
+        return morris.sample(problem, samples, num_levels=levels, seed=seed)
+    raise KeyError(method)
+
+
+def global_indices(method: str, problem: dict, X: np.ndarray, y: np.ndarray, confidence: float, seed: int,
+                   levels: int = 4) -> dict:
+    """{parameter: indices} of one output y over the design X: Sobol S1, S1_conf, ST, ST_conf
+    (SALib.analyze.sobol, bootstrap intervals at `confidence`), or Morris mu, mu_star, mu_star_conf,
+    sigma (SALib.analyze.morris)."""
+    y = np.asarray(y, float)
+    if method == "sobol":
+        from SALib.analyze import sobol
+        si = sobol.analyze(problem, y, calc_second_order=False, conf_level=confidence, seed=seed)
+        keys = ("S1", "S1_conf", "ST", "ST_conf")
+    elif method == "morris":
+        from SALib.analyze import morris
+        si = morris.analyze(problem, X, y, conf_level=confidence, num_levels=levels, seed=seed)
+        keys = ("mu", "mu_star", "mu_star_conf", "sigma")
+    else:
+        raise KeyError(method)
+    return {n: {k: float(si[k][j]) for k in keys} for j, n in enumerate(problem["names"])}

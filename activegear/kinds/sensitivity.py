@@ -116,6 +116,11 @@ def prepare(data: dict, parameters, checker) -> dict:
                 checker.error("sensitivity.parameters", f"{name} moves the mains' input on runway.type "
                                                         f"{runway['type']}: the global methods hold the input fixed; "
                                                         f"use method local (or runway.type paper_bumps)")
+    if method != "local":
+        try:
+            import SALib  # noqa: F401
+        except ImportError:
+            checker.error("sensitivity.method", f"method {method} needs SALib: pip install 'activegear[sensitivity]'")
     relative, confidence = settings["relative"], settings["confidence"]
     if relative is not None and relative >= 1:
         checker.error("sensitivity.relative", f"must be < 1 (bounds nominal × (1 ± relative) stay positive), "
@@ -258,21 +263,13 @@ def local(study: Study, gear, problem: S.Sensitivity, coeffs, g0, speed: bool) -
 
 def global_indices(study: Study, problem: S.Sensitivity, coeffs, g0, method: str, bounds: dict, progress) -> dict:
     """Sobol (Saltelli) or Morris by SALib over the bounds; every sample judged by its loop's stability."""
-    from SALib.analyze import morris as morris_analyze
-    from SALib.analyze import sobol as sobol_analyze
-    from SALib.sample import morris as morris_sample
-    from SALib.sample import sobol as sobol_sample
-
     settings = study.data["sensitivity"]
     nominal = problem.nominal()
     relative = settings["relative"]
     box = [list(bounds.get(n, (v * (1 - relative), v * (1 + relative)))) for n, v in zip(problem.names, nominal)]
-    salib = {"num_vars": len(problem.names), "names": list(problem.names), "bounds": box}
+    salib = S.salib_problem(problem.names, box)
     seed, N, level = settings["seed"], settings["samples"], settings["confidence"]
-    if method == "sobol":
-        X = sobol_sample.sample(salib, N, calc_second_order=False, seed=seed)
-    else:
-        X = morris_sample.sample(salib, N, num_levels=settings["levels"], seed=seed)
+    X = S.global_sample(method, salib, N, seed, settings["levels"])
     began = time.perf_counter()
     abscissae = problem.abscissae(X.T)
     Y = problem.batch(X.T, coeffs, g0)
@@ -295,15 +292,7 @@ def global_indices(study: Study, problem: S.Sensitivity, coeffs, g0, method: str
     if bad:
         return out
     for k, metric in enumerate(problem.metrics):
-        if method == "sobol":
-            si = sobol_analyze.analyze(salib, Y[k], calc_second_order=False, conf_level=level, seed=seed)
-            table = {n: {"S1": float(si["S1"][j]), "S1_conf": float(si["S1_conf"][j]), "ST": float(si["ST"][j]),
-                         "ST_conf": float(si["ST_conf"][j])} for j, n in enumerate(problem.names)}
-        else:
-            si = morris_analyze.analyze(salib, X, Y[k], conf_level=level, num_levels=settings["levels"], seed=seed)
-            table = {n: {"mu": float(si["mu"][j]), "mu_star": float(si["mu_star"][j]),
-                         "mu_star_conf": float(si["mu_star_conf"][j]), "sigma": float(si["sigma"][j])}
-                     for j, n in enumerate(problem.names)}
+        table = S.global_indices(method, salib, X, Y[k], level, seed, settings["levels"])
         out["indices"][metric] = table
         out["rows"] += [{"metric": metric, "parameter": n, "lower": box[j][0], "upper": box[j][1], **table[n]}
                         for j, n in enumerate(problem.names)]
