@@ -34,6 +34,9 @@ RANDOM_MAPPINGS = GEAR_MAPPINGS
 SHAPING_CLASSES = tuple(SHAPING_SIGMAS)
 ISO_CLASSES = tuple(ISO8608_CLASSES)
 RUNWAY_TYPES = ("paper_bumps", "bumps", "random", "iso8608", "profile")
+# `runway.analysis` of a random runway: simulate it, or its stationary RMS by the covariance
+# (Lyapunov) analysis of models.covariance (the simulate kind's own runway, a linear gear only).
+ANALYSES = ("simulation", "covariance")
 
 PAPER_BUMP_LIST = [{"gear": b.gear, "height": b.height, "start": b.start, "duration": b.duration}
                    for b in PaperBumps().bumps]
@@ -67,6 +70,8 @@ RUNWAY = Section(
             "seed": Integer(1, ge=0),
             "mapping": Choice("delayed", options=RANDOM_MAPPINGS),
             "spacing": Number(0.05, gt=0, unit="m"),
+            "analysis": Choice("simulation", options=ANALYSES,
+                               doc="covariance: stationary RMS without simulation (kind simulate, linear gear)"),
         },
         "iso8608": {
             "speed": _speed(5.0),
@@ -110,6 +115,10 @@ def check_runway_keys(section: dict, parameters, duration: float, checker: Check
             return False
         if section["class"] is None and section["sigma"] is None:
             section["class"] = "E"
+        if section.get("analysis") == "covariance" and key != "runway":
+            checker.error(f"{key}.analysis", "covariance is the simulate kind's analysis of its own runway; a "
+                                             "scenario's runway is simulated (use analysis: simulation)")
+            ok = False
         tracks = 3 if section["mapping"] == "independent" else 1
         speed, spacing = section["speed"], section["spacing"]
         points = tracks * ((speed * (duration + _TIME_MARGIN) + parameters["a"] + parameters["b"]) / spacing + 2)

@@ -1,11 +1,13 @@
 """`simulate`: one aircraft, one gear configuration, one runway. Writes timeseries.csv, metrics.json,
 figures and report.md; compares with the paper's Tables 4 and 6 when the runway is the paper's.
+With `runway.analysis: covariance` (random runway, linear gear) it simulates nothing: metrics.json
+holds the stationary RMS (activegear.report_covariance, models.covariance).
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from .. import report
+from .. import report, report_covariance
 from ..gear import GEAR, build_gear, is_active
 from ..results import CaseResult, StudyResult
 from ..scenario import (build_stage, case_metrics, case_settings, contact_outcome, paper_reproduction, run_case, seed_spread,
@@ -18,10 +20,14 @@ FIELDS = {"gear": GEAR}
 
 def prepare(data: dict, parameters, checker) -> dict:
     gear = build_gear(data["gear"], parameters, checker)
+    if gear is not None and report_covariance.requested(data):
+        report_covariance.check(data, gear, checker)
     return {"gear": gear} if gear is not None else {}
 
 
 def run(study: Study, progress) -> StudyResult:
+    if report_covariance.requested(study.data):  # runway.analysis: covariance: no simulation
+        return report_covariance.run(study, progress, report_covariance.write_report)
     scenario, gear = study.scenario(), study.built["gear"]
     build_s = build_stage(scenario, gear, progress)
     result = run_case(scenario, gear)
