@@ -292,21 +292,24 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
             parts += sweep_points_table(sweep)
         if entry.get("coupling_audit"):
             parts += coupling_audit_section(entry["coupling_audit"], parameters)
+        parts += controllers_section(case_metrics, entry.get("optimal_control"), entry.get("preview_effect") or [])
         if entry.get("optimal_control"):
             parts += optimal_control_section(entry["optimal_control"])
+            parts += image(f"{scenario.name}: share of the bound", figures.get((scenario.name, "bound")))
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
 
 
-FIGURES = ("third_octave", "overlays", "sweep")
+FIGURES = ("third_octave", "overlays", "sweep", "bound")
 
 
 def draw_figures(out: Path, scenarios, results: dict, top: dict) -> dict:
     """Every figure of the report, drawn on every core (activegear.parallel: each figure is a
     task; matplotlib's layout and PNG rendering, not the plotting, is the cost): {(scenario name,
     figure): relative path, or {title: path} for the overlays}. Nothing when figures are off."""
+    optional = {"sweep": "servo_gain_sweep", "bound": "optimal_control"}
     tasks = [(scenario.name, what) for scenario in scenarios for what in FIGURES
-             if what != "sweep" or "servo_gain_sweep" in top["scenarios"][scenario.name]]
+             if what not in optional or top["scenarios"][scenario.name].get(optional[what])]
     if not drawing_enabled():
         return {task: ({} if task[1] == "overlays" else None) for task in tasks}
     context = (out, {s.name: s for s in scenarios}, results, top, len(scenarios))
@@ -324,6 +327,8 @@ def draw_figure(context, task):
                                    f"{name}: 1/3-octave bounce acceleration (cf. Figs 18, 24)")
     if what == "overlays":
         return overlay_figures(out, scenario, results, entry["cases"])
+    if what == "bound":
+        return bound_figure(out / "figures" / f"{name}_bound_share.png", entry["optimal_control"], name)
     return sweep_figure(out, entry["servo_gain_sweep"], scenario)
 
 
@@ -578,3 +583,73 @@ def optimal_control_section(entry: dict) -> list[str]:
             "`studies/optimize_gains_bump.yaml`; the passive strut redesigned: "
             "`studies/optimize_design.yaml`; the bound against more controllers: `studies/optimal_control_bump.yaml`.",
             ""]
+
+
+def bound_figure(path: Path, entry: dict, scenario: str) -> str:
+    """Each case's comfort objective J against the optimal-control bound (left) and the share of the
+    bound's improvement over the reference case it reaches (right)."""
+    objective, reach = entry["objective"], entry["share_of_bound_reached"]
+    names = [n for n in objective if n != "bound"]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 0.5 * len(names) + 1.8))
+    y = np.arange(len(names))
+    left.barh(y, [objective[n] for n in names], color="C0")
+    left.axvline(objective["bound"], color="k", ls="--", lw=1.2, label=f"bound {objective['bound']:.3g}")
+    left.set(yticks=y, yticklabels=names, xlabel=f"J {entry['unit']}", title="comfort objective (lower is better)")
+    left.invert_yaxis()
+    left.legend(fontsize=8, loc="lower right")
+    shares = [100 * reach[n] if reach.get(n) is not None else 0.0 for n in names]
+    right.barh(y, shares, color=["C2" if v >= 0 else "C3" for v in shares])
+    right.axvline(100, color="k", ls="--", lw=1.2)
+    right.axvline(0, color="0.5", lw=0.8)
+    right.set(yticks=y, yticklabels=[], xlabel=f"% of the bound's improvement over `{entry['reference_case']}`",
+              title="share of the bound reached")
+    right.invert_yaxis()
+    fig.suptitle(f"{scenario}: how much of the optimal-control bound each controller reaches")
+    return _save(fig, path)
+
+
+def _ms(record: dict, key: str) -> str:
+    value = (record.get("solve_ms") or {}).get(key)
+    return "–" if value is None or not np.isfinite(value) else f"{value:.3g}"
+
+
+def controllers_section(case_metrics: dict, bound: dict | None, preview_effect: list) -> list[str]:
+    """Every active case's effort, limits and, for a sampled law, its solve times against its
+    control interval: the force peak, the actuator power, the stroke used, the least tyre force,
+    the slack-active steps and failed solves of an MPC; then what the runway preview changes."""
+    active = {n: m for n, m in case_metrics.items() if is_active(m.get("gear"))}
+    if not active:
+        return []
+    rows = []
+    for name, m in active.items():
+        peaks, power = m["peaks"], m.get("actuator_power_W", {})
+        stroke = (m.get("stability") or {}).get("stroke", {})
+        used = max((v.get("used", 0.0) for v in stroke.values()), default=None)
+        record = m.get("controller") or {}
+        interval = record.get("control_interval")
+        rows.append([name, m["gear"]["type"],
+                     " / ".join(f"{peaks['force_abs_max'][g] / 1e3:.3g}" for g in GEARS),
+                     " / ".join(f"{power[g]['rms'] / 1e3:.3g}" for g in GEARS) if power else "–",
+                     "–" if used is None else f"{100 * used:.0f} %",
+                     f"{min(peaks['tyre_force_min'].values()) / 1e3:.3g}",
+                     "continuous" if interval is None else f"{1e3 * interval:g}",
+                     _ms(record, "median"), _ms(record, "p95"), _ms(record, "max"),
+                     "–" if interval is None else str(record.get("slack_active_steps", 0)),
+                     "–" if interval is None else str(record.get("failed_solves", 0))])
+    parts = ["### Controllers: effort, limits and solve times", "",
+             "Per active case: the peak force and the RMS actuator power P = F·ṡ per gear (nose / left / right), the "
+             "largest share of a strut's travel used, the least total tyre force (≤ 0: lift-off), and for a law "
+             "sampled at a control interval the wall time of one call (an MPC: one QP solve) — median, 95th "
+             "percentile and largest, on this machine — with the steps where a soft constraint's slack was active "
+             "and the solves that failed (the LQR force, clipped, applied instead). A call slower than its interval "
+             "could not run in real time here.", "",
+             table(["case", "law", "peak force (kN)", "RMS power (kW)", "stroke used", "least tyre force (kN)",
+                    "interval (ms)", "call wall median (ms)", "p95 (ms)", "max (ms)", "slack-active steps",
+                    "failed solves"], rows), ""]
+    for effect in preview_effect:
+        j = effect.get("J_change_pct")
+        parts += [f"**Runway preview**: `{effect['with']}` ({effect['preview']}) against `{effect['without']}` (none), "
+                  f"otherwise the same law: a_v {effect['a_v'][1]:.4g} against {effect['a_v'][0]:.4g} m/s² "
+                  f"({effect['a_v_change_pct']:+.1f} %)"
+                  + ("" if j is None else f", J {j:+.1f} %") + ".", ""]
+    return parts

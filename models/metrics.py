@@ -89,4 +89,12 @@ def record_metrics(result: SimulationResult) -> dict:
             "bounce_acc_abs_max": float(np.max(np.abs(result["bounce_acc"]))),
         },
         "lift_off": {g: bool(np.min(result[f"tyre_force_{g}"]) <= 0.0) for g in GEARS},
+        "actuator_power_W": {g: power_summary(result[f"force_{g}"], result[f"strut_rate_{g}"]) for g in GEARS},
     }
+
+
+def power_summary(force, strut_rate) -> dict:
+    """The actuator's mechanical power P = F·ṡ (W; F + extends the strut, ṡ + extending: P > 0 when
+    the actuator does work on the strut): RMS, peak |P| and mean (the net work per second)."""
+    power = np.asarray(force, float) * np.asarray(strut_rate, float)
+    return {"rms": rms(power), "peak": float(np.max(np.abs(power))), "mean": float(np.mean(power))}

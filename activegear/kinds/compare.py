@@ -181,6 +181,27 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
             "constraints": B.constraint_report(run.columns, limits)}
 
 
+def preview_effect(gears: dict, comforts: dict, objective: dict | None) -> list[dict]:
+    """For each case with a runway preview (an MPC, `preview` wheelbase or full) whose settings are
+    another case's but for `preview: none`: the a_v (and J, with the bound) of both and the change."""
+    out = []
+    for name, gear in gears.items():
+        if gear.get("preview", "none") == "none":
+            continue
+        twin = next((other for other, g in gears.items() if g.get("preview") == "none"
+                     and {**g, "preview": gear["preview"]} == gear), None)
+        if twin is None:
+            continue
+        a_v = (comforts[twin]["total"]["a_v"], comforts[name]["total"]["a_v"])
+        entry = {"with": name, "without": twin, "preview": gear["preview"], "a_v": list(a_v),
+                 "a_v_change_pct": 100.0 * (a_v[1] - a_v[0]) / a_v[0]}
+        if objective:
+            entry["J"] = [objective[twin], objective[name]]
+            entry["J_change_pct"] = 100.0 * (objective[name] - objective[twin]) / objective[twin]
+        out.append(entry)
+    return out
+
+
 def case_folder(scenario: Scenario, case: str, single: bool) -> str:
     return case if single else f"{scenario.name}-{case}"
 
@@ -498,6 +519,12 @@ def run(study: Study, progress) -> StudyResult:
         scenario = next(sc for sc in scenarios if sc.name == study.data["optimal_control"]["scenario"])
         top["scenarios"][scenario.name]["optimal_control"] = optimal_control_entry(study, scenario, results, single,
                                                                                    progress)
+    for scenario in scenarios:
+        entry = top["scenarios"][scenario.name]
+        comforts = {name: top["cases"][case_folder(scenario, name, single)]["comfort"] for name in entry["cases"]}
+        effect = preview_effect(gears, comforts, (entry.get("optimal_control") or {}).get("objective"))
+        if effect:
+            entry["preview_effect"] = effect
     code = contact_outcome(top["cases"], study.data["simulation"]["require_contact"], progress)
     return StudyResult(study.data, "compare", code, top, results, write,
                        context={"scenarios": scenarios, "gears": gears, "parameters": study.parameters})

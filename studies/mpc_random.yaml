@@ -1,0 +1,35 @@
+# Model-predictive control on the paper's random runway (issue 12): class E (σ = 32 mm) at the paper's
+# taxi speed of 5 m/s, one track (`delayed`: the mains roll over the nose's profile (a + b)/V = 1.94 s
+# later, so the wheelbase preview is exact), seed 1. The same controllers as studies/mpc_bump.yaml,
+# each scored by the optimal-control bound's comfort objective; the bound knows the whole runway.
+# Size: 4 s at 1 ms, 7 cases; the two MPC runs take 800 QP solves.
+name: mpc_random
+kind: compare
+description: MPC without and with wheelbase preview against passive, PID, sky-hook, LQR and the optimal-control bound on the class-E random runway at 5 m/s.
+aircraft:
+  preset: fokker_paper
+runway: {type: random, class: E, speed: 5.0, seed: 1, mapping: delayed}
+simulation:
+  duration: 4.0
+  output_dt: 0.001
+cases:
+  - name: passive
+    gear: {type: passive}
+  - name: pid_zn
+    gear: {type: pid, gains: zn_paper}
+  - name: pid_optimised
+    gear:
+      type: pid
+      gains: {nose: {kp: 0.0, ki: 0.0, kd: 1.61}, main: {kp: 0.0, ki: 0.0, kd: 2.26}}
+  - name: skyhook
+    gear:
+      type: skyhook
+      c_sky: {nose: 7.6e4, main: 8.4e4}
+      F_max: {nose: 1.08e4, main: 2.16e4}
+  - name: lqr
+    gear: {type: lqr}
+  - name: mpc_none
+    gear: {type: mpc, horizon: 0.1, preview: none}
+  - name: mpc_wheelbase
+    gear: {type: mpc, horizon: 0.1, preview: wheelbase}
+optimal_control: {enabled: true}
