@@ -56,6 +56,7 @@ TERMINALS = ("lqr", "none", "sample")
 N_SOFT = 6  # slacks per stage: strut per gear, tyre contact per gear
 DEFAULT_SLACK_PENALTY = 1e4  # ρ: per unit of scaled violation (travel; static tyre load), cost units
 SLACK_QUADRATIC = 1e-6  # the slacks' quadratic weight: strict convexity, negligible against ρ
+BOX_MAX_ITER = 50  # box_qp's active-set iterations before the QP solver takes the step
 SLACK_ACTIVE = 1e-7  # a slack above this (scaled units: 1e-7 of the travel) counts as active
 # HPIPM's residual tolerances, as optimize.bound's: the stationarity one (res_g) sets how close the
 # unconstrained MPC is to the LQR (1e-8: 1.3e-5 relative; 1e-10: 6e-9).
@@ -161,7 +162,8 @@ class MpcLaw:
         self._warm = None
         self.solve_s, self.slack_steps, self.failed, self.forces, self.times = [], [], [], [], []
         self.inaccurate = []
-        self.shortcut_steps = 0
+        self.shortcut_steps = 0  # steps solved without the QP solver (`_shortcut`)
+        self.box_steps = 0  # of which a force limit bound (`box_qp`)
         self.plans = []
         self.keep_plans = getattr(self, "keep_plans", False)
 
@@ -197,8 +199,9 @@ class MpcLaw:
         nx = qp.nx
         if outcome == "inaccurate":
             self.inaccurate.append(float(t))
-        elif outcome == "shortcut":
+        elif outcome in ("shortcut", "box"):
             self.shortcut_steps += 1
+            self.box_steps += outcome == "box"
         if outcome != "failed":
             v = solution[nx:nx + N_FORCE]
             slack = solution[nx + N_FORCE:qp.stride]
@@ -236,7 +239,7 @@ class MpcLaw:
                              "max": float(np.max(ms))},
                 "slack_active_steps": len(self.slack_steps), "slack_steps": list(self.slack_steps),
                 "failed_solves": len(self.failed), "inaccurate_solves": len(self.inaccurate), "build_s": self.build_s,
-                "shortcut_steps": self.shortcut_steps, "constraint_stride": self.constraint_stride,
+                "shortcut_steps": self.shortcut_steps, "box_steps": self.box_steps, "constraint_stride": self.constraint_stride,
                 "sample_dt": self.sample_dt}
 
     def describe(self) -> dict:
@@ -458,17 +461,19 @@ def _condense(law: MpcLaw, cost: dict, hs: np.ndarray, terminal: np.ndarray, spe
             lo.append(spec["lo"]), up.append(spec["up"])
         group_data.append((np.array(stages), az.T.copy(), spec["Jr"].T.copy(), spec["cr"]))
     empty = np.zeros((0, nv))
-    return {"S": s, "S_flat": s[:N].reshape(N * nx, nv), "H_inv": np.linalg.inv(h_c), "hxx": hxx, "hxv": hxv,
+    return {"S": s, "S_flat": s[:N].reshape(N * nx, nv), "H_c": h_c, "H_inv": np.linalg.inv(h_c),
+            "c": float(np.median(np.diag(h_c))), "hxx": hxx, "hxv": hxv,
             "groups": group_data, "A_c": np.vstack(a_c) if a_c else empty,
             "lo": np.concatenate(lo) if lo else np.zeros(0), "up": np.concatenate(up) if up else np.zeros(0)}
 
 
 def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
-    """The QP's optimum when no limit binds: the condensed problem's unconstrained minimiser with
-    every slack zero; returned (as the full solution vector) only if it keeps every force bound,
-    rate row and soft row with zero slack — then it satisfies the QP's KKT conditions with zero
-    multipliers on every row (ρ on the slacks' lower bounds), so it is the QP's unique optimum.
-    None otherwise."""
+    """The QP's optimum when no soft row and no rate row binds: the condensed problem (every slack
+    zero) solved on the force box alone — its unconstrained minimiser, or, where that leaves the
+    box, `box_qp`. Returned as (the full solution vector, whether a force bound is active) only
+    if it keeps every rate row and soft row with zero slack: then it satisfies the QP's KKT
+    conditions (zero multipliers on every row, ρ on the slacks' lower bounds, the box's own on the
+    forces), so it is the QP's unique optimum. None otherwise (the QP solver takes the step)."""
     qp, model = law.qp, law.model
     p, c = qp.parts, qp.parts["condensed"]
     N, nx, n_z, stride = qp.horizon, qp.nx, model.n_z, qp.stride
@@ -488,8 +493,12 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
         g_end = g_end + p["terminal_r"] @ final_runway(r) + p["terminal_c"]
     g_c = c["S_flat"].T @ gz.ravel() + gv.ravel() + c["S"][N].T @ g_end
     v = -c["H_inv"] @ g_c
-    if np.max(np.abs(v)) > 1.0:
-        return None
+    box = np.max(np.abs(v)) > 1.0
+    if box:  # some force limit binds: the box-constrained condensed QP
+        found = box_qp(c["H_inv"], v, c["c"])
+        if found is None:
+            return None
+        v = found[0]
     steps = np.diff(np.concatenate([z[n_z:], v]).reshape(N + 1, N_FORCE), axis=0)
     if np.any(np.abs(steps[:, p["has_rate"]]) > p["rate"][p["has_rate"]]):
         return None
@@ -504,7 +513,38 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     stages[:, :nx] = states[:N]
     stages[:, nx:nx + N_FORCE] = v.reshape(N, N_FORCE)
     solution[N * stride:] = states[N]
-    return solution
+    return solution, box
+
+
+def box_qp(h_inv: np.ndarray, v_free: np.ndarray, c: float, max_iter: int = BOX_MAX_ITER):
+    """min ½vᵀHv + gᵀv over −1 ≤ v ≤ 1 (H positive definite; given by H⁻¹ and the unconstrained
+    minimiser v_free = −H⁻¹g) by the primal-dual active-set (semismooth Newton) method of
+    Hintermüller, Ito & Kunisch (2002), started from v_free; c > 0 its set-prediction constant.
+    Each iteration solves the problem with the predicted active set A held at its bounds b by its
+    Schur complement, ν = (H⁻¹)_AA⁻¹ (v_free,A − b), v = v_free − (H⁻¹)_:A ν, the box multiplier
+    μ = ν on A (Hv + g + μ = 0). Returns (v, μ) only with a KKT certificate — every v within the
+    box, μ ≥ 0 where v = 1, μ ≤ 0 where v = −1, μ = 0 elsewhere — and None when the active sets
+    have not settled in max_iter iterations."""
+    v_free = np.asarray(v_free, float)
+    upper, lower = v_free > 1.0, v_free < -1.0
+    for _ in range(max_iter):
+        active = upper | lower
+        mu = np.zeros(v_free.size)
+        if active.any():
+            b = np.where(upper[active], 1.0, -1.0)
+            nu = np.linalg.solve(h_inv[np.ix_(active, active)], v_free[active] - b)
+            v = v_free - h_inv[:, active] @ nu
+            v[active] = b
+            mu[active] = nu
+        else:
+            v = v_free.copy()
+        new_upper, new_lower = mu + c * (v - 1.0) > 0, mu + c * (v + 1.0) < 0
+        if np.array_equal(new_upper, upper) and np.array_equal(new_lower, lower):
+            if np.all(np.abs(v) <= 1.0) and np.all(mu[upper] >= 0) and np.all(mu[lower] <= 0):
+                return v, mu
+            return None
+        upper, lower = new_upper, new_lower
+    return None
 
 
 def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
@@ -512,9 +552,9 @@ def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
     shortcut (no limit binds: `_shortcut`) | solved | inaccurate | failed)."""
     qp = law.qp
     if law.shortcut:
-        solution = _shortcut(law, z, r)
-        if solution is not None:
-            return solution, "shortcut"
+        found = _shortcut(law, z, r)
+        if found is not None:
+            return found[0], "box" if found[1] else "shortcut"
     out = qp.solver(**qp_arguments(law, z, r))
     stats = qp.solver.stats()
     x = np.array(out["x"]).ravel()

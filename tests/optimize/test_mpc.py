@@ -294,3 +294,72 @@ def test_no_controller_beats_the_bound(aircraft):
                                   breakpoints=runway.breakpoints())
         scores[name] = B.objective_terms(result.columns, grid.output_dt, weights, lim.force)["total"]
     assert all(value >= score * (1 - 1e-9) for value in scores.values()), (score, scores)
+
+
+# -- the shortcut: the condensed problem on the force box, taken only with a KKT certificate ------------------------
+def test_a_step_with_a_force_bound_active_is_solved_by_the_shortcut_at_the_qp_optimum(aircraft):
+    """The body falling at 0.1 m/s, force limit 5 % of the static load, the aircraft's travel: some
+    force bounds bind, no stroke row. The law's step goes by the shortcut (`box_qp` on the condensed
+    problem) and its solution satisfies the full sparse QP's KKT conditions, checked independently
+    in NumPy: the multipliers of the dynamics rows and of the active bounds (the initial state, the
+    forces at ±1, the slacks at 0) found by least squares make H x + g + Aᵀλ_a + λ_x vanish to
+    1e-8 of ‖g‖∞, with λ ≥ 0 at an upper and ≤ 0 at a lower bound (CasADi's sign), and every row
+    holds. Its QP objective is at most HPIPM's on the same QP (measured: lower by ~1e-11; the
+    forces agree within HPIPM's tolerance, ~1e-6)."""
+    force = 0.05 * aircraft.static_state()["strut_load"]
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 15, MpcWeights(strut=1.0), M.MpcLimits.of(aircraft, force),
+                   sample_dt=SAMPLE_DT)
+    x0 = np.zeros(12)
+    x0[6] = -0.1
+    z, r = law.state_estimate(x0), law.runway_stages(0.0, None)
+    x, outcome = M._solve(law, z, r)
+    assert outcome == "box"
+    args = M.qp_arguments(law, z, r)
+    h, a, g = np.array(args["h"]), np.array(args["a"]), np.asarray(args["g"])
+    lbx, ubx, lba, uba = (np.asarray(args[k]) for k in ("lbx", "ubx", "lba", "uba"))
+    ax = a @ x
+    assert np.all(ax >= lba - 1e-9) and np.all(ax <= uba + 1e-9) and np.all(x >= lbx) and np.all(x <= ubx)
+    rows = np.flatnonzero((np.abs(ax - lba) <= 1e-9) | (np.abs(ax - uba) <= 1e-9))  # the dynamics, no soft row
+    assert rows.size == np.sum(lba == uba)
+    at_low, at_up = (np.abs(x - lbx) <= 1e-12), (np.abs(x - ubx) <= 1e-12)
+    bounds = np.flatnonzero(at_low | at_up)
+    qp = law.qp
+    forces = np.concatenate([np.arange(k * qp.stride + qp.nx, k * qp.stride + qp.nx + 3) for k in range(law.horizon)])
+    assert np.any(at_up[forces] | at_low[forces])  # a force bound is active: the check covers one
+    basis = np.hstack([a[rows].T, np.eye(x.size)[:, bounds]])
+    lam, *_ = np.linalg.lstsq(basis, -(h @ x + g), rcond=None)
+    assert np.max(np.abs(basis @ lam + h @ x + g)) <= 1e-8 * np.max(np.abs(g))
+    lam_x = lam[rows.size:]
+    fixed = at_low[bounds] & at_up[bounds]  # the initial state: either sign
+    scale = np.max(np.abs(lam_x))
+    assert np.all(lam_x[at_up[bounds] & ~fixed] >= -1e-9 * scale)
+    assert np.all(lam_x[at_low[bounds] & ~fixed] <= 1e-9 * scale)
+    reference = np.array(law.qp.solver(**args)["x"]).ravel()
+    objective = lambda y: 0.5 * y @ h @ y + g @ y  # noqa: E731
+    assert objective(x) <= objective(reference) + 1e-9 * abs(objective(reference))
+    assert np.max(np.abs(x[forces] - reference[forces])) <= 1e-5
+
+
+def test_box_qp_satisfies_its_kkt_conditions_or_declines():
+    """Random strictly convex box QPs (n = 60, half the unconstrained minimiser outside the box):
+    box_qp's answer keeps the box and, with μ = −(Hv + g), μ ≥ 0 where v = 1, ≤ 0 where v = −1,
+    |μ| ≤ 1e-9·‖g‖ elsewhere — computed here from H and g, not from box_qp's own multipliers."""
+    rng = np.random.default_rng(3)
+    solved = 0
+    for _ in range(20):
+        q = rng.standard_normal((60, 60))
+        h = q @ q.T + 0.5 * np.eye(60)
+        g = 3.0 * rng.standard_normal(60) * np.sqrt(np.diag(h))
+        h_inv = np.linalg.inv(h)
+        found = M.box_qp(h_inv, -h_inv @ g, float(np.median(np.diag(h))))
+        if found is None:
+            continue
+        solved += 1
+        v = found[0]
+        mu = -(h @ v + g)
+        assert np.all(np.abs(v) <= 1.0)
+        upper, lower = v == 1.0, v == -1.0
+        free = ~(upper | lower)
+        assert np.all(mu[upper] >= 0) and np.all(mu[lower] <= 0)
+        assert np.max(np.abs(mu[free]), initial=0.0) <= 1e-9 * np.max(np.abs(g))
+    assert solved >= 15
