@@ -11,6 +11,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from . import roundoff
 from .report import _save, image, record_section, stability_section, table
 
 CSV_COLUMNS = {
@@ -103,9 +104,12 @@ def write(out: Path, study: dict, metrics: dict, case) -> None:
         ordered = sorted(s["parameters"], key=lambda n: -max(abs(s["elasticities"][m][n]) for m in s["metrics"]
                                                              if np.isfinite(s["elasticities"][m][n])) if any(
             np.isfinite(s["elasticities"][m][n]) for m in s["metrics"]) else 0)
-        rows = [[n, _g(s["values"][n], 5), *[_g(s["elasticities"][m][n]) for m in s["metrics"]], how[n]]
-                for n in ordered]
+        scale = {m: roundoff.scale_of(s["elasticities"][m].values()) for m in s["metrics"]}
+        rows = [[n, _g(s["values"][n], 5), *[_g(roundoff.clean(s["elasticities"][m][n], scale[m])) for m in s["metrics"]],
+                 how[n]] for n in ordered]
         parts += [table(header, rows), "",
+                  "Entries ≤ 1e-9 × the column's largest are round-off, shown as 0 (a parameter the metric cannot "
+                  "depend on by symmetry, e.g. Ixx for bounce and pitch while d = e). Full values in sensitivity.csv.", "",
                   "Metric values at the point (fixed path): " + ", ".join(
                       f"{m} = {_g(v, 6)}" for m, v in s["metric_values"].items()) + ".", ""]
         parts += image("tornado chart of the elasticities", tornado(out, s), "## Tornado chart")

@@ -26,7 +26,6 @@ from activegear.models.parameters import SYMBOL_BY_NAME, SYMBOL_NAMES
 from activegear.models.simulation import input_cubics
 from activegear.optimize import sensitivity as S
 from activegear.optimize.objectives import METRICS, metric_values
-from activegear.optimize.pid import GAIN_PARAMETERS
 
 from .. import report_sensitivity
 from ..gear import GEAR, build_gear
@@ -65,10 +64,15 @@ FIELDS = {
 
 
 def group_names(system) -> dict:
-    """{name a study may give: the System parameters it sets} for this System."""
-    out = {n: (n,) for n in system.parameter_names}
+    """{name a study may give: the System parameters it sets} for this System: its own parameters,
+    the Table 1 groups of optimize_design (ks_main, cs_nose, …) and its per-gear parameters tied
+    over the mains (kp_main sets kp_left and kp_right, as optimize.pid.GAIN_PARAMETERS)."""
+    names = system.parameter_names
+    out = {n: (n,) for n in names}
     out.update(design_names())
-    out.update({n: members for n, members in GAIN_PARAMETERS.items() if all(m in out for m in members)})
+    # a loop's per-gear parameters tied over the mains: kp_main = kp_left and kp_right, c_sky_main, …
+    out.update({n[:-len("_left")] + "_main": (n, n[:-len("_left")] + "_right") for n in names
+                if n.endswith("_left") and n[:-len("_left")] + "_right" in names})
     return out
 
 

@@ -90,7 +90,8 @@ def test_local_elasticities_agree_with_differences_of_the_exact_path(cli, tmp_pa
     """The kind's elasticities (AD through the RK4 path) against central differences (h = 1e-4
     relative; 1e-7 for speed and a, whose input's differences converge as O(h), see
     tests/optimize/test_sensitivity.py) of the exact discrete map, another integrator: they agree to
-    1e-4 relative (the two paths' metrics differ by ~1e-9 relative, smoothly in p)."""
+    1e-5 relative (measured ≤ 1.3e-6, speed; ≤ 1e-7 the others: the two paths' metrics differ by ~1e-9
+    relative, smoothly in p)."""
     code, out, stderr = run(cli, tmp_path, LOCAL)
     assert code == 0, stderr
     for name in ("report.md", "metrics.json", "sensitivity.csv", "timeseries.csv", "figures/tornado.png"):
@@ -107,11 +108,11 @@ def test_local_elasticities_agree_with_differences_of_the_exact_path(cli, tmp_pa
         minus = exact_metrics(fokker, {n: value - h for n in symbols})
         fd = (plus - minus) / (2 * h) * value / m0
         ad = np.array([s["elasticities"][m][name] for m in ("a_w_z", "strut_travel_rms")])
-        assert np.all(np.abs(fd / ad - 1) < 1e-4), (name, fd, ad)
+        assert np.all(np.abs(fd / ad - 1) < 1e-5), (name, fd, ad)
     h = 1e-7 * 55.5
     fd = (exact_metrics(fokker, {}, 55.5 + h) - exact_metrics(fokker, {}, 55.5 - h)) / (2 * h) * 55.5 / m0
     ad = np.array([s["elasticities"][m]["speed"] for m in ("a_w_z", "strut_travel_rms")])
-    assert np.all(np.abs(fd / ad - 1) < 1e-4), (fd, ad)
+    assert np.all(np.abs(fd / ad - 1) < 1e-5), (fd, ad)
     with open(out / "sensitivity.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 4 * 2
@@ -186,3 +187,49 @@ def test_bad_input_is_one_line_naming_the_key(cli, tmp_path, name):
     out = tmp_path / "out"
     code, stdout, stderr = cli("run", study, "--out", out, "--quiet")
     assert_invalid(code, stdout, stderr, out, [(str(study), f"{key}: ", fragment)])
+
+
+SKYHOOK = """\
+name: sens_sky
+kind: sensitivity
+gear: {type: skyhook, c_sky: {nose: 7.6e4, main: 8.4e4}}
+runway:
+  type: paper_bumps
+  bumps: [{gear: nose, height: 0.04, start: 0.1, duration: 0.3}, {gear: left, height: 0.04, start: 0.3, duration: 0.3}]
+simulation: {duration: 1.0, output_dt: 0.001, jit: false}
+sensitivity:
+  parameters: [c_sky_nose, c_sky_main, force_lag, ks_main]
+  metrics: [a_w_z, force_rms]
+"""
+
+
+@pytest.mark.slow
+def test_gains_of_an_active_law_against_differences_of_the_exact_path(cli, tmp_path):
+    """The sky-hook's gains (c_sky_main tied over the mains) and its valve lag: AD elasticities
+    against central differences (h = 1e-4 relative) of the exact map of the same closed loop."""
+    from activegear.loader import load_study
+    from activegear.scenario import initial_state
+
+    code, out, stderr = run(cli, tmp_path, SKYHOOK)
+    assert code == 0, stderr
+    s = json.loads((out / "metrics.json").read_text())["sensitivity"]
+    assert s["stable"] and s["how"]["c_sky_main"] == "AD"
+    study = load_study(tmp_path / "study.yaml")
+    gear, grid = study.built["gear"], study.grid
+
+    def metrics(values):
+        vector = gear.system.parameter_vector(gear.parameters, values)
+        result = simulate(gear.system, gear.signal(study.runway), vector, grid, "exact",
+                          x0=initial_state(gear, study.runway), breakpoints=study.runway.breakpoints())
+        m = metric_values(result.columns, grid.output_dt, ["a_w_z", "force_rms"])
+        return np.array([m["a_w_z"], m["force_rms"]])
+
+    m0 = metrics({})
+    for name, symbols in {"c_sky_nose": ("c_sky_nose",), "c_sky_main": ("c_sky_left", "c_sky_right"),
+                          "force_lag": ("force_lag",), "ks_main": ("ks2", "ks3")}.items():
+        value = gear.system.parameter_value(gear.parameters, symbols[0])
+        h = 1e-4 * value
+        fd = (metrics({n: value + h for n in symbols}) - metrics({n: value - h for n in symbols})) / (2 * h) \
+            * value / m0
+        ad = np.array([s["elasticities"][m][name] for m in ("a_w_z", "force_rms")])
+        assert np.all(np.abs(fd / ad - 1) < 1e-5), (name, fd, ad)
