@@ -11,6 +11,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from activegear.optimize.objectives import METRICS
+
 from . import roundoff
 from .report import _save, image, record_section, stability_section, table
 
@@ -68,7 +70,7 @@ def bars(out: Path, s: dict) -> dict:
             ax.bar(x, [table_[n]["mu_star"] for n in names], 0.6, yerr=[table_[n]["mu_star_conf"] for n in names],
                    capsize=3, label="μ*")
             ax.plot(x, [table_[n]["sigma"] for n in names], "ko", label="σ")
-            ax.set(ylabel=f"Morris μ*, σ ({metric} units)", title=f"{metric}: Morris screening "
+            ax.set(ylabel=f"Morris μ*, σ ({METRICS[metric].unit})", title=f"{metric}: Morris screening "
                                                                    f"({100 * s['confidence']:g} % CI of μ*)")
             ax.legend(fontsize=8)
         ax.set_xticks(x, names)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from activegear.models.parameters import SYMBOL_BY_NAME, SYMBOL_NAMES
-from activegear.models.simulation import input_cubics
+from activegear.models.simulation import TimeGrid, input_cubics
 from activegear.optimize import sensitivity as S
 from activegear.optimize.objectives import METRICS, metric_values
 
@@ -32,7 +32,7 @@ from ..gear import GEAR, build_gear
 from ..results import CaseResult, StudyResult
 from ..scenario import build_stage, case_metrics, case_settings, run_case
 from ..schema import Choice, Free, Integer, ListOf, Number, Section, Text
-from ..study import Study
+from ..study import Study, check_fixed_path, uses_fixed_path
 from .kind import Kind
 from .optimize_design import design_names
 
@@ -87,6 +87,14 @@ def prepare(data: dict, parameters, checker) -> dict:
     method = settings["method"]
     if gear is None:
         return {}
+    if gear.sampled is not None:
+        checker.error("gear.control_interval", f"a sampled law ({data['gear']['type']} with control_interval) has no "
+                                               f"differentiable fixed path here; remove control_interval")
+        return {}
+    if data["variability"]["seeds"]:
+        checker.error("variability.seeds", "has no effect in a sensitivity study (it reruns no seeds): remove it, "
+                                           "or vary runway.seed by hand")
+    check_own_fixed_path(data, gear, parameters, checker)
     known = group_names(gear.system)
     chosen = []
     for i, name in enumerate(settings["parameters"] or []):
@@ -173,6 +181,21 @@ def prepare(data: dict, parameters, checker) -> dict:
     if not groups and chosen:
         checker.error("sensitivity.parameters", "speed alone: name at least one System parameter beside it")
     return {"gear": gear, "groups": groups, "speed": SPEED in chosen, "bounds": bounds}
+
+
+def check_own_fixed_path(data: dict, gear, parameters, checker) -> None:
+    """The sensitivities always run on the fixed RK4 path (whatever simulation.integrator says): its
+    size and step stability, as activegear.study checks them for a study that uses it (once: not
+    again when the study's integrator already takes that path)."""
+    sim = data["simulation"]
+    if uses_fixed_path(data, sim, data["variability"], gear.linear and gear.sampled is None):
+        return  # activegear.study checks it
+    duration, output_dt = sim["duration"], sim["output_dt"]
+    n = duration / output_dt
+    if not (0 < output_dt <= duration and abs(n - round(n)) <= 1e-9 * max(1.0, n)):
+        return  # the grid's own error comes from activegear.study
+    check_fixed_path(sim, TimeGrid(duration, output_dt), [("aircraft", parameters)], [("gear", data["gear"])],
+                     checker)
 
 
 def inputs(study: Study, gear) -> tuple[np.ndarray, np.ndarray]:

@@ -233,3 +233,25 @@ def test_gains_of_an_active_law_against_differences_of_the_exact_path(cli, tmp_p
             * value / m0
         ad = np.array([s["elasticities"][m][name] for m in ("a_w_z", "force_rms")])
         assert np.all(np.abs(fd / ad - 1) < 1e-5), (name, fd, ad)
+
+
+OTHER_BAD = {
+    # the sensitivities run on the fixed RK4 path even when the study's integrator is exact
+    "unstable_rk4_step": (BASE.replace("output_dt: 0.001}", "output_dt: 0.001, max_step: 0.001}")
+                          + "sensitivity: {parameters: [M]}\naircraft: {overrides: {kt1: 1.0e9}}\n",
+                          "simulation.max_step", "unstable for the fastest mode"),
+    "sampled_law": ("kind: sensitivity\ngear: {type: state_feedback, K: skyhook, control_interval: 0.01}\n",
+                    "gear.control_interval", "no differentiable fixed path"),
+    "seeds": ("kind: sensitivity\nrunway: {type: random}\nvariability: {seeds: 3}\n", "variability.seeds",
+              "has no effect in a sensitivity study"),
+}
+
+
+@pytest.mark.parametrize("name", list(OTHER_BAD))
+def test_bad_scenario_is_one_line_naming_the_key(cli, tmp_path, name):
+    text, key, fragment = OTHER_BAD[name]
+    study = tmp_path / "study.yaml"
+    study.write_text(text)
+    out = tmp_path / "out"
+    code, stdout, stderr = cli("run", study, "--out", out, "--quiet")
+    assert_invalid(code, stdout, stderr, out, [(str(study), f"{key}: ", fragment)])
