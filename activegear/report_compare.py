@@ -296,6 +296,15 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
         if entry.get("optimal_control"):
             parts += optimal_control_section(entry["optimal_control"])
             parts += image(f"{scenario.name}: share of the bound", figures.get((scenario.name, "bound")))
+            extra = entry["optimal_control"].get("controllers") or {}
+            if extra:
+                types = {m["gear"]["type"] for m in extra.values()}
+                title = "MPC" if "mpc" in types else "Further controllers"
+                parts += [f"### {title}", "",
+                          f"Run on this scenario only, beside the bound: {', '.join(f'`{n}`' for n in extra)} "
+                          "(`optimal_control.controllers`), scored by the same J in the table above.", ""]
+                parts += controllers_section(extra, None, [], heading=False)
+                parts += stability_section({n: m.get("stability") for n, m in extra.items()}, level="####")
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
 
@@ -613,7 +622,7 @@ def _ms(record: dict, key: str) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.3g}"
 
 
-def controllers_section(case_metrics: dict, bound: dict | None, preview_effect: list) -> list[str]:
+def controllers_section(case_metrics: dict, bound: dict | None, preview_effect: list, heading: bool = True) -> list[str]:
     """Every active case's effort, limits and, for a sampled law, its solve times against its
     control interval: the force peak, the actuator power, the stroke used, the least tyre force,
     the slack-active steps and failed solves of an MPC; then what the runway preview changes."""
@@ -636,7 +645,7 @@ def controllers_section(case_metrics: dict, bound: dict | None, preview_effect: 
                      _ms(record, "median"), _ms(record, "p95"), _ms(record, "max"),
                      "–" if interval is None else str(record.get("slack_active_steps", 0)),
                      "–" if interval is None else str(record.get("failed_solves", 0))])
-    parts = ["### Controllers: effort, limits and solve times", "",
+    parts = (["### Controllers: effort, limits and solve times", ""] if heading else []) + [
              "Per active case: the peak force and the RMS actuator power P = F·ṡ per gear (nose / left / right), the "
              "largest share of a strut's travel used, the least total tyre force (≤ 0: lift-off), and for a law "
              "sampled at a control interval the wall time of one call (an MPC: one QP solve) — median, 95th "

@@ -31,7 +31,18 @@ simulation:
   integrator: auto
 # The optimal-control bound on the bump case (optimize/bound.py): what any actuator of the default
 # servo's reach could do with full knowledge of the runway; the report's "What optimisation changes".
-optimal_control: {enabled: true, scenario: bump}
+# Beside it, on the bump case only (not on the random runway's 20 seeds), the LQR and the MPC of the
+# active force (optimize/laws.py: 10 ms interval, 0.1 s horizon, no runway preview — the paper's
+# bumps are given in time per gear, so the mains' preview is not defined), scored by the same
+# objective: the report's "MPC" section (studies/mpc_bump.yaml compares them with the preview).
+optimal_control:
+  enabled: true
+  scenario: bump
+  controllers:
+    - name: lqr
+      gear: {type: lqr}
+    - name: mpc
+      gear: {type: mpc, horizon: 0.1, preview: none}
 servo_gain_sweep:
   enabled: true
   factors: [0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0]

@@ -29,7 +29,7 @@ from activegear.models.stability import assess
 
 from .. import report_compare, roundoff
 from ..results import CaseResult, StudyResult
-from ..gear import GEAR, build_gear, is_active
+from ..gear import GEAR, build_gear, check_control_interval, check_preview, is_active
 from ..scenario import (Scenario, build_stage, case_settings, initial_state, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
@@ -38,6 +38,7 @@ from ..runways import RUNWAY, build_runway
 from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_name, check_simulation, check_variability,
                      check_windows)
 from .kind import Kind
+from .optimal_control import CONTROLLER as BOUND_CONTROLLER
 from .optimal_control import FIELDS as BOUND_FIELDS
 from .optimal_control import compute_bound
 
@@ -74,6 +75,10 @@ OPTIMAL_CONTROL = Section(fields={
     "integrator": Choice("fixed", options=("fixed", "cvodes"),
                          doc="the re-simulation of the bound's force history (optimal_control itself: CVODES)"),
     **BOUND_FIELDS["bound"].fields,
+    "controllers": ListOf([], item=BOUND_CONTROLLER,
+                          doc="further gear sections (name + gear, as a case) run on the bound's scenario only and "
+                              "scored against the bound: a costly law (an MPC) beside the cases without running it "
+                              "on every scenario and seed"),
 })
 FIELDS = {
     "cases": ListOf(item=CASE, min_length=1),
@@ -149,7 +154,34 @@ def prepare(data: dict, parameters, checker) -> dict:
         if all(isinstance(w[k], float) for k in w) and w["bounce"] + w["pitch"] + w["roll"] + w["strut"] == 0:
             checker.error("optimal_control.weights", "all weights on the objective are zero (bounce, pitch, roll, "
                                                      "strut): nothing to minimise")
-    return {"cases": cases, "scenarios": scenarios}
+    extra = _bound_controllers(bound, names, parameters, next((sc for sc in scenarios if sc.name == bound["scenario"]),
+                                                              None), checker)
+    return {"cases": cases, "scenarios": scenarios, "bound_controllers": extra}
+
+
+def _bound_controllers(bound: dict, case_names: list, parameters, scenario, checker) -> list:
+    """(name, GearModel) of optimal_control.controllers, checked against the bound's scenario."""
+    out, names = [], [c["name"] for c in bound["controllers"]]
+    if bound["controllers"] and not bound["enabled"]:
+        checker.error("optimal_control.controllers", "needs optimal_control.enabled: true (they are scored against "
+                                                     "the bound)")
+        return out
+    for i, entry in enumerate(bound["controllers"]):
+        key = f"optimal_control.controllers[{i}]"
+        name = entry["name"]
+        if not isinstance(name, str) or not SAFE_NAME.fullmatch(name) or name == "bound":
+            checker.error(f"{key}.name", f"must be a plain name other than 'bound', got {name!r}")
+            continue
+        if name in case_names or names.index(name) != i:
+            checker.error(f"{key}.name", f"duplicate name {name!r} (the cases' and controllers' names must differ)")
+            continue
+        gear = build_gear(entry["gear"], parameters, checker, key=f"{key}.gear")
+        if gear is None or scenario is None:
+            continue
+        check_control_interval(entry["gear"], scenario.grid, checker, f"{key}.gear")
+        check_preview(entry["gear"], scenario.runway_data, checker, f"{key}.gear")
+        out.append((name, gear))
+    return out
 
 
 def optimal_control_entry(study: Study, scenario: Scenario, results: dict, single: bool, progress) -> dict:
@@ -169,6 +201,16 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
     for name, _, gear in study.built["cases"]:
         case = results[case_folder(scenario, name, single)]
         scores[name] = B.objective_terms(case.columns, dt, weights, f_max)["total"]
+    controllers = {}
+    for name, gear in study.built.get("bound_controllers", []):
+        build_stage(scenario, gear, progress)
+        result = run_case(scenario, gear)
+        metrics = case_metrics(scenario, result, study.parameters, study.name, "simulate", gear)
+        scores[name] = B.objective_terms(result.columns, dt, weights, f_max)["total"]
+        controllers[name] = {k: metrics[k] for k in ("gear", "stability", "controller", "peaks", "actuator_power_W",
+                                                     "comfort", "lift_off", "solver") if k in metrics}
+        progress.stage(f"{scenario.name}: {name} beside the bound, J = {scores[name]:.6g} (m/s²)² "
+                       f"({result.solver['integrator']}, {result.solver['wall_s']:.2f} s)")
     base = scores[reference]
     reach = {name: ((base - j) / (base - bound["total"]) if base > bound["total"] else None) for name, j in scores.items()}
     return {"scenario": scenario.name, "objective": {**scores, "bound": bound["total"]}, "unit": "(m/s²)²",
@@ -178,7 +220,7 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
             "solver": {k: solution.solver[k] for k in ("name", "status", "success", "iterations", "wall_s")},
             "resimulation": run.solver["integrator"], "wall_s": time.perf_counter() - began,
             "bound_not_above": all(j >= bound["total"] * (1 - 1e-9) for j in scores.values()),
-            "constraints": B.constraint_report(run.columns, limits)}
+            "constraints": B.constraint_report(run.columns, limits), "controllers": controllers}
 
 
 def preview_effect(gears: dict, comforts: dict, objective: dict | None) -> list[dict]:
