@@ -1,38 +1,70 @@
-"""How long one MPC step takes (optimize.mpc.MpcLaw), per QP solver, on the issue's benchmark size
-(horizon 0.5 s at a 10 ms control interval, 1 ms prediction samples) and a small one, from a
-displaced start on a flat runway, the law run on its own prediction model (no simulation).
+"""How long one MPC step takes (optimize.mpc.MpcLaw), and the closed loop on the 10-s paper bump
+case against the PID run's wall time (issue 12's speed targets: median < 2 ms and worst < 10 ms per
+step at horizon 0.5 s / 10 ms control interval; closed loop within 20× the PID run).
 
-    python -m benchmarks.bench_mpc [--steps 10] [--solvers hpipm,osqp,qpoases] [--budget 120] [--out bench.json]
+    python -m benchmarks.bench_mpc [--parts steps,closed_loop] [--steps 10] [--solvers hpipm,osqp,qpoases]
+                                   [--budget 120] [--out bench.json]
 
-Prints one JSON line per case and solver as it finishes:  the QP size, build time (s) and solve_ms {median, p95, max} over
-the steps; a solver whose steps exceed the budget (s) is stopped and marked `"stopped": true` with
-the steps it finished (a single solve is not interrupted: run a slow solver under `timeout`).
+`steps`: per case (horizon, control interval, prediction sample step, constraint stride, shortcut)
+and solver, the law run on its own prediction model (no simulation) from a displaced start on a
+flat runway — no limit binds, so with the shortcut every step is the condensed unconstrained
+optimum; with `shortcut: false` every step is the QP. A solver whose steps exceed the budget (s) is
+stopped and marked `"stopped": true` (a single solve is not interrupted: run a slow solver under
+`timeout`).
+
+`closed_loop`: the paper's three bumps (10 s, 1 ms output, CVODES, restarted at every control
+instant), the MPC at horizon 0.5 s / 10 ms, force limit 25 % of the static strut load (the default
+actuator's reach), per prediction sample step and constraint stride: the run's wall time, the MPC's
+solve_ms, the steps the shortcut took, the closed-loop objective (optimize.bound.objective_terms,
+the MPC's weights) and the worst strut excursion; beside them the PID (paper gains, default
+actuator, CVODES; as benchmarks/bench_simulate.py) and a zero-force sampled run (the sampled
+simulator's own cost). Prints one JSON line per result as it finishes; --out writes them all.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 
 import numpy as np
 
-from activegear.models.parameters import load_parameters
+from activegear.models.actuator import ActuatorSettings, default_servo_gain
+from activegear.models.controllers import PidGains, pid_parameter_vector, system_for
+from activegear.models.controllers.sampled import ConstantForce, forced_plant_system
+from activegear.models.parameters import GEARS, load_parameters
+from activegear.models.runway import PaperBumps
+from activegear.models.sampled_simulation import simulate_sampled
+from activegear.models.simulation import TimeGrid, simulate
+from activegear.optimize import bound as B
 from activegear.optimize import mpc as M
 from activegear.optimize.lqr import MpcWeights
 
-CASES = {"issue_0.5s_10ms_1ms": (0.01, 50, 0.001), "small_0.1s_10ms_2ms": (0.01, 10, 0.002)}
+# name: (control_dt s, horizon intervals, sample_dt s, constraint_stride, shortcut, force limit as a fraction of
+# the static strut load, initial bounce rate m/s): 5 mm/s at 25 % binds nothing; 0.1 m/s at 5 % binds force limits
+CASES = {"issue_0.5s_10ms_1ms": (0.01, 50, 0.001, 1, True, 0.25, 0.005),
+         "issue_0.5s_10ms_1ms_force_bound": (0.01, 50, 0.001, 1, True, 0.05, -0.1),
+         "issue_0.5s_10ms_1ms_qp": (0.01, 50, 0.001, 1, False, 0.25, 0.005),
+         "issue_0.5s_10ms_1ms_stride10_qp": (0.01, 50, 0.001, 10, False, 0.25, 0.005),
+         "issue_0.5s_10ms_2ms_stride5_qp": (0.01, 50, 0.002, 5, False, 0.25, 0.005),
+         "small_0.1s_10ms_2ms_qp": (0.01, 10, 0.002, 1, False, 0.25, 0.005)}
+# closed loop: (sample_dt s, constraint_stride)
+CLOSED_LOOP = {"1ms_stride1": (0.001, 1), "1ms_stride10": (0.001, 10), "2ms_stride1": (0.002, 1),
+               "2ms_stride5": (0.002, 5)}
+FORCE_FRACTION = 0.25
 
 
 def run(case, solver, steps, budget):
-    control_dt, horizon, sample_dt = CASES[case]
+    control_dt, horizon, sample_dt, stride, shortcut, fraction, bounce_rate = CASES[case]
     aircraft = load_parameters("fokker_paper")
-    limits = M.MpcLimits.of(aircraft, 0.25 * aircraft.static_state()["strut_load"])
+    limits = M.MpcLimits.of(aircraft, fraction * aircraft.static_state()["strut_load"])
     tic = time.perf_counter()
-    law = M.MpcLaw(aircraft.vector(), control_dt, horizon, MpcWeights(), limits, sample_dt=sample_dt, solver=solver)
+    law = M.MpcLaw(aircraft.vector(), control_dt, horizon, MpcWeights(), limits, sample_dt=sample_dt, solver=solver,
+                   constraint_stride=stride, shortcut=shortcut)
     build = time.perf_counter() - tic
     model = law.model
     z = np.zeros(model.n_z + 3)
-    z[6], z[7] = 0.005, 0.002
+    z[6], z[7] = bounce_rate, 0.002
     began, done = time.perf_counter(), 0
     for k in range(steps):
         force = law(k * control_dt, z[:12], None)
@@ -43,28 +75,109 @@ def run(case, solver, steps, budget):
             break
     record = law.record()
     return {"solver": solver, "horizon": horizon, "control_dt_s": control_dt, "sample_dt_s": sample_dt,
-            "n_variables": law.qp.n_var, "n_constraint_rows": int(law.qp.A.size1()), "build_s": build,
+            "constraint_stride": stride, "shortcut": shortcut, "force_fraction": fraction,
+            "initial_bounce_rate_m_s": bounce_rate, "n_variables": law.qp.n_var, "n_constraint_rows": int(law.qp.A.size1()), "build_s": build,
             "steps": done, "stopped": done < steps, "solve_ms": record["solve_ms"],
-            "failed_solves": record["failed_solves"], "inaccurate_solves": record["inaccurate_solves"]}
+            "shortcut_steps": record["shortcut_steps"], "box_steps": record["box_steps"],
+            "failed_solves": record["failed_solves"],
+            "inaccurate_solves": record["inaccurate_solves"]}
+
+
+def pid_wall(repeats: int = 3) -> dict:
+    """The PID closed loop on the 10-s paper bumps (bench_simulate's CVODES case): median wall (s)."""
+    params = load_parameters()
+    runway = PaperBumps()
+    grid = TimeGrid(10.0, 1e-3)
+    actuator = ActuatorSettings(servo_gain=tuple(default_servo_gain(params.static_state()["strut_load"])))
+    p = pid_parameter_vector(params, PidGains.preset("zn_paper"), actuator)
+    system = system_for(actuator)
+
+    def signal(t):
+        return np.hstack([runway.elevation(t), np.zeros((np.size(t), 3))])
+
+    simulate(system, signal, p, grid, "cvodes", breakpoints=runway.breakpoints())  # build, cache
+    times = []
+    for _ in range(repeats):
+        tic = time.perf_counter()
+        simulate(system, signal, p, grid, "cvodes", breakpoints=runway.breakpoints())
+        times.append(time.perf_counter() - tic)
+    return {"controller": "pid zn_paper (default actuator)", "wall_s": statistics.median(times), "repeats": repeats}
+
+
+def closed_loop(name, preview="none") -> dict:
+    sample_dt, stride = CLOSED_LOOP[name]
+    params = load_parameters("fokker_paper")
+    runway = PaperBumps()
+    grid = TimeGrid(10.0, 1e-3)
+    force = FORCE_FRACTION * params.static_state()["strut_load"]
+    weights = MpcWeights()
+    limits = M.MpcLimits.of(params, force)
+    tic = time.perf_counter()
+    law = M.MpcLaw(params.vector(), 0.01, 50, weights, limits, sample_dt=sample_dt, preview=preview,
+                   constraint_stride=stride)
+    build = time.perf_counter() - tic
+    tic = time.perf_counter()
+    result = simulate_sampled(forced_plant_system(), law, runway.elevation, params.vector(), grid, "cvodes",
+                              breakpoints=runway.breakpoints())
+    wall = time.perf_counter() - tic
+    score = B.objective_terms(result.columns, grid.output_dt, B.Weights(weights.bounce, weights.pitch, weights.roll,
+                                                                         weights.strut, weights.force), force)
+    record = law.record()
+    report = B.constraint_report(result.columns, B.Limits(tuple(force), limits.extension, limits.compression))
+    return {"case": name, "preview": preview, "sample_dt_s": sample_dt, "constraint_stride": stride,
+            "build_s": build, "wall_s": wall, "solve_ms": record["solve_ms"], "steps": len(law.solve_s),
+            "shortcut_steps": record["shortcut_steps"], "box_steps": record["box_steps"],
+            "solve_total_s": float(np.sum(law.solve_s)),
+            "slack_active_steps": record["slack_active_steps"], "failed_solves": record["failed_solves"],
+            "inaccurate_solves": record["inaccurate_solves"], "objective": score["total"],
+            "force_abs_max_fraction": float(np.max(np.abs(np.array(law.forces)) / force[None, :])),
+            "violations": {k: v["violation"] for k, v in report.items() if v["violation"] > 0}}
+
+
+def zero_force_wall() -> dict:
+    params = load_parameters("fokker_paper")
+    runway = PaperBumps()
+    grid = TimeGrid(10.0, 1e-3)
+    tic = time.perf_counter()
+    simulate_sampled(forced_plant_system(), ConstantForce(0.0, 0.01), runway.elevation, params.vector(), grid,
+                     "cvodes", breakpoints=runway.breakpoints())
+    return {"controller": "zero force, sampled at 10 ms", "wall_s": time.perf_counter() - tic}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parts", default="steps,closed_loop")
     parser.add_argument("--steps", type=int, default=10)
-    parser.add_argument("--solvers", default=",".join(M.QP_SOLVERS))
+    parser.add_argument("--solvers", default="hpipm")
     parser.add_argument("--budget", type=float, default=120.0, help="seconds per case and solver")
     parser.add_argument("--cases", default=",".join(CASES))
+    parser.add_argument("--closed-loop", default=",".join(CLOSED_LOOP))
     parser.add_argument("--out")
     args = parser.parse_args(argv)
     out = {}
-    for case in args.cases.split(","):
-        for solver in args.solvers.split(","):
-            out.setdefault(case, []).append(run(case, solver, args.steps, args.budget))
-            print(json.dumps({case: out[case][-1]}), flush=True)  # one line per result as it comes
-    text = json.dumps(out, indent=2)
+
+    def emit(key, value, append=True):
+        if append:
+            out.setdefault(key, []).append(value)
+        else:
+            out[key] = value
+        print(json.dumps({key: value}), flush=True)  # one line per result as it comes
+
+    parts = args.parts.split(",")
+    if "steps" in parts:
+        for case in args.cases.split(","):
+            for solver in args.solvers.split(","):
+                emit(case, run(case, solver, args.steps, args.budget))
+    if "closed_loop" in parts:
+        emit("pid", pid_wall(), append=False)
+        emit("zero_force_sampled", zero_force_wall(), append=False)
+        for name in args.closed_loop.split(","):
+            result = closed_loop(name)
+            result["over_pid"] = result["wall_s"] / out["pid"]["wall_s"]
+            emit("closed_loop", result)
     if args.out:
         with open(args.out, "w") as f:
-            f.write(text + "\n")
+            f.write(json.dumps(out, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -522,9 +522,10 @@ def box_qp(h_inv: np.ndarray, v_free: np.ndarray, c: float, max_iter: int = BOX_
     Hintermüller, Ito & Kunisch (2002), started from v_free; c > 0 its set-prediction constant.
     Each iteration solves the problem with the predicted active set A held at its bounds b by its
     Schur complement, ν = (H⁻¹)_AA⁻¹ (v_free,A − b), v = v_free − (H⁻¹)_:A ν, the box multiplier
-    μ = ν on A (Hv + g + μ = 0). Returns (v, μ) only with a KKT certificate — every v within the
-    box, μ ≥ 0 where v = 1, μ ≤ 0 where v = −1, μ = 0 elsewhere — and None when the active sets
-    have not settled in max_iter iterations."""
+    μ = ν on A (Hv + g + μ = 0). When the sets have not settled in max_iter iterations the
+    primal active-set method (`_primal_active_set`) finishes from the last iterate. Returns
+    (v, μ) only with a KKT certificate — every v within the box, μ ≥ 0 where v = 1, μ ≤ 0 where
+    v = −1, μ = 0 elsewhere — else None."""
     v_free = np.asarray(v_free, float)
     upper, lower = v_free > 1.0, v_free < -1.0
     for _ in range(max_iter):
@@ -542,8 +543,48 @@ def box_qp(h_inv: np.ndarray, v_free: np.ndarray, c: float, max_iter: int = BOX_
         if np.array_equal(new_upper, upper) and np.array_equal(new_lower, lower):
             if np.all(np.abs(v) <= 1.0) and np.all(mu[upper] >= 0) and np.all(mu[lower] <= 0):
                 return v, mu
-            return None
+            break
         upper, lower = new_upper, new_lower
+    else:
+        v = v_free
+    # the sets cycle (the method's known weakness off M-matrices): the primal active-set method,
+    # which decreases the objective at every step, from the last iterate projected on the box
+    return _primal_active_set(h_inv, v_free, np.clip(v, -1.0, 1.0), 4 * v_free.size)
+
+
+def _primal_active_set(h_inv, v_free, v, max_iter):
+    """The primal active-set method on the box from a feasible v: each iteration goes towards the
+    minimiser with the working set W (the variables held at a bound) as far as the box allows,
+    adds the bound that blocks, or — at that minimiser — drops the bound whose multiplier has the
+    wrong sign, until none has (the KKT certificate of `box_qp`). (v, μ), or None after max_iter."""
+    upper, lower = v >= 1.0, v <= -1.0
+    v = v.copy()
+    for _ in range(max_iter):
+        active = upper | lower
+        mu = np.zeros(v.size)
+        target = v_free.copy()
+        if active.any():
+            b = np.where(upper[active], 1.0, -1.0)
+            nu = np.linalg.solve(h_inv[np.ix_(active, active)], v_free[active] - b)
+            target -= h_inv[:, active] @ nu
+            target[active] = b
+            mu[active] = nu
+        step = target - v
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(step > 0, (1.0 - v) / step, np.where(step < 0, (-1.0 - v) / step, np.inf))
+        ratio[active] = np.inf
+        j = int(np.argmin(ratio))
+        if ratio[j] < 1.0:  # a bound blocks: go to it, hold it
+            v += ratio[j] * step
+            v[j] = 1.0 if step[j] > 0 else -1.0
+            upper[j], lower[j] = step[j] > 0, step[j] < 0
+            continue
+        v = target
+        wrong = np.where(upper, -mu, np.where(lower, mu, 0.0))  # > 0: the bound pulls the wrong way
+        k = int(np.argmax(wrong))
+        if wrong[k] <= 0:
+            return v, mu
+        upper[k] = lower[k] = False
     return None
 
 

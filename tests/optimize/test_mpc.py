@@ -340,10 +340,12 @@ def test_a_step_with_a_force_bound_active_is_solved_by_the_shortcut_at_the_qp_op
     assert np.max(np.abs(x[forces] - reference[forces])) <= 1e-5
 
 
-def test_box_qp_satisfies_its_kkt_conditions_or_declines():
-    """Random strictly convex box QPs (n = 60, half the unconstrained minimiser outside the box):
-    box_qp's answer keeps the box and, with μ = −(Hv + g), μ ≥ 0 where v = 1, ≤ 0 where v = −1,
-    |μ| ≤ 1e-9·‖g‖ elsewhere — computed here from H and g, not from box_qp's own multipliers."""
+@pytest.mark.parametrize("max_iter", [M.BOX_MAX_ITER, 0], ids=["active_set", "primal_only"])
+def test_box_qp_satisfies_its_kkt_conditions(max_iter):
+    """Random strictly convex box QPs (n = 60, about half the unconstrained minimiser outside the
+    box), by the primal-dual active-set method (its primal fallback where the sets cycle) and by
+    the primal active-set method alone: every answer keeps the box and, with μ = −(Hv + g)
+    computed here from H and g, μ ≥ 0 where v = 1, ≤ 0 where v = −1, |μ| ≤ 1e-9·‖g‖ elsewhere."""
     rng = np.random.default_rng(3)
     solved = 0
     for _ in range(20):
@@ -351,9 +353,8 @@ def test_box_qp_satisfies_its_kkt_conditions_or_declines():
         h = q @ q.T + 0.5 * np.eye(60)
         g = 3.0 * rng.standard_normal(60) * np.sqrt(np.diag(h))
         h_inv = np.linalg.inv(h)
-        found = M.box_qp(h_inv, -h_inv @ g, float(np.median(np.diag(h))))
-        if found is None:
-            continue
+        found = M.box_qp(h_inv, -h_inv @ g, float(np.median(np.diag(h))), max_iter=max_iter)
+        assert found is not None
         solved += 1
         v = found[0]
         mu = -(h @ v + g)
@@ -362,4 +363,4 @@ def test_box_qp_satisfies_its_kkt_conditions_or_declines():
         free = ~(upper | lower)
         assert np.all(mu[upper] >= 0) and np.all(mu[lower] <= 0)
         assert np.max(np.abs(mu[free]), initial=0.0) <= 1e-9 * np.max(np.abs(g))
-    assert solved >= 15
+        assert np.any(upper | lower)
