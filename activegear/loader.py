@@ -44,6 +44,9 @@ def load_study(source, set_args: list[str] | None = None, overrides: dict | None
         if base_dir is not None:
             path = Path(base_dir) / path.name
 
+    # a kind that validates studies of its own (sweep: the base study with each case's overrides)
+    # calls the loader through the checker, so that no kind imports this module (which imports them)
+    checker.loader = load_study
     kind_name = raw.get("kind")
     if not isinstance(kind_name, str) or kind_name not in KINDS:
         checker.error("kind", f"{'missing (required)' if kind_name is None else f'unknown value {kind_name!r}'} "
