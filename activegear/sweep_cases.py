@@ -149,8 +149,9 @@ def write_case(folder: Path, key: str, outcome: dict) -> None:
 EVALUATIONS = {"count": 0}  # cases simulated in this process (tests count them)
 
 
-def evaluate_case(base: dict, base_dir: str, overrides: dict) -> dict:
-    """One case: the base study with `overrides`, loaded (validated) and run by the simulate kind,
+def evaluate_case(load, base: dict, base_dir: str, overrides: dict) -> dict:
+    """One case: the base study with `overrides`, loaded (validated: `load` is
+    activegear.loader.load_study, passed in since the loader imports the kinds) and run by the simulate kind,
     exactly as `activegear run` of that study would. A RunFailure (a diverging state, a solver
     failure) is a failed case with its reason, not an error of the sweep. Module-level, so that a
     worker process (local pool or Dask) calls it; the Functions it builds stay in that process's
@@ -158,11 +159,10 @@ def evaluate_case(base: dict, base_dir: str, overrides: dict) -> dict:
     from activegear.models.errors import RunFailure
 
     from .kinds import simulate
-    from .loader import load_study
     from .progress import Progress
 
     EVALUATIONS["count"] += 1
-    study = load_study(base, overrides=overrides, base_dir=base_dir)
+    study = load(base, overrides=overrides, base_dir=base_dir)
     try:
         result = simulate.run(study, Progress(quiet=True))
     except RunFailure as exc:
@@ -173,20 +173,20 @@ def evaluate_case(base: dict, base_dir: str, overrides: dict) -> dict:
 def evaluate_chunk(context, chunk: list) -> list:
     """A task of activegear.parallel.ordered_map: the cases of `chunk` ([(key, overrides)]) one after
     another, each written to the store folder (context[2], when not None) as it finishes."""
-    base, base_dir, store = context
+    load, base, base_dir, store = context
     out = []
     for key, overrides in chunk:
-        outcome = evaluate_case(base, base_dir, overrides)
+        outcome = evaluate_case(load, base, base_dir, overrides)
         if store is not None:
             write_case(store, key, outcome)
         out.append(outcome)
     return out
 
 
-def dask_chunk(base: dict, base_dir: str, chunk: list) -> list:
+def dask_chunk(load, base: dict, base_dir: str, chunk: list) -> list:
     """A Dask task: the cases of `chunk` evaluated in the worker (nothing written there: the client
     writes each chunk's cases as it arrives, so the workers need not share its file system)."""
-    return evaluate_chunk((base, base_dir, None), chunk)
+    return evaluate_chunk((load, base, base_dir, None), chunk)
 
 
 def chunks_of(items: list, size: int) -> list[list]:
@@ -199,19 +199,19 @@ def default_chunk(n_cases: int, workers: int) -> int:
     return max(1, min(50, math.ceil(n_cases / max(1, 4 * workers))))
 
 
-def run_local(base: dict, base_dir: str, pending: list, store, chunk: int | None, on_case) -> dict:
+def run_local(load, base: dict, base_dir: str, pending: list, store, chunk: int | None, on_case) -> dict:
     """Evaluate `pending` ([(key, overrides)]) on the local process pool (activegear.parallel: its
     jobs, forked workers that keep what they built). Returns {key: outcome}."""
     from .parallel import jobs, ordered_map
 
     size = chunk or default_chunk(len(pending), jobs())
     parts = chunks_of(pending, size)
-    results = ordered_map(evaluate_chunk, (base, base_dir, store), parts,
+    results = ordered_map(evaluate_chunk, (load, base, base_dir, store), parts,
                           (lambda i: on_case(len(parts[i]))) if on_case else None)
     return {key: outcome for part, outs in zip(parts, results) for (key, _), outcome in zip(part, outs)}
 
 
-def run_dask(base: dict, base_dir: str, pending: list, store, chunk: int | None, address: str | None,
+def run_dask(load, base: dict, base_dir: str, pending: list, store, chunk: int | None, address: str | None,
              on_case, workers: int | None = None) -> tuple[dict, dict]:
     """Evaluate `pending` on a dask.distributed cluster: the scheduler at `address`, or a LocalCluster
     of `workers` single-threaded worker processes (default: activegear.parallel.jobs()). Chunks are
@@ -234,7 +234,8 @@ def run_dask(base: dict, base_dir: str, pending: list, store, chunk: int | None,
         size = chunk or default_chunk(len(pending), n_workers)
         parts = chunks_of(pending, size)
         started = time.perf_counter()
-        futures = client.map(dask_chunk, [base] * len(parts), [base_dir] * len(parts), parts, pure=False)
+        futures = client.map(dask_chunk, [load] * len(parts), [base] * len(parts), [base_dir] * len(parts), parts,
+                             pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         out = {}
         for future in as_completed(futures):

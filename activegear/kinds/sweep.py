@@ -195,10 +195,8 @@ def _check_metrics(sweep: dict, checker: Checker) -> None:
                                                  f"(its top-level keys: {', '.join(METRIC_ROOTS)})")
 
 
-def _load_base(data: dict, checker: Checker):
+def _load_base(data: dict, checker: Checker, load_study):
     """The base study's content (a mapping) and the folder its files are looked for in."""
-    from ..loader import load_study
-
     base = data["base"]
     if isinstance(base, str):
         path = Path(base) if Path(base).is_absolute() else Path(checker.base_dir) / base
@@ -218,17 +216,14 @@ def _load_base(data: dict, checker: Checker):
     try:
         study = load_study(raw, base_dir=folder)
     except StudyError as exc:
-        from ..loader import DICT_SOURCE
-
-        for line in exc.lines:
-            checker.error("base", line[len(DICT_SOURCE) + 2:] if line.startswith(DICT_SOURCE + ": ") else line)
+        for line in exc.lines:  # an inline base's lines name the loader's source for a mapping first: dropped
+            checker.error("base", line.split(": ", 1)[-1] if isinstance(base, dict) else line)
         return None, None
     return raw, (folder, study)
 
 
 def prepare(data: dict, parameters, checker) -> dict:
-    from ..loader import load_study
-
+    load_study = checker.loader  # activegear.loader.load_study, set by it (a kind does not import it)
     defaults = _defaults()
     for name, default in defaults.items():
         if data.get(name) != default:
@@ -237,7 +232,7 @@ def prepare(data: dict, parameters, checker) -> dict:
     sweep = data["sweep"]
     if data["base"] is None or sweep is None or sweep.get("axes") is None:
         return {}
-    raw, loaded = _load_base(data, checker)
+    raw, loaded = _load_base(data, checker, load_study)
     axes_ok = _check_axes(sweep, checker)
     _check_metrics(sweep, checker)
     if sweep["executor"] == "dask" and importlib.util.find_spec("distributed") is None:
@@ -282,8 +277,8 @@ def prepare(data: dict, parameters, checker) -> dict:
     if errors:
         return {}
     data["base"] = raw  # study.yaml holds the base it ran, so that it can be run again as it is
-    return {"sweep": {"base": raw, "base_dir": str(folder), "cases": cases, "base_key": S.case_key(base_study.data),
-                      "base_name": base_study.name}}
+    return {"sweep": {"load": load_study, "base": raw, "base_dir": str(folder), "cases": cases,
+                      "base_key": S.case_key(base_study.data), "base_name": base_study.name}}
 
 
 def _axis_of(message: str, keys: list, tie: list) -> str:
@@ -322,7 +317,7 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     base_outcome = stored(built["base_key"])
     base_reused = base_outcome is not None
     if base_outcome is None:
-        base_outcome = S.evaluate_case(built["base"], built["base_dir"], {})
+        base_outcome = S.evaluate_case(built["load"], built["base"], built["base_dir"], {})
         if journal is not None:
             S.write_case(journal, built["base_key"], base_outcome)
     if base_outcome["status"] != S.STATUS_OK:
@@ -349,12 +344,12 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     started = time.perf_counter()
     record = {"executor": sweep["executor"]}
     if pending and sweep["executor"] == "dask":
-        done, record = S.run_dask(built["base"], built["base_dir"], pending, journal, sweep["chunk"], sweep["address"],
+        done, record = S.run_dask(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"], sweep["address"],
                                   on_case, sweep["workers"])
     elif pending:
         from ..parallel import jobs
 
-        done = S.run_local(built["base"], built["base_dir"], pending, journal, sweep["chunk"], on_case)
+        done = S.run_local(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"], on_case)
         record.update({"jobs": min(jobs(), len(pending))})
     else:
         done = {}

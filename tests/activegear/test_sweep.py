@@ -112,11 +112,11 @@ def test_interrupted_sweep_reruns_only_the_missing_cases(tmp_path, one_job, monk
     real = S.evaluate_case
     calls = []
 
-    def interrupted(base, base_dir, overrides):
+    def interrupted(load, base, base_dir, overrides):
         calls.append(overrides)
         if len(calls) == 4:  # the base point, then cases 0 and 1 finish; the third case is interrupted
             raise KeyboardInterrupt
-        return real(base, base_dir, overrides)
+        return real(load, base, base_dir, overrides)
 
     monkeypatch.setattr(S, "evaluate_case", interrupted)
     with pytest.raises(KeyboardInterrupt):
@@ -127,9 +127,9 @@ def test_interrupted_sweep_reruns_only_the_missing_cases(tmp_path, one_job, monk
 
     counted = []
 
-    def counting(base, base_dir, overrides):
+    def counting(load, base, base_dir, overrides):
         counted.append(overrides)
-        return real(base, base_dir, overrides)
+        return real(load, base, base_dir, overrides)
 
     monkeypatch.setattr(S, "evaluate_case", counting)
     assert run_study(activegear.load(study_file), out, Progress(quiet=True), figures=False) == 0
