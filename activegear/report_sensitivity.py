@@ -147,6 +147,10 @@ def write(out: Path, study: dict, metrics: dict, case) -> None:
             parts += [f"## {metric}", "", f"Range over the samples: {_g(lo, 5)} … {_g(hi, 5)}.", "",
                       table(header, rows), ""]
             parts += image(f"{metric} indices", figures.get(metric))
+    verdict = s["verdict"]
+    gap += [f"Stability verdict of the study's record (models.stability): "
+            + ("accepted." if verdict["stable"] else "**rejected**: " + "; ".join(verdict["reasons"])
+               + " — the sensitivities above describe no usable result."), ""]
     parts += gap
     parts += record_section(metrics)
     parts += stability_section({"study": metrics.get("stability")})

@@ -242,11 +242,19 @@ def run(study: Study, progress) -> StudyResult:
                                           for n, v in zip(metrics_names, fixed)}}
     result["wall_s"] = time.perf_counter() - began
     result["build_s"] = problem.build_s
+    verdict = metrics["stability"]  # models.stability.assess on the study's own record
+    result["verdict"] = {"stable": bool(verdict["stable"]), "reasons": list(verdict["reasons"])}
     metrics["sensitivity"] = result
-    code = 0 if result.get("rejected", 0) == 0 else 1
-    if code:
-        progress.always(f"error: {result['rejected']} sample(s) rejected as unstable or diverged: no indices "
-                        f"(see metrics.json sensitivity.rejected_cases)")
+    code = 0
+    if result.get("rejected", 0):
+        code = 1
+        progress.always(f"error: {result['rejected']} sample(s) rejected as unstable or diverged"
+                        + (": no indices" if method != "local" else "")
+                        + " (see metrics.json sensitivity.rejected_cases)")
+    if not verdict["stable"]:
+        code = 1
+        progress.always("error: the study's point is rejected by its stability verdict: " + "; ".join(verdict["reasons"])
+                        + " — its sensitivities describe no usable result")
     progress.stage(f"{method} sensitivities in {result['wall_s']:.1f} s")
     case = CaseResult.of(nominal, metrics, case_settings(study.data, gear), folder="")
     return StudyResult(study.data, "sensitivity", code, metrics, {"main": case}, write)

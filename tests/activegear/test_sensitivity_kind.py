@@ -255,3 +255,30 @@ def test_bad_scenario_is_one_line_naming_the_key(cli, tmp_path, name):
     out = tmp_path / "out"
     code, stdout, stderr = cli("run", study, "--out", out, "--quiet")
     assert_invalid(code, stdout, stderr, out, [(str(study), f"{key}: ", fragment)])
+
+
+PID_SHORT = """\
+name: sens_pid_short
+kind: sensitivity
+gear: {type: pid, gains: zn_paper}
+runway:
+  type: paper_bumps
+  bumps: [{gear: nose, height: 0.04, start: 0.1, duration: 0.2}]
+simulation: {duration: 0.5, output_dt: 0.001, jit: false}
+sensitivity:
+  parameters: [kp_nose, ki_main]
+  metrics: [a_w_z]
+"""
+
+
+@pytest.mark.slow
+def test_local_result_carries_the_verdict_of_its_record(cli, tmp_path):
+    """A PID (quadratic servo) on a 0.5-s record has not returned to equilibrium by its end: the
+    loop is stable at equilibrium, but the record's verdict rejects it, and so the run exits 1 with
+    the reason, everything written."""
+    code, out, stderr = run(cli, tmp_path, PID_SHORT)
+    assert code == 1
+    assert "rejected by its stability verdict" in stderr
+    s = json.loads((out / "metrics.json").read_text())["sensitivity"]
+    assert s["stable"] and not s["verdict"]["stable"] and s["verdict"]["reasons"]
+    assert "**rejected**" in (out / "report.md").read_text()
