@@ -56,7 +56,8 @@ TERMINALS = ("lqr", "none", "sample")
 N_SOFT = 6  # slacks per stage: strut per gear, tyre contact per gear
 DEFAULT_SLACK_PENALTY = 1e4  # ρ: per unit of scaled violation (travel; static tyre load), cost units
 SLACK_QUADRATIC = 1e-6  # the slacks' quadratic weight: strict convexity, negligible against ρ
-BOX_MAX_ITER = 50  # box_qp's active-set iterations before the QP solver takes the step
+BOX_MAX_ITER = 20  # box_qp's primal-dual iterations from the unconstrained minimiser's sets
+BOX_WARM_ITER = 10  # … and from the previous step's sets, tried first
 SLACK_ACTIVE = 1e-7  # a slack above this (scaled units: 1e-7 of the travel) counts as active
 # HPIPM's residual tolerances, as optimize.bound's: the stationarity one (res_g) sets how close the
 # unconstrained MPC is to the LQR (1e-8: 1.3e-5 relative; 1e-10: 6e-9).
@@ -160,6 +161,7 @@ class MpcLaw:
         self._z = None  # the predicted extended state at the next call (n_z), filters included
         self._v = np.zeros(N_FORCE)  # the applied force / F_max
         self._warm = None
+        self._box_sets = None  # the force bounds active in the last shortcut step's plan, shifted
         self.solve_s, self.slack_steps, self.failed, self.forces, self.times = [], [], [], [], []
         self.inaccurate = []
         self.shortcut_steps = 0  # steps solved without the QP solver (`_shortcut`)
@@ -495,10 +497,13 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     v = -c["H_inv"] @ g_c
     box = np.max(np.abs(v)) > 1.0
     if box:  # some force limit binds: the box-constrained condensed QP
-        found = box_qp(c["H_inv"], v, c["c"])
+        found = box_qp(c["H_inv"], v, c["c"], start=law._box_sets)
         if found is None:
             return None
-        v = found[0]
+        v, mu = found
+        law._box_sets = _shifted_sets(mu > 0, mu < 0)
+    else:
+        law._box_sets = None
     steps = np.diff(np.concatenate([z[n_z:], v]).reshape(N + 1, N_FORCE), axis=0)
     if np.any(np.abs(steps[:, p["has_rate"]]) > p["rate"][p["has_rate"]]):
         return None
@@ -516,63 +521,78 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     return solution, box
 
 
-def box_qp(h_inv: np.ndarray, v_free: np.ndarray, c: float, max_iter: int = BOX_MAX_ITER):
+def _shifted_sets(upper: np.ndarray, lower: np.ndarray) -> tuple:
+    """Active sets one stage on (the plan's shift): stage k+1's as stage k's, the last repeated."""
+    return tuple(np.concatenate([s[N_FORCE:], s[-N_FORCE:]]) for s in (upper, lower))
+
+
+def box_qp(h_inv: np.ndarray, v_free: np.ndarray, c: float, max_iter: int = BOX_MAX_ITER, start=None):
     """min ½vᵀHv + gᵀv over −1 ≤ v ≤ 1 (H positive definite; given by H⁻¹ and the unconstrained
     minimiser v_free = −H⁻¹g) by the primal-dual active-set (semismooth Newton) method of
-    Hintermüller, Ito & Kunisch (2002), started from v_free; c > 0 its set-prediction constant.
-    Each iteration solves the problem with the predicted active set A held at its bounds b by its
-    Schur complement, ν = (H⁻¹)_AA⁻¹ (v_free,A − b), v = v_free − (H⁻¹)_:A ν, the box multiplier
-    μ = ν on A (Hv + g + μ = 0). When the sets have not settled in max_iter iterations the
-    primal active-set method (`_primal_active_set`) finishes from the last iterate. Returns
-    (v, μ) only with a KKT certificate — every v within the box, μ ≥ 0 where v = 1, μ ≤ 0 where
-    v = −1, μ = 0 elsewhere — else None."""
+    Hintermüller, Ito & Kunisch (2002) (`_primal_dual`): from the active sets `start` = (upper,
+    lower) (booleans; the previous step's, shifted) for BOX_WARM_ITER iterations, then from those
+    of v_free for max_iter; c > 0 its set-prediction constant. Where the sets cycle (the method's
+    known weakness off M-matrices) the primal active-set method (`_primal_active_set`), which
+    lowers the objective at every step, finishes from the minimiser with the `start` sets held
+    (else v_free) projected on the box. Returns (v, μ)
+    (Hv + g + μ = 0) only with a KKT certificate — every v within the box, μ ≥ 0 where v = 1,
+    μ ≤ 0 where v = −1, μ = 0 elsewhere — else None."""
     v_free = np.asarray(v_free, float)
-    upper, lower = v_free > 1.0, v_free < -1.0
+    tries = [] if start is None else [(start, BOX_WARM_ITER)]
+    for sets, iterations in tries + [((v_free > 1.0, v_free < -1.0), max_iter)]:
+        found = _primal_dual(h_inv, v_free, c, sets, iterations)
+        if found is not None:
+            return found
+    begin = v_free if start is None else _held(h_inv, v_free, *start)[0]
+    return _primal_active_set(h_inv, v_free, np.clip(begin, -1.0, 1.0), 4 * v_free.size)
+
+
+def _primal_dual(h_inv, v_free, c, sets, max_iter):
+    """The primal-dual active-set iterations of `box_qp` from the sets (upper, lower). Each solves
+    the problem with the predicted active set A held at its bounds b by its Schur complement,
+    ν = (H⁻¹)_AA⁻¹ (v_free,A − b), v = v_free − (H⁻¹)_:A ν, μ = ν on A. (v, μ) with the KKT
+    certificate once the sets settle; None if they do not in max_iter iterations."""
+    upper, lower = sets[0].copy(), sets[1].copy()
     for _ in range(max_iter):
-        active = upper | lower
-        mu = np.zeros(v_free.size)
-        if active.any():
-            b = np.where(upper[active], 1.0, -1.0)
-            nu = np.linalg.solve(h_inv[np.ix_(active, active)], v_free[active] - b)
-            v = v_free - h_inv[:, active] @ nu
-            v[active] = b
-            mu[active] = nu
-        else:
-            v = v_free.copy()
+        v, mu = _held(h_inv, v_free, upper, lower)
         new_upper, new_lower = mu + c * (v - 1.0) > 0, mu + c * (v + 1.0) < 0
         if np.array_equal(new_upper, upper) and np.array_equal(new_lower, lower):
             if np.all(np.abs(v) <= 1.0) and np.all(mu[upper] >= 0) and np.all(mu[lower] <= 0):
                 return v, mu
-            break
+            return None
         upper, lower = new_upper, new_lower
-    else:
-        v = v_free
-    # the sets cycle (the method's known weakness off M-matrices): the primal active-set method,
-    # which decreases the objective at every step, from the last iterate projected on the box
-    return _primal_active_set(h_inv, v_free, np.clip(v, -1.0, 1.0), 4 * v_free.size)
+    return None
+
+
+def _held(h_inv, v_free, upper, lower):
+    """The minimiser with the variables in `upper` held at 1 and in `lower` at −1, and the
+    multipliers μ of those bounds (zero elsewhere): the Schur complement on H⁻¹."""
+    active = upper | lower
+    mu = np.zeros(v_free.size)
+    if not active.any():
+        return v_free.copy(), mu
+    b = np.where(upper[active], 1.0, -1.0)
+    nu = np.linalg.solve(h_inv[np.ix_(active, active)], v_free[active] - b)
+    v = v_free - h_inv[:, active] @ nu
+    v[active] = b
+    mu[active] = nu
+    return v, mu
 
 
 def _primal_active_set(h_inv, v_free, v, max_iter):
     """The primal active-set method on the box from a feasible v: each iteration goes towards the
-    minimiser with the working set W (the variables held at a bound) as far as the box allows,
-    adds the bound that blocks, or — at that minimiser — drops the bound whose multiplier has the
-    wrong sign, until none has (the KKT certificate of `box_qp`). (v, μ), or None after max_iter."""
+    minimiser with the working set W (the variables held at a bound, `_held`) as far as the box
+    allows and holds the bound that blocks, or — at that minimiser — frees every bound whose
+    multiplier has the wrong sign (the objective falls at every step), until none has: the KKT
+    certificate of `box_qp`. (v, μ), or None after max_iter iterations."""
     upper, lower = v >= 1.0, v <= -1.0
     v = v.copy()
     for _ in range(max_iter):
-        active = upper | lower
-        mu = np.zeros(v.size)
-        target = v_free.copy()
-        if active.any():
-            b = np.where(upper[active], 1.0, -1.0)
-            nu = np.linalg.solve(h_inv[np.ix_(active, active)], v_free[active] - b)
-            target -= h_inv[:, active] @ nu
-            target[active] = b
-            mu[active] = nu
+        target, mu = _held(h_inv, v_free, upper, lower)
         step = target - v
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(step > 0, (1.0 - v) / step, np.where(step < 0, (-1.0 - v) / step, np.inf))
-        ratio[active] = np.inf
+        ratio[upper | lower] = np.inf
         j = int(np.argmin(ratio))
         if ratio[j] < 1.0:  # a bound blocks: go to it, hold it
             v += ratio[j] * step
@@ -580,11 +600,11 @@ def _primal_active_set(h_inv, v_free, v, max_iter):
             upper[j], lower[j] = step[j] > 0, step[j] < 0
             continue
         v = target
-        wrong = np.where(upper, -mu, np.where(lower, mu, 0.0))  # > 0: the bound pulls the wrong way
-        k = int(np.argmax(wrong))
-        if wrong[k] <= 0:
+        wrong = (upper & (mu < 0)) | (lower & (mu > 0))  # the bound pulls the wrong way
+        if not wrong.any():
             return v, mu
-        upper[k] = lower[k] = False
+        upper &= ~wrong
+        lower &= ~wrong
     return None
 
 
