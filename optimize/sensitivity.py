@@ -26,6 +26,7 @@ batched evaluator is `F.map(chunk, "thread", 2)` with c and g0 shared. No file I
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -124,8 +125,6 @@ def build(system: System, base, groups: dict, grid: TimeGrid, metrics, max_step:
           jit: bool = True) -> Sensitivity:
     """The Function F(q, c, g0) -> m and its reverse-mode Jacobian, built once. `groups`: {name:
     tuple of System parameter names it sets} (a Table 1 symbol, a gain, or a tied group)."""
-    import time
-
     began = time.perf_counter()
     metrics = tuple(metrics)
     for name in metrics:

@@ -9,7 +9,6 @@ import json
 import numpy as np
 import pytest
 
-from activegear.models.parameters import load_parameters
 from activegear.models.runway import GearTrack, PhysicalBumps, PlacedBump
 from activegear.models.simulation import TimeGrid, passive_system, simulate
 from activegear.optimize.objectives import metric_values

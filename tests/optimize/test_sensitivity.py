@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from activegear.models.parameters import SYMBOL_NAMES, load_parameters
+from activegear.models.parameters import SYMBOL_NAMES
 from activegear.models.runway import GearTrack, PaperBumps, PhysicalBumps, PlacedBump
 from activegear.models.simulation import TimeGrid, input_cubics, passive_system
 from activegear.optimize import sensitivity as S
@@ -153,3 +153,40 @@ def test_morris_ranks_ishigami_inputs():
 def test_elasticity_of_a_zero_metric_is_nan():
     e = S.elasticities([2.0, 3.0], [0.0, 1.0], [[1.0, 1.0], [1.0, 2.0]])
     assert np.isnan(e[0]).all() and np.allclose(e[1], [2.0, 6.0])
+
+
+@pytest.mark.slow
+def test_start_on_uneven_ground_matches_the_simulator_and_differentiates_through_it(problem, fokker):
+    """Ground not at zero at t = 0 (tilted: +20, −10, +15 mm under nose, left, right, then the
+    paper's bumps): F's metrics equal models.simulation.simulate's on the same fixed path from
+    models.plant.ground_equilibrium_state, and the geometry's derivatives (which move that
+    equilibrium through T) agree with central differences (Richardson, as above)."""
+    from activegear.models.plant import ground_equilibrium_state
+    from activegear.models.simulation import simulate
+    from activegear.optimize.objectives import metric_values
+
+    tilt = np.array([0.02, -0.01, 0.015])
+
+    def signal(t):
+        return PaperBumps().elevation(t) + tilt[None, :]
+
+    c = input_cubics(GRID, signal)
+    system = passive_system()
+    x0 = ground_equilibrium_state(fokker.vector(), tilt, system)
+    result = simulate(system, signal, fokker.vector(), GRID, "fixed", x0=x0)
+    own = metric_values(result.columns, GRID.output_dt, METRICS)
+    q = problem.nominal()
+    m, dq, _, _ = problem.gradient(q, c, tilt)
+    assert np.allclose(m, [own[n] for n in METRICS], rtol=1e-10, atol=0)
+    for name in ("a", "b", "d"):
+        j = problem.names.index(name)
+        estimates = []
+        for h in (1e-3, 5e-4):
+            step = h * q[j]
+            Q = np.repeat(q[:, None], 2, axis=1)
+            Q[j, 0] += step
+            Q[j, 1] -= step
+            Y = problem.batch(Q, c, tilt)
+            estimates.append((Y[:, 0] - Y[:, 1]) / (2 * step))
+        fd = (4 * estimates[1] - estimates[0]) / 3
+        assert np.all(np.abs(fd / dq[:, j] - 1) < 1e-5), (name, fd / dq[:, j] - 1)
