@@ -232,3 +232,30 @@ def test_main_job_bound_numbers(shipped_run):
     assert entry["bound_not_above"]
     assert_in_readme(f"bound J = {j['bound']:.4f} (m/s²)² against {j['passive']:.4f} passive and "
                      f"{j['pid_zn']:.4f} for the paper's PID")
+
+
+MPC_ROWS = ("passive", "pid_zn", "pid_optimised", "skyhook", "lqr", "mpc_none", "mpc_wheelbase", "bound")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stem", ["mpc_bump", "mpc_random"])
+def test_mpc_study_numbers(shipped_run, stem):
+    """The README's MPC table: J and the share of the bound each controller reaches, and what the
+    wheelbase preview changes."""
+    code, m, _ = metrics(shipped_run, stem)
+    assert code == 0
+    entry = m["scenarios"]["main"]
+    oc, (effect,) = entry["optimal_control"], entry["preview_effect"]
+    j, reach = oc["objective"], oc["share_of_bound_reached"]
+    for name in MPC_ROWS:
+        share = "–" if name in ("passive", "bound") else f"{100 * reach[name]:.0f} %"
+        assert_in_readme(f"| {stem} | {name} | {j[name]:.4f} | {share} |")
+    assert_in_readme(f"`{stem}`: J {pct(effect['J_change_pct'])}, a_v {pct(effect['a_v_change_pct'])}")
+
+
+@pytest.mark.slow
+def test_main_job_mpc_numbers(shipped_run):
+    code, m, _ = metrics(shipped_run, "paper_reproduction")
+    entry = m["scenarios"]["bump"]["optimal_control"]
+    j = entry["objective"]
+    assert_in_readme(f"the LQR J = {j['lqr']:.4f} and the MPC J = {j['mpc']:.4f} (m/s²)² beside the bound")
