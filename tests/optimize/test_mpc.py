@@ -100,9 +100,10 @@ def test_every_constraint_holds_on_the_cvodes_plant_or_its_steps_are_listed(airc
     their limits (hard), no QP fails, and the stroke limit the record exceeds (the force cannot
     prevent it) is exceeded in a run whose law listed its slack-active steps; the report
     (optimize.bound.constraint_report) gives each violation's size (measured: nose extension
-    0.58 mm, nose compression 0.18 mm, left compression 0.08 mm beyond; 12 steps listed; 36 of the
-    150 QPs, those with an active slack, stop at HPIPM's iteration limit and are counted as
-    inaccurate, their last iterate applied, none failed)."""
+    0.58 mm, nose compression 0.18 mm, left compression 0.08 mm beyond; 12 steps listed; 47 of the
+    150 steps solved by the shortcut, 26 of them with a force bound active; 36 of the QPs, those
+    with an active slack, stop at HPIPM's iteration limit and are counted as inaccurate, their last
+    iterate applied, none failed)."""
     grid = TimeGrid(1.5, 0.001)
     runway = PaperBumps((TimedBump("left", 0.03, 0.3, 0.2),))
     force = 0.05 * aircraft.static_state()["strut_load"]
@@ -123,7 +124,7 @@ def test_every_constraint_holds_on_the_cvodes_plant_or_its_steps_are_listed(airc
     assert all(step["slack"][name] >= 0 for step in record["slack_steps"] for name in step["slack"])
 
 
-@pytest.mark.slow  # ~18 s: two closed-loop runs of 100 QPs
+@pytest.mark.slow  # ~2–5 s: two closed-loop runs of 100 steps (all by the shortcut)
 def test_wheelbase_preview_is_never_worse_than_none(aircraft):
     """A full-width 20 mm bump met by the nose then, (a + b)/V later, by the mains: the closed-loop
     objective (optimize.bound.objective_terms of the CVODES record, the MPC's weights) with the
@@ -265,7 +266,7 @@ def test_full_preview_over_the_record_is_the_optimal_control_bound(aircraft, for
         assert min(np.min(y[f"strut_{g}"]) for g in GEARS) <= -compression * (1 - 1e-6)
 
 
-@pytest.mark.slow  # ~30 s: three closed loops on CVODES
+@pytest.mark.slow  # ~2–5 s: the bound and three closed loops on CVODES
 def test_no_controller_beats_the_bound(aircraft):
     """The bound's force history re-simulated on CVODES (optimize.bound.resimulate) scores at most
     every closed loop on the same 0.6-s bump, force limit 5 % of the static load (active), the
