@@ -25,6 +25,9 @@ The discrete algebraic Riccati equation is solved by the structure-preserving do
 independent oracle of the tests, never used here). F = −K z̃ (N) with K = (R + BᵀPB)⁻¹(BᵀPA + Nᵀ)
 in scaled units, rescaled to N.
 
+Valve lag (`valve_lag` τ > 0): a first-order lag on each force, ḟ = (u − f)/τ, as three more
+states discretised with the plant (`lagged_augmented_step`); the input is then the demanded force.
+
 What not: no constraints (the LQR is the unconstrained anchor), no simulation, no file I/O; only
 models.* and optimize.bound are imported.
 """
@@ -33,6 +36,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from activegear.models import comfort as C
+from activegear.models.controllers.sampled import forced_plant_system
+from activegear.models.exact import affine_terms, discrete_matrices
+from activegear.models.parameters import GEARS
 
 from .bound import AXES, N_PLANT, N_RUNWAY, OUTPUT_ROWS, augmented_step
 
@@ -99,16 +107,88 @@ class LiftedStep:
         return self.m * self.output_dt
 
 
-def lifted_step(parameters, output_dt: float, m: int, force_limit, coupling: str = "consistent") -> LiftedStep:
+def lagged_augmented_step(parameters, output_dt: float, coupling: str, valve_lag: float) -> dict:
+    """optimize.bound.augmented_step with a first-order lag on each force, ḟ = (u − f)/τ (τ =
+    valve_lag s > 0): the state [x (12); f (3, N); filters], the input u the demanded force, held;
+    one matrix exponential of the plant with its lag states (models.exact.discrete_matrices), so
+    exact as the bound's. The same keys (n_z counts the lag states)."""
+    tau = float(valve_lag)
+    terms = affine_terms(forced_plant_system(coupling), parameters)
+    n, f = N_PLANT, slice(N_PLANT, N_PLANT + N_FORCE)
+    forces = slice(N_RUNWAY, N_RUNWAY + N_FORCE)  # the force columns of the plant's inputs
+    if np.any(terms["B_wdot"][:, forces]) or np.any(terms["D_wdot"][:, forces]):
+        raise ValueError("the forced plant depends on the force's rate: a lag state cannot replace its input")
+    lag = {"A": np.zeros((n + N_FORCE, n + N_FORCE)), "B_w": np.zeros((n + N_FORCE, 6)),
+           "B_wdot": np.zeros((n + N_FORCE, 6)), "f0": np.concatenate([terms["f0"], np.zeros(N_FORCE)])}
+    lag["A"][:n, :n] = terms["A"]
+    lag["A"][:n, f] = terms["B_w"][:, forces]
+    lag["A"][f, f] = -np.eye(N_FORCE) / tau
+    lag["B_w"][:n, :N_RUNWAY] = terms["B_w"][:, :N_RUNWAY]
+    lag["B_w"][f, forces] = np.eye(N_FORCE) / tau
+    lag["B_wdot"][:n, :N_RUNWAY] = terms["B_wdot"][:, :N_RUNWAY]
+    d = discrete_matrices(lag, output_dt)
+    n_p = n + N_FORCE
+    runway_cols = [j * 6 + i for j in range(4) for i in range(N_RUNWAY)]
+    names = list(forced_plant_system(coupling).output_names)
+    acc = [names.index(column) for _, _, column, _ in AXES]
+    c_y = np.hstack([terms["C"], terms["D"][:, forces]])  # the outputs see the lagged force
+
+    def out_rows(rows):
+        d_r = np.zeros((len(rows), 4 * N_RUNWAY))
+        d_r[:, :N_RUNWAY] = terms["D"][rows, :N_RUNWAY]
+        d_r[:, N_RUNWAY:2 * N_RUNWAY] = terms["D_wdot"][rows, :N_RUNWAY] / output_dt
+        return c_y[rows], np.zeros((len(rows), N_FORCE)), d_r, terms["y0"][rows]
+
+    filters = [C.state_space(name, output_dt) for _, name, _, _ in AXES]
+    n_f = sum(fa[0].shape[0] for fa in filters)
+    n_z = n_p + n_f
+    a, b_f, b_r, e = np.zeros((n_z, n_z)), np.zeros((n_z, N_FORCE)), np.zeros((n_z, 4 * N_RUNWAY)), np.zeros(n_z)
+    a[:n_p, :n_p] = d["A_d"]
+    b_f[:n_p] = d["E"][:, [N_RUNWAY + i for i in range(N_FORCE)]]
+    b_r[:n_p] = d["E"][:, runway_cols]
+    e[:n_p] = d["e0"]
+    ca_, _, da_r, y0_a = out_rows(acc)
+    weighted = {"C": np.zeros((3, n_z)), "D_F": np.zeros((3, N_FORCE)), "D_r": np.zeros((3, 4 * N_RUNWAY)),
+                "o": np.zeros(3)}
+    at = n_p
+    for i, (fa, fb, fc, fd) in enumerate(filters):
+        sl = slice(at, at + fa.shape[0])
+        a[sl, sl] = fa
+        a[sl, :n_p] = fb @ ca_[i:i + 1]
+        b_r[sl] = fb @ da_r[i:i + 1]
+        e[sl] = fb[:, 0] * y0_a[i]
+        weighted["C"][i, sl] = fc[0]
+        weighted["C"][i, :n_p] = fd[0, 0] * ca_[i]
+        weighted["D_r"][i] = fd[0, 0] * da_r[i]
+        weighted["o"][i] = fd[0, 0] * y0_a[i]
+        at += fa.shape[0]
+    rows = [weighted]
+    for group in ([names.index(f"strut_{g}") for g in GEARS], [names.index(f"tyre_force_{g}") for g in GEARS]):
+        c_g, df_g, dr_g, y_g = out_rows(group)
+        pad = np.zeros((len(group), n_z))
+        pad[:, :n_p] = c_g
+        rows.append({"C": pad, "D_F": df_g, "D_r": dr_g, "o": y_g})
+    return {"A": a, "B_F": b_f, "B_r": b_r, "e": e, "n_z": n_z, "n_filter": n_f,
+            "C": np.vstack([r["C"] for r in rows]), "D_F": np.vstack([r["D_F"] for r in rows]),
+            "D_r": np.vstack([r["D_r"] for r in rows]), "o": np.concatenate([r["o"] for r in rows])}
+
+
+def lifted_step(parameters, output_dt: float, m: int, force_limit, coupling: str = "consistent",
+                valve_lag: float = 0.0) -> LiftedStep:
     """The lifted model over a control interval of m output steps of output_dt (s), force limit
-    F_max (N, per gear or one for all) scaling the input. parameters: AircraftParameters.vector()."""
+    F_max (N, per gear or one for all) scaling the input. parameters: AircraftParameters.vector().
+    valve_lag (s, ≥ 0): a first-order lag on each force (`lagged_augmented_step`; its three states
+    follow the plant's in z); 0: none (the force acts as demanded)."""
     if int(m) != m or m < 1:
         raise ValueError(f"the control interval must be a whole number ≥ 1 of output steps, got {m!r}")
     m = int(m)
     f_lim = np.broadcast_to(np.asarray(force_limit, float), (N_FORCE,)).copy()
     if np.any(~np.isfinite(f_lim)) or np.any(f_lim <= 0):
         raise ValueError(f"the force limit must be finite and > 0 per gear, got {f_lim}")
-    step = augmented_step(parameters, output_dt, coupling)
+    if not np.isfinite(valve_lag) or valve_lag < 0:
+        raise ValueError(f"the valve lag must be ≥ 0 s, got {valve_lag!r}")
+    step = (lagged_augmented_step(parameters, output_dt, coupling, valve_lag) if valve_lag > 0
+            else augmented_step(parameters, output_dt, coupling))
     a, c_out = step["A"], step["C"]
     bf = step["B_F"] * f_lim[None, :]
     df = step["D_F"] * f_lim[None, :]
@@ -222,5 +302,6 @@ def lqr(model: LiftedStep, weights: MpcWeights) -> LqrSolution:
     return LqrSolution(p, k, model.force_limit[:, None] * k, rho, model, cost)
 
 
-__all__ = ["MpcWeights", "LiftedStep", "LqrSolution", "extended_cost", "lifted_step", "lqr", "solve_dare",
+__all__ = ["MpcWeights", "LiftedStep", "LqrSolution", "extended_cost", "lagged_augmented_step", "lifted_step", "lqr",
+           "solve_dare",
            "N_PLANT", "N_FORCE"]

@@ -125,7 +125,8 @@ class MpcLaw:
     def __init__(self, parameters, control_dt: float, horizon: int, weights: MpcWeights, limits: MpcLimits,
                  sample_dt: float = 1e-3, preview: str = "none", solver: str = "hpipm", terminal: str = "lqr",
                  slack_penalty: float = DEFAULT_SLACK_PENALTY, coupling: str = "consistent",
-                 solver_options: dict | None = None, constraint_stride: int = 1, shortcut: bool = True):
+                 solver_options: dict | None = None, constraint_stride: int = 1, shortcut: bool = True,
+                 valve_lag: float = 0.0):
         began = time.perf_counter()
         if preview not in PREVIEWS:
             raise ValueError(f"preview must be one of {PREVIEWS}, got {preview!r}")
@@ -150,7 +151,8 @@ class MpcLaw:
             raise ValueError(f"the constraint stride must be a whole number ≥ 1 of samples, got {constraint_stride!r}")
         self.constraint_stride = int(constraint_stride)
         self.shortcut = bool(shortcut)
-        self.model = lifted_step(parameters, sample_dt, m, limits.force, coupling)
+        self.valve_lag = float(valve_lag)
+        self.model = lifted_step(parameters, sample_dt, m, limits.force, coupling, valve_lag=self.valve_lag)
         self.anchor = lqr(self.model, weights)
         self.qp = _build(self, solver, solver_options)
         self.build_s = time.perf_counter() - began
@@ -246,7 +248,7 @@ class MpcLaw:
 
     def describe(self) -> dict:
         return {"type": "mpc", "control_dt_s": self.control_dt, "horizon": self.horizon, "preview": self.preview,
-                "solver": self.solver_name, "terminal": self.terminal}
+                "solver": self.solver_name, "terminal": self.terminal, "valve_lag_s": self.valve_lag}
 
 
 _SOFT_NAMES = tuple(f"strut_{g}" for g in GEARS) + tuple(f"tyre_{g}" for g in GEARS)

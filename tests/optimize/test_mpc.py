@@ -4,8 +4,16 @@ CVODES-simulated plant or the steps are listed; the wheelbase preview is never w
 a full-width bump; bad settings are refused by name."""
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
+
+from activegear.models import comfort as C
+from activegear.models.actuator import default_servo_gain
+from activegear.models.controllers.law import make_system
+from activegear.models.controllers.sampled import FORCE_INPUT_NAMES, RUNWAY_INPUT_NAMES
+from activegear.models.parameters import SYMBOL_NAMES
+from activegear.models.plant import PLANT_OUTPUT_NAMES, plant_function, plant_output_function
 
 from activegear.models.controllers.sampled import ConstantForce, RunwayPreview, forced_plant_system
 from activegear.models.parameters import GEARS, load_parameters
@@ -365,3 +373,83 @@ def test_box_qp_satisfies_its_kkt_conditions(max_iter):
         assert np.all(mu[upper] >= 0) and np.all(mu[lower] <= 0)
         assert np.max(np.abs(mu[free]), initial=0.0) <= 1e-9 * np.max(np.abs(g))
         assert np.any(upper | lower)
+
+
+# -- the valve lag in the prediction ----------------------------------------------------------------------------------
+def lagged_plant(tau, gain=None):
+    """The forced plant with a first-order lag on its force input: linear on the force
+    (ḟ = (u − f)/τ) with gain None, else the servo valve of models/actuator.py — the valve command
+    l_c = sign(u)·√(|u|/G) lagged, l̇ = (l_c − l)/τ, F = G·l·|l| (G N per valve unit², per gear).
+    15 states: the plant's, then f (N) or l; outputs the plant's (`force_*` the acting force)."""
+    plant, out = plant_function(), plant_output_function()
+    x, w, w_rate = ca.SX.sym("x", 15), ca.SX.sym("w", 6), ca.SX.sym("w_rate", 6)
+    p = ca.SX.sym("p", len(SYMBOL_NAMES))
+    lag = x[12:15]
+    if gain is None:
+        force, target = lag, w[3:6]
+    else:
+        g = ca.DM(gain)
+        force, target = g * lag * ca.fabs(lag), ca.sign(w[3:6]) * ca.sqrt(ca.fabs(w[3:6]) / g)
+    name = f"{'linear' if gain is None else 'valve'}_lag_{int(round(tau * 1e6))}us"
+    ode = ca.Function(f"{name}_ode", [x, w, w_rate, p],
+                      [ca.vertcat(plant(x[:12], w[:3], w_rate[:3], force, p), (target - lag) / tau)])
+    outputs = ca.Function(f"{name}_out", [x, w, w_rate, p], [ca.densify(out(x[:12], w[:3], w_rate[:3], force, p))])
+    return make_system(name, ode, outputs, 15, 6, SYMBOL_NAMES, RUNWAY_INPUT_NAMES + FORCE_INPUT_NAMES,
+                       PLANT_OUTPUT_NAMES)
+
+
+def test_the_lagged_prediction_model_is_the_lagged_plant(aircraft):
+    """valve_lag τ = 4 ms: the lifted model's outputs at every 2-ms sample (the weighted bounce,
+    pitch and roll accelerations by its filter states, the struts, the tyre forces), the demanded
+    forces held over 10-ms intervals (a fixed sequence), equal CVODES on the plant with the linear
+    force lag (the accelerations weighted by models.comfort.weight_signal, the ISO filters on the
+    samples) within 1e-6 of each column's peak (measured ≤ 3e-9)."""
+    tau, dt, steps = 0.004, SAMPLE_DT, 30
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 3, MpcWeights(), limits(aircraft), sample_dt=dt, valve_lag=tau)
+    model = law.model
+    rng = np.random.default_rng(5)
+    v = rng.uniform(-0.8, 0.8, (steps, 3))
+    grid = TimeGrid(steps * CONTROL_DT, dt)
+    history = B.ForceHistory(v * model.force_limit[None, :], CONTROL_DT)
+    flat = PaperBumps(())
+    result = simulate_sampled(lagged_plant(tau), history, flat.elevation, aircraft.vector(), grid, "cvodes")
+    z, rows = np.zeros(model.n_z), []
+    for k in range(steps):
+        for i in range(model.m):
+            rows.append(model.G[i] @ z + model.H[i] @ v[k] + model.c[i])
+        z = model.A @ z + model.B @ v[k] + model.e
+    predicted = np.array(rows)  # samples 0 … N − 1, OUTPUT_ROWS
+    columns = result.columns
+    measured = [C.weight_signal(name, np.asarray(columns[col], float), dt) * factor
+                for _, name, col, factor in B.AXES]
+    measured += [np.asarray(columns[f"strut_{g}"]) for g in GEARS]
+    measured += [np.asarray(columns[f"tyre_force_{g}"]) for g in GEARS]
+    for j, series in enumerate(measured):
+        series = series[:predicted.shape[0]]
+        scale = B.AXES[j][3] if j < 3 else 1.0
+        peak = np.max(np.abs(series - series[0])) or 1.0
+        assert np.max(np.abs(predicted[:, j] * scale - series)) <= 1e-6 * peak, B.OUTPUT_ROWS[j]
+
+
+@pytest.mark.slow  # ~3 s: two closed loops of 100 steps on CVODES
+def test_with_the_valve_lag_modelled_the_closed_loop_on_the_valve_plant_is_no_worse(aircraft):
+    """The servo valve of models/actuator.py (the default 4 ms lag, G giving 25 % of the static
+    strut load at full valve) on the plant; the 30 mm bump under the left main, 1 s, horizon 0.15 s,
+    force limit 25 %: the closed-loop objective (optimize.bound.objective_terms of the CVODES record,
+    the acting force) with valve_lag = 4 ms in the prediction is at most that without (measured:
+    0.2663 against 0.3043 (m/s²)², 12.5 % less); every step by the shortcut or HPIPM, none failed."""
+    tau = 0.004
+    load = aircraft.static_state()["strut_load"]
+    system = lagged_plant(tau, default_servo_gain(load))
+    runway = PaperBumps((TimedBump("left", 0.03, 0.1, 0.2),))
+    grid = TimeGrid(1.0, 0.001)
+    force = 0.25 * load
+    scores = {}
+    for lag in (0.0, tau):
+        law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 15, MpcWeights(strut=1.0), M.MpcLimits.of(aircraft, force),
+                       sample_dt=SAMPLE_DT, valve_lag=lag)
+        result = simulate_sampled(system, law, runway.elevation, aircraft.vector(), grid, "cvodes",
+                                  breakpoints=runway.breakpoints())
+        scores[lag] = B.objective_terms(result.columns, grid.output_dt, B.Weights(strut=1.0), force)["total"]
+        assert law.record()["failed_solves"] == 0
+    assert scores[tau] <= scores[0.0], scores
