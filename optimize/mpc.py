@@ -2,20 +2,24 @@
 interval over a receding horizon, for the three gears at once, as a sampled law
 (models.controllers.sampled.SampledLaw) the sampled simulator calls.
 
-Prediction model: optimize.lqr.lifted_step — the forced plant (ideal force actuator: no valve lag
-in the prediction) discretised exactly over the sample step Δt_s (optimize.bound.augmented_step:
-matrix exponential, the runway as per-interval cubics), the force held over each control interval
-Δt_c = m·Δt_s, the ISO 2631 weightings as filter states, the previous force as a state. Decision:
-v_k = F_k/F_max per gear over the horizon k = 0 … N−1, and one slack per soft constraint and stage.
+Prediction model: optimize.lqr.lifted_step — the forced plant discretised exactly over the sample
+step Δt_s (optimize.bound.augmented_step: matrix exponential, the runway as per-interval cubics),
+with an ideal force actuator (`valve_lag` 0, the default) or a first-order lag on each force
+(`valve_lag` τ s > 0: three lag states, optimize.lqr.lagged_augmented_step, the law's own like the
+filter states), the force held over each control interval Δt_c = m·Δt_s, the ISO 2631 weightings
+as filter states, the previous force as a state. Decision: v_k = F_k/F_max per gear over the
+horizon k = 0 … N−1, and one slack per soft constraint and stage.
 
 Cost (a sum over the horizon's samples; weights optimize.lqr.MpcWeights): the stage cost of
 optimize.lqr (weighted accelerations, strut deflection, force, force rate), a terminal cost
 z̃_Nᵀ P z̃_N with P the LQR's Riccati solution (`terminal="lqr"`, the default: with no active
-constraint the MPC is then the LQR exactly, at any horizon) or none, and the exact L1 penalty
+constraint the MPC is then the LQR exactly, at any horizon), none, or the horizon's final sample as
+one more stage sample (`terminal="sample"`: the optimal-control bound's sum over all samples of a
+record, so that with a horizon covering the record the two are one QP), and the exact L1 penalty
 ρ·Σσ (+ a tiny quadratic SLACK_QUADRATIC·σ², for strict convexity) on the slacks.
 
 Constraints: |F_g| ≤ F_max,g (box on v, hard); |F_k − F_{k−1}| ≤ Ḟ_max·Δt_c (hard; optional);
-soft at every sample of the horizon after the current one: −compression ≤ strut_g ≤ extension
+soft at every `constraint_stride`-th sample of the horizon after the current one (default 1: all): −compression ≤ strut_g ≤ extension
 (− σ_g / + σ_g), total tyre force_g ≥ tyre_force_min − σ_{3+g}. The rows are scaled by the travel
 and the static tyre load, so ρ is per unit of that scale. Soft constraints keep the QP feasible
 whatever the state; a step whose applied stage has a slack above SLACK_ACTIVE is reported.
@@ -25,6 +29,13 @@ solver `hpipm` (stage structure passed, as optimize.bound), `osqp` or `qpoases` 
 QP); per call only the bounds (the current state, the previous force), the dynamics' runway drift,
 the constraint offsets and the cost's linear term (the runway preview) change. The previous plan,
 shifted one stage, is the warm start.
+
+The shortcut (`shortcut=True`, default): a step first solves the QP with every slack at zero on the
+forces alone (the states eliminated once at build, `_condense`): the unconstrained minimiser, or
+where it leaves the force box `box_qp` (active-set methods with a KKT certificate). If that keeps
+every rate row and soft row with zero slack it satisfies the QP's KKT conditions and is the QP's
+unique optimum; otherwise the QP solver takes the step. Exact, not an approximation; counted in
+record()["shortcut_steps"] and ["box_steps"].
 
 State: full-state feedback of the 12 plant states is assumed. The filter states (and the previous
 force) are the law's own: at every call after the first, the filter part of the prediction the law

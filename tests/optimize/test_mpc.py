@@ -163,6 +163,8 @@ def test_wheelbase_preview_is_never_worse_than_none(aircraft):
     ({"terminal": "maybe"}, "terminal"),
     ({"control_dt": 0.0105}, "control interval"),
     ({"slack_penalty": 0.0}, "slack penalty"),
+    ({"constraint_stride": 0}, "constraint stride"),
+    ({"valve_lag": -0.004}, "valve lag"),
 ])
 def test_bad_settings_are_refused_by_name(aircraft, change, message):
     settings = {"control_dt": CONTROL_DT, "horizon": 3, "weights": MpcWeights(), "limits": limits(aircraft),
