@@ -170,6 +170,7 @@ def test_a_failed_case_is_a_row_with_its_reason(one_job, monkeypatch):
     assert result.exit_code == 0 and result.metrics["sweep"]["failed"] == 1
 
 
+@pytest.mark.slow  # draws the figures
 def test_saved_sweep_folder(tmp_path, one_job):
     data = sweep_study(values=[3.5e5, 4.5e5])
     data["sweep"]["axes"].append({"key": "aircraft.overrides.cs2", "linspace": [4e5, 8e5, 2]})
@@ -296,3 +297,17 @@ def test_batched_map_equals_a_loop_of_simulate(gear):
             assert np.max(np.abs(record[j] - alone[name])) <= 1e-12 * scale, name
     assert not np.allclose(records[0][system.output_names.index("bounce")],
                            records[2][system.output_names.index("bounce")])
+
+
+def test_sampled_design_runs_and_draws_its_scatter_matrix(tmp_path, one_job):
+    pytest.importorskip("SALib")
+    data = sweep_study()
+    data["sweep"].update({"design": "latin", "n": 3, "seed": 4, "tie": [],
+                          "axes": [{"key": "aircraft.overrides.ks2", "bounds": [3e5, 6e5]},
+                                   {"key": "aircraft.overrides.cs2", "bounds": [3e5, 9e5]}]})
+    result = activegear.run(activegear.load(data))
+    out = result.save(tmp_path / "out")
+    assert (out / "figures" / "scatter_matrix.png").is_file() and (out / "figures" / "pareto.png").is_file()
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)
+    assert all(3e5 <= float(r["aircraft.overrides.ks2"]) <= 6e5 for r in rows)
