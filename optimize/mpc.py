@@ -476,7 +476,7 @@ def _condense(law: MpcLaw, cost: dict, hs: np.ndarray, terminal: np.ndarray, spe
             lo.append(spec["lo"]), up.append(spec["up"])
         group_data.append((np.array(stages), az.T.copy(), spec["Jr"].T.copy(), spec["cr"]))
     empty = np.zeros((0, nv))
-    return {"S": s, "S_flat": s[:N].reshape(N * nx, nv), "H_c": h_c, "H_inv": np.linalg.inv(h_c),
+    return {"S": s, "S_flat": s[:N].reshape(N * nx, nv), "A_t": np.ascontiguousarray(a.T), "H_c": h_c, "H_inv": np.linalg.inv(h_c),
             "c": float(np.median(np.diag(h_c))), "hxx": hxx, "hxv": hxv,
             "groups": group_data, "A_c": np.vstack(a_c) if a_c else empty,
             "lo": np.concatenate(lo) if lo else np.zeros(0), "up": np.concatenate(up) if up else np.zeros(0)}
@@ -492,13 +492,13 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     qp, model = law.qp, law.model
     p, c = qp.parts, qp.parts["condensed"]
     N, nx, n_z, stride = qp.horizon, qp.nx, model.n_z, qp.stride
-    drift = model.Br @ r.T + model.e[:, None]  # n_z × N
-    x = np.zeros((N + 1, nx))
+    drift = np.zeros((N, nx))
+    drift[:, :n_z] = r @ model.Br.T + model.e[None, :]
+    x = np.empty((N + 1, nx))
     x[0] = z
-    a = law.anchor.cost["A"]
-    for k in range(N):
-        x[k + 1] = a @ x[k]
-        x[k + 1, :n_z] += drift[:, k]
+    a_t = c["A_t"]
+    for k in range(N):  # the free response (no force): z̃_{k+1} = A z̃_k + drift_k
+        x[k + 1] = x[k] @ a_t + drift[k]
     gz = np.zeros((N, nx))
     gz[:, :n_z] = (p["gz_r"] @ r.T + p["gz_c"][:, None]).T
     gz += x[:N] @ c["hxx"]
