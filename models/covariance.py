@@ -291,12 +291,14 @@ class UnstableLoop(ValueError):
 
 def _modal_variances(lam, b_m, c_m):
     """Variances of y = C̃ z of ż = Λ z + B̃ ν (modal, complex), batched over the leading axis:
-    Σ_k Σ_ab u_yak ū_ybk · (−1/(λ_a + λ̄_b)), u_yak = C̃_ya B̃_ak. lam (K, N), b_m (K, N, nν),
-    c_m (K, ny, N) -> (K, ny)."""
+    Σ_j Σ_ab u_ya ū_yb · (−1/(λ_a + λ̄_b)), u_ya = C̃_ya B̃_aj (one batched matrix product per noise
+    input j). lam (K, N), b_m (K, N, nν), c_m (K, ny, N) -> (K, ny)."""
     h = -1.0 / (lam[:, :, None] + np.conj(lam[:, None, :]))  # (K, N, N)
-    u = c_m[:, :, :, None] * b_m[:, None, :, :]  # (K, ny, N, nν)
-    hu = np.einsum("kab,kybn->kyan", h, np.conj(u))
-    return np.einsum("kyan,kyan->ky", u, hu).real
+    var = np.zeros(c_m.shape[:2])
+    for j in range(b_m.shape[2]):
+        u = c_m * b_m[:, None, :, j]  # (K, ny, N)
+        var += np.einsum("kya,kya->ky", u @ h, np.conj(u)).real
+    return var
 
 
 def _coincident(lam: np.ndarray) -> np.ndarray:
@@ -309,7 +311,7 @@ def _coincident(lam: np.ndarray) -> np.ndarray:
     return np.min(rel, axis=(1, 2)) < COINCIDENT_MODES
 
 
-def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False):
+def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False, stacked: dict | None = None):
     """Variances (K, len(rows_out)) and weighted variances {axis: (K,)} for a list of augmented
     systems of equal size, batched. Modes coincident (or the solve ill-posed): dense fallback;
     dense=True: every case by the dense staged solves (`_dense_case`)."""
@@ -322,30 +324,32 @@ def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False):
         results = [_dense_case(s, rows_out, weighted) for s in aug_list]
         return (np.array([r[0] for r in results]),
                 {axis: np.array([r[1][axis] for r in results]) for axis in weighted})
-    a = np.stack([s["A"] for s in aug_list])
-    b = np.stack([s["B"] for s in aug_list])
-    c = np.stack([s["C"] for s in aug_list])
+    if stacked is None:
+        stacked = {key: np.stack([s[key] for s in aug_list]) for key in ("A", "B", "C")}
+    a, b, c = stacked["A"], stacked["B"], stacked["C"]
     lam, v = np.linalg.eig(a)
     if np.any(lam.real >= 0):
         bad = int(np.flatnonzero(np.any(lam.real >= 0, axis=1))[0])
         raise UnstableLoop(f"case {bad}: the loop has a mode with Re λ = {lam[bad].real.max():.3g} ≥ 0 s⁻¹: "
                            f"no stationary covariance")
-    vinv = np.linalg.inv(v)
-    b_m = vinv @ b  # (K, N, nν)
+    b_m = np.linalg.solve(v, b)  # (K, N, nν): V⁻¹ B̄
     c_m = c @ v  # (K, ny, N)
     var = _modal_variances(lam, b_m, c_m[:, rows_out, :])
     out_w = {}
+    near = {}  # per weighting: cases whose loop modes nearly meet the filter's
     for axis, (row, name) in weighted.items():
         mu, wb, wc = _weighting_modes(name)
+        gap = lam[:, None, :] - mu[None, :, None]  # (K, nf, N)
+        if name not in near:
+            scale = np.abs(lam[:, None, :]) + np.abs(mu[None, :, None])
+            near[name] = np.min(np.abs(gap) / scale, axis=(1, 2)) < COINCIDENT_MODES
         g = c_m[:, row, :]  # (K, N): the weighted signal in the loop's modal coordinates
-        r = wb[None, :, None] * g[:, None, :] / (lam[:, None, :] - mu[None, :, None])  # (K, nf, N)
+        r = wb[None, :, None] * g[:, None, :] / gap  # (K, nf, N)
         lam_c = np.concatenate([lam, np.broadcast_to(mu, (lam.shape[0], mu.size))], axis=1)
         b_c = np.concatenate([b_m, -r @ b_m], axis=1)
         c_c = np.concatenate([(wc[None, None, :] @ r), np.broadcast_to(wc, (lam.shape[0], 1, mu.size))], axis=2)
         out_w[axis] = _modal_variances(lam_c, b_c, c_c)[:, 0]
-        both = np.concatenate([lam, np.broadcast_to(mu, lam.shape[:1] + mu.shape)], axis=1)
-        fall = _coincident(both)
-        for k in np.flatnonzero(fall):
+        for k in np.flatnonzero(near[name]):
             out_w[axis][k] = _dense_weighted(aug_list[k], row, name)
     fall = _coincident(lam) | ~np.all(np.isfinite(var), axis=1)
     for k in np.flatnonzero(fall):
@@ -385,53 +389,92 @@ def _dense_case(aug: dict, rows_out: list, weighted: dict):
 
 @lru_cache(maxsize=None)
 def _terms_map(system, count: int) -> ca.Function:
-    return require_affine(system).map(count)
+    """The System's affine terms, densified, mapped over `count` parameter vectors (built once)."""
+    terms = require_affine(system)
+    p = ca.SX.sym("p", system.n_parameters)
+    dense = ca.Function(f"{terms.name()}_dense", [p], [ca.densify(o) for o in terms(p)], ["p"], terms.name_out())
+    return dense.map(count)
 
 
-def batch_terms(system, parameter_vectors: np.ndarray) -> list[dict]:
-    """models.exact.affine_terms for each row of parameter_vectors (K × n_parameters), by one
-    mapped call of the System's affine-terms Function (built once per System and K)."""
+def batch_terms(system, parameter_vectors: np.ndarray) -> dict:
+    """models.exact.affine_terms for each row of parameter_vectors (K × n_parameters), stacked:
+    {name: array (K, rows, cols)}, by one mapped call of the System's affine-terms Function (built
+    once per System and K) through a FunctionBuffer (no DM conversion)."""
+    from .simulation import call_buffered  # models.simulation imports models.exact, not this module
     p = np.atleast_2d(np.asarray(parameter_vectors, float))
-    f = _terms_map(system, p.shape[0])
-    values = [np.array(v) for v in f(p.T)]
-    out = []
     k = p.shape[0]
-    for i in range(k):
-        entry = {}
-        for name, v in zip(f.name_out(), values):
-            cols = v.shape[1] // k
-            entry[name] = v[:, i * cols:(i + 1) * cols]
-        entry["f0"], entry["y0"] = entry["f0"].ravel(), entry["y0"].ravel()
-        out.append(entry)
+    f = _terms_map(system, k)
+    out = {}
+    for name, value in zip(f.name_out(), call_buffered(f, p.T)):
+        rows, cols = value.shape[0], value.shape[1] // k
+        out[name] = np.ascontiguousarray(value.reshape(rows, k, cols).transpose(1, 0, 2))
     return out
 
 
+def _augment_batch(t: dict, f, ell, g) -> dict:
+    """`_augment` over a stack: t from `batch_terms` (K, ·, ·), f (K, nr, nr), ell (K, nr, nν), g (3, nr)."""
+    k, n = t["A"].shape[0], t["A"].shape[1]
+    nr = f.shape[1]
+    bw, bwd = t["B_w"][:, :, :RUNWAY_INPUTS] @ g, t["B_wdot"][:, :, :RUNWAY_INPUTS] @ g
+    dw, dwd = t["D"][:, :, :RUNWAY_INPUTS] @ g, t["D_wdot"][:, :, :RUNWAY_INPUTS] @ g
+    a = np.zeros((k, nr + n, nr + n))
+    a[:, :nr, :nr] = f
+    a[:, nr:, :nr] = bw + bwd @ f
+    a[:, nr:, nr:] = t["A"]
+    b = np.concatenate([np.broadcast_to(ell, (k,) + ell.shape[1:]), bwd @ ell], axis=1)
+    c = np.concatenate([dw + dwd @ f, t["C"]], axis=2)
+    return {"A": a, "B": b, "C": c, "D": dwd @ ell}
+
+
 def stationary_rms_batch(system, parameter_vectors, speed, sigma: float, alpha: float, mapping: str = "same",
-                         pade_order: int = DEFAULT_PADE_ORDER) -> dict:
+                         pade_order: int = DEFAULT_PADE_ORDER, threads: int = 1) -> dict:
     """Stationary RMS of every output of `system` for each row of `parameter_vectors` (K × n_p),
     at speed V (m/s; a scalar or one per row), σ (m), α (rad/m) and gear mapping.
     Returns {"rms": {output: array (K,)} (inf where the variance is infinite), "a_w": {z, pitch,
     roll: array (K,)} (m/s², rad/s²), "k_a_w": {...} (m/s²), "a_v": array (K,), "infinite":
-    [outputs infinite in any case]}. One mapped CasADi call for the Jacobians, then NumPy."""
+    [outputs infinite in any case]}. One mapped CasADi call for the Jacobians, then NumPy;
+    `threads` > 1 splits the NumPy part (LAPACK and BLAS release the GIL) over that many threads,
+    with the same numbers."""
     p = np.atleast_2d(np.asarray(parameter_vectors, float))
     k = p.shape[0]
     speeds = np.broadcast_to(np.asarray(speed, float), (k,))
     for v in set(speeds.tolist()):
         _check(system, v, sigma, alpha, mapping, pade_order)
     terms = batch_terms(system, p)
-    aug = []
-    for i in range(k):
-        delay = _delay_of(system, p[i], speeds[i]) if mapping == "delayed" else None
-        aug.append(_augment(terms[i], runway_filter(mapping, speeds[i], sigma, alpha, delay, pade_order)))
+    filters = []
+    for i in range(k) if mapping == "delayed" else ():
+        delay = _delay_of(system, p[i], speeds[i])
+        filters.append(runway_filter(mapping, speeds[i], sigma, alpha, delay, pade_order))
+    if mapping == "delayed":
+        f = np.stack([r["F"] for r in filters])
+        ell, g = np.stack([r["L"] for r in filters]), filters[0]["G"]
+    else:  # F = −αV·I, L = σ√(2αV)·I per case
+        r0 = runway_filter(mapping, 1.0, 1.0, 1.0)
+        eye = np.eye(r0["F"].shape[0])
+        f = (-alpha * speeds)[:, None, None] * eye
+        ell = (sigma * np.sqrt(2.0 * alpha * speeds))[:, None, None] * eye
+        g = r0["G"]
+    stacked = _augment_batch(terms, f, ell, g)
+    aug = [{key: stacked[key][i] for key in stacked} for i in range(k)]
     names = list(system.output_names)
-    feed = np.stack([np.any(s["D"] != 0.0, axis=1) for s in aug])  # (K, ny): white-noise feedthrough
+    feed = np.any(stacked["D"] != 0.0, axis=2)  # (K, ny): white-noise feedthrough
     rows = list(range(len(names)))
     weighted = {}
     for axis, (output, wname) in WEIGHTED_AXES.items():
         if output in names:
             weighted[axis] = (names.index(output), wname)
     # delayed: the cascade of equal Padé sections has repeated (defective) modes: dense solves
-    var, var_w = _solve_batch(aug, rows, weighted, dense=mapping == "delayed")
+    if threads > 1 and k >= 2 * threads:
+        from concurrent.futures import ThreadPoolExecutor
+        bounds = np.linspace(0, k, threads + 1).astype(int)
+        parts = [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]
+        with ThreadPoolExecutor(threads) as pool:
+            done = list(pool.map(lambda b: _solve_batch(aug[b[0]:b[1]], rows, weighted, mapping == "delayed",
+                                                        {key: v[b[0]:b[1]] for key, v in stacked.items()}), parts))
+        var = np.concatenate([d[0] for d in done])
+        var_w = {axis: np.concatenate([d[1][axis] for d in done]) for axis in weighted}
+    else:
+        var, var_w = _solve_batch(aug, rows, weighted, dense=mapping == "delayed", stacked=stacked)
     var = np.where(feed, np.inf, np.maximum(var, 0.0))
     rms = {name: np.sqrt(var[:, i]) for i, name in enumerate(names)}
     a_w, k_a_w = {}, {}
