@@ -193,7 +193,7 @@ def main(argv=None) -> dict:
                           "load_average_at_start": os.getloadavg()}}
     result["passive"] = throughput({"type": "passive"}, passive_sizes)
     result["pid"] = throughput({"type": "pid"}, [10, 100] if not args.quick else [10])
-    result["solve_ivp"] = {"passive": solve_ivp_rate({"type": "passive"}, 2 if args.quick else 3),
+    result["solve_ivp"] = {"passive": solve_ivp_rate({"type": "passive"}, 2),
                            "pid": solve_ivp_rate({"type": "pid"}, 2)}
     print(json.dumps({"solve_ivp": result["solve_ivp"]}), flush=True)
     result["sweep_kind"] = sweep_kind([10, 40] if args.quick else [10, 100], not args.no_dask)
