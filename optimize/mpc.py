@@ -67,8 +67,8 @@ TERMINALS = ("lqr", "none", "sample")
 N_SOFT = 6  # slacks per stage: strut per gear, tyre contact per gear
 DEFAULT_SLACK_PENALTY = 1e4  # ρ: per unit of scaled violation (travel; static tyre load), cost units
 SLACK_QUADRATIC = 1e-6  # the slacks' quadratic weight: strict convexity, negligible against ρ
-BOX_MAX_ITER = 20  # box_qp's primal-dual iterations from the unconstrained minimiser's sets
-BOX_WARM_ITER = 10  # … and from the previous step's sets, tried first
+BOX_MAX_ITER = 20  # box_qp's primal-dual iterations from the unconstrained minimiser's sets (no warm sets)
+BOX_WARM_ITER = 10  # … from the previous step's sets
 SLACK_ACTIVE = 1e-7  # a slack above this (scaled units: 1e-7 of the travel) counts as active
 # HPIPM's residual tolerances, as optimize.bound's: the stationarity one (res_g) sets how close the
 # unconstrained MPC is to the LQR (1e-8: 1.3e-5 relative; 1e-10: 6e-9).
@@ -543,19 +543,20 @@ def box_qp(h_inv: np.ndarray, v_free: np.ndarray, c: float, max_iter: int = BOX_
     """min ½vᵀHv + gᵀv over −1 ≤ v ≤ 1 (H positive definite; given by H⁻¹ and the unconstrained
     minimiser v_free = −H⁻¹g) by the primal-dual active-set (semismooth Newton) method of
     Hintermüller, Ito & Kunisch (2002) (`_primal_dual`): from the active sets `start` = (upper,
-    lower) (booleans; the previous step's, shifted) for BOX_WARM_ITER iterations, then from those
-    of v_free for max_iter; c > 0 its set-prediction constant. Where the sets cycle (the method's
-    known weakness off M-matrices) the primal active-set method (`_primal_active_set`), which
-    lowers the objective at every step, finishes from the minimiser with the `start` sets held
-    (else v_free) projected on the box. Returns (v, μ)
+    lower) (booleans; the previous step's, shifted) for BOX_WARM_ITER iterations, or without them
+    from those of v_free for max_iter; c > 0 its set-prediction constant. Where the sets cycle
+    (the method's known weakness off M-matrices) the primal active-set method
+    (`_primal_active_set`), which lowers the objective at every step, finishes from the minimiser
+    with the `start` sets held (else v_free) projected on the box. (Measured on the 10-s paper
+    bumps: the warm sets settle in ≤ 10 iterations in 84 % of the box steps, 1–7 mostly; after they
+    cycle, the cold start settled in only 17 % of the cases, so it is not tried.) Returns (v, μ)
     (Hv + g + μ = 0) only with a KKT certificate — every v within the box, μ ≥ 0 where v = 1,
     μ ≤ 0 where v = −1, μ = 0 elsewhere — else None."""
     v_free = np.asarray(v_free, float)
-    tries = [] if start is None else [(start, BOX_WARM_ITER)]
-    for sets, iterations in tries + [((v_free > 1.0, v_free < -1.0), max_iter)]:
-        found = _primal_dual(h_inv, v_free, c, sets, iterations)
-        if found is not None:
-            return found
+    sets, iterations = ((v_free > 1.0, v_free < -1.0), max_iter) if start is None else (start, BOX_WARM_ITER)
+    found = _primal_dual(h_inv, v_free, c, sets, iterations)
+    if found is not None:
+        return found
     begin = v_free if start is None else _held(h_inv, v_free, *start)[0]
     return _primal_active_set(h_inv, v_free, np.clip(begin, -1.0, 1.0), 4 * v_free.size)
 
