@@ -243,13 +243,13 @@ def write_sweep_report(out: Path, result) -> None:
         return "", ""
 
     execution = summary["execution"]
-    rate = summary["cases_per_s"]
+    rate = summary["computed"] / summary["wall_s"] if summary["computed"] and summary["wall_s"] > 0 else None
     parts = [f"# {study['name']}", "", study.get("description") or "", "",
              f"Kind `sweep` over the base study `{study['base'].get('name') or 'base'}` "
              f"({study['base'].get('description') or 'no description'}); "
              f"design `{summary['design']}`, {summary['cases']} case(s): {summary['ok']} finished, "
              f"{summary['failed']} failed; {summary['computed']} simulated in this run "
-             f"({summary['wall_s']:.2f} s" + (f", {rate:.3g} cases/s" if rate else "") + f", executor "
+             f"(wall time {summary['wall_s']:.2f} s" + (f", {rate:.3g} cases/s" if rate else "") + f", executor "
              f"`{execution['executor']}`), {summary['reused']} reused from the output folder.", "",
              "Every case is the base study with the overrides of its row, run as `simulate` runs it; its "
              "metrics.json is in `cases/<key>/` and its row in `sweep.csv`. The top-level metrics.json holds "

@@ -247,7 +247,7 @@ def run_dask(load, base: dict, base_dir: str, pending: list, store, chunk: int |
             if on_case:
                 on_case(len(parts[i]))
         record = {"executor": "dask", "address": address or "LocalCluster", "workers": n_workers, "chunk": size,
-                  "tasks": len(parts), "startup_s": started - began, "wall_s": time.perf_counter() - started}
+                  "tasks": len(parts), "startup_wall_s": started - began, "wall_s": time.perf_counter() - started}
         return out, record
     finally:
         client.close()

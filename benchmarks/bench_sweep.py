@@ -169,7 +169,7 @@ def sweep_kind(sizes: list[int], dask: bool) -> dict:
             if dask:
                 result = activegear.run(activegear.load(sweep_study(n, "dask", cluster.scheduler_address, offset=3.0)))
                 ex = result.metrics["sweep"]["execution"]
-                row.update({"dask_warm_connect_s": ex["startup_s"], "dask_warm_wall_s": ex["wall_s"],
+                row.update({"dask_warm_connect_s": ex["startup_wall_s"], "dask_warm_wall_s": ex["wall_s"],
                             "dask_warm_cases_per_s": n / ex["wall_s"],
                             "dask_overhead_per_case_s": (ex["wall_s"] - row["local_wall_s"]) / n})
             out[str(n)] = row

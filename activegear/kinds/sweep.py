@@ -363,8 +363,7 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     summary = {"design": sweep["design"], "axes": [a["key"] for a in sweep["axes"]], "tie": sweep["tie"],
                "metrics": sweep["metrics"], "cases": len(rows), "ok": len(rows) - len(failed), "failed": len(failed),
                "reused": reused, "computed": len(pending), "base_reused": base_reused,
-               "wall_s": wall, "cases_per_s": (len(pending) / wall) if pending and wall > 0 else None,
-               "total_wall_s": time.perf_counter() - began, "execution": record,
+               "wall_s": wall, "total_wall_s": time.perf_counter() - began, "execution": record,
                "failures": [{"case": r["case"], "reason": r["reason"]} for r in failed[:20]]}
     progress.stage(f"{len(pending)} case(s) simulated in {wall:.2f} s, {reused} reused, {len(failed)} failed")
     metrics = {**base_outcome["metrics"], "study": study.name, "kind": "sweep", "base_case": base_row,
