@@ -92,7 +92,8 @@ def line_figures(out: Path, rows: list, axes: list, metric: str) -> dict:
         others = [a for a in axes if a is not axis]
         groups = {}
         for r, *names in zip(ok, *[_shown(ok, a) for a in others]) if others else ((r,) for r in ok):
-            groups.setdefault(", ".join(f"{a['key'].split('.')[-1]} = {n}" for a, n in zip(others, names)), []).append(r)
+            name = ", ".join(f"{a['key'].split('.')[-1]} = {n}" for a, n in zip(others, names))
+            groups.setdefault(name, []).append(r)
         quantities = [metric, STROKE, TYRE]
         fig, axs = plt.subplots(1, len(quantities), figsize=(4.2 * len(quantities), 3.6))
         for ax, quantity in zip(axs, quantities):
@@ -150,7 +151,8 @@ def contour_figure(out: Path, rows: list, axes: list, metric: str) -> dict:
             ax.contour(xs, ys, np.ma.masked_invalid(s), levels=[1.0], colors="k", linewidths=2.0)
             title = "black: stroke limit (a strut uses its whole stroke); dashed: share of stroke used"
         else:
-            title = f"stroke used {finite.min():.2g}–{finite.max():.2g} of the limit (dashed): the limit is not reached"
+            title = (f"stroke used {finite.min():.2g}–{finite.max():.2g} of the limit (dashed): "
+                     "the limit is not reached")
         ax.set_title(title, fontsize=8)
     ax.scatter([r[ax_x["key"]] for r in rows if r["status"] != STATUS_OK],
                [r[ax_y["key"]] for r in rows if r["status"] != STATUS_OK], marker="x", color="r", label="failed")

@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ._version import __version__
 from .formats import _jsonable
 
 DESIGNS = ("grid", "latin", "sobol")

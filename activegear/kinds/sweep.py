@@ -329,12 +329,13 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
             raise StudyError([f"{study.path}: sweep.metrics[{i}]: {path!r} is not in the base case's metrics.json"])
     progress.stage(f"base case {'reused' if base_reused else 'simulated'} ({built['base_name']})")
 
-    outcomes, pending = {}, []
+    outcomes, pending, queued = {}, [], set()
     for case in built["cases"]:
         found = outcomes.get(case["key"]) or stored(case["key"])
         if found is not None:
             outcomes[case["key"]] = found
-        elif case["key"] not in [k for k, _ in pending]:
+        elif case["key"] not in queued:
+            queued.add(case["key"])
             pending.append((case["key"], case["overrides"]))
     reused = len(outcomes)
     if reused:
@@ -344,19 +345,22 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     started = time.perf_counter()
     record = {"executor": sweep["executor"]}
     if pending and sweep["executor"] == "dask":
-        done, record = S.run_dask(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"], sweep["address"],
-                                  on_case, sweep["workers"])
+        done, record = S.run_dask(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"],
+                                  sweep["address"], on_case, sweep["workers"])
     elif pending:
         from ..parallel import jobs
 
-        done = S.run_local(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"], on_case)
+        done = S.run_local(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"],
+                           on_case)
         record.update({"jobs": min(jobs(), len(pending))})
     else:
         done = {}
     wall = time.perf_counter() - started
     outcomes.update(done)
-    names = {a["key"]: {S.label(v): n for v, n in zip(a["values"], a["labels"])} for a in sweep["axes"] if a["labels"]}
-    rows = [S.row(c["index"], c["key"], {k: names[k][S.label(v)] if k in names else v for k, v in c["parameters"].items()},
+    names = {a["key"]: {S.label(v): n for v, n in zip(a["values"], a["labels"])}
+             for a in sweep["axes"] if a["labels"]}  # a labelled axis's rows hold its labels
+    rows = [S.row(c["index"], c["key"],
+                  {k: names[k][S.label(v)] if k in names else v for k, v in c["parameters"].items()},
                   outcomes[c["key"]], sweep["metrics"]) for c in built["cases"]]
     base_row = S.row(-1, built["base_key"], {}, base_outcome, sweep["metrics"])
     failed = [r for r in rows if r["status"] != S.STATUS_OK]
