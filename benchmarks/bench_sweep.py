@@ -4,7 +4,7 @@ PID loop (paper gains, default actuator: the fixed JIT-compiled RK4 path), in ca
 
 - `loop`: a Python loop of activegear.scenario.run_case (simulate) over the cases — the same cached
   Functions every case, in one process;
-- `batched_threads_T`: activegear.sweep_batch.simulate_batch, one Function `map`-ed over the cases on
+- `batched_threads_T`: activegear.models.batch_simulation.simulate_batch, one Function `map`-ed over the cases on
   T threads (groups of at most GROUP cases per call, so that the records fit in memory);
 - `pool_2`: the loop split in chunks over 2 worker processes (activegear.parallel.ordered_map, as the
   sweep kind's local executor runs its cases);
@@ -34,7 +34,7 @@ from scipy import integrate
 import activegear
 from activegear.parallel import ordered_map, set_jobs
 from activegear.scenario import initial_state, run_case
-from activegear.sweep_batch import simulate_batch
+from activegear.models.batch_simulation import simulate_batch
 from tests.oracle import closed_loop_rhs_function, closed_loop_state_size, oracle_rhs
 
 GROUP = 100  # cases per batched call (10 001 samples × 24 outputs × 100 cases ≈ 190 MB of record)

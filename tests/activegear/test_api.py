@@ -53,7 +53,34 @@ def same_numbers(a, b, where="", rtol=RTOL) -> list[str]:
 def read_csv(path: Path):
     with open(path) as f:
         rows = list(csv.reader(f))
-    return rows[0], np.array(rows[1:], dtype=float)
+    return rows[0], rows[1:]
+
+
+def _float(cell: str):
+    try:
+        return float(cell)
+    except ValueError:
+        return None
+
+
+def same_cells(header: list, a: list, b: list, rtol: float = RTOL) -> bool:
+    """Two CSV bodies agree: numbers to rtol (a timing column skipped), any other cell (a sweep's
+    status or reason) as text."""
+    if len(a) != len(b):
+        return False
+    for row_a, row_b in zip(a, b):
+        if len(row_a) != len(row_b):
+            return False
+        for name, x, y in zip(header, row_a, row_b):
+            fx, fy = _float(x), _float(y)
+            if is_timing(name):
+                continue
+            if fx is not None and fy is not None:
+                if not (fx == fy or (np.isfinite(fx) and abs(fx - fy) <= rtol * abs(fy))):
+                    return False
+            elif x != y:
+                return False
+    return True
 
 
 NUMBER = re.compile(r"[-+−]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
@@ -73,7 +100,7 @@ def compare_folders(api: Path, cli: Path) -> list[str]:
             problems += same_numbers(json.loads(a.read_text()), json.loads(b.read_text()), name)
         elif name.endswith(".csv"):
             (ha, da), (hb, db) = read_csv(a), read_csv(b)
-            if ha != hb or da.shape != db.shape or not np.allclose(da, db, rtol=RTOL, atol=0):
+            if ha != hb or not same_cells(ha, da, db):
                 problems.append(f"{name}: numbers differ")
         elif name.endswith((".yaml", ".md")):
             la, lb = a.read_text().splitlines(), b.read_text().splitlines()

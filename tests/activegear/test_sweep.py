@@ -276,10 +276,10 @@ def test_case_keys_follow_the_resolved_study():
                                   pytest.param({"type": "pid"}, marks=pytest.mark.slow)],  # compiles the PID block
                          ids=["exact", "fixed"])
 def test_batched_map_equals_a_loop_of_simulate(gear):
-    """activegear.sweep_batch: one mapped Function (2 threads) over the cases' parameter vectors gives
+    """activegear.models.batch_simulation: one mapped Function (2 threads) over the cases' parameter vectors gives
     the records that a loop of run_case (simulate) gives, case by case."""
     from activegear.scenario import initial_state, run_case
-    from activegear.sweep_batch import simulate_batch
+    from activegear.models.batch_simulation import simulate_batch
 
     study = activegear.load({**BASE, "gear": gear})
     scenario, model = study.scenario(), study.built["gear"]
