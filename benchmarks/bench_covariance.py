@@ -19,6 +19,7 @@ import argparse
 import json
 import os
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -80,7 +81,8 @@ def main(argv=None):
     for loop, (system, base) in loops.items():
         for mapping in ("same", "independent"):
             rows = {}
-            for count in (10, 100, 1000, 10000):
+            for count in (10, 100, 1000, 10000) if loop == "passive" else (10, 1000):
+                print(f"{loop} {mapping} {count}", file=sys.stderr, flush=True)
                 p = vectors(system, base, count)
                 for threads in (1, 2):
                     if threads == 2 and count < 1000:
@@ -98,11 +100,13 @@ def main(argv=None):
                     rows["floor_numpy_eig_of_A_bar_1000"] = {**t, "us_per_case": 1e6 * t["best_s"] / count,
                                                               "size": aug.shape[0]}
             out["throughput"][f"{loop}_{mapping}"] = rows
+    print("delayed", file=sys.stderr, flush=True)
     system, base = loops["passive"]
     p = vectors(system, base, 20)
     cv.stationary_rms_batch(system, p[:2], SPEED, SIGMA, SHAPING_ALPHA, "delayed")
     t = timed(lambda: cv.stationary_rms_batch(system, p, SPEED, SIGMA, SHAPING_ALPHA, "delayed"), 2)
     out["delayed_pade16_passive"] = {**t, "cases_per_s": 20 / t["best_s"]}
+    print("casadi", file=sys.stderr, flush=True)
     f = cv.covariance_function(system, "same")
     sym = ca.MX.sym("p", system.n_parameters)
     var, var_w = f(sym, SPEED, SIGMA, SHAPING_ALPHA)
@@ -112,6 +116,7 @@ def main(argv=None):
     out["casadi_function_same_passive"] = {
         "value": timed(lambda: f(base, SPEED, SIGMA, SHAPING_ALPHA), args.repeats),
         "value_and_gradient_22_parameters": timed(lambda: grad(base), args.repeats)}
+    print("interpolated", file=sys.stderr, flush=True)
     cv.interpolated_rms(system, base, SPEED, SIGMA, SHAPING_ALPHA, 0.05, "same")
     out["interpolated_knots_same_passive"] = timed(
         lambda: cv.interpolated_rms(system, base, SPEED, SIGMA, SHAPING_ALPHA, 0.05, "same"), 2)

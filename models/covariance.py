@@ -43,8 +43,8 @@ and a_v = (Σ (k·a_w)²)^½, as models.comfort.comfort_metrics reports them for
 Paths. `stationary_rms` / `stationary_rms_batch` (NumPy, the fast path): one batched eigen-
 decomposition of Ā per case, the Lyapunov solution in modal coordinates (P̃_ab = −Q̃_ab/(λ_a + λ̄_b)),
 the weighting filters appended through their constant modal form (block-triangular, so no
-further decomposition). A case whose modes nearly coincide (or a defective Ā) falls back to a
-dense vec–Kronecker solve of the same equations. `covariance_function` (CasADi, differentiable):
+further decomposition). A case with a nearly defective Ā (eigenvectors nearly parallel), or a loop mode on a weighting
+filter's, falls back to dense vec–Kronecker solves of the same equations. `covariance_function` (CasADi, differentiable):
 the same equations as MX linear solves of their vec–Kronecker forms, staged by the block-triangular
 structure (loop, then each weighting filter's Sylvester and Lyapunov blocks), so ∂RMS/∂p comes by
 AD. `spectral_rms` is an independent check by quadrature of |H(jω)|²Φ(ω) with the exact delay
@@ -74,9 +74,12 @@ PADE_SECTION = 4  # largest Padé order of one section of the delay's cascade (`
 RUNWAY_INPUTS = 3  # the first three inputs of every System are the runway elevations (nose, left, right)
 # ISO 2631-1 axes: (System output, weighting). Seated factors from models.comfort.SEATED_FACTORS.
 WEIGHTED_AXES = {"z": ("bounce_acc", "Wk"), "pitch": ("pitch_acc", "We"), "roll": ("roll_acc", "We")}
-# Relative gap |λ_i − λ_j| / (|λ_i| + |λ_j|) below which two modes count as coincident (the modal
-# formulas divide by it): the case is solved by the dense vec–Kronecker path instead.
+# Relative gap |λ_i − μ_k| / (|λ_i| + |μ_k|) between a loop mode and a weighting filter's mode below
+# which the filter's modal coupling (which divides by it) is not used: that case's a_w is solved by
+# the dense staged path instead. And eigenvectors more parallel than 1 − PARALLEL_EIGENVECTORS
+# (a nearly defective Ā): the whole case by the dense path.
 COINCIDENT_MODES = 1e-7
+PARALLEL_EIGENVECTORS = 1e-6
 METHOD = "stationary covariance by a continuous Lyapunov equation (loop augmented with the shaping filter)"
 
 
@@ -301,14 +304,15 @@ def _modal_variances(lam, b_m, c_m):
     return var
 
 
-def _coincident(lam: np.ndarray) -> np.ndarray:
-    """Per case (K, N) whether two modes nearly coincide (the modal path's divisions)."""
-    gap = np.abs(lam[:, :, None] - lam[:, None, :])
-    scale = np.abs(lam[:, :, None]) + np.abs(lam[:, None, :]) + 1e-300
-    rel = gap / scale
-    n = lam.shape[1]
-    rel[:, np.arange(n), np.arange(n)] = np.inf
-    return np.min(rel, axis=(1, 2)) < COINCIDENT_MODES
+def _defective(v: np.ndarray) -> np.ndarray:
+    """Per case (K, N, N eigenvector matrices, unit columns) whether two eigenvectors are nearly
+    parallel (|v_iᴴ v_j| > 1 − PARALLEL_EIGENVECTORS): Ā (nearly) defective, its modal form
+    ill-conditioned. A repeated but semisimple mode (the three equal runway poles of `independent`)
+    has independent eigenvectors and passes."""
+    gram = np.abs(np.conj(np.swapaxes(v, 1, 2)) @ v)
+    n = v.shape[1]
+    gram[:, np.arange(n), np.arange(n)] = 0.0
+    return np.max(gram, axis=(1, 2)) > 1.0 - PARALLEL_EIGENVECTORS
 
 
 def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False, stacked: dict | None = None):
@@ -326,7 +330,12 @@ def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False, 
                 {axis: np.array([r[1][axis] for r in results]) for axis in weighted})
     if stacked is None:
         stacked = {key: np.stack([s[key] for s in aug_list]) for key in ("A", "B", "C")}
-    a, b, c = stacked["A"], stacked["B"], stacked["C"]
+    # one diagonal similarity for the batch (models.exact.balance of its first case): forces of 1e4 N
+    # beside displacements of mm would make distinct modes' eigenvectors look parallel
+    from .exact import balance
+    d = balance(stacked["A"][0])
+    a = stacked["A"] * (d[None, None, :] / d[None, :, None])
+    b, c = stacked["B"] / d[None, :, None], stacked["C"] * d[None, None, :]
     lam, v = np.linalg.eig(a)
     if np.any(lam.real >= 0):
         bad = int(np.flatnonzero(np.any(lam.real >= 0, axis=1))[0])
@@ -351,7 +360,7 @@ def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False, 
         out_w[axis] = _modal_variances(lam_c, b_c, c_c)[:, 0]
         for k in np.flatnonzero(near[name]):
             out_w[axis][k] = _dense_weighted(aug_list[k], row, name)
-    fall = _coincident(lam) | ~np.all(np.isfinite(var), axis=1)
+    fall = _defective(v) | ~np.all(np.isfinite(var), axis=1)
     for k in np.flatnonzero(fall):
         p = lyapunov_kronecker(aug_list[k]["A"], aug_list[k]["B"] @ aug_list[k]["B"].T)
         cc = aug_list[k]["C"][rows_out]
@@ -448,37 +457,56 @@ def stationary_rms_batch(system, parameter_vectors, speed, sigma: float, alpha: 
     if mapping == "delayed":
         f = np.stack([r["F"] for r in filters])
         ell, g = np.stack([r["L"] for r in filters]), filters[0]["G"]
-    else:  # F = −αV·I, L = σ√(2αV)·I per case
-        r0 = runway_filter(mapping, 1.0, 1.0, 1.0)
-        eye = np.eye(r0["F"].shape[0])
-        f = (-alpha * speeds)[:, None, None] * eye
-        ell = (sigma * np.sqrt(2.0 * alpha * speeds))[:, None, None] * eye
-        g = r0["G"]
+    else:  # F = −αV, L = σ√(2αV) per case, one track
+        f = (-alpha * speeds)[:, None, None] * np.ones((1, 1, 1))
+        ell = (sigma * np.sqrt(2.0 * alpha * speeds))[:, None, None] * np.ones((1, 1, 1))
+        g = np.ones((3, 1))
+    if mapping == "independent":  # three independent tracks: the variances add, one gear at a time
+        # (a triple runway pole of one 3-track system has an eigenbasis LAPACK may return nearly
+        # parallel; each single-track system has a simple one)
+        parts = [_stationary_parts(system, terms, f, ell, np.eye(3)[:, [j]], threads) for j in range(3)]
+        var = sum(part[0] for part in parts)
+        var_w = {axis: sum(part[1][axis] for part in parts) for axis in parts[0][1]}
+        feed = np.any([part[2] for part in parts], axis=0)
+    else:
+        var, var_w, feed = _stationary_parts(system, terms, f, ell, g, threads, dense=mapping == "delayed")
+    return _rms_result(system, var, var_w, feed)
+
+
+def _stationary_parts(system, terms, f, ell, g, threads: int, dense: bool = False):
+    """(var (K, n_y), var_w {axis: (K,)}, feed (K, n_y)) of the loop under the runway filter (f, ell, g)."""
+    k = f.shape[0]
     stacked = _augment_batch(terms, f, ell, g)
     aug = [{key: stacked[key][i] for key in stacked} for i in range(k)]
     names = list(system.output_names)
     feed = np.any(stacked["D"] != 0.0, axis=2)  # (K, ny): white-noise feedthrough
     rows = list(range(len(names)))
-    weighted = {}
-    for axis, (output, wname) in WEIGHTED_AXES.items():
-        if output in names:
-            weighted[axis] = (names.index(output), wname)
-    # delayed: the cascade of equal Padé sections has repeated (defective) modes: dense solves
+    weighted = {axis: (names.index(output), wname) for axis, (output, wname) in WEIGHTED_AXES.items()
+                if output in names}
     if threads > 1 and k >= 2 * threads:
         from concurrent.futures import ThreadPoolExecutor
         bounds = np.linspace(0, k, threads + 1).astype(int)
-        parts = [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]
+        chunks = [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]
         with ThreadPoolExecutor(threads) as pool:
-            done = list(pool.map(lambda b: _solve_batch(aug[b[0]:b[1]], rows, weighted, mapping == "delayed",
-                                                        {key: v[b[0]:b[1]] for key, v in stacked.items()}), parts))
+            done = list(pool.map(lambda b: _solve_batch(aug[b[0]:b[1]], rows, weighted, dense,
+                                                        {key: v[b[0]:b[1]] for key, v in stacked.items()}), chunks))
         var = np.concatenate([d[0] for d in done])
         var_w = {axis: np.concatenate([d[1][axis] for d in done]) for axis in weighted}
     else:
-        var, var_w = _solve_batch(aug, rows, weighted, dense=mapping == "delayed", stacked=stacked)
+        var, var_w = _solve_batch(aug, rows, weighted, dense=dense, stacked=stacked)
+    return var, var_w, feed
+
+
+def _rms_result(system, var, var_w, feed) -> dict:
+    names = list(system.output_names)
+    k = var.shape[0]
     var = np.where(feed, np.inf, np.maximum(var, 0.0))
     rms = {name: np.sqrt(var[:, i]) for i, name in enumerate(names)}
     a_w, k_a_w = {}, {}
-    for axis, (row, _) in weighted.items():
+    for axis, (output, _) in WEIGHTED_AXES.items():
+        if output not in names or axis not in var_w:
+            continue
+        row = names.index(output)
         value = np.where(feed[:, row], np.inf, np.sqrt(np.maximum(var_w[axis], 0.0)))
         a_w[axis] = value
         k_a_w[axis] = SEATED_FACTORS[axis] * value
