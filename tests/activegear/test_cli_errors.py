@@ -178,6 +178,10 @@ CASES = {
     "mpc_in_compare_case": (
         "kind: compare\ncases: [{name: a, gear: {type: passive}}, {name: m, gear: {type: mpc, horizon: -1}}]\n",
         {}, [], [(FILE, "cases[1].gear.horizon: ", "> 0")]),
+    "covariance_outside_simulate": (
+        "kind: compare\ncases: [{name: a, gear: {type: passive}}]\n"
+        "runway: {type: random, class: E, analysis: covariance}\n", {}, [],
+        [(FILE, "runway.analysis: ", "`covariance` is the simulate kind's analysis")]),
     "unknown_bump_gear": (
         "kind: simulate\nrunway:\n  type: paper_bumps\n"
         "  bumps: [{gear: tail, height: 0.04, start: 0.2, duration: 0.8}]\n", {}, [],
