@@ -259,3 +259,35 @@ def test_main_job_mpc_numbers(shipped_run):
     entry = m["scenarios"]["bump"]["optimal_control"]
     j = entry["objective"]
     assert_in_readme(f"the LQR J = {j['lqr']:.4f} and the MPC J = {j['mpc']:.4f} (m/s²)² beside the bound")
+
+
+@pytest.mark.slow
+def test_sensitivity_numbers(shipped_run):
+    code, m, _ = metrics(shipped_run, "sensitivity_nominal")
+    assert code == 0
+    e = m["sensitivity"]["elasticities"]["a_w_z"]
+    assert_in_readme(f"a_w,z is most sensitive to speed ({e['speed']:.2f}), then M ({e['M']:.2f}) and the main "
+                     f"tyres' kt2 ({e['kt2']:.2f})")
+    code, m, _ = metrics(shipped_run, "sobol_passive")
+    assert code == 0
+    s = m["sensitivity"]
+    kt, mass = s["indices"]["a_w_z"]["kt_main"], s["indices"]["a_w_z"]["M"]
+    assert_in_readme(f"kt_main (S1 {kt['S1']:.2f} ± {kt['S1_conf']:.2f}, ST {kt['ST']:.2f}) and M (S1 "
+                     f"{mass['S1']:.2f} ± {mass['S1_conf']:.2f}) carry the variance of a_w,z",
+                     f"{s['cases']} cases, {s['rejected']} rejected")
+
+
+@pytest.mark.slow
+def test_sweep_numbers(shipped_run):
+    import csv
+
+    code, m, out = metrics(shipped_run, "sweep_strut_ks_cs")
+    assert code == 0
+    with open(out / "sweep.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    best = min(rows, key=lambda r: float(r["comfort.total.a_v"]))
+    base = m["base_case"]["comfort.total.a_v"]
+    a_v = float(best["comfort.total.a_v"])
+    assert_in_readme(f"a_v {a_v:.3f} m/s² at ks {float(best['aircraft.overrides.ks2']) / 1e3:.0f} kN/m and cs "
+                     f"{float(best['aircraft.overrides.cs2']) / 1e3:.0f} kN·s/m against {base:.3f} for the Fokker "
+                     f"({pct(100 * (a_v - base) / base)}), {len(rows)} of {m['sweep']['cases']} cases")
