@@ -153,57 +153,62 @@ def augmented_step(parameters, output_dt: float, coupling: str = "consistent") -
     terms = affine_terms(system, parameters)
     d = discrete_matrices(terms, output_dt)
     m = system.n_inputs  # 6: runway (3), force (3)
-    runway_cols = [j * m + i for j in range(4) for i in range(N_RUNWAY)]
-    force_cols = [N_RUNWAY + i for i in range(3)]  # c0 of the forces: the held value
-    names = list(system.output_names)
-    acc = [names.index(column) for _, _, column, _ in AXES]
-    strut = [names.index(f"strut_{g}") for g in GEARS]
-    tyre = [names.index(f"tyre_force_{g}") for g in GEARS]
     c_y, d_y, dr_y, y0 = terms["C"], terms["D"], terms["D_wdot"], terms["y0"]
 
     def out_rows(rows):
         """(C, D_F, D_r, y0) of plant output rows: D_r acts on r = [c0, c1, c2, c3] of the runway,
         where the value at s = 0 is c0 and the rate c1/Δt."""
-        d_r = np.zeros((len(rows), 4 * N_RUNWAY))
-        d_r[:, :N_RUNWAY] = d_y[rows, :N_RUNWAY]
-        d_r[:, N_RUNWAY:2 * N_RUNWAY] = dr_y[rows, :N_RUNWAY] / output_dt
-        return c_y[rows], d_y[rows][:, N_RUNWAY:], d_r, y0[rows]
+        return c_y[rows], d_y[rows][:, N_RUNWAY:], runway_feedthrough(d_y, dr_y, rows, output_dt), y0[rows]
 
+    return with_filters(d["A_d"], d["E"][:, [N_RUNWAY + i for i in range(3)]],
+                        d["E"][:, [j * m + i for j in range(4) for i in range(N_RUNWAY)]], d["e0"], out_rows,
+                        list(system.output_names), output_dt)
+
+
+def runway_feedthrough(d_y: np.ndarray, dr_y: np.ndarray, rows, output_dt: float) -> np.ndarray:
+    """D_r of output rows on r = [c0, c1, c2, c3] of the runway (value c0, rate c1/Δt at s = 0)."""
+    d_r = np.zeros((len(rows), 4 * N_RUNWAY))
+    d_r[:, :N_RUNWAY] = d_y[rows, :N_RUNWAY]
+    d_r[:, N_RUNWAY:2 * N_RUNWAY] = dr_y[rows, :N_RUNWAY] / output_dt
+    return d_r
+
+
+def with_filters(a_plant, b_force, b_runway, e_plant, out_rows, names: list, output_dt: float) -> dict:
+    """The discrete plant part (its first n_p states: x, and any states of its own such as a force
+    lag) augmented with the ISO 2631 weighting filters driven by its acceleration outputs, in the
+    keys of `augmented_step`. out_rows(rows) -> (C on the n_p states, D_F, D_r, y0) of output rows;
+    names: the plant's output names."""
+    n_p = a_plant.shape[0]
+    acc = [names.index(column) for _, _, column, _ in AXES]
     filters = [C.state_space(name, output_dt) for _, name, _, _ in AXES]
     n_f = sum(f[0].shape[0] for f in filters)
-    n_z = N_PLANT + n_f
-    a = np.zeros((n_z, n_z))
-    b_f = np.zeros((n_z, 3))
-    b_r = np.zeros((n_z, 4 * N_RUNWAY))
-    e = np.zeros(n_z)
-    a[:N_PLANT, :N_PLANT] = d["A_d"]
-    b_f[:N_PLANT] = d["E"][:, force_cols]
-    b_r[:N_PLANT] = d["E"][:, runway_cols]
-    e[:N_PLANT] = d["e0"]
+    n_z = n_p + n_f
+    a, b_f = np.zeros((n_z, n_z)), np.zeros((n_z, 3))
+    b_r, e = np.zeros((n_z, 4 * N_RUNWAY)), np.zeros(n_z)
+    a[:n_p, :n_p], b_f[:n_p], b_r[:n_p], e[:n_p] = a_plant, b_force, b_runway, e_plant
     ca_, da_f, da_r, y0_a = out_rows(acc)
     weighted = {"C": np.zeros((3, n_z)), "D_F": np.zeros((3, 3)), "D_r": np.zeros((3, 4 * N_RUNWAY)), "o": np.zeros(3)}
-    at = N_PLANT
+    at = n_p
     for i, (fa, fb, fc, fd) in enumerate(filters):
-        n = fa.shape[0]
-        sl = slice(at, at + n)
+        sl = slice(at, at + fa.shape[0])
         # s_{k+1} = A_f s_k + B_f y_k, with y_k = C x_k + D_F F + D_r r + y0 the unweighted acceleration
         a[sl, sl] = fa
-        a[sl, :N_PLANT] = fb @ ca_[i:i + 1]
+        a[sl, :n_p] = fb @ ca_[i:i + 1]
         b_f[sl] = fb @ da_f[i:i + 1]
         b_r[sl] = fb @ da_r[i:i + 1]
         e[sl] = fb[:, 0] * y0_a[i]
         # a_w,k = C_f s_k + D_f y_k
         weighted["C"][i, sl] = fc[0]
-        weighted["C"][i, :N_PLANT] = fd[0, 0] * ca_[i]
+        weighted["C"][i, :n_p] = fd[0, 0] * ca_[i]
         weighted["D_F"][i] = fd[0, 0] * da_f[i]
         weighted["D_r"][i] = fd[0, 0] * da_r[i]
         weighted["o"][i] = fd[0, 0] * y0_a[i]
-        at += n
+        at += fa.shape[0]
     rows = [weighted]
-    for group in (strut, tyre):
+    for group in ([names.index(f"strut_{g}") for g in GEARS], [names.index(f"tyre_force_{g}") for g in GEARS]):
         c_g, df_g, dr_g, y_g = out_rows(group)
         pad = np.zeros((len(group), n_z))
-        pad[:, :N_PLANT] = c_g
+        pad[:, :n_p] = c_g
         rows.append({"C": pad, "D_F": df_g, "D_r": dr_g, "o": y_g})
     return {"A": a, "B_F": b_f, "B_r": b_r, "e": e, "n_z": n_z, "n_filter": n_f,
             "C": np.vstack([r["C"] for r in rows]), "D_F": np.vstack([r["D_F"] for r in rows]),

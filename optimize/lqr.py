@@ -37,12 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activegear.models import comfort as C
 from activegear.models.controllers.sampled import forced_plant_system
 from activegear.models.exact import affine_terms, discrete_matrices
-from activegear.models.parameters import GEARS
 
-from .bound import AXES, N_PLANT, N_RUNWAY, OUTPUT_ROWS, augmented_step
+from .bound import AXES, N_PLANT, N_RUNWAY, OUTPUT_ROWS, augmented_step, runway_feedthrough, with_filters
 
 N_FORCE = 3
 SDA_TOLERANCE = 1e-13  # relative change of the Riccati iterate at which the doubling stops
@@ -127,50 +125,15 @@ def lagged_augmented_step(parameters, output_dt: float, coupling: str, valve_lag
     lag["B_w"][f, forces] = np.eye(N_FORCE) / tau
     lag["B_wdot"][:n, :N_RUNWAY] = terms["B_wdot"][:, :N_RUNWAY]
     d = discrete_matrices(lag, output_dt)
-    n_p = n + N_FORCE
-    runway_cols = [j * 6 + i for j in range(4) for i in range(N_RUNWAY)]
-    names = list(forced_plant_system(coupling).output_names)
-    acc = [names.index(column) for _, _, column, _ in AXES]
     c_y = np.hstack([terms["C"], terms["D"][:, forces]])  # the outputs see the lagged force
 
     def out_rows(rows):
-        d_r = np.zeros((len(rows), 4 * N_RUNWAY))
-        d_r[:, :N_RUNWAY] = terms["D"][rows, :N_RUNWAY]
-        d_r[:, N_RUNWAY:2 * N_RUNWAY] = terms["D_wdot"][rows, :N_RUNWAY] / output_dt
-        return c_y[rows], np.zeros((len(rows), N_FORCE)), d_r, terms["y0"][rows]
+        return (c_y[rows], np.zeros((len(rows), N_FORCE)),
+                runway_feedthrough(terms["D"], terms["D_wdot"], rows, output_dt), terms["y0"][rows])
 
-    filters = [C.state_space(name, output_dt) for _, name, _, _ in AXES]
-    n_f = sum(fa[0].shape[0] for fa in filters)
-    n_z = n_p + n_f
-    a, b_f, b_r, e = np.zeros((n_z, n_z)), np.zeros((n_z, N_FORCE)), np.zeros((n_z, 4 * N_RUNWAY)), np.zeros(n_z)
-    a[:n_p, :n_p] = d["A_d"]
-    b_f[:n_p] = d["E"][:, [N_RUNWAY + i for i in range(N_FORCE)]]
-    b_r[:n_p] = d["E"][:, runway_cols]
-    e[:n_p] = d["e0"]
-    ca_, _, da_r, y0_a = out_rows(acc)
-    weighted = {"C": np.zeros((3, n_z)), "D_F": np.zeros((3, N_FORCE)), "D_r": np.zeros((3, 4 * N_RUNWAY)),
-                "o": np.zeros(3)}
-    at = n_p
-    for i, (fa, fb, fc, fd) in enumerate(filters):
-        sl = slice(at, at + fa.shape[0])
-        a[sl, sl] = fa
-        a[sl, :n_p] = fb @ ca_[i:i + 1]
-        b_r[sl] = fb @ da_r[i:i + 1]
-        e[sl] = fb[:, 0] * y0_a[i]
-        weighted["C"][i, sl] = fc[0]
-        weighted["C"][i, :n_p] = fd[0, 0] * ca_[i]
-        weighted["D_r"][i] = fd[0, 0] * da_r[i]
-        weighted["o"][i] = fd[0, 0] * y0_a[i]
-        at += fa.shape[0]
-    rows = [weighted]
-    for group in ([names.index(f"strut_{g}") for g in GEARS], [names.index(f"tyre_force_{g}") for g in GEARS]):
-        c_g, df_g, dr_g, y_g = out_rows(group)
-        pad = np.zeros((len(group), n_z))
-        pad[:, :n_p] = c_g
-        rows.append({"C": pad, "D_F": df_g, "D_r": dr_g, "o": y_g})
-    return {"A": a, "B_F": b_f, "B_r": b_r, "e": e, "n_z": n_z, "n_filter": n_f,
-            "C": np.vstack([r["C"] for r in rows]), "D_F": np.vstack([r["D_F"] for r in rows]),
-            "D_r": np.vstack([r["D_r"] for r in rows]), "o": np.concatenate([r["o"] for r in rows])}
+    return with_filters(d["A_d"], d["E"][:, [N_RUNWAY + i for i in range(N_FORCE)]],
+                        d["E"][:, [j * 6 + i for j in range(4) for i in range(N_RUNWAY)]], d["e0"], out_rows,
+                        list(forced_plant_system(coupling).output_names), output_dt)
 
 
 def lifted_step(parameters, output_dt: float, m: int, force_limit, coupling: str = "consistent",
