@@ -120,7 +120,7 @@ def write(out: Path, study: dict, metrics: dict, case) -> None:
                 if method == "sobol" else f"Morris screening (μ*: mean |elementary effect|, σ its spread), "
                                           f"{s.get('levels')} levels, SALib")
         parts += [f"Global sensitivities: {what}; {s['cases']} cases (N = {s['samples']}, seed {s['seed']}) "
-                  f"evaluated by one batched Function in {s['evaluation_wall_s']:.1f} s "
+                  f"evaluated by one batched Function in {s['evaluation_wall_s']:.1f} s of wall time "
                   f"({s['cases_per_s']:.0f} cases/s); confidence intervals at {100 * s['confidence']:g} %.", "",
                   "## Bounds", "", table(["parameter", "lower", "upper"],
                                          [[n, _g(lo, 5), _g(hi, 5)] for n, (lo, hi) in s["bounds"].items()]), "",

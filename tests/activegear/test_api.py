@@ -23,8 +23,8 @@ SHIPPED = sorted(p.stem for p in (ROOT / "studies").glob("*.yaml"))
 TINY = {"kind": "simulate", "simulation": {"duration": 0.5},
         "runway": {"type": "bumps", "bumps": [{"position": 5, "length": 2, "height": 0.01}]}}
 # wall-clock records, the only numbers two runs may differ in: a key named so or ending so
-# (law_wall_s, setup_wall_s, …)
-TIMING_KEYS = ("wall_s", "build_s", "solve_ms", "call_ms")
+# (law_wall_s, setup_wall_s, solve_ms, cases_per_s, …)
+TIMING_KEYS = ("wall_s", "build_s", "solve_ms", "call_ms", "per_s")
 
 
 def is_timing(key: str) -> bool:

@@ -28,12 +28,15 @@ CHANGED = {
     "paper_bumps": {"speed": 30.0, "bumps": [{"gear": "left", "height": 0.03, "start": 0.5, "duration": 0.4}]},
     "bumps": {"speed": 30.0, "bumps": [{"position": 40.0, "length": 5.0, "height": 0.02}]},
     "random": {"speed": 10.0, "class": "D", "sigma": 0.01, "alpha": 0.2, "seed": 2, "mapping": "same",
-               "spacing": 0.1},
+               "spacing": 0.1, "analysis": "covariance"},
     "iso8608": {"speed": 10.0, "class": "D", "seed": 2, "mapping": "same", "band": [0.02, 2.0], "n_harmonics": 500},
     "profile": {"speed": 3.0, "file": "other.csv", "mapping": "same", "start_distance": 50.0},
 }
 # Changes that are refused, with the fragment of the one error line.
 REFUSED = {("paper_bumps", "speed"): "use runway.type: bumps"}
+# Changes that act on what is computed, not on the runway's input (the covariance analysis replaces
+# the simulation: tests/activegear/test_covariance_study.py).
+NOT_INPUT = {("random", "analysis")}
 
 
 def write(tmp_path, runway: dict, extra: dict | None = None):
@@ -65,6 +68,9 @@ def test_every_runway_key_acts_or_is_refused(tmp_path, kind, name):
         assert f": runway.{name}: " in line and REFUSED[kind, name] in line, line
         return
     changed = load_study(changed_path)
+    if (kind, name) in NOT_INPUT:
+        assert changed.data["runway"][name] != base.data["runway"][name]
+        return
     assert not np.array_equal(inputs(changed), inputs(base)), f"runway.{name} changed nothing on {kind}"
 
 

@@ -14,6 +14,9 @@ from activegear.models.controllers.state_feedback import state_feedback_system
 from activegear.models.coupling_audit import forced_system
 from activegear.models.plant import COUPLINGS, PLANT_PARAMETER_NAMES, ground_equilibrium_state
 from activegear.models.simulation import ParameterNameError, System, passive_system
+from activegear.optimize import laws as optimisation_laws
+
+optimisation_laws.register()  # mpc and lqr, as the app layer registers them: the registry is then whole
 from tests.oracle import _attachment_matrix, oracle_accelerations, oracle_closed_loop_rhs
 from tests.stubs import ConstantRunway
 
@@ -36,6 +39,8 @@ def law_systems() -> dict:
         "state_feedback": [state_feedback_system(c) for c in COUPLINGS],
         "coupling_audit": [forced_system(c) for c in COUPLINGS],
         "sampled": [forced_plant_system(c) for c in COUPLINGS],
+        "lqr": [forced_plant_system(c) for c in COUPLINGS],  # optimize.laws: sampled laws on the forced plant
+        "mpc": [forced_plant_system(c) for c in COUPLINGS],
     }
 
 
@@ -68,6 +73,7 @@ BUILD_OPTIONS = {  # every registered law's options, resolved (as the app layer 
             "derivative_filter": 0.002, "tracking_time": 0.05},
     "skyhook": {"c_sky": np.array([7.6e4, 8.4e4, 9.1e4]), "F_max": None, "tau_v": 0.004, "coupling": "consistent"},
     "state_feedback": {"K": "skyhook", "coupling": "consistent"},
+    **{law: {p.name: p.default for p in LAWS[law].parameters} for law in ("lqr", "mpc")},
 }
 
 

@@ -188,6 +188,7 @@ def test_displacement_rms_is_about_the_mean():
         columns[f"strut_{g}"] = np.zeros_like(t)
         columns[f"tyre_force_{g}"] = np.ones_like(t)
         columns[f"force_{g}"] = np.zeros_like(t)
+        columns[f"strut_rate_{g}"] = np.zeros_like(t)
     m = record_metrics(SimulationResult(t, columns))
     assert m["rms"]["bounce"] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
     assert m["mean"]["bounce"] == pytest.approx(-0.029, abs=1e-4)
