@@ -60,6 +60,7 @@ def test_every_active_case_is_judged_and_the_mpc_constraints_hold_or_are_listed(
             within = all(s["within"] for s in case["stability"]["stroke"].values())
             contact = min(case["peaks"]["tyre_force_min"].values()) > 0
             assert (within and contact) or record["slack_active_steps"] > 0
+            assert record["slack_active_steps"] == 0  # the README: no soft constraint was active
 
 
 @pytest.mark.slow
