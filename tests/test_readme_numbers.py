@@ -281,9 +281,9 @@ def test_sensitivity_numbers(shipped_run):
 def test_sweep_numbers(shipped_run):
     import csv
 
-    code, m, out = metrics(shipped_run, "sweep_strut_ks_cs")
+    code, m, _ = metrics(shipped_run, "sweep_strut_ks_cs")
     assert code == 0
-    with open(out / "sweep.csv") as f:
+    with open(shipped_run("sweep_strut_ks_cs")[1] / "sweep.csv") as f:
         rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
     best = min(rows, key=lambda r: float(r["comfort.total.a_v"]))
     base = m["base_case"]["comfort.total.a_v"]
