@@ -72,8 +72,8 @@ def load_study(source, set_args: list[str] | None = None, overrides: dict | None
     if schema_ok and not own_runways:  # with its own scenarios a study checks each scenario's
         check_variability(data["variability"], data["runway"], checker)
     built = kind.prepare(data, parameters, checker) if schema_ok and parameters is not None else {}
-    analysis = (data.get("runway") or {}).get("analysis") if isinstance(data.get("runway"), dict) else None
-    if schema_ok and analysis == "covariance" and kind_name != "simulate" and not checker.failed("runway.analysis"):
+    if (schema_ok and kind_name != "simulate" and isinstance(data.get("runway"), dict)
+            and data["runway"].get("analysis") == "covariance"):
         checker.error("runway.analysis", f"`covariance` is the simulate kind's analysis (a {kind_name} study "
                                          "simulates its runway; allowed here: simulation)")
     if schema_ok:

@@ -292,7 +292,7 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
             parts += sweep_points_table(sweep)
         if entry.get("coupling_audit"):
             parts += coupling_audit_section(entry["coupling_audit"], parameters)
-        parts += controllers_section(case_metrics, entry.get("optimal_control"), entry.get("preview_effect") or [])
+        parts += controllers_section(case_metrics, entry.get("preview_effect") or [])
         if entry.get("optimal_control"):
             parts += optimal_control_section(entry["optimal_control"])
             parts += image(f"{scenario.name}: share of the bound", figures.get((scenario.name, "bound")))
@@ -303,7 +303,7 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
                 parts += [f"### {title}", "",
                           f"Run on this scenario only, beside the bound: {', '.join(f'`{n}`' for n in extra)} "
                           "(`optimal_control.controllers`), scored by the same J in the table above.", ""]
-                parts += controllers_section(extra, None, [], heading=False)
+                parts += controllers_section(extra, [], heading=False)
                 parts += stability_section({n: m.get("stability") for n, m in extra.items()}, level="####")
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
     (out / "report.md").write_text("\n".join(parts))
@@ -622,7 +622,7 @@ def _ms(record: dict, key: str) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.3g}"
 
 
-def controllers_section(case_metrics: dict, bound: dict | None, preview_effect: list, heading: bool = True) -> list[str]:
+def controllers_section(case_metrics: dict, preview_effect: list, heading: bool = True) -> list[str]:
     """Every active case's effort, limits and, for a sampled law, its solve times against its
     control interval: the force peak, the actuator power, the stroke used, the least tyre force,
     the slack-active steps and failed solves of an MPC; then what the runway preview changes."""

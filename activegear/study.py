@@ -17,7 +17,7 @@ from activegear.models.parameters import ParameterError, load_parameters, PRESET
 from activegear.models.plant import modal_analysis
 from activegear.models.simulation import INTEGRATORS, DEFAULT_MAX_STEP, MAX_TOTAL_STEPS, TimeGrid, substeps
 
-from .gear import check_preview, check_control_interval, time_constants
+from .gear import check_control_interval, check_preview, time_constants
 from .runways import MAX_HARMONIC_EVALUATIONS, RANDOM_MAPPINGS, RUNWAY
 from .scenario import Scenario
 from .schema import (Checker, Choice, Flag, Free, Integer, ListOf, MapOf, Number, Pair, Section, StudyError,

@@ -78,6 +78,13 @@ def default_servo_gain(static_strut_load: np.ndarray, valve_limit=DEFAULT_VALVE_
     return fraction * np.asarray(static_strut_load, dtype=float) / np.asarray(valve_limit, float) ** 2
 
 
+def default_force_reach(static_strut_load: np.ndarray) -> np.ndarray:
+    """|F| at full valve of the default servo (N per gear): G·l_max² with G = default_servo_gain,
+    DEFAULT_FORCE_FRACTION of the static strut load — the force limit of the laws that command a
+    force (the bound, the LQR, the MPC) when a study gives none."""
+    return default_servo_gain(static_strut_load, DEFAULT_VALVE_LIMIT) * DEFAULT_VALVE_LIMIT ** 2
+
+
 def servo_force(valve, gain):
     """F = G·l·|l| (N), positive extends the strut. Works on CasADi and NumPy values."""
     if isinstance(valve, (ca.SX, ca.MX, ca.DM)):

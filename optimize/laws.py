@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from activegear.models.actuator import DEFAULT_FORCE_FRACTION
+from activegear.models.actuator import DEFAULT_FORCE_FRACTION, default_force_reach
 from activegear.models.controllers import LAWS
 from activegear.models.controllers.law import ClosedLoop, LawOptionError, LawParameter, LawSpec, per_gear_text
 from activegear.models.controllers.sampled import PREVIEWS, forced_plant_system
@@ -54,7 +54,7 @@ def _force_limit(aircraft, options: dict) -> np.ndarray:
     the static strut load (models.actuator.default_servo_gain)."""
     given = options.get("force_limit")
     if given is None:
-        return DEFAULT_FORCE_FRACTION * np.asarray(aircraft.static_state()["strut_load"], float)
+        return default_force_reach(aircraft.static_state()["strut_load"])
     return np.asarray(given, float)
 
 

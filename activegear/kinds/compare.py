@@ -40,7 +40,7 @@ from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_na
 from .kind import Kind
 from .optimal_control import CONTROLLER as BOUND_CONTROLLER
 from .optimal_control import FIELDS as BOUND_FIELDS
-from .optimal_control import compute_bound
+from .optimal_control import compute_bound, plain_controller_name
 
 CASE = Section(fields={"name": Text(), "gear": GEAR, "aircraft": Section(fields={
     "preset": Choice(None, options=COMMON_FIELDS["aircraft"].fields["preset"].options), "overrides": Free(None)})})
@@ -169,7 +169,7 @@ def _bound_controllers(bound: dict, case_names: list, parameters, scenario, chec
     for i, entry in enumerate(bound["controllers"]):
         key = f"optimal_control.controllers[{i}]"
         name = entry["name"]
-        if not isinstance(name, str) or not SAFE_NAME.fullmatch(name) or name == "bound":
+        if not plain_controller_name(name):
             checker.error(f"{key}.name", f"must be a plain name other than 'bound', got {name!r}")
             continue
         if name in case_names or names.index(name) != i:

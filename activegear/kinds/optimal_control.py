@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from activegear.models.actuator import DEFAULT_FORCE_FRACTION, DEFAULT_VALVE_LIMIT, default_servo_gain
+from activegear.models.actuator import DEFAULT_FORCE_FRACTION, default_force_reach
 from activegear.models.controllers.sampled import forced_plant_system
 from activegear.models.exact import is_affine
 from activegear.models.parameters import GEARS
@@ -62,12 +62,16 @@ FIELDS = {
 }
 
 
+def plain_controller_name(name) -> bool:
+    """A controller's name names its folder and its row beside the bound: a plain name, not 'bound'."""
+    return isinstance(name, str) and bool(SAFE_NAME.fullmatch(name)) and name != "bound"
+
+
 def force_limits(section: dict, parameters) -> np.ndarray:
     """F_max per gear (N): the study's, else the default actuator's G·l_max²."""
     if section["force_limit"] is not None:
         return per_gear(section["force_limit"])
-    gain = default_servo_gain(parameters.static_state()["strut_load"], DEFAULT_VALVE_LIMIT, DEFAULT_FORCE_FRACTION)
-    return gain * DEFAULT_VALVE_LIMIT ** 2
+    return default_force_reach(parameters.static_state()["strut_load"])
 
 
 def prepare(data: dict, parameters, checker) -> dict:
@@ -96,7 +100,7 @@ def prepare(data: dict, parameters, checker) -> dict:
     controllers, names = [], [c["name"] for c in data["controllers"]]
     for i, entry in enumerate(data["controllers"]):
         key = f"controllers[{i}]"
-        if not isinstance(entry["name"], str) or not SAFE_NAME.fullmatch(entry["name"]) or entry["name"] == "bound":
+        if not plain_controller_name(entry["name"]):
             checker.error(f"{key}.name", f"must be a plain name other than 'bound', got {entry['name']!r}")
         elif names.count(entry["name"]) > 1 and names.index(entry["name"]) == i:
             checker.error(f"{key}.name", f"duplicate controller name {entry['name']!r}")
