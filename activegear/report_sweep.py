@@ -70,10 +70,6 @@ def _values(rows, name):
     return np.array([float(r[name]) if _numeric(r.get(name)) else np.nan for r in rows])
 
 
-def _axis_name(axis: dict) -> str:
-    return axis["key"]
-
-
 def _numeric_axes(axes: list, rows: list) -> list[dict]:
     return [a for a in axes if a.get("labels") is None and all(_numeric(r[a["key"]]) for r in rows)]
 

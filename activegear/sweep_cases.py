@@ -145,9 +145,6 @@ def write_case(folder: Path, key: str, outcome: dict) -> None:
 # ----------------------------------------------------------------------------------------------
 # Evaluating cases
 
-EVALUATIONS = {"count": 0}  # cases simulated in this process (tests count them)
-
-
 def evaluate_case(load, base: dict, base_dir: str, overrides: dict) -> dict:
     """One case: the base study with `overrides`, loaded (validated: `load` is
     activegear.loader.load_study, passed in since the loader imports the kinds) and run by the simulate kind,
@@ -160,7 +157,6 @@ def evaluate_case(load, base: dict, base_dir: str, overrides: dict) -> dict:
     from .kinds import simulate
     from .progress import Progress
 
-    EVALUATIONS["count"] += 1
     study = load(base, overrides=overrides, base_dir=base_dir)
     try:
         result = simulate.run(study, Progress(quiet=True))

@@ -64,7 +64,7 @@ import casadi as ca
 import numpy as np
 
 from .comfort import SEATED_FACTORS, analogue_sections, frequency_response as weighting_response
-from .exact import affine_terms, require_affine
+from .exact import affine_terms, balance, discrete_matrices, require_affine
 from .runway_random import GEAR_MAPPINGS, shaping_psd
 
 MAPPINGS = GEAR_MAPPINGS
@@ -208,7 +208,6 @@ def weighting_state_space(name: str) -> tuple:
         a_m = a_new
     # diagonal scaling (powers of 2 from models.exact.balance): the sections' states differ by
     # ω² ≈ 4e5 (H_l at 100 Hz); a similarity transform, the response is unchanged
-    from .exact import balance
     d = balance(np.block([[a_m, b_m], [c_m, d_m]]))[:a_m.shape[0]]
     a_m, b_m, c_m = a_m * d[None, :] / d[:, None], b_m / d[:, None], c_m * d[None, :]
     for m in (a_m, b_m, c_m, d_m):
@@ -274,7 +273,6 @@ def lyapunov_kronecker(a: np.ndarray, q: np.ndarray) -> np.ndarray:
     (balanced first: models.exact.balance). For the sizes here (≤ 40 states) and as the fallback
     of the modal path. No check that A is stable (an unstable A has no stationary covariance:
     callers check)."""
-    from .exact import balance
     dvec = balance(a)
     ab = a * dvec[None, :] / dvec[:, None]
     qb = q / np.outer(dvec, dvec)
@@ -332,7 +330,6 @@ def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False, 
         stacked = {key: np.stack([s[key] for s in aug_list]) for key in ("A", "B", "C")}
     # one diagonal similarity for the batch (models.exact.balance of its first case): forces of 1e4 N
     # beside displacements of mm would make distinct modes' eigenvectors look parallel
-    from .exact import balance
     d = balance(stacked["A"][0])
     a = stacked["A"] * (d[None, None, :] / d[None, :, None])
     b, c = stacked["B"] / d[None, :, None], stacked["C"] * d[None, None, :]
@@ -649,7 +646,6 @@ def interpolated_rms(system, parameters, speed: float, sigma: float, alpha: floa
     whole number of knots (the mains then read the nose's knots (a + b)/Δξ steps later, a delay line
     of that many states); otherwise ValueError. {"rms": {output: value}, "a_w": None (the weighted
     accelerations are the continuous path's: `stationary_rms`), "spacing_m", "mapping"}."""
-    from .exact import discrete_matrices
     _check(system, speed, sigma, alpha, mapping, DEFAULT_PADE_ORDER)
     if not (np.isfinite(spacing) and spacing > 0):
         raise ValueError(f"spacing must be > 0 m, got {spacing}")

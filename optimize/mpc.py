@@ -353,8 +353,8 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
         opts.update({**QPOASES_MPC_OPTIONS, **(options or {})})
     f = ca.conic("mpc", solver, {"h": hess.sparsity(), "a": amat.sparsity()}, opts)
     condensed = _condense(law, cost, hs, terminal, specs) if law.shortcut else None
-    parts = {"condensed": condensed, "hs": hs, "terminal": terminal, "gz_r": gz_r, "gv_r": gv_r, "gz_c": gz_c, "gv_c": gv_c, "travel": travel, "tyre_scale": tyre_scale,
-             "rate": rate, "has_rate": has_rate, "ext": ext, "comp": comp, "specs": specs,
+    parts = {"condensed": condensed, "terminal": terminal, "gz_r": gz_r, "gv_r": gv_r, "gz_c": gz_c, "gv_c": gv_c,
+             "rate": rate, "has_rate": has_rate, "specs": specs,
              "row_start": np.array(row_start), "n_rows": row}
     if law.terminal == "sample":
         t_out = np.hstack([model.G[0], model.H[0]])
@@ -476,7 +476,7 @@ def _condense(law: MpcLaw, cost: dict, hs: np.ndarray, terminal: np.ndarray, spe
             lo.append(spec["lo"]), up.append(spec["up"])
         group_data.append((np.array(stages), az.T.copy(), spec["Jr"].T.copy(), spec["cr"]))
     empty = np.zeros((0, nv))
-    return {"S": s, "S_flat": s[:N].reshape(N * nx, nv), "A_t": np.ascontiguousarray(a.T), "H_c": h_c, "H_inv": np.linalg.inv(h_c),
+    return {"S": s, "S_flat": s[:N].reshape(N * nx, nv), "A_t": np.ascontiguousarray(a.T), "H_inv": np.linalg.inv(h_c),
             "c": float(np.median(np.diag(h_c))), "hxx": hxx, "hxv": hxv,
             "groups": group_data, "A_c": np.vstack(a_c) if a_c else empty,
             "lo": np.concatenate(lo) if lo else np.zeros(0), "up": np.concatenate(up) if up else np.zeros(0)}
