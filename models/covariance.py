@@ -199,13 +199,7 @@ def weighting_state_space(name: str) -> tuple:
         b_s = np.array([[0.0], [1.0]])
         c_s = np.array([[b2 - b0 * a2, b1 - b0 * a1]])
         d_s = np.array([[b0]])
-        k = a_m.shape[0]
-        a_new = np.zeros((k + 2, k + 2))
-        a_new[:k, :k] = a_m
-        a_new[k:, :k] = b_s @ c_m
-        a_new[k:, k:] = a_s
-        b_m, c_m, d_m = np.vstack([b_m, b_s @ d_m]), np.hstack([d_s @ c_m, c_s]), d_s @ d_m
-        a_m = a_new
+        a_m, b_m, c_m, d_m = _series((a_m, b_m, c_m, d_m), (a_s, b_s, c_s, d_s))
     # diagonal scaling (powers of 2 from models.exact.balance): the sections' states differ by
     # ω² ≈ 4e5 (H_l at 100 Hz); a similarity transform, the response is unchanged
     d = balance(np.block([[a_m, b_m], [c_m, d_m]]))[:a_m.shape[0]]
