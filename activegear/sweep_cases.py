@@ -53,13 +53,10 @@ def design_size(sweep: dict) -> int:
 
 def sampled_points(sweep: dict) -> np.ndarray:
     """(cases × axes) of the sampled design, from SALib's samplers with the sweep's seed."""
-    from SALib.sample import latin, sobol  # the `sensitivity` extra; checked at validation
+    from activegear.optimize.sensitivity import global_sample, salib_problem  # SALib: checked at validation
 
-    problem = {"num_vars": len(sweep["axes"]), "names": [a["key"] for a in sweep["axes"]],
-               "bounds": [list(map(float, a["bounds"])) for a in sweep["axes"]]}
-    if sweep["design"] == "latin":
-        return np.asarray(latin.sample(problem, int(sweep["n"]), seed=int(sweep["seed"])), float)
-    return np.asarray(sobol.sample(problem, int(sweep["n"]), calc_second_order=False, seed=int(sweep["seed"])), float)
+    problem = salib_problem([a["key"] for a in sweep["axes"]], [a["bounds"] for a in sweep["axes"]])
+    return np.asarray(global_sample(sweep["design"], problem, int(sweep["n"]), int(sweep["seed"])), float)
 
 
 def case_parameters(sweep: dict) -> list[dict]:

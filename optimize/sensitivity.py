@@ -229,7 +229,11 @@ def salib_problem(names, bounds) -> dict:
 
 def global_sample(method: str, problem: dict, samples: int, seed: int, levels: int = 4) -> np.ndarray:
     """The design (cases × parameters): Saltelli's (SALib.sample.sobol, N·(D + 2) cases, no second
-    order) or Morris trajectories (SALib.sample.morris, N·(D + 1) cases on `levels` levels)."""
+    order), Morris trajectories (SALib.sample.morris, N·(D + 1) cases on `levels` levels) or a Latin
+    hypercube (SALib.sample.latin, N cases: a sweep's design)."""
+    if method == "latin":
+        from SALib.sample import latin
+        return latin.sample(problem, samples, seed=seed)
     if method == "sobol":
         from SALib.sample import sobol
         return sobol.sample(problem, samples, calc_second_order=False, seed=seed)
