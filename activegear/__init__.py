@@ -21,8 +21,14 @@ def load(source, overrides: dict | None = None, base_dir=None):
     """A validated study from a YAML file's path or a dictionary of the same content, with
     `overrides` ({"runway.seed": 7, ...}: dotted keys, Python values). Raises activegear.StudyError
     listing every problem (the lines `activegear validate` prints)."""
-    from .loader import load_study  # here, not at the top: `import activegear` stays light for the CLI
+    import os
 
+    from .loader import load_study  # here, not at the top: `import activegear` stays light for the CLI
+    from .schema import StudyError
+
+    if isinstance(source, bytes) or not isinstance(source, (str, os.PathLike, dict)):
+        raise StudyError([f"load: source: expected a study file's path (str or Path) or a dictionary of its "
+                          f"content, got {type(source).__name__}"])
     return load_study(source, overrides=overrides, base_dir=base_dir)
 
 
@@ -32,7 +38,12 @@ def run(study, progress=None, jobs: int | None = None):
     ACTIVEGEAR_JOBS, else the cores available) — the numbers are the same for any value.
     Raises activegear.RunFailure when a run diverges or its solver fails."""
     from .runner import run_in_memory
+    from .schema import StudyError
+    from .study import Study
 
+    if not isinstance(study, Study):
+        hint = " (pass it through activegear.load first)" if isinstance(study, (str, dict)) or hasattr(study, "__fspath__") else ""
+        raise StudyError([f"run: study: expected a study from activegear.load, got {type(study).__name__}{hint}"])
     return run_in_memory(study, progress, jobs)
 
 

@@ -83,6 +83,8 @@ only make the interpolant's slope (and the tyre forces) overflow."""
 def read_profile_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Distance (m) and elevation (m) from a CSV with the header `distance_m, elevation_m`, within
     the bounds above (PROFILE_*)."""
+    if path.is_dir():
+        raise ProfileFileError(f"{path} is a folder, not a profile file (a CSV with distance_m, elevation_m)")
     if not path.is_file():
         raise ProfileFileError(f"profile file not found: {path}")
     try:

@@ -2,7 +2,9 @@
 the System, parameter vector and input signal the simulator needs. Shared by every kind that
 simulates a gear configuration (simulate, compare, zn_tune, …).
 
-`gear.type` names a law of the registry models.controllers.LAWS; each law's keys are its declared
+`gear.type` names a law of the app's registry `GEAR_LAWS`: the laws of models.controllers (LAWS)
+and of the optimisation layer (optimize.laws: lqr, mpc), composed here without changing either
+module's own (importing the app changes nothing in models/). Each law's keys are its declared
 options (LawParameter), turned into study-key specs here by their form. Nothing in this module
 names a law: a new law needs no line here. No physics beyond resolving the servo gain's data.
 """
@@ -14,18 +16,21 @@ import numpy as np
 
 from activegear.models.actuator import (DEFAULT_FORCE_FRACTION, DEFAULT_VALVE_LAG, DEFAULT_VALVE_LIMIT, PHYSICAL_DEFAULTS,
                              SERVO_LAWS, ActuatorSettings, default_servo_gain, servo_gain)
-from activegear.models.controllers import GAIN_PRESETS, LAWS
+from activegear.models.controllers import GAIN_PRESETS
+from activegear.models.controllers import LAWS as MODEL_LAWS
 from activegear.models.controllers import REQUIRED as LAW_REQUIRED
 from activegear.models.controllers import LawOptionError, LawParameter, LawSpec, PidGains
 from activegear.models.parameters import GEARS
 from activegear.models.plant import COUPLINGS
 from activegear.models.sampled_simulation import control_steps
-from activegear.optimize import laws as optimisation_laws
+from activegear.optimize.laws import OPTIMISATION_LAWS
 
 from .schema import REQUIRED, Choice, Number, Section, Spec, _describe_type, short_repr
 
-optimisation_laws.register()  # mpc and lqr: laws of the optimisation layer, registered before the registry is read
-GEAR_TYPES = tuple(LAWS)  # the registry's gear types (models.controllers.LAWS)
+# gear type name -> LawSpec: the models' laws, then those of the optimisation layer (mpc, lqr).
+GEAR_LAWS: dict[str, LawSpec] = {**MODEL_LAWS, **{law.name: law for law in OPTIMISATION_LAWS
+                                                  if law.name not in MODEL_LAWS}}
+GEAR_TYPES = tuple(GEAR_LAWS)
 GAIN_NAMES = ("kp", "ki", "kd")
 
 
@@ -42,7 +47,10 @@ def _per_gear_table(checker, key, value, item_check):
 
 
 class GainsSpec(Spec):
-    """A preset name, or per-gear {kp, ki, kd} (each ≥ 0; a missing gain is 0)."""
+    """A preset name, or per-gear {kp, ki, kd} (each a finite number; a missing gain is 0). Negative
+    gains are allowed: with valve sign +1 a negative kp is a negative damper on the strut and a
+    negative ki a negative spring (studies/optimize_gains_bump.yaml's optimum has both); the
+    stability verdict judges the loop they make."""
 
     @staticmethod
     def expand(value, keys=()):
@@ -78,7 +86,7 @@ class GainsSpec(Spec):
                 if name not in GAIN_NAMES:
                     checker.error(f"{sub}.{name}", f"unknown key (allowed: {', '.join(GAIN_NAMES)})")
             for name in GAIN_NAMES:
-                out[name] = Number(0.0, ge=0).check(checker, f"{sub}.{name}", entry.get(name, 0.0))
+                out[name] = Number(0.0).check(checker, f"{sub}.{name}", entry.get(name, 0.0))
             return out
 
         table = _per_gear_table(checker, key, value, row)
@@ -88,9 +96,9 @@ class GainsSpec(Spec):
 class PerGearNumber(Spec):
     """A number for every gear, {nose, main} or {nose, left, right}; null where a default applies."""
 
-    def __init__(self, default=None, ge=None, gt=None, unit="", doc=""):
+    def __init__(self, default=None, ge=None, gt=None, unit="", doc="", le=None):
         super().__init__(default, doc)
-        self.number = Number(ge=ge, gt=gt, unit=unit)
+        self.number = Number(ge=ge, gt=gt, le=le, unit=unit)
 
     def check(self, checker, key, value):
         if isinstance(value, dict):
@@ -125,9 +133,9 @@ ACTUATOR = Section(fields={
 class MatrixSpec(Spec):
     """A matrix of `shape` as a list of rows of numbers, or the name of one of `presets`."""
 
-    def __init__(self, default=REQUIRED, shape=(), presets=None, unit="", doc=""):
+    def __init__(self, default=REQUIRED, shape=(), presets=None, unit="", doc="", magnitude=None):
         super().__init__(default, doc)
-        self.shape, self.presets, self.unit = tuple(shape), dict(presets or {}), unit
+        self.shape, self.presets, self.unit, self.magnitude = tuple(shape), dict(presets or {}), unit, magnitude
 
     def check(self, checker, key, value):
         rows, cols = self.shape
@@ -147,7 +155,9 @@ class MatrixSpec(Spec):
             if not isinstance(row, list) or len(row) != cols:
                 checker.error(f"{key}[{i}]", f"expected a row of {cols} numbers, got {short_repr(row)}")
                 return None
-            out.append([Number(unit=self.unit).check(checker, f"{key}[{i}][{j}]", v) for j, v in enumerate(row)])
+            bound = self.magnitude
+            out.append([Number(unit=self.unit, ge=None if bound is None else -bound, le=bound).check(
+                checker, f"{key}[{i}][{j}]", v) for j, v in enumerate(row)])
         return out
 
 
@@ -158,11 +168,11 @@ def _study_spec(parameter: LawParameter) -> Spec:
     if p.form == "number":
         return Number(default, p.doc, gt=p.gt, ge=p.ge, le=p.le, unit=p.unit)
     if p.form == "per_gear":
-        return PerGearNumber(default, ge=p.ge, gt=p.gt, unit=p.unit, doc=p.doc)
+        return PerGearNumber(default, ge=p.ge, gt=p.gt, unit=p.unit, doc=p.doc, le=p.le)
     if p.form == "choice":
         return Choice(default, p.doc, options=p.options)
     if p.form == "matrix":
-        return MatrixSpec(default, p.shape, p.presets, p.unit, p.doc)
+        return MatrixSpec(default, p.shape, p.presets, p.unit, p.doc, magnitude=p.le)
     if p.form == "pid_gains":
         return GainsSpec(default, p.doc)
     if p.form == "servo_actuator":
@@ -173,7 +183,7 @@ def _study_spec(parameter: LawParameter) -> Spec:
 GEAR = Section(
     fields={"type": Choice("passive", options=GEAR_TYPES)},
     variant_key="type",
-    variants={name: {p.name: _study_spec(p) for p in law.parameters} for name, law in LAWS.items() if law.parameters},
+    variants={name: {p.name: _study_spec(p) for p in law.parameters} for name, law in GEAR_LAWS.items() if law.parameters},
 )
 
 PHYSICAL_KEYS = ("ka", "Cd", "w", "p_accum", "p_res", "rho")
@@ -207,7 +217,7 @@ class GearModel:
 
 def law_spec(description: dict) -> LawSpec:
     """The registered law of a gear description (or of a case's metrics["gear"]); passive if none."""
-    return LAWS[(description or {}).get("type", "passive")]
+    return GEAR_LAWS[(description or {}).get("type", "passive")]
 
 
 def is_active(description: dict) -> bool:
@@ -218,7 +228,7 @@ def is_active(description: dict) -> bool:
 def time_constants(section: dict, key: str = "gear") -> list[tuple[str, float]]:
     """(key, τ in s) of every time constant of a resolved gear section's law (its options marked
     `time_constant`, and a servo actuator's valve lag): the fixed path's step must resolve 1/τ."""
-    law = LAWS.get((section or {}).get("type"))
+    law = GEAR_LAWS.get((section or {}).get("type"))
     out = []
     for parameter in law.parameters if law else ():
         value = section.get(parameter.name)
@@ -279,13 +289,18 @@ def law_option(parameter: LawParameter, value, parameters, checker, key: str):
 
 def build_gear(section: dict, parameters, checker, key: str = "gear") -> GearModel | None:
     """The GearModel of a resolved gear section, built by its law (errors go to checker; None if any)."""
-    law = LAWS[section["type"]]
+    law = GEAR_LAWS[section["type"]]
     options, failed = {}, False
     for parameter in law.parameters:
         option = law_option(parameter, section[parameter.name], parameters, checker, f"{key}.{parameter.name}")
         failed |= option is None and section[parameter.name] is not None
         options[parameter.name] = option
     if failed:
+        return None
+    problems = law.size_problems(options)  # arithmetic only: nothing too large is built to be refused
+    for option, message in problems:
+        checker.error(f"{key}.{option}", message)
+    if problems:
         return None
     try:
         closed = law.build(parameters, options)

@@ -2,7 +2,8 @@
 `optimize:` section of the study, its checks, the scenarios the objective runs over (the study's
 runway, other seeds, other speeds), the multi-start over one NLP (activegear.optimize.nlp), the
 CVODES re-simulation of every start's optimum and of every candidate with the hard limits, the
-stability verdict, and optimization.json. No physics here: the NLP, the metrics and the constraints
+stability verdict, and optimization.json with what holds each start's point (`holding`, the
+study's `limit_reasons`). No physics here: the NLP, the metrics and the constraints
 are activegear.optimize's; the verdict is activegear.models.stability's.
 """
 from __future__ import annotations
@@ -16,11 +17,18 @@ from activegear.models.errors import DivergenceError, SolverError
 from activegear.models.simulation import input_cubics
 from activegear.models.stability import assess
 from activegear.optimize import nlp
+from activegear.optimize.holding import BOUND_TOL, CONSTRAINT_TOL, Holding, bound_limited
 from activegear.optimize.objectives import CONSTRAINTS, METRICS, constraint_value, metric_values
 
 from .gear import GearModel
+from .runways import MAX_SPEED
 from .scenario import initial_state, run_case
 from .schema import Flag, Free, Integer, ListOf, Number, Section, Text
+
+# Each start is a full IPOPT solve with a CVODES re-simulation (seconds to minutes): more than this
+# many is a typo; so is an iteration cap beyond what any of these problems has needed (≤ 250).
+MAX_RANDOM_STARTS = 64
+MAX_ITERATIONS = 10000
 
 CONSTRAINT_FIELDS = {
     "stroke": Number(1.0, gt=0, doc="largest fraction of the strut travel used"),
@@ -38,15 +46,17 @@ def section(starts_doc: str, default_starts: list) -> Section:
         "objective": Free({"a_w_z": 1.0}, doc=f"metric: weight ({', '.join(METRICS)})"),
         "constraints": Section(fields=CONSTRAINT_FIELDS),
         "bounds": Free({}, doc="decision: [lower, upper]"),
+        "limit_reasons": Free({}, doc="decision: the reason its bounds are physical limits, one text for both or "
+                                      "{lower: text, upper: text}; an unnamed bound the optimum sits on is limiting"),
         "starts": ListOf(default_starts, item=Text(), min_length=1, doc=starts_doc),
-        "random_starts": Integer(0, ge=0, doc="seeded random starts inside the bounds"),
+        "random_starts": Integer(0, ge=0, le=MAX_RANDOM_STARTS, doc="seeded random starts inside the bounds"),
         "seed": Integer(1, ge=0, doc="seed of the random starts"),
         "smooth": Flag(True, doc="solve on the law's smooth twin (limits smoothed, ≤ 1 % of a limit), "
                                  "then re-simulate with the hard limits"),
-        "max_iter": Integer(100, ge=1),
+        "max_iter": Integer(100, ge=1, le=MAX_ITERATIONS),
         "seeds": ListOf([], item=Integer(ge=0), doc="random-runway seeds the objective averages over "
                                                     "(default: the runway's own)"),
-        "speeds": ListOf([], item=Number(gt=0, unit="m/s"), doc="taxi speeds the objective averages over "
+        "speeds": ListOf([], item=Number(gt=0, le=MAX_SPEED, unit="m/s"), doc="taxi speeds the objective averages over "
                                                                  "(default: the runway's own)"),
     })
 
@@ -87,6 +97,34 @@ def check_bounds(settings: dict, allowed: dict, checker, key: str = "optimize.bo
             checker.error(f"{key}.{name}", f"lower bound {value[0]:g} is above the upper bound {value[1]:g}")
             continue
         out[name] = (float(value[0]), float(value[1]))
+    return out
+
+
+def check_limit_reasons(settings: dict, allowed, checker, key: str = "optimize.limit_reasons") -> dict:
+    """{decision: {"lower": reason or None, "upper": reason or None}} from `optimize.limit_reasons`:
+    per decision one non-empty text (both bounds) or {lower: text, upper: text}; unknown decisions
+    and sides are errors. A bound named here is reported as a physical limit (optimize.holding)."""
+    out = {}
+    for name, value in (settings.get("limit_reasons") or {}).items():
+        if name not in allowed:
+            checker.error(f"{key}.{name}", f"unknown decision (allowed: {', '.join(allowed)})")
+            continue
+        if isinstance(value, str) and not value.strip():
+            checker.error(f"{key}.{name}", "expected a non-empty text, got ''")
+            continue
+        sides = {"lower": value, "upper": value} if isinstance(value, str) else value
+        if not isinstance(sides, dict) or not sides:
+            checker.error(f"{key}.{name}", f"expected a text or {{lower: text, upper: text}}, got {value!r}"[:200])
+            continue
+        good = {}
+        for side, reason in sides.items():
+            if side not in ("lower", "upper"):
+                checker.error(f"{key}.{name}.{side}", "unknown side (allowed: lower, upper)")
+            elif not isinstance(reason, str) or not reason.strip():
+                checker.error(f"{key}.{name}.{side}", f"expected a non-empty text, got {reason!r}"[:200])
+            else:
+                good[side] = reason.strip()
+        out[name] = {"lower": good.get("lower"), "upper": good.get("upper")}
     return out
 
 
@@ -245,11 +283,31 @@ def random_starts(bounds: dict, scales: dict, count: int, seed: int) -> list:
     return out
 
 
+def holding_records(items) -> list | None:
+    """optimization.json's `holding`: one plain record per active bound or constraint
+    (optimize.holding.Holding); None where the start has no solution."""
+    return None if items is None else [h.record() if isinstance(h, Holding) else dict(h) for h in items]
+
+
+# What optimization.json says about how "active" and "flat" were decided (optimize.holding).
+HOLDING_TOLERANCES = {
+    "bound": f"within {BOUND_TOL:g} of the decision's scale (in z = value / scale)",
+    "constraint": {**CONSTRAINT_TOL},
+    "flat": "multiplier in z is at most IPOPT's stationarity tolerance (tol, or acceptable_tol when solved to the "
+            "acceptable level) over its obj_scaling_factor",
+    "where": "the NLP's solution (fixed-step path, smooth twin where the study solves on it)",
+}
+
+
 def start_record(run: dict) -> dict:
     """A start as optimization.json lists it (no arrays)."""
     keep = ("start", "start_values", "values", "objective", "resimulated_objective", "constraints", "status",
             "success", "iterations", "wall_s", "accepted", "reasons", "rounds", "history")
-    return {k: run[k] for k in keep if k in run}
+    out = {k: run[k] for k in keep if k in run}
+    if "holding" in run:
+        out["holding"] = holding_records(run["holding"])
+        out["bound_limited"] = bound_limited(run["holding"])
+    return out
 
 
 def document(study, decisions: tuple, outcome: dict, evaluated: dict, began: float) -> dict:
@@ -260,14 +318,19 @@ def document(study, decisions: tuple, outcome: dict, evaluated: dict, began: flo
     decided = None
     if best is not None:
         decided = {d.name: {"value": best["values"][d.name], "start": best["start_values"][d.name], "lower": d.lower,
-                            "upper": d.upper, "sets": list(d.parameters)} for d in decisions}
+                            "upper": d.upper, "unit": d.unit, "sets": list(d.parameters),
+                            "limit_reasons": {"lower": d.lower_reason, "upper": d.upper_reason}} for d in decisions}
     gap = None
     if best is not None and best["resimulated_objective"]:
         gap = best["resimulated_objective"] / best["objective"] - 1.0
     objective = {"optimized": None, "zn_paper": None, "zn_model": None, "passive": None}
     objective.update({name: e["objective"] for name, e in evaluated.items()})
+    items = holding_records(best["holding"]) if best is not None and "holding" in best else None
     return {
         "decisions": decided,
+        "holding": items,
+        "bound_limited": None if items is None else bound_limited(items),
+        "holding_tolerances": HOLDING_TOLERANCES,
         "objective": objective,
         "objective_definition": {"weights": {m: float(w) for m, w in study.data["optimize"]["objective"].items()},
                                  "runways": "mean over runways"},

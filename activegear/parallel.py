@@ -19,7 +19,10 @@ import multiprocessing
 import os
 import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable
+
+from activegear.models.errors import RunFailure
 
 _JOBS: int | None = None
 _CONTEXT = None  # the worker's context, set by _start_worker
@@ -62,6 +65,11 @@ def jobs() -> int:
     return available_cores()
 
 
+class WorkerLost(RunFailure):
+    """A worker process ended abruptly (killed, out of memory) while it ran a task: exit 1 with one
+    line, not an "internal error"; what finished is kept where the kind keeps it (a sweep's store)."""
+
+
 def _start_worker(context) -> None:
     global _CONTEXT
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -94,9 +102,15 @@ def ordered_map(task: Callable, context, items: Iterable, on_result: Callable | 
                                initargs=(context,))
     try:
         futures = {pool.submit(_run_task, task, item): i for i, item in enumerate(items)}
+        done = 0
         for future in as_completed(futures):
             i = futures[future]
-            results[i] = future.result()  # a task's exception is raised here, in the parent
+            try:
+                results[i] = future.result()  # a task's exception is raised here, in the parent
+            except BrokenProcessPool:
+                raise WorkerLost(f"a worker process ended abruptly (killed, or out of memory) after {done} of "
+                                 f"{len(items)} tasks had finished; rerun (fewer --jobs if memory ran out)") from None
+            done += 1
             if on_result:
                 on_result(i)
     except BaseException:  # a task failed, or an interrupt: stop the others rather than wait for them

@@ -5,25 +5,24 @@ accelerations; bounce displacement; strut strokes; the random profile.
 """
 from __future__ import annotations
 
+import json
 from contextlib import contextmanager
 from contextvars import ContextVar
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from activegear.models import analysis as A
+from activegear.models.comfort import EXPOSURE_HOURS, exposure_limit
+from activegear.models.controllers import GAIN_PRESETS
+from activegear.models.parameters import GEARS
+from activegear.models.reference import SOURCE
+from activegear.models.tuning import ZN_RULES
 
-from activegear.models import analysis as A  # noqa: E402
-from activegear.models.comfort import EXPOSURE_HOURS, exposure_limit  # noqa: E402
-from activegear.models.controllers import GAIN_PRESETS  # noqa: E402
-from activegear.models.parameters import GEARS  # noqa: E402
-from activegear.models.reference import SOURCE  # noqa: E402
-from activegear.models.tuning import ZN_RULES  # noqa: E402
-
-from . import roundoff  # noqa: E402
-from .gear import GAIN_NAMES, is_active  # noqa: E402
+from . import roundoff
+from .report_holding import point_word, section as holding_section
+from .gear import GAIN_NAMES, is_active
 
 GEAR_COLOURS = {"nose": "tab:blue", "left": "tab:orange", "right": "tab:green"}
 
@@ -84,17 +83,23 @@ def drawing_enabled() -> bool:
     return _DRAWING.get()
 
 
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, layout=None, **grid) -> tuple:
+    """(figure, axes) as pyplot's subplots, on a bare matplotlib Figure: no pyplot, so no backend is
+    chosen or changed (a user's `matplotlib.use(...)` stays as it is) and no figure is held
+    globally (nothing to close); the Figure renders itself on savefig."""
+    fig = Figure(figsize=figsize, layout=layout)
+    return fig, fig.subplots(nrows, ncols, **grid)
+
+
 def _save(fig, path: Path, layout: bool = True) -> str | None:
     """Lay out, write and close a figure; its path relative to the output folder (None when figures
     are off: nothing drawn, nothing written)."""
     if not _DRAWING.get():
-        plt.close(fig)
         return None
     path.parent.mkdir(parents=True, exist_ok=True)
     if layout:
         fig.tight_layout()  # measured here cheaper than constrained layout (0.15 against 0.24 s a figure)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return f"figures/{path.name}"
 
 
@@ -111,13 +116,13 @@ def simulate_figures(out: Path, result, windows: dict, runway=None) -> dict:
     t = result.t
     figures = {}
 
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = subplots(figsize=(8, 3.2))
     title = runway_input_plot(ax, t, result)
     ax.set(xlabel="time (s)", ylabel="runway elevation u_g (m)", title=f"Runway input per gear (cf. Figs 11-12){title}")
     _shade_windows(ax, windows)
     figures["Runway input per gear"] = _save(fig, fig_dir / "runway_input.png")
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = subplots(3, 1, figsize=(8, 7), sharex=True)
     flat = roundoff_columns([result])
     for ax, column, label, fig_no, unit in zip(axes, ACCELERATION_COLUMNS,
                                                ("bounce acc. (m/s²)", "pitch acc. (rad/s²)", "roll acc. (rad/s²)"),
@@ -129,13 +134,13 @@ def simulate_figures(out: Path, result, windows: dict, runway=None) -> dict:
     axes[-1].set_xlabel("time (s)")
     figures["Bounce, pitch and roll accelerations"] = _save(fig, fig_dir / "accelerations.png")
 
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = subplots(figsize=(8, 3.2))
     ax.plot(t, result["bounce"], color="k")
     ax.set(xlabel="time (s)", ylabel="bounce u (m)", title="Bounce displacement of the CG (cf. Fig. 16)")
     _shade_windows(ax, windows)
     figures["Bounce displacement"] = _save(fig, fig_dir / "bounce.png")
 
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = subplots(figsize=(8, 3.2))
     for g in GEARS:
         ax.plot(t, 1e3 * result[f"strut_{g}"], label=g, color=GEAR_COLOURS[g])
     ax.set(xlabel="time (s)", ylabel="strut deflection s (mm, extension +)",
@@ -145,7 +150,7 @@ def simulate_figures(out: Path, result, windows: dict, runway=None) -> dict:
     figures["Strut strokes"] = _save(fig, fig_dir / "strut_strokes.png")
 
     if runway is not None and hasattr(runway, "profile"):
-        fig, ax = plt.subplots(figsize=(8, 3.2))
+        fig, ax = subplots(figsize=(8, 3.2))
         xi = np.linspace(0.0, runway.track.speed * t[-1], 4000)
         ax.plot(xi, runway.profile(xi), color="k", lw=0.8)
         ax.set(xlabel="distance along the runway (m)", ylabel="elevation (m)",
@@ -172,7 +177,7 @@ def runway_input_plot(ax, t, result) -> str:
 def third_octave_figure(path: Path, comforts: dict, title: str) -> str:
     """1/3-octave RMS of the bounce acceleration per case against the older ISO 2631 fatigue-decreased
     proficiency lines (1, 4, 8, 24 h), as the paper's Figs 18 and 24."""
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = subplots(figsize=(7, 4.2))
     f = np.logspace(0, np.log10(80), 200)
     for hours, style in zip(EXPOSURE_HOURS, ("-", "--", "-.", ":")):
         ax.plot(f, exposure_limit(f, hours), color="0.45", ls=style, lw=1)
@@ -257,6 +262,64 @@ def static_and_modes(metrics: dict) -> list[str]:
     return parts
 
 
+CHANGES_HEADING = "## What this study changes"
+
+
+def _setting(value) -> str:
+    """A study value in a table cell: numbers to 10 significant digits (a changed parameter must not
+    round to its reference), None as 'not given', mappings and lists in flow style."""
+    if value is None:
+        return "not given"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return f"{value:.10g}"
+    if isinstance(value, (dict, list)):
+        return cut_text(json.dumps(value, ensure_ascii=False), 120)
+    return cut_text(str(value), 120)
+
+
+def cut_text(text: str, length: int) -> str:
+    return text if len(text) <= length else text[:length - 1] + "…"
+
+
+def changes_section(record: dict | None) -> list[str]:
+    """The top of every report (activegear.changes): each value of this run that differs from the
+    aircraft preset, from the study file as written (its --set or API overrides) and from the
+    shipped study of the same name, as a table; or that nothing differs, and from what."""
+    if record is None:
+        return []
+    against = list(record.get("compared_with") or [])
+    compared = ", ".join(against[:-1]) + (" and " if len(against) > 1 else "") + (against[-1] if against else "")
+    parts = [CHANGES_HEADING, ""]
+    changes = record.get("changes") or []
+    if not changes:
+        parts += [f"Nothing: every value is as in {compared}.", ""]
+    else:
+        rows = [[f"`{c['key']}`", _setting(c["reference"]), _setting(c["value"]), c.get("unit") or "",
+                 c["against"], c["via"]] for c in changes]
+        parts += [f"Every value of this run that differs from {compared}:", "",
+                  table(["key", "reference value", "this run", "unit", "reference", "changed by"], rows), ""]
+    applied = record.get("overrides") or []
+    if applied:
+        parts += ["Overrides applied on top of the study file: "
+                  + ", ".join(f"`{o['key']}={_setting(o['value'])}` ({o['via']})" for o in applied) + ".", ""]
+    return parts
+
+
+def insert_changes(path: Path, record: dict | None) -> None:
+    """Put changes_section at the top of a written report.md: after its title and the paragraphs
+    before the first section (every kind's report opens with `# name`, its description and a
+    summary line)."""
+    if record is None or not path.is_file():
+        return
+    lines = path.read_text().split("\n")
+    if CHANGES_HEADING in lines:
+        return
+    at = next((i for i, line in enumerate(lines) if line.startswith("## ")), len(lines))
+    path.write_text("\n".join(lines[:at] + changes_section(record) + lines[at:]))
+
+
 def reproduction_kind(rep: dict) -> str:
     """'table4' or 'table6': the block's `kind` field, or (blocks written before it existed) its
     structure — never its display title."""
@@ -267,6 +330,11 @@ def reproduction_kind(rep: dict) -> str:
 
 def reproduction_section(metrics: dict) -> list[str]:
     rep = metrics.get("reproduction")
+    check = metrics.get("paper_case")
+    if not rep and check and not check["paper_case"]:
+        return ["## Not the paper's case", "",
+                f"{check['table']} is not rebuilt and nothing here is compared with the paper's numbers: "
+                + "; ".join(check["differences"]) + ".", ""]
     if not rep:
         return []
     column = rep.get("column", "passive")
@@ -560,7 +628,7 @@ def write_zn_report(out: Path, study: dict, result, metrics: dict) -> None:
 
 def write_optimize_report(out: Path, study: dict, results: dict, metrics: dict, optimization: dict) -> None:
     """Objective of every candidate (all re-simulated with CVODES), gains, starts, overlay figure."""
-    fig, ax = plt.subplots(figsize=(8, 3.4))
+    fig, ax = subplots(figsize=(8, 3.4))
     for name, result in results.items():
         ax.plot(result.t, result["bounce_acc"], lw=0.9, label=name)
     ax.set(xlabel="time (s)", ylabel="bounce acc. (m/s²)", title="Bounce acceleration per candidate (CVODES)")
@@ -571,6 +639,8 @@ def write_optimize_report(out: Path, study: dict, results: dict, metrics: dict, 
     objective = optimization["objective"]
     passive = objective["passive"]
     verdicts = optimization.get("candidate_stability", {})
+    holding = optimization.get("holding")
+    point = point_word(holding)  # a bound-limited point is never called an optimum
 
     def verdict(name):
         v = verdicts.get(name)
@@ -587,19 +657,22 @@ def write_optimize_report(out: Path, study: dict, results: dict, metrics: dict, 
              table(["gains", "RMS", "vs passive", "stability verdict"], rows), "",
              "A rejected candidate's RMS is not a result: its loop latches, drifts or over-strokes "
              "(docs/model.md, stability verdict).", "",
-             f"NLP objective at the optimum (fixed path): {_fmt(optimization['nlp_objective'])} m/s²; "
+             f"NLP objective at the {point} (fixed path): {_fmt(optimization['nlp_objective'])} m/s²; "
              f"re-simulated with CVODES: {_fmt(optimization['resimulated_objective'])} m/s².", ""]
     gains = optimization["gains"]
     if gains:
         rows = [[gear, k, gains[gear][k], GAIN_PRESETS["zn_paper"][gear][i]]
                 for gear in ("nose", "main") for i, k in enumerate(GAIN_NAMES)]
         parts += ["## Gains", "", table(["gear", "gain", "optimised", "paper (ZN)"], rows), ""]
+    if holding is not None:
+        parts += holding_section(holding, table, optimization.get("holding_tolerances"),
+                                 (optimization.get("holding_tolerances") or {}).get("where", "the NLP's solution"))
     rows = [[s["start"], s["status"], s["iterations"], s["objective_rms"], s["wall_s"]]
             for s in optimization["solver"]["starts"]]
     parts += ["## Starts", "", table(["start", "IPOPT status", "iterations", "RMS (fixed path)", "wall (s)"], rows), ""]
     rows = [[name, c["value"], c["limit"], "yes" if c["value"] <= c["limit"] else "**no**", c["meaning"]]
             for name, c in optimization["constraints"].items()]
-    parts += ["## Checked on the CVODES re-simulation of the optimum", "",
+    parts += [f"## Checked on the CVODES re-simulation of the {point}", "",
               table(["check", "value", "limit", "satisfied", "meaning"], rows), ""]
     parts += record_section(metrics)
     parts += stability_section({"optimized": metrics.get("stability")})

@@ -1,28 +1,26 @@
 """report.md and figures of a `compare` study: overlaid responses per scenario (the paper's Figs
-13–17 and 21–23), side-by-side tables, Tables 4 and 6 rebuilt, and the servo-gain sweep. Reads the
+13–17 and 21–23), side-by-side tables, Tables 4 and 6 rebuilt where the case is the paper's (else
+what differs from it), and the servo-gain sweep. Reads the
 results and metrics; never simulates.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from activegear.models import analysis as A
+from activegear.models.parameters import GEARS
+from activegear.models.plant import COUPLINGS
+from activegear.models.reference import PAPER_CLAIMS, SOURCE, TABLE4, TABLE6
 
-import numpy as np  # noqa: E402
-
-from activegear.models import analysis as A  # noqa: E402
-from activegear.models.parameters import GEARS  # noqa: E402
-from activegear.models.plant import COUPLINGS  # noqa: E402
-from activegear.models.reference import PAPER_CLAIMS, SOURCE, TABLE4, TABLE6  # noqa: E402
-
-from .gear import is_active, law_spec  # noqa: E402
+from .gear import is_active, law_spec
+from .report_bound import exact_section
+from .report_bound import section as bound_section
 from .parallel import ordered_map
-from .report import (  # noqa: E402
+from .report import (
     _fmt, _save, _shade_windows, comfort_section, drawing_enabled, image, plot_or_roundoff, reproduction_section,
-    roundoff_columns, runway_input_plot, stability_section, static_and_modes, table, third_octave_figure,
+    roundoff_columns, runway_input_plot, stability_section, static_and_modes, subplots, table, third_octave_figure,
     variability_section)
 
 QUANTITY_LABELS = {"bounce_acc_p2p": "bounce acceleration p-p (m/s²)", "bounce_p2p": "bounce p-p (m)",
@@ -44,12 +42,12 @@ def overlay_figures(out: Path, scenario, results: dict, case_names: list[str]) -
     first = results[(scenario.name, case_names[0])]
     t = first.t
 
-    fig, ax = plt.subplots(figsize=(8, 3.0))
+    fig, ax = subplots(figsize=(8, 3.0))
     note = runway_input_plot(ax, t, first)
     ax.set(xlabel="time (s)", ylabel="u_g (m)", title=f"{prefix}: runway input per gear{note}")
     figures[f"{prefix}: runway input"] = _save(fig, fig_dir / f"{prefix}_runway_input.png")
 
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig, axes = subplots(4, 1, figsize=(8, 9), sharex=True)
     case_results = [results[(scenario.name, name)] for name in case_names]
     flat = roundoff_columns(case_results)
     for ax, column, label, unit in zip(axes, ("bounce_acc", "pitch_acc", "roll_acc", "bounce"),
@@ -68,7 +66,7 @@ def overlay_figures(out: Path, scenario, results: dict, case_names: list[str]) -
     fig.suptitle(f"{prefix}: body response (cf. Figs 13–16, 21–23)")
     figures[f"{prefix}: body response"] = _save(fig, fig_dir / f"{prefix}_body_response.png")
 
-    fig, axes = plt.subplots(2, 3, figsize=(10, 5.5), sharex=True, sharey="row")
+    fig, axes = subplots(2, 3, figsize=(10, 5.5), sharex=True, sharey="row")
     for j, g in enumerate(GEARS):
         for name, r in zip(case_names, case_results):
             axes[0, j].plot(t, 1e3 * r[f"strut_{g}"], lw=0.8, label=name)
@@ -99,7 +97,7 @@ def _axis_points(curve: dict, value) -> tuple:
     return [p["factor"] for p in pts], [value(p) for p in pts], [p["accepted"] for p in pts]
 
 
-def sweep_figure(out: Path, sweep: dict, scenario) -> str:
+def sweep_figure(out: Path, sweep: dict, scenario, paper: bool = True) -> str:
     """Score (the paper's metric, %) and the underlying values against G on a log axis; G = 0 (the
     passive gear, every curve's base) is the horizontal line. Accepted points are dots, rejected
     points (unstable, drifting, over-stroke, lift-off) a large X; scores off the panel's scale sit
@@ -110,7 +108,7 @@ def sweep_figure(out: Path, sweep: dict, scenario) -> str:
     n = 1 + len(panels)
     cols = 2
     rows = (n + 1) // 2
-    fig, axes = plt.subplots(rows, cols, figsize=(11, 1.0 + 3.4 * rows), squeeze=False, layout="constrained")
+    fig, axes = subplots(rows, cols, figsize=(11, 1.0 + 3.4 * rows), squeeze=False, layout="constrained")
     flat = list(axes.ravel())
     for ax in flat[n:]:
         ax.set_visible(False)
@@ -129,7 +127,8 @@ def sweep_figure(out: Path, sweep: dict, scenario) -> str:
         _markers(score_ax, factors, clipped, ok, line.get_color(), off=[v != c for v, c in zip(values, clipped)])
     score_ax.axhline(0.0, color="0.3", lw=1, label="G = 0 (passive gear)")
     claim = PAPER_CLAIMS["bump_acceleration_p2p_change_pct" if windowed else "random_acceleration_rms_change_pct"]
-    score_ax.axhline(claim, color="k", ls="--", lw=1, label=f"paper's claim {claim:+.1f} %")
+    if paper:  # the paper's numbers only beside the paper's case
+        score_ax.axhline(claim, color="k", ls="--", lw=1, label=f"paper's claim {claim:+.1f} %")
     score_ax.set_ylim(low - 2, high + 2)
     score_ax.set_xscale("log")
     score_ax.set(xlabel="G / G_default (log)", ylabel="score (%)",
@@ -149,7 +148,7 @@ def sweep_figure(out: Path, sweep: dict, scenario) -> str:
                        color="0.3", lw=1, label="G = 0 (passive gear)")
         reference = (TABLE4["active"]["bounce_acc_p2p"].get(panel), TABLE4["passive"]["bounce_acc_p2p"].get(panel)) \
             if windowed else (TABLE6["active"]["bounce_acc"], TABLE6["passive"]["bounce_acc"])
-        if reference[0] is not None and (windowed or scenario.is_paper_random()):
+        if paper and reference[0] is not None and (windowed or scenario.is_paper_random()):
             ax.axhline(reference[0], color="k", ls="--", lw=1, label="paper, active")
             ax.axhline(reference[1], color="k", ls=":", lw=1, label="paper, passive")
         ax.set_xscale("log")
@@ -234,6 +233,22 @@ def reproduction_tables(rep: dict, stabilities: dict | None = None) -> list[str]
     return parts
 
 
+def paper_case_lines(check: dict | None) -> list[str]:
+    """The report's word on whether a scenario is the paper's case (kinds.compare.paper_case_of_cases):
+    'Not the paper's case: <differences>' instead of the rebuilt table when it is not; the cases left
+    out of the table when it is."""
+    if not check:
+        return []
+    if not check["paper_case"]:
+        return [f"**Not the paper's case** ({check['table']} is not rebuilt, and nothing here is compared with the "
+                f"paper's numbers): " + "; ".join(check["differences"]) + ".", ""]
+    excluded = check.get("excluded_cases") or {}
+    if not excluded:
+        return []
+    return ["Left out of the paper's table (not on the paper's aircraft): "
+            + "; ".join(f"`{n}`: {', '.join(d)}" for n, d in excluded.items()) + ".", ""]
+
+
 def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: dict, gears: dict, parameters) -> None:
     """report.md and figures of a compare study. study: the resolved study; scenarios: its Scenarios;
     results: (scenario name, case name) -> result; gears: case name -> gear description as built;
@@ -251,6 +266,7 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
         stabilities = {n: m.get("stability") for n, m in case_metrics.items() if is_active(m.get("gear"))}
         parts += [f"## Scenario `{scenario.name}`: {scenario.runway_data['type']} at {scenario.runway_data['speed']:g} m/s, "
                   f"{scenario.grid.duration:g} s", ""]
+        parts += paper_case_lines(entry.get("paper_case"))
         if "reproduction" in entry:
             rep = entry["reproduction"]
             parts += [f"### The paper's {rep['table']} rebuilt", ""]
@@ -277,9 +293,12 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
             parts += ["### Servo-gain sweep", "",
                       f"Case `{sweep['case']}` with its G scaled ({listed} ×, and further where a curve was still "
                       f"improving), for each valve sign and actuator coupling, `{sweep['integrator']}` path, "
-                      f"{sweep['wall_s']:.1f} s. Score: {sweep['metric']}. First panel: the score, with the paper's "
-                      "claim dashed; the others: the peak-to-peak (or RMS) bounce acceleration itself, with the paper's "
-                      "active value dashed and its passive value dotted. The horizontal line is G = 0.", ""]
+                      f"{sweep['wall_s']:.1f} s. Score: {sweep['metric']}. First panel: the score"
+                      + (", with the paper's claim dashed" if paper_lines(entry) else "")
+                      + "; the others: the peak-to-peak (or RMS) bounce acceleration itself"
+                      + (", with the paper's active value dashed and its passive value dotted" if paper_lines(entry)
+                         else " (not the paper's case: no paper values drawn)")
+                      + ". The horizontal line is G = 0.", ""]
             parts += image("servo-gain sweep", rel)
             parts += sweep_summary(sweep)
             rep = entry.get("reproduction")
@@ -302,7 +321,7 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
                 title = "MPC" if "mpc" in types else "Further controllers"
                 parts += [f"### {title}", "",
                           f"Run on this scenario only, beside the bound: {', '.join(f'`{n}`' for n in extra)} "
-                          "(`optimal_control.controllers`), scored by the same J in the table above.", ""]
+                          "(`optimal_control.controllers`), in the comfort table above (a_v, a_w per axis, J beside them).", ""]
                 parts += controllers_section(extra, [], heading=False)
                 parts += stability_section({n: m.get("stability") for n, m in extra.items()}, level="####")
     parts += static_and_modes(top["cases"][next(iter(top["cases"]))])
@@ -338,7 +357,13 @@ def draw_figure(context, task):
         return overlay_figures(out, scenario, results, entry["cases"])
     if what == "bound":
         return bound_figure(out / "figures" / f"{name}_bound_share.png", entry["optimal_control"], name)
-    return sweep_figure(out, entry["servo_gain_sweep"], scenario)
+    return sweep_figure(out, entry["servo_gain_sweep"], scenario, paper=paper_lines(entry))
+
+
+def paper_lines(entry: dict) -> bool:
+    """Whether the sweep's figure and text set the paper's numbers beside it: only where the paper's
+    table is rebuilt, i.e. the scenario is the paper's case (kinds.compare.paper_case_of_cases)."""
+    return "reproduction" in entry
 
 
 def cases_table(cases: dict) -> list[str]:
@@ -366,6 +391,10 @@ def summary(study, scenarios, top: dict) -> list[str]:
     for scenario in scenarios:
         entry = top["scenarios"][scenario.name]
         rep = entry.get("reproduction")
+        check = entry.get("paper_case")
+        if check and not check["paper_case"]:
+            lines.append(f"- `{scenario.name}`: not the paper's case ({check['table']} not rebuilt): "
+                         + "; ".join(check["differences"]))
         if not rep:
             continue
         base = rep["passive_case"]
@@ -403,7 +432,9 @@ def summary(study, scenarios, top: dict) -> list[str]:
                          f"{audit['net_force']['peak_N'] / 1e3:.1f} kN ({100 * audit['net_force']['peak_over_weight']:.0f} % "
                          f"of the weight) on the aircraft; the same forces with their reaction give "
                          f"{_pct(audit['replay_consistent']['score'])} instead of {_pct(audit['closed_loop_score'])} "
-                         f"(G × {audit['factor']:g}, valve sign {audit['valve_sign']:+d})")
+                         f"(G × {audit['factor']:g}, valve sign {audit['valve_sign']:+d})"
+                         + ("" if (audit.get("replay_check") or {}).get("reproduces", True) else
+                            "; but the replay does not reproduce the closed loop (see the coupling audit)"))
     return (["## Summary", ""] + lines + [""]) if lines else []
 
 
@@ -553,12 +584,19 @@ def coupling_audit_section(audit: dict, parameters) -> list[str]:
                   ["peak net force / weight", f"{100 * net['peak_over_weight']:.1f} %"],
                   ["net force of the same actuator forces under `consistent` coupling, peak (N)", cons["peak_N"]]]), "",
               "The same force histories replayed open loop, as prescribed inputs of the plant:", "",
-              table(["replay", "score (bounce acc.)", "same metric, bounce", "what it shows"], [
-                  ["`paper` coupling (as the closed loop)", _pct(audited["replay_paper"]["score"]),
-                   _pct(audited["replay_paper"]["displacement_score"]), "the replay reproduces the closed loop"],
-                  ["`consistent` coupling (the forces with their reaction)", _pct(audited["replay_consistent"]["score"]),
-                   _pct(audited["replay_consistent"]["displacement_score"]),
+              table(["record", "score (bounce acc.)", "same metric, bounce", "what it shows"], [
+                  ["closed loop, `paper` coupling", _pct(audited["closed_loop_score"]),
+                   _pct(audited.get("closed_loop_displacement_score")), "the sweep's point"],
+                  ["replay, `paper` coupling (as the closed loop)", _pct(audited["replay_paper"]["score"]),
+                   _pct(audited["replay_paper"]["displacement_score"]), replay_label(audited.get("replay_check"))],
+                  ["replay, `consistent` coupling (the forces with their reaction)",
+                   _pct(audited["replay_consistent"]["score"]), _pct(audited["replay_consistent"]["displacement_score"]),
                    "what these forces do as a physical actuator"]]), ""]
+    check = audited.get("replay_check")
+    if check and not check["reproduces"]:
+        parts += ["**The replay under `paper` coupling does not reproduce the closed loop** (" + replay_gaps(check)
+                  + "): the replayed forces are not the closed loop's, and the `consistent` replay's numbers "
+                    "below are not a measure of the missing reaction.", ""]
     gap = audited.get("reduction_from_missing_reaction_pct_points")
     if gap is not None:
         parts += [f"Of the closed loop's {_pct(audited['closed_loop_score'])}, {abs(gap):.1f} percentage points "
@@ -567,13 +605,34 @@ def coupling_audit_section(audit: dict, parameters) -> list[str]:
     return parts
 
 
+def replay_gaps(check: dict) -> str:
+    """Each score of a replay check (models.coupling_audit.replay_agreement): replay against closed
+    loop, the difference and the tolerance, in percentage points."""
+    names = {"score": "bounce acc.", "displacement_score": "bounce"}
+    out = []
+    for key, entry in check["scores"].items():
+        if entry.get("difference") is None:
+            out.append(f"{names.get(key, key)}: not comparable")
+        else:
+            out.append(f"{names.get(key, key)} {entry['replay']:+.4g} % against {entry['closed_loop']:+.4g} %, "
+                       f"{abs(entry['difference']):.2g} points apart, tolerance {entry['tolerance']:.2g}")
+    return "; ".join(out)
+
+
+def replay_label(check: dict | None) -> str:
+    """What the `paper` replay shows, from its numbers: it reproduces the closed loop only when every
+    score is within the replay's tolerance of the closed loop's (models.coupling_audit.replay_agreement)."""
+    if not check:
+        return "not checked against the closed loop (a record written before the check)"
+    if check["reproduces"]:
+        return ("reproduces the closed loop, every score within its tolerance, the replay's own interpolation "
+                "error (" + replay_gaps(check) + ")")
+    return "**does not reproduce** the closed loop: " + replay_gaps(check)
+
+
 def optimal_control_section(entry: dict) -> list[str]:
-    """"What optimisation changes": every case and the optimal-control bound on one objective."""
-    objective, reach = entry["objective"], entry["share_of_bound_reached"]
-    base = objective[entry["reference_case"]]
-    rows = [[name, f"{j:.4g}", "–" if name == entry["reference_case"] else f"{100 * (j - base) / base:+.1f} %",
-             "–" if name == "bound" else ("–" if reach.get(name) is None else f"{100 * reach[name]:.0f} %")]
-            for name, j in objective.items()]
+    """"What optimisation changes": every case and the optimal-control bound in a_v and the weighted
+    RMS per axis (the headline: the bound's a_v reduction), J beside them as a mean square."""
     w = entry["weights"]
     limits = " / ".join(f"{entry['force_limit'][g] / 1e3:.1f}" for g in ("nose", "left", "right"))
     return ["### What optimisation changes", "",
@@ -584,34 +643,37 @@ def optimal_control_section(entry: dict) -> list[str]:
             + ("converged" if entry["solver"].get("success") else f"status {entry['solver']['status']}")
             + f" in {entry['solver']['iterations']} iterations), its forces re-simulated ({entry['resimulation']} path). "
             f"Objective J = {w['bounce']:g}·(a_w,z)² + {w['pitch']:g}·(0.40·a_w,pitch)² + {w['roll']:g}·(0.63·a_w,roll)² "
-            f"+ {w['force']:g}·Σ mean (F/F_max)² (m/s²)², each case scored by the same code. No controller can go "
-            "below the bound on this runway; the last column is the share of the bound's improvement over "
-            f"`{entry['reference_case']}` that a case reaches.", "",
-            table(["case", "J ((m/s²)²)", f"vs {entry['reference_case']}", "share of the bound reached"], rows), "",
-            "PID gains tuned for the same comfort measure (a_v = √J without the force term): "
-            "`studies/optimize_gains_bump.yaml`; the passive strut redesigned: "
+            f"+ {w['force']:g}·Σ mean (F/F_max)² (m/s²)², a mean square, each case scored by the same code. No "
+            "controller can go below the bound on this runway in J; the share column is the share of the bound's "
+            f"a_v reduction below `{entry['reference_case']}` that a case reaches.", "",
+            *bound_section(entry["comfort_comparison"]),
+            *[line.replace("## Objective J scored exactly", "#### Objective J scored exactly")
+              for line in exact_section(entry.get("exact_objective"))],
+            "PID gains tuned for the same comfort measure (a_v, whose square is J without the force term at unit "
+            "weights): `studies/optimize_gains_bump.yaml`; the passive strut redesigned: "
             "`studies/optimize_design.yaml`; the bound against more controllers: `studies/optimal_control_bump.yaml`.",
             ""]
 
 
 def bound_figure(path: Path, entry: dict, scenario: str) -> str:
-    """Each case's comfort objective J against the optimal-control bound (left) and the share of the
-    bound's improvement over the reference case it reaches (right)."""
-    objective, reach = entry["objective"], entry["share_of_bound_reached"]
-    names = [n for n in objective if n != "bound"]
-    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 0.5 * len(names) + 1.8))
+    """Each case's a_v against the optimal-control bound's (left) and the share of the bound's a_v
+    reduction below the reference case it reaches (right)."""
+    comparison = entry["comfort_comparison"]
+    rows, shares = comparison["cases"], comparison["share_of_bound_a_v_reduction"]
+    names = [n for n in rows if n != "bound"]
+    fig, (left, right) = subplots(1, 2, figsize=(10, 0.5 * len(names) + 1.8))
     y = np.arange(len(names))
-    left.barh(y, [objective[n] for n in names], color="C0")
-    left.axvline(objective["bound"], color="k", ls="--", lw=1.2, label=f"bound {objective['bound']:.3g}")
-    left.set(yticks=y, yticklabels=names, xlabel=f"J {entry['unit']}", title="comfort objective (lower is better)")
+    left.barh(y, [rows[n]["a_v_m_s2"] for n in names], color="C0")
+    left.axvline(rows["bound"]["a_v_m_s2"], color="k", ls="--", lw=1.2, label=f"bound {rows['bound']['a_v_m_s2']:.3g}")
+    left.set(yticks=y, yticklabels=names, xlabel="a_v (m/s²)", title="point vibration total value (lower is better)")
     left.invert_yaxis()
     left.legend(fontsize=8, loc="lower right")
-    shares = [100 * reach[n] if reach.get(n) is not None else 0.0 for n in names]
-    right.barh(y, shares, color=["C2" if v >= 0 else "C3" for v in shares])
+    values = [100 * shares[n] if shares.get(n) is not None else 0.0 for n in names]
+    right.barh(y, values, color=["C2" if v >= 0 else "C3" for v in values])
     right.axvline(100, color="k", ls="--", lw=1.2)
     right.axvline(0, color="0.5", lw=0.8)
-    right.set(yticks=y, yticklabels=[], xlabel=f"% of the bound's improvement over `{entry['reference_case']}`",
-              title="share of the bound reached")
+    right.set(yticks=y, yticklabels=[], xlabel=f"% of the bound's a_v reduction below `{comparison['reference_case']}`",
+              title="share of the bound reached (a_v)")
     right.invert_yaxis()
     fig.suptitle(f"{scenario}: how much of the optimal-control bound each controller reaches")
     return _save(fig, path)
@@ -660,5 +722,5 @@ def controllers_section(case_metrics: dict, preview_effect: list, heading: bool 
         parts += [f"**Runway preview**: `{effect['with']}` ({effect['preview']}) against `{effect['without']}` (none), "
                   f"otherwise the same law: a_v {effect['a_v'][1]:.4g} against {effect['a_v'][0]:.4g} m/s² "
                   f"({effect['a_v_change_pct']:+.1f} %)"
-                  + ("" if j is None else f", J {j:+.1f} %") + ".", ""]
+                  + ("" if j is None else f"; J, a mean square, {j:+.1f} %") + ".", ""]
     return parts

@@ -14,7 +14,7 @@ from activegear.models.plant import modal_analysis
 from activegear.models.simulation import passive_system
 
 from .gear import is_active
-from .report import _save, image, plt, table
+from .report import _save, image, subplots, table
 from .results import StudyResult
 
 TRANSMISSIBILITY_OUTPUTS = ("bounce_acc", "pitch_acc", "strut_nose", "strut_left")
@@ -94,7 +94,7 @@ def transmissibility_figure(path: Path, metrics: dict) -> str | None:
     """|H| from runway elevation to bounce and pitch acceleration and strut travel, per gear curve."""
     data = metrics["covariance"]["transmissibility"]
     f = np.asarray(data["frequency_hz"])
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, axes = subplots(3, 1, figsize=(8, 8), sharex=True)
     panels = (("bounce_acc", ("bounce_acc",), "bounce acc. (m/s² per m)"),
               ("pitch_acc", ("pitch_acc",), "pitch acc. (rad/s² per m)"),
               ("strut", ("strut_nose", "strut_left"), "strut travel (m per m)"))

@@ -1,14 +1,16 @@
 """report.md and figures of the optimisation kinds (optimize_gains, optimize_design): the objective
 of every candidate re-simulated with CVODES beside its stability verdict, the optimum's decisions
-against their starts, every start, the constraints on the re-simulation, the convergence plot and
-the overlaid time histories. Reads the in-memory result only; no physics."""
+against their starts, what holds the optimum (activegear.report_holding: a point with a limiting
+bound is called "bound-limited", never an optimum), every start, the constraints on the
+re-simulation, the convergence plot and the overlaid time histories. Reads the in-memory result
+only; no physics."""
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 
-from .report import _save, image, record_section, simulate_figures, stability_section, table
+from .report import _save, image, record_section, simulate_figures, stability_section, subplots, table
+from .report_holding import point_word, section as holding_section
 
 
 def _fmt(value, digits: int = 5) -> str:
@@ -18,13 +20,13 @@ def _fmt(value, digits: int = 5) -> str:
 def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization: dict, what: str) -> None:
     """`candidates`: {name: CaseResult} of the first runway, re-simulated with CVODES; `what`: one
     sentence on what was optimised."""
-    fig, ax = plt.subplots(figsize=(8, 3.4))
+    fig, ax = subplots(figsize=(8, 3.4))
     for name, case in candidates.items():
         ax.plot(case.t, case["bounce_acc"], lw=0.9, label=name)
     ax.set(xlabel="time (s)", ylabel="bounce acc. (m/s²)", title="Bounce acceleration per candidate (CVODES)")
     ax.legend(fontsize=8)
     overlay = _save(fig, out / "figures" / "candidates_bounce_acc.png")
-    fig, ax = plt.subplots(figsize=(6, 3.2))
+    fig, ax = subplots(figsize=(6, 3.2))
     for start in optimization["solver"]["starts"]:
         history = start.get("history", {}).get("objective") or []
         if history:
@@ -33,6 +35,8 @@ def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization:
     ax.legend(fontsize=8)
     convergence = _save(fig, out / "figures" / "convergence.png")
     objective, verdicts = optimization["objective"], optimization["candidate_stability"]
+    holding = optimization.get("holding")
+    point = point_word(holding)  # "optimum", or "bound-limited point": a bound-limited point is no optimum
     weights = optimization["objective_definition"]["weights"]
     rows = []
     for name, value in objective.items():
@@ -47,7 +51,7 @@ def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization:
              "## Objective of every candidate", "", table(["candidate", "objective", "verdict"], rows), "",
              "A rejected candidate's number is not a result: its loop is unstable, latches, drifts, over-strokes or "
              "breaks a constraint (docs/model.md §11, §14).", "",
-             f"NLP objective at the optimum: {_fmt(optimization['nlp_objective'])}; CVODES re-simulation: "
+             f"NLP objective at the {point}: {_fmt(optimization['nlp_objective'])}; CVODES re-simulation: "
              f"{_fmt(optimization['resimulated_objective'])}"
              + (f" ({100 * optimization['nlp_relative_gap']:+.3f} %)." if optimization.get("nlp_relative_gap") is not None
                 else "."), ""]
@@ -55,7 +59,11 @@ def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization:
     if best:
         rows = [[name, _fmt(d["value"]), _fmt(d["start"]), f"[{d['lower']:g}, {d['upper']:g}]", ", ".join(d["sets"])]
                 for name, d in best.items()]
-        parts += ["## Optimum", "", table(["decision", "optimum", "its start", "bounds", "sets"], rows), ""]
+        parts += [f"## {point[0].upper() + point[1:]}", "",
+                  table(["decision", point, "its start", "bounds", "sets"], rows), ""]
+    if holding is not None:
+        parts += holding_section(holding, table, optimization.get("holding_tolerances"),
+                                 (optimization.get("holding_tolerances") or {}).get("where", "the NLP's solution"))
     rows = [[s["start"], s["status"], s["iterations"], _fmt(s.get("objective")), _fmt(s.get("resimulated_objective")),
              f"{s['wall_s']:.1f}", "yes" if s.get("accepted") else "no: " + "; ".join(s.get("reasons", []))]
             for s in optimization["solver"]["starts"]]
@@ -63,7 +71,7 @@ def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization:
                                       "wall (s)", "accepted"], rows), ""]
     rows = [[name, _fmt(c["value"]), _fmt(c["limit"]), "yes" if c["value"] <= c["limit"] else "**no**"]
             for name, c in optimization["constraints"].items()]
-    parts += ["## Constraints on the CVODES re-simulation of the optimum", "",
+    parts += [f"## Constraints on the CVODES re-simulation of the {point}", "",
               table(["constraint", "value", "limit", "satisfied"], rows), "",
               "value ≤ limit is satisfied. The NLP held each as one log-sum-exp aggregate over every sample, which "
               "bounds the maximum from above (optimize.objectives).", ""]

@@ -8,13 +8,12 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from activegear.optimize.objectives import METRICS
 
 from . import roundoff
-from .report import _save, image, record_section, stability_section, table
+from .report import _save, image, record_section, stability_section, subplots, table
 
 CSV_COLUMNS = {
     "local": ["metric", "parameter", "value", "metric_value", "derivative", "elasticity", "how"],
@@ -39,7 +38,7 @@ def write_csv(path: Path, method: str, rows: list) -> None:
 def tornado(out: Path, s: dict) -> str | None:
     """One horizontal bar chart of elasticities per metric, largest |elasticity| on top."""
     metrics = s["metrics"]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.6 * len(metrics) + 1.2, 0.28 * len(s["parameters"]) + 1.4),
+    fig, axes = subplots(1, len(metrics), figsize=(3.6 * len(metrics) + 1.2, 0.28 * len(s["parameters"]) + 1.4),
                              squeeze=False)
     for ax, metric in zip(axes[0], metrics):
         e = s["elasticities"][metric]
@@ -59,7 +58,7 @@ def bars(out: Path, s: dict) -> dict:
     names = s["parameters"]
     x = np.arange(len(names))
     for metric, table_ in s["indices"].items():
-        fig, ax = plt.subplots(figsize=(1.0 * len(names) + 2.5, 3.2))
+        fig, ax = subplots(figsize=(1.0 * len(names) + 2.5, 3.2))
         if s["method"] == "sobol":
             for shift, key, label in ((-0.2, "S1", "first order S1"), (0.2, "ST", "total ST")):
                 ax.bar(x + shift, [table_[n][key] for n in names], 0.4, yerr=[table_[n][f"{key}_conf"] for n in names],

@@ -15,7 +15,7 @@ import numpy as np
 from activegear.models.simulation import SimulationResult
 
 from .formats import write_json, write_study, write_timeseries
-from .report import drawing
+from .report import drawing, insert_changes
 
 
 def _same(a, b) -> bool:
@@ -119,26 +119,38 @@ class StudyResult:
         """A column of the single case (`result["bounce_acc"]`); with several cases use result.cases."""
         return self.case[name]
 
-    def save(self, out, figures: bool = True) -> Path:
-        """Write the output folder's files into `out` (created if missing): study.yaml, metrics.json,
-        each case's timeseries.csv (and metrics.json in its folder), further JSON documents, report.md
-        and figures/ (`figures=False`: report.md without them, nothing drawn). Returns `out`. The
-        CLI adds the run marker and the atomic replacement (activegear.runner); this writes in place."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        write_study(out / "study.yaml", self.study)
+    def save(self, out, figures: bool = True, force: bool = False) -> Path:
+        """Write the output folder into `out` under the same rules as `activegear run --out`
+        (activegear.runner.save_result, one implementation for both): written into a temporary
+        folder beside `out` that replaces it whole, so no earlier file stays beside the new ones;
+        `out` must be new, empty or an earlier run's folder (a run marker inside) unless
+        `force=True`; '', '.', the working folder or a folder holding it, and files are refused
+        (OutputFolderError, a StudyError: one line, nothing written). Returns `out` (absolute).
+        Files: study.yaml, metrics.json, each case's timeseries.csv (and metrics.json in its
+        folder), further JSON documents, report.md and figures/ (`figures=False`: report.md without
+        them, nothing drawn), and the run marker."""
+        from .output_folder import save_result  # when used: keeps `import activegear.results` light
+
+        return save_result(self, out, figures=figures, force=force)
+
+    def write_files(self, folder: Path, figures: bool = True) -> None:
+        """Write the output folder's files into `folder` as it is, with no folder rules: the runner
+        calls it on its temporary folder only (use `save`)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_study(folder / "study.yaml", self.study)
         for case in self.cases.values():
             if case.folder is None:
                 continue
-            write_timeseries(out / case.folder / "timeseries.csv", case)
+            write_timeseries(folder / case.folder / "timeseries.csv", case)
             if case.folder:
-                write_json(out / case.folder / "metrics.json", case.metrics)
-        write_json(out / "metrics.json", self.metrics)
+                write_json(folder / case.folder / "metrics.json", case.metrics)
+        write_json(folder / "metrics.json", self.metrics)
         for name, document in self.documents.items():
-            write_json(out / name, document)
+            write_json(folder / name, document)
         with drawing(figures):
-            self.writer(out, self)
-        return out
+            self.writer(folder, self)
+        insert_changes(folder / "report.md", self.metrics.get("study_changes"))
 
     def __eq__(self, other) -> bool:
         if not isinstance(other, StudyResult):

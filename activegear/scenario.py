@@ -15,9 +15,11 @@ from activegear.models import comfort as C
 from activegear.models import metrics as M
 from activegear.models.analysis import (sigma_equivalence, spread_summary as _summary, strut_travel_evidence,  # noqa: F401
                                         table4_comparison, table6_comparison)
+from activegear.models.parameters import PRESETS, SYMBOL_BY_NAME, SYMBOL_NAMES
 from activegear.models.plant import ground_equilibrium_state, modal_analysis
 from activegear.models.stability import assess
 from activegear.models.runway import PAPER_BUMPS
+from activegear.models.runway_random import SHAPING_ALPHA, SHAPING_CLASSES
 from activegear.models.sampled_simulation import prepare_sampled, simulate_sampled
 from activegear.models.simulation import TimeGrid, compiler_available, prepare as build_functions, simulate, substeps
 
@@ -68,9 +70,74 @@ class Scenario:
                 and set(self.windows) >= {"nose", "right", "left"})
 
     def is_paper_random(self) -> bool:
+        """The paper's class-E random runway at 5 m/s over 10 s (by value: σ and α as Table 5's)."""
+        return self.runway_data["type"] == "random" and self.paper_runway_differences() == []
+
+    def paper_runway_differences(self) -> list[str] | None:
+        """How this runway differs from the paper's case of its type, compared by value (the bumps
+        of eqs 22–24 in the windows of Table 4; the class-E shaping filter of Table 5 at 5 m/s over
+        10 s, any seed and gear mapping): [] for the paper's runway, None for a runway type the
+        paper has no table for (neither paper_bumps nor random)."""
         r = self.runway_data
-        return (r["type"] == "random" and r["class"] == "E" and r["sigma"] is None
-                and abs(r["speed"] - 5.0) < 1e-12 and abs(self.grid.duration - 10.0) < 1e-12)
+        if r["type"] == "paper_bumps":
+            diffs = []
+            bumps = [(b["gear"], b["height"], b["start"], b["duration"]) for b in r["bumps"]]
+            if bumps != [(b.gear, b.height, b.start, b.duration) for b in PAPER_BUMPS]:
+                diffs.append("runway.bumps: not the paper's three bumps (eqs 22–24)")
+            for name, span in M.PAPER_WINDOWS.items():
+                mine = self.windows.get(name)
+                if not mine:
+                    diffs.append(f"windows.{name}: none (the paper's: {_span(span)})")
+                elif any(abs(a - b) > 1e-12 for a, b in zip(mine, span)):
+                    diffs.append(f"windows.{name}: {_span(mine)} (the paper's: {_span(span)})")
+            return diffs
+        if r["type"] == "random":
+            d = self.runway.describe()
+            diffs = []
+            for label, value, paper, unit in (("runway σ", d["sigma_m"], PAPER_RANDOM["sigma"], "m"),
+                                              ("runway.alpha", d["alpha_rad_m"], PAPER_RANDOM["alpha"], "rad/m"),
+                                              ("runway.speed", r["speed"], PAPER_RANDOM["speed"], "m/s"),
+                                              ("simulation.duration", self.grid.duration, PAPER_RANDOM["duration"], "s")):
+                if not _same_value(value, paper):
+                    diffs.append(f"{label}: {value:g} {unit} (the paper's: {paper:g} {unit})")
+            return diffs
+        return None
+
+
+# The paper's random case (Table 5: class E, σ = 32 mm, α = 0.127 rad/m; Table 6 at 5 m/s over 10 s).
+PAPER_RANDOM = {"sigma": SHAPING_CLASSES["E"], "alpha": SHAPING_ALPHA, "speed": 5.0, "duration": 10.0}
+PAPER_PRESET = "fokker_paper"
+
+
+def _span(span) -> str:
+    return f"[{span[0]:g}, {span[1]:g}] s"
+
+
+def _same_value(a: float, b: float) -> bool:
+    """Equal to a relative 1e-12: the same number written another way (6.25e5 and 625000.0)."""
+    return abs(float(a) - float(b)) <= 1e-12 * max(abs(float(a)), abs(float(b)))
+
+
+def paper_aircraft_differences(parameters) -> list[str]:
+    """The Table 1 symbols whose value differs from the paper's Fokker (models.parameters preset
+    fokker_paper), compared by value whatever the preset's name: 'cs2 = 5e+05 N·s/m (the paper's
+    Table 1: 6.25e+05)'. The strokes are not Table 1's (they judge a result, not the motion)."""
+    paper = PRESETS[PAPER_PRESET]["values"]
+    return [f"aircraft {name} = {parameters.values[name]:g} {SYMBOL_BY_NAME[name].unit} (the paper's Table 1: "
+            f"{paper[name]:g})" for name in SYMBOL_NAMES if not _same_value(parameters.values[name], paper[name])]
+
+
+def paper_case(scenario: Scenario, parameters) -> dict | None:
+    """Whether this scenario on this aircraft is the paper's case (runway and aircraft as the paper's,
+    by value): {"table": "Table 4" | "Table 6", "paper_case": bool, "differences": [...]}; None for a
+    runway the paper has no table for. The gear is the caller's part (the passive column needs a
+    passive gear; any active law is set against the paper's active column)."""
+    runway = scenario.paper_runway_differences()
+    if runway is None:
+        return None
+    differences = runway + paper_aircraft_differences(parameters)
+    return {"table": "Table 4" if scenario.runway_data["type"] == "paper_bumps" else "Table 6",
+            "paper_case": not differences, "differences": differences}
 
 
 def comfort_summary(result) -> dict:
@@ -131,7 +198,7 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
     sim = scenario.simulation
     integrator = integrator_for(gear, integrator or sim["integrator"])
     runway = runway or scenario.runway
-    compiles = counters()["compiles"]
+    before = counters()
     if gear.sampled is not None:
         seconds = prepare_sampled(gear.system, scenario.grid, gear.sampled.control_dt, integrator, sim["max_step"],
                                   sim["jit"], runway.breakpoints())
@@ -141,9 +208,18 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
     if seconds > 0:
         if integrator == "fixed":
             n_sub = substeps(scenario.grid.output_dt, sim["max_step"])
-            what = "compiled" if sim["jit"] and compiler_available() else "built (not compiled: jit off or no C compiler)"
-            if what == "compiled" and counters()["compiles"] == compiles:
+            after = counters()
+            # say what happened, from the cache's own counts: a compile that failed ran interpreted
+            if not (sim["jit"] and compiler_available()):
+                what = "built (not compiled: jit off or no C compiler)"
+            elif after["failures"] > before["failures"]:
+                what = "built (not compiled: compiling failed, running interpreted)"
+            elif after["compiles"] > before["compiles"]:
+                what = "compiled"
+            elif after["hits"] > before["hits"]:
                 what = "compiled (loaded from the cache)"
+            else:
+                what = "compiled (already loaded in this process)"
             progress.stage(f"{what} the fixed-path RK4 block ({gear.system.name}, {n_sub} steps of "
                            f"{1e3 * scenario.grid.output_dt / n_sub:.4g} ms per output interval) in {seconds:.1f} s")
         elif integrator == "exact":
@@ -246,8 +322,12 @@ def seed_row(context, task) -> dict:
             "lift_off": any(rec["lift_off"].values()), "stable": verdict["stable"], "reasons": verdict["reasons"]}
 
 
-def paper_reproduction(scenario: Scenario, metrics: dict, result, column: str = "passive") -> dict | None:
-    """Table 4 or Table 6 (the given column) beside this case, when the scenario is the paper's."""
+def paper_reproduction(scenario: Scenario, metrics: dict, result, column: str = "passive",
+                       parameters=None) -> dict | None:
+    """Table 4 or Table 6 (the given column) beside this case, when the scenario is the paper's and,
+    given `parameters`, the aircraft is the paper's too (paper_case)."""
+    if parameters is not None and not (paper_case(scenario, parameters) or {}).get("paper_case"):
+        return None
     if scenario.is_paper_bumps():
         out = {"kind": "table4", "table": f"Table 4 ({column})", "column": column,
                "rows": table4_comparison(metrics["windows"], column)}

@@ -144,6 +144,7 @@ class Number(Spec):
 @dataclass
 class Integer(Spec):
     ge: int | None = None
+    le: int | None = None  # a size bound: more than this is refused at validation, before anything is built
 
     def check(self, checker, key, value):
         if isinstance(value, bool) or not isinstance(value, int):
@@ -151,6 +152,8 @@ class Integer(Spec):
             return None
         if self.ge is not None and value < self.ge:
             checker.error(key, f"must be >= {self.ge}, got {short_repr(value)}")
+        elif self.le is not None and value > self.le:
+            checker.error(key, f"must be <= {self.le}, got {short_repr(value)}")
         return value
 
 

@@ -97,6 +97,7 @@ class Study:
     runway: object
     grid: TimeGrid
     built: dict = field(default_factory=dict)  # what the kind built while checking (e.g. gear models)
+    changes: object = None  # activegear.changes.StudyChanges: what this run changes (the loader's)
 
     @property
     def name(self) -> str:

@@ -24,6 +24,15 @@ DESIGNS = ("grid", "latin", "sobol")
 EXECUTORS = ("local", "dask")
 STATUS_OK, STATUS_FAILED = "ok", "failed"
 METRICS_FILE, FAILURE_FILE = "metrics.json", "failure.json"
+# Dask: how long to wait for the scheduler, how often a lost worker's task is retried, how long a
+# sweep waits with no worker alive before it ends (exit 1, finished cases kept), and the poll.
+CONNECT_TIMEOUT_S = 10.0
+TASK_RETRIES = 2
+NO_WORKER_S = 60.0
+POLL_S = 1.0
+# Beside each stored case: the key it was computed for and the sha256 of the file's bytes, so that a
+# case file copied over another's, edited or emptied is found out and recomputed, never read.
+DIGEST_FILE = "digest.json"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -40,12 +49,20 @@ def axis_values(axis: dict) -> list:
     return [float(v) for v in np.geomspace(lo, hi, int(n))]
 
 
+def axis_length(axis: dict) -> int:
+    """How many values a grid axis has, by arithmetic on its settings (nothing materialised: a
+    linspace of n = 1e9 is counted, not built)."""
+    if axis.get("values") is not None:
+        return len(axis["values"])
+    return int((axis.get("linspace") or axis.get("logspace"))[2])
+
+
 def design_size(sweep: dict) -> int:
     """How many cases the design makes (without building them): the grid's product, n Latin
     samples, or n·(D + 2) rows of the Saltelli-Sobol design (first-order and total indices)."""
     axes = sweep["axes"]
     if sweep["design"] == "grid":
-        return math.prod(len(axis_values(a)) for a in axes)
+        return math.prod(axis_length(a) for a in axes)
     if sweep["design"] == "latin":
         return int(sweep["n"])
     return int(sweep["n"]) * (len(axes) + 2)
@@ -101,35 +118,61 @@ def case_key(resolved: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def read_case(folder: Path, key: str) -> dict | None:
-    """A finished case from a store folder (<folder>/<key>/metrics.json or failure.json), or None."""
-    for name, status in ((METRICS_FILE, STATUS_OK), (FAILURE_FILE, STATUS_FAILED)):
-        path = Path(folder) / key / name
-        try:
-            with open(path, encoding="utf-8") as f:
-                data = json.load(f)
-        except (OSError, ValueError):
-            continue
-        if status == STATUS_OK:
-            return {"status": STATUS_OK, "reason": "", "metrics": data}
-        if isinstance(data, dict) and data.get("key") == key:
-            return {"status": STATUS_FAILED, "reason": str(data.get("reason", "")), "metrics": None}
-    return None
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
 
 
-def write_case(folder: Path, key: str, outcome: dict) -> None:
-    """Write one finished case into a store folder, atomically (a temporary name, then rename: a
-    reader never sees half a file, an interrupt leaves the case missing rather than damaged)."""
-    target = Path(folder) / key
-    target.mkdir(parents=True, exist_ok=True)
-    if outcome["status"] == STATUS_OK:
-        name, data = METRICS_FILE, outcome["metrics"]
-    else:
-        name, data = FAILURE_FILE, {"key": key, "status": STATUS_FAILED, "reason": outcome["reason"]}
+def read_case(folder: Path, key: str, problems: list | None = None) -> dict | None:
+    """A finished case from a store folder (<folder>/<key>/metrics.json or failure.json), or None
+    when it is not there or does not match its digest (DIGEST_FILE: the key it was computed for and
+    the sha256 of the file): then the case is recomputed, and `problems` (when given) gets one line
+    saying why."""
+    case = Path(folder) / key
+    try:
+        digest = json.loads((case / DIGEST_FILE).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        if problems is not None and any((case / n).exists() for n in (METRICS_FILE, FAILURE_FILE)):
+            problems.append(f"{case}: no {DIGEST_FILE} beside the stored case")
+        return None
+    except (OSError, ValueError):
+        if problems is not None:
+            problems.append(f"{case}: {DIGEST_FILE} is not readable JSON")
+        return None
+    name = digest.get("file") if isinstance(digest, dict) else None
+    if name not in (METRICS_FILE, FAILURE_FILE):
+        if problems is not None:
+            problems.append(f"{case}: {DIGEST_FILE} names no case file")
+        return None
+    if digest.get("key") != key:
+        if problems is not None:
+            problems.append(f"{case}: computed for the case {str(digest.get('key'))[:20]!r}, not this one")
+        return None
+    try:
+        raw = (case / name).read_bytes()
+    except OSError:
+        if problems is not None:
+            problems.append(f"{case}: {name} is missing")
+        return None
+    if _sha256(raw) != digest.get("sha256"):
+        if problems is not None:
+            problems.append(f"{case}: {name} does not match its digest (changed after it was written)")
+        return None
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except ValueError:
+        if problems is not None:
+            problems.append(f"{case}: {name} is not JSON")
+        return None
+    if name == METRICS_FILE:
+        return {"status": STATUS_OK, "reason": "", "metrics": data}
+    return {"status": STATUS_FAILED, "reason": str(data.get("reason", "")), "metrics": None}
+
+
+def _write_atomically(target: Path, name: str, text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=target)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(json.dumps(_jsonable(data), indent=2) + "\n")
+            f.write(text)
         os.replace(tmp, target / name)
     except BaseException:
         try:
@@ -137,6 +180,22 @@ def write_case(folder: Path, key: str, outcome: dict) -> None:
         except OSError:
             pass
         raise
+
+
+def write_case(folder: Path, key: str, outcome: dict) -> None:
+    """Write one finished case into a store folder, atomically (a temporary name, then rename: a
+    reader never sees half a file, an interrupt leaves the case missing rather than damaged), then
+    its digest (DIGEST_FILE), last: a case without a matching digest is not read."""
+    target = Path(folder) / key
+    target.mkdir(parents=True, exist_ok=True)
+    if outcome["status"] == STATUS_OK:
+        name, data = METRICS_FILE, outcome["metrics"]
+    else:
+        name, data = FAILURE_FILE, {"key": key, "status": STATUS_FAILED, "reason": outcome["reason"]}
+    text = json.dumps(_jsonable(data), indent=2) + "\n"
+    _write_atomically(target, name, text)
+    _write_atomically(target, DIGEST_FILE, json.dumps({"key": key, "file": name,
+                                                       "sha256": _sha256(text.encode("utf-8"))}) + "\n")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -203,21 +262,101 @@ def run_local(load, base: dict, base_dir: str, pending: list, store, chunk: int 
     return {key: outcome for part, outs in zip(parts, results) for (key, _), outcome in zip(part, outs)}
 
 
+def dask_address_ok(address: str) -> bool:
+    """Whether `address` has the form of a scheduler address: tcp://host:port, tls://host:port or
+    host:port (port 1–65535); checked at validation, before anything connects."""
+    import re
+
+    found = re.fullmatch(r"(?:(?:tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\d{1,5})", str(address).strip())
+    return bool(found) and 1 <= int(found.group(2)) <= 65535
+
+
+def _no_workers_failure(address, seconds: float, done: int, total: int):
+    from activegear.models.errors import RunFailure
+
+    return RunFailure(f"no Dask worker alive at {address} for {seconds:g} s (sweep.worker_timeout) with {total - done} "
+                      f"of {total} task(s) left; the finished cases are kept: rerun to resume")
+
+
+def _quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker with its stderr on /dev/null, before a LocalCluster
+    starts it with ours: on Ctrl-C its worker processes' semaphores are unregistered twice and the
+    tracker printed a KeyError traceback for each (12–24 of them) under the one line `interrupted`.
+    It only warns about leaked semaphores at exit, nothing a user acts on. A tracker already running
+    is left as it is."""
+    try:
+        from multiprocessing import resource_tracker
+    except ImportError:  # not on every platform
+        return
+    if getattr(resource_tracker._resource_tracker, "_fd", None) is not None:
+        return
+    devnull, saved = os.open(os.devnull, os.O_WRONLY), os.dup(2)
+    try:
+        os.dup2(devnull, 2)
+        resource_tracker.ensure_running()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 def run_dask(load, base: dict, base_dir: str, pending: list, store, chunk: int | None, address: str | None,
-             on_case, workers: int | None = None) -> tuple[dict, dict]:
+             on_case, workers: int | None = None, worker_timeout: float = NO_WORKER_S) -> tuple[dict, dict]:
+    """_run_dask (below), with one thing added: on Ctrl-C, at any point of the cluster's life,
+    tornado logs distributed's own cancel callback failing (a NameError inside
+    distributed.utils.sync, raised on the client's event-loop thread while the interrupt unwinds
+    ours) with its traceback. The interrupt is ours and is reported in one line: a filter on
+    tornado's logger drops exactly that record (`_SyncCancelFilter`), and everything else it logs
+    still shows. The filter is removed when the sweep ends normally."""
+    import logging
+
+    logger, flt = logging.getLogger("tornado.application"), _SyncCancelFilter()
+    logger.addFilter(flt)
+    try:
+        result = _run_dask(load, base, base_dir, pending, store, chunk, address, on_case, workers, worker_timeout)
+    except KeyboardInterrupt:
+        raise  # the filter stays: the loop thread may log the failed cancel after we unwind
+    except BaseException:
+        logger.removeFilter(flt)
+        raise
+    logger.removeFilter(flt)
+    return result
+
+
+class _SyncCancelFilter:
+    """Drops tornado's "Exception in callback functools.partial(<function sync.<locals>.cancel …>)"
+    records (see run_dask), nothing else."""
+
+    def filter(self, record) -> bool:
+        return "sync.<locals>.cancel" not in str(record.getMessage())
+
+
+def _run_dask(load, base: dict, base_dir: str, pending: list, store, chunk: int | None, address: str | None,
+              on_case, workers: int | None = None, worker_timeout: float = NO_WORKER_S) -> tuple[dict, dict]:
     """Evaluate `pending` on a dask.distributed cluster: the scheduler at `address`, or a LocalCluster
     of `workers` single-threaded worker processes (default: activegear.parallel.jobs()). Chunks are
-    submitted with Client.map and collected with as_completed; each chunk's cases are written to the
-    store as the chunk arrives. Returns ({key: outcome}, a record of the cluster used)."""
-    from distributed import Client, LocalCluster, as_completed
+    submitted with Client.map (each retried up to TASK_RETRIES times when its worker is lost) and
+    collected as they finish; each chunk's cases are written to the store as the chunk arrives.
+    Faults end the sweep with a RunFailure (exit 1, the finished cases kept for resume), never a
+    wait without end: a scheduler not reached within CONNECT_TIMEOUT_S, no worker alive for
+    `worker_timeout` s, a task whose workers kept dying. Returns ({key: outcome}, a record of the
+    cluster used)."""
+    from distributed import Client, KilledWorker, LocalCluster, wait
+
+    from activegear.models.errors import RunFailure
 
     from .parallel import jobs
 
     began = time.perf_counter()
     cluster = None
     if address:
-        client = Client(address, timeout="30s")
+        try:
+            client = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError) as exc:
+            raise RunFailure(f"cannot reach the Dask scheduler at {address} within {CONNECT_TIMEOUT_S:g} s "
+                             f"({type(exc).__name__}); check sweep.address") from None
     else:
+        _quiet_resource_tracker()
         cluster = LocalCluster(n_workers=workers or jobs(), threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=40)
         client = Client(cluster)
@@ -227,17 +366,38 @@ def run_dask(load, base: dict, base_dir: str, pending: list, store, chunk: int |
         parts = chunks_of(pending, size)
         started = time.perf_counter()
         futures = client.map(dask_chunk, [load] * len(parts), [base] * len(parts), [base_dir] * len(parts), parts,
-                             pure=False)
+                             pure=False, retries=TASK_RETRIES)
         index = {f.key: i for i, f in enumerate(futures)}
-        out = {}
-        for future in as_completed(futures):
-            i = index[future.key]
-            for (key, _), outcome in zip(parts[i], future.result()):
-                if store is not None:
-                    write_case(store, key, outcome)
-                out[key] = outcome
-            if on_case:
-                on_case(len(parts[i]))
+        out, left, alone_since = {}, set(futures), None
+        while left:
+            try:
+                done, not_done = wait(list(left), timeout=POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # distributed's wait raises when nothing finished within the poll
+                done, not_done = set(), left
+            left = set(not_done)
+            for future in done:
+                i = index[future.key]
+                try:
+                    outcomes = future.result()
+                except KilledWorker:
+                    raise RunFailure(f"a task's Dask workers kept dying ({TASK_RETRIES} retries, then the scheduler's "
+                                     "own limit): the finished cases are kept: rerun to resume") from None
+                for (key, _), outcome in zip(parts[i], outcomes):
+                    if store is not None:
+                        write_case(store, key, outcome)
+                    out[key] = outcome
+                if on_case:
+                    on_case(len(parts[i]))
+            if done or not left:
+                alone_since = None
+                continue
+            if client.nthreads():  # a worker is alive: keep waiting for it
+                alone_since = None
+            elif alone_since is None:
+                alone_since = time.perf_counter()
+            elif time.perf_counter() - alone_since > worker_timeout:
+                raise _no_workers_failure(address or "LocalCluster", worker_timeout, len(futures) - len(left),
+                                          len(futures))
         record = {"executor": "dask", "address": address or "LocalCluster", "workers": n_workers, "chunk": size,
                   "tasks": len(parts), "startup_wall_s": started - began, "wall_s": time.perf_counter() - started}
         return out, record
@@ -252,12 +412,9 @@ def run_dask(load, base: dict, base_dir: str, pending: list, store, chunk: int |
 
 def metric_value(metrics: dict | None, path: str):
     """The value at a dotted path of a case's metrics.json (None where it has none)."""
-    node = metrics
-    for part in path.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
+    from .changes import lookup
+
+    return lookup(metrics, path, None)
 
 
 def flatten(prefix: str, value) -> dict:
@@ -274,16 +431,25 @@ def flatten(prefix: str, value) -> dict:
 
 def derived(metrics: dict | None) -> dict:
     """Columns every row gets: the largest share of a strut's stroke used (stability.stroke_used,
-    1 = the stroke limit) and the largest drop of a tyre's force below its static load, as a
-    fraction of it (1 = the tyre unloads fully: lift-off)."""
+    1 = the stroke limit), the largest drop of a tyre's force below its static load, as a fraction
+    of it (1 = the tyre unloads fully: lift-off), and whether the case is admissible (`accepted`:
+    the stability verdict's — stable, returns to equilibrium, within the stroke — and every tyre
+    keeps contact; `verdict`: the reasons when it is not). A
+    case without a verdict (failed) is not accepted: a rejected or failed case is never a best."""
     if not metrics:
-        return {"stroke_used_max": None, "tyre_unloading_max": None}
+        return {"stroke_used_max": None, "tyre_unloading_max": None, "accepted": False, "verdict": ""}
     used = metric_value(metrics, "stability.stroke_used") or {}
     static = metric_value(metrics, "static.tyre_load") or {}
     minimum = metric_value(metrics, "peaks.tyre_force_min") or {}
     drops = [1.0 - minimum[g] / static[g] for g in static if g in minimum and static[g]]
+    verdict = metric_value(metrics, "stability") or {}
+    reasons = list(verdict.get("reasons") or [])
+    lifted = [g for g, v in (metric_value(metrics, "lift_off") or {}).items() if v]
+    if lifted:
+        reasons.append(f"lift-off: the {', '.join(lifted)} tyre(s) lose contact")
     return {"stroke_used_max": max(used.values()) if used else None,
-            "tyre_unloading_max": max(drops) if drops else None}
+            "tyre_unloading_max": max(drops) if drops else None,
+            "accepted": bool(verdict.get("accepted", False)) and not lifted, "verdict": "; ".join(reasons)}
 
 
 def row(index: int, key: str, parameters: dict, outcome: dict, metric_paths: list) -> dict:

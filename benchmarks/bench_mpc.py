@@ -3,7 +3,10 @@ case against the PID run's wall time (issue 12's speed targets: median < 2 ms an
 step at horizon 0.5 s / 10 ms control interval; closed loop within 20× the PID run).
 
     python -m benchmarks.bench_mpc [--parts steps,closed_loop] [--steps 10] [--solvers hpipm,osqp,qpoases]
-                                   [--budget 120] [--out bench.json]
+                                   [--budget 120] [--model exact|lifted] [--out bench.json]
+
+`--model`: the MPC's prediction model, `exact` (the default: the exact LQR's deviation state and
+Van Loan cost) or `lifted` (the absolute lifted model, digital filters, sampled cost).
 
 `steps`: per case (horizon, control interval, prediction sample step, constraint stride, shortcut)
 and solver, the law run on its own prediction model (no simulation) from a displaced start on a
@@ -54,13 +57,13 @@ CLOSED_LOOP = {"1ms_stride1": (0.001, 1), "1ms_stride10": (0.001, 10), "2ms_stri
 FORCE_FRACTION = 0.25
 
 
-def run(case, solver, steps, budget):
+def run(case, solver, steps, budget, model="exact"):
     control_dt, horizon, sample_dt, stride, shortcut, fraction, bounce_rate = CASES[case]
     aircraft = load_parameters("fokker_paper")
     limits = M.MpcLimits.of(aircraft, fraction * aircraft.static_state()["strut_load"])
     tic = time.perf_counter()
     law = M.MpcLaw(aircraft.vector(), control_dt, horizon, MpcWeights(), limits, sample_dt=sample_dt, solver=solver,
-                   constraint_stride=stride, shortcut=shortcut)
+                   constraint_stride=stride, shortcut=shortcut, model=model)
     build = time.perf_counter() - tic
     model = law.model
     z = np.zeros(model.n_z + 3)
@@ -74,7 +77,7 @@ def run(case, solver, steps, budget):
         if time.perf_counter() - began > budget:
             break
     record = law.record()
-    return {"solver": solver, "horizon": horizon, "control_dt_s": control_dt, "sample_dt_s": sample_dt,
+    return {"solver": solver, "model": law.formulation, "horizon": horizon, "control_dt_s": control_dt, "sample_dt_s": sample_dt,
             "constraint_stride": stride, "shortcut": shortcut, "force_fraction": fraction,
             "initial_bounce_rate_m_s": bounce_rate, "n_variables": law.qp.n_var, "n_constraint_rows": int(law.qp.A.size1()), "build_s": build,
             "steps": done, "stopped": done < steps, "solve_ms": record["solve_ms"],
@@ -104,7 +107,7 @@ def pid_wall(repeats: int = 3) -> dict:
     return {"controller": "pid zn_paper (default actuator)", "wall_s": statistics.median(times), "repeats": repeats}
 
 
-def closed_loop(name, preview="none") -> dict:
+def closed_loop(name, preview="none", model="exact") -> dict:
     sample_dt, stride = CLOSED_LOOP[name]
     params = load_parameters("fokker_paper")
     runway = PaperBumps()
@@ -114,7 +117,7 @@ def closed_loop(name, preview="none") -> dict:
     limits = M.MpcLimits.of(params, force)
     tic = time.perf_counter()
     law = M.MpcLaw(params.vector(), 0.01, 50, weights, limits, sample_dt=sample_dt, preview=preview,
-                   constraint_stride=stride)
+                   constraint_stride=stride, model=model)
     build = time.perf_counter() - tic
     tic = time.perf_counter()
     result = simulate_sampled(forced_plant_system(), law, runway.elevation, params.vector(), grid, "cvodes",
@@ -124,7 +127,7 @@ def closed_loop(name, preview="none") -> dict:
                                                                          weights.strut, weights.force), force)
     record = law.record()
     report = B.constraint_report(result.columns, B.Limits(tuple(force), limits.extension, limits.compression))
-    return {"case": name, "preview": preview, "sample_dt_s": sample_dt, "constraint_stride": stride,
+    return {"case": name, "model": law.formulation, "preview": preview, "sample_dt_s": sample_dt, "constraint_stride": stride,
             "build_s": build, "wall_s": wall, "solve_ms": record["solve_ms"], "steps": len(law.solve_s),
             "shortcut_steps": record["shortcut_steps"], "box_steps": record["box_steps"],
             "solve_total_s": float(np.sum(law.solve_s)),
@@ -152,6 +155,8 @@ def main(argv=None):
     parser.add_argument("--budget", type=float, default=120.0, help="seconds per case and solver")
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--closed-loop", default=",".join(CLOSED_LOOP))
+    parser.add_argument("--model", default="exact", choices=M.MODELS,
+                        help="the MPC's prediction model (optimize.mpc.MODELS)")
     parser.add_argument("--out")
     args = parser.parse_args(argv)
     out = {}
@@ -167,12 +172,12 @@ def main(argv=None):
     if "steps" in parts:
         for case in args.cases.split(","):
             for solver in args.solvers.split(","):
-                emit(case, run(case, solver, args.steps, args.budget))
+                emit(case, run(case, solver, args.steps, args.budget, args.model))
     if "closed_loop" in parts:
         emit("pid", pid_wall(), append=False)
         emit("zero_force_sampled", zero_force_wall(), append=False)
         for name in args.closed_loop.split(","):
-            result = closed_loop(name)
+            result = closed_loop(name, model=args.model)
             result["over_pid"] = result["wall_s"] / out["pid"]["wall_s"]
             emit("closed_loop", result)
     if args.out:

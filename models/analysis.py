@@ -11,6 +11,8 @@ metrics, as functions of arrays and dictionaries of numbers.
     sustained at the end of the record);
   * the servo-gain sweep's score (the paper's metric against G = 0), its best accepted point and
     where a curve's improvement ends;
+  * a grid's edges: whether a grid's best point lies on an end of an axis (then the grid does not
+    bracket the optimum), and the best accepted point of a set;
   * the paper comparison: Tables 4 and 6 beside the model, and the paper's claims of the active
     gear (models.reference) beside the model's on the paper's own metric.
 
@@ -213,6 +215,26 @@ def best_curve(curves: list[dict], coupling: str) -> tuple[list[dict], dict | No
 def claim_reached(change: float | None, claim: float) -> bool:
     """Whether a model's % change is at least the reduction the paper claims (as large or larger)."""
     return change is not None and change <= claim
+
+
+# --- a grid's edges -------------------------------------------------------------------------------
+
+def grid_edge(values, value) -> str | None:
+    """Where `value` lies among an axis's grid `values`: "low" at the smallest, "high" at the
+    largest, None inside (or when the axis has a single value: it was not varied). Exact comparison:
+    the value is one of the grid's own values."""
+    values = sorted(set(float(v) for v in values))
+    if len(values) < 2:
+        return None
+    return "low" if float(value) == values[0] else "high" if float(value) == values[-1] else None
+
+
+def best_accepted(scores, accepted) -> int | None:
+    """The index of the lowest score among accepted points (a score None or non-finite is never a
+    best, nor is a rejected point), or None if there is none."""
+    candidates = [i for i, (s, a) in enumerate(zip(scores, accepted))
+                  if a and s is not None and np.isfinite(float(s))]
+    return min(candidates, key=lambda i: float(scores[i])) if candidates else None
 
 
 # --- the paper comparison ------------------------------------------------------------------------

@@ -60,31 +60,26 @@ def simulate_batch(system, signal, parameters: np.ndarray, grid, integrator: str
 
 def _exact(system, coeffs, p, grid, x0, threads) -> np.ndarray:
     steps = [discrete_map(system, grid.output_dt, row) for row in p]
-    patterns = {}
-    for i, step in enumerate(steps):  # cases whose maps share a nonzero pattern share a block Function
-        patterns.setdefault(recursion_for(system, step), []).append(i)
+    block = recursion_for(system)  # one block for every case: the structural pattern of the map
     inputs = step_inputs(coeffs, system.n_inputs)
-    n_cols = inputs.shape[1]
-    out = np.empty((p.shape[0], len(system.output_names), coeffs.shape[1] + 1))
-    for block, members in patterns.items():
-        n, n_c, n_steps, n_y = block.size1_in(0), block.size1_in(1), block.size2_in(1), block.size1_out(1)
-        f = mapped(block, len(members), threads, (1,))
-        buffer, evaluate, args, res = _bind(f)
-        rows, cols = block.sparsity_in(2).get_triplet()
-        args[0][:] = x0[members].ravel()  # (n × cases), column-major: each case's x0 contiguous
-        args[2][:] = np.concatenate([np.asarray(steps[i])[rows, cols] for i in members])
-        flat_c = inputs.ravel(order="F")
-        y = np.empty((n_cols // n_steps, len(members), n_y, n_steps))
-        for b in range(n_cols // n_steps):
-            args[1][:] = flat_c[b * n_steps * n_c:(b + 1) * n_steps * n_c]
-            evaluate()
-            if buffer.ret() != 0:
-                raise RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})")
-            y[b] = res[1].reshape(len(members), n_steps, n_y).transpose(0, 2, 1)
-            args[0][:] = res[0]
-        record = y.transpose(1, 2, 0, 3).reshape(len(members), n_y, -1)
-        out[members] = record[:, :, :coeffs.shape[1] + 1]
-    return out
+    n_cases, n_cols = p.shape[0], inputs.shape[1]
+    n, n_c, n_steps, n_y = block.size1_in(0), block.size1_in(1), block.size2_in(1), block.size1_out(1)
+    f = mapped(block, n_cases, threads, (1,))
+    buffer, evaluate, args, res = _bind(f)
+    rows, cols = block.sparsity_in(2).get_triplet()
+    args[0][:] = x0.ravel()  # (n × cases), column-major: each case's x0 contiguous
+    args[2][:] = np.concatenate([np.asarray(step)[rows, cols] for step in steps])
+    flat_c = inputs.ravel(order="F")
+    y = np.empty((n_cols // n_steps, n_cases, n_y, n_steps))
+    for b in range(n_cols // n_steps):
+        args[1][:] = flat_c[b * n_steps * n_c:(b + 1) * n_steps * n_c]
+        evaluate()
+        if buffer.ret() != 0:
+            raise RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})")
+        y[b] = res[1].reshape(n_cases, n_steps, n_y).transpose(0, 2, 1)
+        args[0][:] = res[0]
+    record = y.transpose(1, 2, 0, 3).reshape(n_cases, n_y, -1)
+    return record[:, :, :coeffs.shape[1] + 1]
 
 
 def _fixed(system, coeffs, p, grid, x0, max_step, jit, threads) -> np.ndarray:

@@ -45,7 +45,10 @@ TEMP_PREFIX = ".compiling-"  # a compile's private folder inside the cache folde
 FORMAT = "1"
 DERIVATIVES = ("reverse", "forward")  # 1 direction each; "forwardN" for N directions
 
-_counts = {"compiles": 0, "hits": 0, "rebuilt": 0, "compile_s": 0.0}
+_counts = {"compiles": 0, "hits": 0, "rebuilt": 0, "failures": 0, "compile_s": 0.0}
+# A compile killed outright (SIGKILL, power loss) cannot remove its private folder: the next
+# compile into the same cache folder removes those whose process is gone, or older than this.
+STALE_S = 24 * 3600.0
 _note: list[str] = []
 _note_taken: list[bool] = []
 _loaded: dict[str, ca.Function] = {}
@@ -172,9 +175,11 @@ def _valid_entry(folder: str, stem: str) -> str | None:
 def _compile(code: str, compiler: str, flags, folder: str, stem: str) -> str:
     """Compile `code` into a new entry of `stem`; returns its path. Raises on failure."""
     os.makedirs(folder, exist_ok=True)
+    remove_stale_compiles(folder)
     # A private folder per compile, the file names fixed within it: the compiler's output does not
     # depend on which process made it (one entry when two compile at once), and nothing is shared.
-    work = tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=folder)
+    # Its name carries the process id, so that a later compile can tell a dead one's leftovers.
+    work = tempfile.mkdtemp(prefix=f"{TEMP_PREFIX}{os.getpid()}-", dir=folder)
     c_file, so_file = os.path.join(work, f"{stem}.c"), os.path.join(work, f"{stem}{SUFFIX}")
     try:
         with open(c_file, "w", encoding="utf-8") as f:
@@ -222,10 +227,41 @@ def compiled(function: ca.Function, *, derivatives=(), flags=("-O2",)) -> ca.Fun
             path = _compile(code, compiler, flags, folder, stem)
         loaded = ca.external(function.name(), path)
     except (OSError, RuntimeError) as exc:
+        _counts["failures"] += 1
         _remember(f"compiling {function.name()} failed ({_short(exc)}): running interpreted (slower)")
         return function
     _loaded[key] = loaded
     return loaded
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # exists, another user's
+        return True
+    return True
+
+
+def remove_stale_compiles(folder: str) -> int:
+    """Remove the private folders of compiles that were killed: their process (the id in the
+    name) is gone, or they are older than STALE_S (a name without an id: older layout). Returns how
+    many were removed; a folder another live process is compiling in is never touched."""
+    removed = 0
+    now = time.time()
+    for path in glob.glob(os.path.join(glob.escape(folder), TEMP_PREFIX + "*")):
+        rest = os.path.basename(path)[len(TEMP_PREFIX):]
+        pid = rest.split("-", 1)[0]
+        try:
+            old = now - os.path.getmtime(path) > STALE_S
+        except OSError:
+            continue
+        dead = pid.isdigit() and int(pid) != os.getpid() and not _process_alive(int(pid))
+        if dead or old:
+            shutil.rmtree(path, ignore_errors=True)
+            removed += not os.path.exists(path)
+    return removed
 
 
 def _short(exc: Exception) -> str:

@@ -11,7 +11,8 @@ rows sum to F_left + F_right, an external vertical force on the aircraft from no
 This module measures that force on a record and replays a record's force histories open loop, as an
 exogenous input of the plant, under either coupling: replayed with their reaction (`consistent`),
 the same forces show how much of a paper-coupling reduction the missing reaction supplies; replayed
-under `paper`, they reproduce the closed loop (a check on the replay). No file I/O.
+under `paper`, they should reproduce the closed loop: `replay_agreement` says whether they do, within
+the replay's own error estimated from the numbers (a check on the replay). No file I/O.
 """
 from __future__ import annotations
 
@@ -93,3 +94,49 @@ def replay(runway, forces: np.ndarray, t_samples: np.ndarray, params: AircraftPa
     return simulate(forced_system(coupling), force_signal(runway.elevation, t_samples, forces), params.vector(),
                     grid, integrator, x0=None if x0 is None else np.asarray(x0, float)[:N_STATES], jit=jit,
                     breakpoints=breakpoints, **kwargs)
+
+
+REPLAY_FLOOR_PCT_POINTS = 1e-6
+"""The smallest tolerance of replay_agreement (percentage points): where the forces are (nearly)
+zero the interpolation estimate vanishes, and two records' RMS still differ by round-off (1e-9
+relative, 1e-7 percentage points); 1e-6 leaves a margin above that, far below any score shown
+(0.1 percentage point)."""
+
+
+def halved_samples(n_samples: int) -> np.ndarray:
+    """Indices of every other sample of a record of n_samples, its last sample always kept (the
+    interpolated history must reach the end of the record, not be held over its last interval)."""
+    if n_samples < 2:
+        return np.arange(n_samples)
+    return np.unique(np.r_[np.arange(0, n_samples, 2), n_samples - 1])
+
+
+def replay_agreement(closed_loop: dict, replay_full: dict, replay_halved: dict) -> dict:
+    """Whether a replay reproduces the closed loop it replays, score by score (each a dict of
+    percentage scores, e.g. {"score": ..., "displacement_score": ...}).
+
+    The replay differs from the closed loop only by the forces between samples: linearly
+    interpolated, an O(h²) error. Replayed from every other sample (2h) the error is four times
+    as large, so |s(2h) − s(h)| is three times the replay's own error |s(h) − s_true|, asymptotically.
+    The tolerance of each score is |s(2h) − s(h)| itself (three times the estimated error), at
+    least REPLAY_FLOOR_PCT_POINTS. The replay reproduces the closed loop when every score's
+    difference is within its tolerance. A score that is None (no metric) on either side is not
+    compared and makes `reproduces` False."""
+    scores, reproduces = {}, True
+    for name, closed in closed_loop.items():
+        full, halved = replay_full.get(name), replay_halved.get(name)
+        if closed is None or full is None or halved is None:
+            scores[name] = {"closed_loop": closed, "replay": full, "difference": None, "tolerance": None,
+                            "within": False}
+            reproduces = False
+            continue
+        estimate = abs(halved - full) / 3.0
+        tolerance = max(abs(halved - full), REPLAY_FLOOR_PCT_POINTS)
+        difference = full - closed
+        within = bool(abs(difference) <= tolerance)
+        reproduces = reproduces and within
+        scores[name] = {"closed_loop": float(closed), "replay": float(full), "difference": float(difference),
+                        "error_estimate": float(estimate), "tolerance": float(tolerance), "within": within}
+    return {"reproduces": reproduces, "unit": "percentage points", "scores": scores,
+            "rule": "each score within |s(2h) − s(h)| (three times the interpolation error estimate) of the "
+                    "closed loop's"}

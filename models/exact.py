@@ -24,7 +24,8 @@ models.simulation (which dispatches to it), so there is no import cycle. No file
 
 Caches. The symbolic affinity check and the Jacobian Function: once per System. The map M: once per
 (System, output_dt, p) in a small LRU (`map_builds` counts the builds), so repeated runs with the
-same parameters never rebuild it; the recursion's block Function: once per System size and pattern.
+same parameters never rebuild it; the recursion's block Function: once per System size and
+structural pattern of its step matrix (the symbolic sparsity, never the numbers' zeros).
 """
 from __future__ import annotations
 
@@ -51,7 +52,7 @@ MAP_CACHE_SIZE = 16
 # that grows with the record (1.6 s for 100 blocks of 200, 17 s for 1000), so the blocks are called
 # from Python (≈ 50 calls); an SX block with M symbolic, JIT-compiled: 21–22 ms after 18–50 s of
 # compilation; interpreted SX: 77–340 ms; a NumPy loop x = A_d x + g_k: 70–155 ms. M as an input
-# with its own nonzero pattern (`step_pattern`: the output rows are sparse) instead of dense: 25 %
+# with its own nonzero pattern (`structural_pattern`: the output rows are sparse) instead of dense: 25 %
 # faster again, 1.0–1.3× the C loop (which does the dense 900 multiply-adds a step). A strided
 # variant (A^q for every q-th state, the rest by block products: 20× fewer MX nodes) was no faster:
 # the arithmetic, not the virtual machine, is the cost.
@@ -205,17 +206,54 @@ def map_builds() -> int:
     return _cached_map.cache_info().misses
 
 
-def step_pattern(step: np.ndarray) -> bytes:
-    """The nonzero pattern of a step matrix (column-major bits): the key of its block Function."""
-    return np.packbits((np.asarray(step) != 0).ravel(order="F")).tobytes()
+@lru_cache(maxsize=None)
+def structural_pattern(system) -> bytes:
+    """The structural nonzero pattern of the System's step matrix M (column-major bits): the key of
+    its block Function. From the sparsity of the symbolic affine terms (A … y₀ as CasADi builds
+    them, whatever the parameters' values), and for the exponential's blocks the reachability of the
+    augmented matrix's graph (e^Z has no nonzero where no path of Z leads), so it is the same for
+    every parameter vector and every output interval: a sweep over any number builds one block.
+    An entry that is numerically zero at some p but not structurally is simply multiplied by zero."""
+    terms = require_affine(system)
+    shape = {name: (terms.size1_out(i), terms.size2_out(i)) for i, name in enumerate(terms.name_out())}
+    nonzero = {}
+    for i, name in enumerate(terms.name_out()):
+        rows, cols = terms.sparsity_out(i).get_triplet()
+        bits = np.zeros(shape[name], dtype=bool)
+        bits[rows, cols] = True
+        nonzero[name] = bits
+    n, m = shape["A"][0], shape["B_w"][1]
+    n_y = shape["C"][0]
+    size = n + 4 * m + 1
+    z = np.zeros((size, size), dtype=bool)  # the pattern of discrete_matrices' augmented matrix
+    z[:n, :n] = nonzero["A"]
+    z[:n, n:n + m] = nonzero["B_w"]
+    z[:n, n + m:n + 2 * m] = nonzero["B_wdot"]
+    z[:n, -1] = nonzero["f0"].ravel()
+    for i in range(3):
+        z[n + i * m:n + (i + 1) * m, n + (i + 1) * m:n + (i + 2) * m] = np.eye(m, dtype=bool)
+    reach = z | np.eye(size, dtype=bool)
+    while True:  # transitive closure by squaring: paths of length ≤ 2^k
+        wider = reach | ((reach.astype(np.int64) @ reach.astype(np.int64)) > 0)
+        if (wider == reach).all():
+            break
+        reach = wider
+    pattern = np.zeros((n + n_y, n + 4 * m + 1), dtype=bool)
+    pattern[:n, :n + 4 * m] = reach[:n, :n + 4 * m]
+    pattern[:n, -1] = reach[:n, -1]
+    pattern[n:, :n] = nonzero["C"]
+    pattern[n:, n:n + m] = nonzero["D"]
+    pattern[n:, n + m:n + 2 * m] = nonzero["D_wdot"]
+    pattern[n:, -1] = nonzero["y0"].ravel()
+    return np.packbits(pattern.ravel(order="F")).tobytes()
 
 
 @lru_cache(maxsize=64)
 def block_function(n: int, n_c: int, n_y: int, steps: int = BLOCK, pattern: bytes | None = None) -> ca.Function:
     """`steps` steps of [x_{k+1}; y_k] = M [x_k; c_k; 1]: (x0, c[n_c × steps], M) -> (x at the
     end, y[n_y × steps]). The input terms of the whole block are one product, the outputs another.
-    M is an input with the nonzero `pattern` of `step_pattern` (None: dense): the products skip
-    its zeros (the output rows are sparse: 75 of 600 entries for the passive aircraft)."""
+    M is an input with the nonzero `pattern` of `structural_pattern` (None: dense): the products
+    skip its zeros (the output rows are sparse: 75 of 600 entries for the passive aircraft)."""
     shape = (n + n_y, n + n_c)
     if pattern is None:
         sparsity = ca.Sparsity.dense(*shape)
@@ -236,11 +274,11 @@ def block_function(n: int, n_c: int, n_y: int, steps: int = BLOCK, pattern: byte
     return ca.Function(f"exact_block_{n}_{n_c}_{n_y}_{steps}", [x0, c, m], [x, y], ["x0", "c", "M"], ["xf", "y"])
 
 
-def recursion_for(system, step: np.ndarray | None = None) -> ca.Function:
-    """The block Function of the recursion for this System's sizes and the step matrix's pattern
-    (built once per both; dense without a step matrix)."""
+def recursion_for(system) -> ca.Function:
+    """The block Function of the recursion for this System: its sizes and the structural pattern of
+    its step matrix (`structural_pattern`), so one block serves every parameter vector."""
     return block_function(system.n_states, 4 * system.n_inputs + 1, len(system.output_names), BLOCK,
-                          None if step is None else step_pattern(step))
+                          structural_pattern(system))
 
 
 def run_recursion(block: ca.Function, step: np.ndarray, inputs: np.ndarray, x0) -> np.ndarray:
@@ -277,7 +315,7 @@ def record_outputs(system, coeffs: np.ndarray, parameters, output_dt: float, x0)
     `coeffs` (4·n_inputs × N, simulation.input_cubics), by the discrete map at these parameters."""
     step = discrete_map(system, output_dt, parameters)
     n = np.shape(coeffs)[1]
-    return run_recursion(recursion_for(system, step), step, step_inputs(coeffs, system.n_inputs), x0)[:, :n + 1]
+    return run_recursion(recursion_for(system), step, step_inputs(coeffs, system.n_inputs), x0)[:, :n + 1]
 
 
 def step_inputs(coeffs: np.ndarray, n_inputs: int) -> np.ndarray:
@@ -297,4 +335,4 @@ def step_inputs(coeffs: np.ndarray, n_inputs: int) -> np.ndarray:
 
 __all__ = ["BLOCK", "METHOD", "affine_terms", "block_function", "discrete_map", "discrete_matrices", "is_affine",
            "map_builds", "record_outputs", "recursion_for", "require_affine", "run_recursion", "step_inputs",
-           "step_matrix", "step_pattern"]
+           "step_matrix", "structural_pattern"]

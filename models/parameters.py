@@ -140,6 +140,21 @@ def static_loads(values) -> tuple[list, list]:
     return strut, tyre
 
 
+def parameter_value_problems(name: str, value, key: str) -> list[str]:
+    """The problems of `value` for Table 1 symbol `name` (its sign and plausible_range), as lines
+    '<key>: <problem>'; [] when it is a value of that parameter. The one check of aircraft.overrides,
+    applied also to optimisation and sensitivity bounds (a bound is a value the run will use)."""
+    return _check_value(name, value, key)
+
+
+def bound_problems(symbols, lower: float, upper: float) -> list[str]:
+    """The problems of a [lower, upper] bound over Table 1 `symbols` (the ones it sets; others are
+    skipped), each '<lower|upper> bound: <problem>': parameter_value_problems of both ends. The one
+    check the optimisation and sensitivity bounds share."""
+    return [f"{side} bound: " + line.split(": ", 1)[1] for side, v in (("lower", lower), ("upper", upper))
+            for symbol in symbols if symbol in SYMBOL_BY_NAME for line in parameter_value_problems(symbol, v, symbol)]
+
+
 def _check_value(name: str, value, key: str) -> list[str]:
     kind = SYMBOL_BY_NAME[name].kind
     unit = SYMBOL_BY_NAME[name].unit

@@ -23,6 +23,7 @@ vector is always a symbolic input. No file I/O here.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import os
 import re
 import shutil
@@ -119,7 +120,8 @@ class ParameterNameError(KeyError, ValueError):
 @dataclass(frozen=True)
 class System:
     """ẋ = ode(x, w, ẇ, p), y = outputs(x, w, ẇ, p). w: exogenous signals (n_inputs), p: parameters.
-    `input_names` and `output_names` label w and y; `name` identifies the system in caches.
+    `input_names` and `output_names` label w and y; `name` names it in messages and built
+    Functions. Caches key a System by `structure_key` (its graph), never by its name alone.
     `parameter_names` names every entry of p, in order (every System built here and by the laws has
     them; () only for a System built elsewhere without): code outside the module that builds a
     System sets and reads p by name (`parameter_vector`, `parameter_index`, `parameter_value`),
@@ -193,11 +195,41 @@ class System:
             raise ParameterNameError(f"System {self.name!r} has no parameter names")
         return dict(zip(self.parameter_names, map(float, self._checked(vector))))
 
+    @property
+    def structure_key(self) -> str:
+        """sha256 of what the System computes: its name, sizes and signal names, and the serialised
+        graphs of its ode and outputs Functions (every number in them included; the parameters are
+        symbolic inputs, so their values are not). The key of every cache of Functions built from a
+        System: two Systems that share a name but not a graph never share an entry, and one System
+        rebuilt (the same graph anew) hits the entries of the first. Computed once per System."""
+        key = self.__dict__.get("_structure_key")
+        if key is None:
+            digest = hashlib.sha256()
+            for part in (self.name, self.n_states, self.n_inputs, self.n_parameters, self.input_names,
+                         self.output_names, self.parameter_names):
+                digest.update(repr(part).encode())
+            for function in (self.ode, self.outputs):
+                digest.update(_graph_of(function).encode())
+            key = digest.hexdigest()
+            object.__setattr__(self, "_structure_key", key)
+        return key
+
     def __hash__(self):
-        return hash(self.name)
+        return hash(self.structure_key)
 
     def __eq__(self, other):
-        return isinstance(other, System) and other.name == self.name
+        return isinstance(other, System) and (other is self or other.structure_key == self.structure_key)
+
+
+def _graph_of(function) -> str:
+    """A Function's serialised graph; for what CasADi cannot serialise (or a duck-typed callable),
+    its identity in this process: then only that very object is ever the same System."""
+    if isinstance(function, ca.Function):
+        try:
+            return function.serialize()
+        except RuntimeError:
+            pass
+    return f"object:{id(function)}"
 
 
 @lru_cache(maxsize=None)
@@ -546,7 +578,8 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
     build_s = prepare(system, grid, integrator, max_step, jit, breakpoints)
     if integrator == "exact":  # the discrete map at these parameters: built once per (system, Δt, p)
         builds, tic = map_builds() + _builds(), time.perf_counter()
-        recursion_for(system, discrete_map(system, grid.output_dt, p))
+        discrete_map(system, grid.output_dt, p)
+        recursion_for(system)
         build_s += 0.0 if map_builds() + _builds() == builds else time.perf_counter() - tic
     start = time.perf_counter()
     coeffs = input_cubics(grid, signal)
@@ -695,10 +728,48 @@ def call_buffered(f: ca.Function, *args, names=None, outputs=None) -> list[np.nd
     for i in range(f.n_out()):
         results[i] = np.zeros(f.nnz_out(i))
         buffer.set_res(i, memoryview(results[i]))
-    evaluate()
+    with _casadi_messages() as said:
+        try:
+            evaluate()
+        except RuntimeError as exc:
+            raise _failure(exc, said) from None
     if buffer.ret() != 0:
-        raise RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})")
+        raise _failure(RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})"), said)
     return [results[i].reshape(f.size2_out(i), f.size1_out(i)).T for i in out_indices]
+
+
+class _casadi_messages:
+    """What CasADi's C++ layer writes to Python's sys.stderr during one evaluation (its solvers'
+    "rhs failed: …" and SUNDIALS' own lines), held back: on success written on as it came; on a
+    failure it is the failure's reason (see _failure), not lines above an error. Printing is not this
+    module's: it only decides where CasADi's text goes."""
+
+    def __enter__(self):
+        import io
+        import sys
+
+        self.real, self.buffer = sys.stderr, io.StringIO()
+        sys.stderr = self.buffer
+        return self.buffer
+
+    def __exit__(self, exc_type, exc, tb):
+        import sys
+
+        sys.stderr = self.real
+        if exc_type is None and self.buffer.getvalue():
+            self.real.write(self.buffer.getvalue())
+        return False
+
+
+def _failure(exc: RuntimeError, said) -> BaseException:
+    """A failed evaluation: a KeyboardInterrupt where CasADi's text says one was swallowed inside the
+    solver (Ctrl-C inside CVODES surfaced as CV_RHSFUNC_FAIL, a SolverError, and two lines on
+    stderr), else the RuntimeError with CasADi's first line of text ahead of its own message."""
+    text = said.getvalue()
+    if "KeyboardInterrupt" in text:
+        return KeyboardInterrupt()
+    first = next((line.strip() for line in text.splitlines() if line.strip()), "")
+    return RuntimeError(f"{first}\n{exc}" if first else str(exc))
 
 
 def grid_inputs(coeffs: np.ndarray, n_inputs: int, output_dt: float) -> tuple[np.ndarray, np.ndarray]:

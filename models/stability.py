@@ -11,14 +11,16 @@ stroke than the strut has, and still give a small acceleration number. Every res
   record reached, and at full valve (the latter a warning only: the record never went there);
 - whether the record returns to equilibrium: mean offset and drift rate (least-squares slope) of
   every strut deflection and of the bounce relative to the ground under the wheels, over the last
-  END_FRACTION of the record, against RETURN_TOLERANCE × that signal's peak-to-peak;
+  END_FRACTION of the record, against RETURN_TOLERANCE × that signal's peak-to-peak (the drift only
+  where the ground is still over that window: see return_to_equilibrium);
 - strut travel against the travel the strut has (`AircraftParameters.strut_travel`);
 - the fraction of the record with the valve command at its limit.
 
 `stable` is true only if the linearised loops are stable, the record returns to equilibrium and no
-strut exceeds its travel; `reasons` says why not, in words. For a linear loop (no quadratic servo)
-that is stable at equilibrium, a record that ends before its slowest mode has settled is a warning,
-not a reason: such a loop cannot latch. Pure NumPy/CasADi on a result: no I/O.
+strut exceeds its travel; `reasons` says why not, in words, and `reason_codes` (REASON_CODES) what
+kind. The rule is the same for every law: a record that has not returned is rejected even when its
+loop is linear and stable (then the reason says the record ended while it was still moving). Pure
+NumPy/CasADi on a result: no I/O.
 """
 from __future__ import annotations
 
@@ -114,7 +116,13 @@ def _offset_and_drift(t: np.ndarray, y: np.ndarray, mask: np.ndarray) -> tuple[f
 
 def return_to_equilibrium(result, parameters) -> dict:
     """End offset (m) and drift rate (m/s) of each strut and of the bounce relative to the rigid-body
-    equilibrium on the ground under the wheels, and whether each is within tolerance."""
+    equilibrium on the ground under the wheels, and whether each is within tolerance.
+
+    The drift is judged only where the ground under the wheels is still over the end window (it moves
+    by less than the struts' limit): on a runway that is still rough at the end of the record the
+    response to it has a least-squares slope over a short window as large as any drift (a random
+    record's slope over 0.8 s is of the order of its own RMS), so there a slope says nothing and only
+    the mean offset is judged (`drift_judged` false, said in the record)."""
     t = result.t
     mask = _end_window(t)
     window = float(t[mask][-1] - t[mask][0])
@@ -123,17 +131,19 @@ def return_to_equilibrium(result, parameters) -> dict:
     bounce_rel = result["bounce"] - np.linalg.solve(T, ground.T)[0]
     struts = {g: result[f"strut_{g}"] for g in GEARS}
     strut_scale = max(float(np.ptp(s)) for s in struts.values())
+    ground_motion = float(np.max(np.ptp(ground[mask], axis=0)))
+    drift_judged = ground_motion <= RETURN_TOLERANCE * strut_scale + ROUND_OFF
     signals = {"bounce": (bounce_rel, float(np.ptp(bounce_rel))), **{f"strut_{g}": (s, strut_scale) for g, s in struts.items()}}
     out, failing = {}, []
     for name, (y, scale) in signals.items():
         offset, drift = _offset_and_drift(t, y, mask)
         limit = RETURN_TOLERANCE * scale + ROUND_OFF
-        ok = abs(offset) <= limit and abs(drift) * window <= limit
+        ok = abs(offset) <= limit and (not drift_judged or abs(drift) * window <= limit)
         out[name] = {"offset": offset, "drift_rate": drift, "limit": limit, "returned": bool(ok)}
         if not ok:
             failing.append(name)
     return {"window_s": [float(t[mask][0]), float(t[-1])], "signals": out, "returned": not failing,
-            "failing": failing}
+            "failing": failing, "drift_judged": bool(drift_judged), "ground_motion_m": ground_motion}
 
 
 def stroke_check(result, parameters) -> dict:
@@ -208,20 +218,25 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
                 if label == "record peak":
                     codes.append("unstable")
     ret = return_to_equilibrium(result, parameters)
-    # A linear loop (no describing-function twin: passive, or a law without a quadratic servo) that
-    # is stable at equilibrium returns to it whatever the record shows: one that has not yet is a
-    # record too short for its slowest mode (the passive 0.1 Hz pole has τ ≈ 1.5 s), a warning.
-    # A quadratic-servo loop can latch while its small-signal loop is stable: there it is a reason.
-    linear_and_stable = describing_function_twin(system, vector, 1.0) is None and small["spectral_abscissa"] < 0
+    # One rule for every law, continuous or sampled, linear or not: a record that has not returned to
+    # equilibrium within the limits is rejected. A stable linear loop would return given time, but
+    # the record it was judged on has not: its numbers are those of a transient still under way
+    # (a loop that buys comfort with quasi-static drift looks best exactly then), so they are not a
+    # result. The sentence says which case it is, so the user knows to lengthen the record.
+    # (a sampled law — LQR, MPC — clips its force: its loop is not linear, whatever its anchor gain)
+    linear_and_stable = (sampled is None and describing_function_twin(system, vector, 1.0) is None
+                         and small["spectral_abscissa"] < 0)
+    if ret["failing"]:
+        codes.append("no_return")
     for name in ret["failing"]:
         s = ret["signals"][name]
-        what = ("has not returned to equilibrium by the end of the record (a stable linear loop: the record is "
-                "short for its slowest mode)" if linear_and_stable else "does not return to equilibrium")
-        if not linear_and_stable:
-            codes.append("no_return")
-        (warnings if linear_and_stable else reasons).append(f"{what}: {name} ends {1e3 * s['offset']:+.3g} mm from it, drifting "
-                       f"{1e3 * s['drift_rate']:+.3g} mm/s (limit {1e3 * s['limit']:.3g} mm over the last "
-                       f"{ret['window_s'][1] - ret['window_s'][0]:.3g} s)")
+        what = ("has not returned to equilibrium by the end of the record (the loop is linear and stable at "
+                "equilibrium: it is still moving at the end; lengthen simulation.duration or add a return "
+                "term to the law's cost)" if linear_and_stable else "does not return to equilibrium")
+        drifting = (f", drifting {1e3 * s['drift_rate']:+.3g} mm/s" if ret["drift_judged"] else
+                    " (its mean over the end window: the ground still moves there, so the drift is not judged)")
+        reasons.append(f"{what}: {name} ends {1e3 * s['offset']:+.3g} mm from it{drifting} (limit "
+                       f"{1e3 * s['limit']:.3g} mm over the last {ret['window_s'][1] - ret['window_s'][0]:.3g} s)")
     stroke = stroke_check(result, parameters)
     for g, s in stroke.items():
         if not s["within"]:

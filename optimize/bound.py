@@ -37,7 +37,13 @@ Constraints at every output sample: −(stroke − N/ks) ≤ s_g ≤ N/ks (model
 the strut tops out at its static compression and bottoms out at the rest of its stroke), total
 tyre force ≥ 0 (contact; the plant's `tyre_force_*`), and |F_g| ≤ F_max,g on every held force.
 
-What not: no file I/O, no YAML, no study logic; only models.* is imported. The plant is used as
+Exact objective (cost="exact", issue 20 item 4): the same QP with the state of optimize.exact_cost
+(the analogue filters) and the objective J = (∫₀ᵀ cost dt + tail)/T, the integral exact over every
+held interval (Van Loan) and the tail the free response's cost after the record (a Lyapunov
+equation), instead of the mean over the 1-ms samples; `predicted_objective` reports J_record and
+the tail's share.
+
+What not: no file I/O, no YAML, no study logic; only models.* and optimize.exact_cost are imported. The plant is used as
 models builds it (never rebuilt here).
 """
 from __future__ import annotations
@@ -49,11 +55,15 @@ import casadi as ca
 import numpy as np
 
 from activegear.models import comfort as C
+from activegear.models.analysis import percent_change
 from activegear.models.controllers.sampled import forced_plant_system
 from activegear.models.exact import affine_terms, discrete_matrices
+from activegear.models.metrics import rms
 from activegear.models.parameters import GEARS
 from activegear.models.sampled_simulation import control_steps, simulate_sampled
 from activegear.models.simulation import TimeGrid, input_cubics
+
+from . import exact_cost as X
 
 # The three comfort axes: (weight key, ISO weighting, plant output column, seated factor).
 AXES = (("bounce", "Wk", "bounce_acc", C.SEATED_FACTORS["z"]),
@@ -63,6 +73,11 @@ N_PLANT = 12
 N_RUNWAY = 3
 DEFAULT_FORCE_WEIGHT = 1e-6  # (m/s²)² at full force: small, and > 0 so the QP is strictly convex
 SOLVERS = ("hpipm", "osqp")
+# The QP's objective: "exact" (issue 20, item 4: the integral of the continuous cost over every held
+# interval with the analogue ISO filters, plus the tail of the free response after the record, from
+# optimize.exact_cost), or "sampled" (the mean over the N + 1 output samples of the digital filters'
+# outputs, what `objective_terms` scores from a record's columns; the MPC's cost).
+COSTS = ("exact", "sampled")
 # HPIPM's residual tolerances on the QP scaled as below (objective a sum over samples, of order
 # N·a_v² ≈ 1e2–1e3; forces order one): 1e-10 makes the KKT residuals negligible against the 1e-6
 # agreement the re-simulation is held to. 'robust' mode; 200 iterations (the bump case takes ~20).
@@ -142,6 +157,63 @@ def objective_terms(columns, output_dt: float, weights: Weights, force_limit) ->
     terms["force"] = weights.force * sum(float(np.mean(np.square(np.asarray(columns[f"force_{g}"]) / limit[i])))
                                          for i, g in enumerate(GEARS))
     return {"total": float(sum(terms.values())), "terms": {k: float(v) for k, v in terms.items()}, "unit": "(m/s²)²"}
+
+
+# The ISO 2631 values every case and the bound are compared in (models.comfort.comfort_metrics):
+# (axis of its record, key stem, unit). a_v is the point vibration total value, an RMS like the
+# others; J (a mean square, (m/s²)²) is carried beside them, never as their reduction.
+COMFORT_VALUES = (("a_v", "a_v_m_s2", "m/s²"), ("z", "a_w_z_m_s2", "m/s²"), ("pitch", "a_w_pitch_rad_s2", "rad/s²"),
+                  ("roll", "a_w_roll_rad_s2", "rad/s²"))
+
+
+def record_comfort(t, columns) -> dict:
+    """models.comfort.comfort_metrics of a record (the bound's re-simulation where no case metrics
+    carry it): bounce_acc, pitch_acc, roll_acc columns on the uniform grid t (s)."""
+    return C.comfort_metrics(t, columns["bounce_acc"], columns["pitch_acc"], columns["roll_acc"])
+
+
+def record_motion(columns) -> dict:
+    """What the ISO weightings hardly see, beside them (issue 20 item 5: a controller that buys J
+    with quasi-static motion shows here): the unweighted pitch acceleration's RMS (rad/s²) and the
+    largest strut deflection RMS over the gears (m, about static)."""
+    return {"pitch_acc_rms_rad_s2": rms(np.asarray(columns["pitch_acc"], float)),
+            "strut_rms_max_m": max(rms(np.asarray(columns[f"strut_{g}"], float)) for g in GEARS)}
+
+
+def comfort_comparison(comforts: dict, objective: dict, reference: str, motions: dict | None = None) -> dict:
+    """Every case and the bound in the ISO 2631 units users compare: per case (comforts: name ->
+    models.comfort.comfort_metrics record; objective: name -> J) a_v (m/s²), a_w,z (m/s²), a_w,pitch
+    and a_w,roll (rad/s²), each with its change against `reference` in %, and J beside them as the
+    mean square it is ((m/s²)², its change labelled so). With a case named 'bound': the bound's a_v
+    reduction against the reference and the share of it each case reaches (in a_v)."""
+    values = {name: {"a_v": float(c["total"]["a_v"]), **{axis: float(c["axes"][axis]["a_w"]) for axis in ("z", "pitch", "roll")}}
+              for name, c in comforts.items()}
+    ref = values[reference]
+    out = {}
+    for name, v in values.items():
+        row = {}
+        for axis, key, _ in COMFORT_VALUES:
+            stem = "a_v" if axis == "a_v" else f"a_w_{axis}"
+            row[key] = v[axis]
+            row[f"{stem}_change_pct"] = percent_change(v[axis], ref[axis])
+        j = objective.get(name)
+        row["J_mean_square_m2_s4"] = None if j is None else float(j)
+        row["J_mean_square_change_pct"] = percent_change(j, objective.get(reference))
+        if motions and name in motions and reference in motions:
+            for key, value in motions[name].items():
+                row[key] = value
+                row[f"{key}_change_pct"] = percent_change(value, motions[reference][key])
+        out[name] = row
+    result = {"reference_case": reference, "units": {key: unit for _, key, unit in COMFORT_VALUES}
+              | {"J_mean_square_m2_s4": "(m/s²)²", "pitch_acc_rms_rad_s2": "rad/s²", "strut_rms_max_m": "m"},
+              "cases": out}
+    if "bound" in out:
+        base, best = ref["a_v"], out["bound"]["a_v_m_s2"]
+        result["bound_a_v_change_pct"] = out["bound"]["a_v_change_pct"]
+        result["share_of_bound_a_v_reduction"] = {
+            name: ((base - row["a_v_m_s2"]) / (base - best) if base > best else None)
+            for name, row in out.items() if name != "bound"}
+    return result
 
 
 def augmented_step(parameters, output_dt: float, coupling: str = "consistent") -> dict:
@@ -260,6 +332,7 @@ class BoundQP:
     weights: Weights = Weights()
     limits: Limits | None = None
     build_s: float = 0.0
+    exact: dict | None = field(default=None, repr=False)  # {model, cost, tail} of optimize.exact_cost, cost="exact"
 
     @property
     def stride(self) -> int:
@@ -344,53 +417,35 @@ def stage_intervals_for(n_intervals: int, target: int) -> int:
     return max(d for d in range(1, max(1, min(target, n_intervals)) + 1) if n_intervals % d == 0)
 
 
-def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float, x0, weights: Weights,
-               limits: Limits, coupling: str = "consistent", stage_intervals: int | None = None) -> BoundQP:
-    """The QP of the bound. parameters: the plant's parameter vector (AircraftParameters.vector());
-    coeffs: the runway's per-interval cubics (12 × N, `runway_cubics`); control_dt (s): a whole
-    number of output steps dividing the duration; x0: the plant's initial state (12; static
-    equilibrium on the profile); stage_intervals: control intervals per QP stage (default: the
-    divisor of their number nearest below STAGE_INTERVALS). Raises ValueError on a control
-    interval that does not fit the grid."""
-    began = time.perf_counter()
-    m = control_steps(control_dt, grid)
-    n = grid.n_intervals
-    if n % m:
-        raise ValueError(f"the control interval {control_dt:g} s does not divide the duration {grid.duration:g} s")
-    n_c = n // m
-    p = stage_intervals_for(n_c, stage_intervals or STAGE_INTERVALS)
-    S, M = n_c // p, m * p
-    step = augmented_step(parameters, grid.output_dt, coupling)
-    n_z = step["n_z"]
-    r = sample_inputs(coeffs)
-    f_lim = np.asarray(limits.force, float)
-    scaled_bf = step["B_F"] * f_lim[None, :]  # u = F / F_max
-    scaled_df = step["D_F"] * f_lim[None, :]
-    a, c = step["A"], step["C"]
-    nu = 3 * p
+def exact_step(parameters, output_dt: float, coupling: str, weights: Weights, force_limit) -> dict:
+    """The augmented per-output-interval map in the keys of `augmented_step`, on the state of
+    optimize.exact_cost (the plant and the analogue ISO filters, continuous, discretised exactly
+    with the cubic runway and the held force): the a_w rows read the filter states (no
+    feedthrough), the strut and tyre rows the plant's outputs. Also {model, cost, tail}: the
+    exact interval cost and the tail's Lyapunov matrix of these weights."""
+    model, cost, tail = X.scorer(parameters, weights, force_limit, output_dt, coupling)
+    system = forced_plant_system(coupling)
+    terms = affine_terms(system, parameters)
+    names = list(system.output_names)
+    n_z, mm = model.n_z, cost.M
+    f_lim = model.force_limit
+    rows = [{"C": model.a_w_rows, "D_F": np.zeros((3, 3)), "D_r": np.zeros((3, 4 * N_RUNWAY)), "o": np.zeros(3)}]
+    for group in ([names.index(f"strut_{g}") for g in GEARS], [names.index(f"tyre_force_{g}") for g in GEARS]):
+        pad = np.zeros((len(group), n_z))
+        pad[:, :N_PLANT] = terms["C"][group]
+        rows.append({"C": pad, "D_F": terms["D"][group][:, N_RUNWAY:],
+                     "D_r": runway_feedthrough(terms["D"], terms["D_wdot"], group, output_dt), "o": terms["y0"][group]})
+    at = n_z + 4 * N_RUNWAY
+    step = {"A": mm[:, :n_z], "B_F": mm[:, at:at + 3] / f_lim[None, :], "B_r": mm[:, n_z:at], "e": mm[:, -1],
+            "n_z": n_z, "n_filter": n_z - N_PLANT,
+            "C": np.vstack([r["C"] for r in rows]), "D_F": np.vstack([r["D_F"] for r in rows]),
+            "D_r": np.vstack([r["D_r"] for r in rows]), "o": np.concatenate([r["o"] for r in rows])}
+    return {"step": step, "model": model, "cost": cost, "tail": tail}
 
-    def held(i):  # the stage's u entries that hold at sample i (its control interval's forces)
-        e = np.zeros((3, nu))
-        e[:, 3 * min(i // m, p - 1):3 * min(i // m, p - 1) + 3] = np.eye(3)
-        return e
 
-    # Within a stage, sample i (0 ≤ i ≤ M): z_i = P_i z + Q_i u + drift_i (the runway, per stage).
-    powers, q_u = [np.eye(n_z)], [np.zeros((n_z, nu))]
-    for i in range(M):
-        powers.append(a @ powers[-1])
-        q_u.append(a @ q_u[-1] + scaled_bf @ held(i))
-    r_int = r[:, :n].reshape(4 * N_RUNWAY, S, M)  # [row, stage, i]
-    drift = np.zeros((n_z, S))
-    h_all = np.zeros((len(OUTPUT_ROWS), n + 1))
-    for i in range(M):
-        h_all[:, i:n:M] = c @ drift + step["D_r"] @ r_int[:, :, i] + step["o"][:, None]
-        drift = a @ drift + step["B_r"] @ r_int[:, :, i] + step["e"][:, None]
-    # The final sample N belongs to the last stage (position M): z_N from its end map, the held
-    # input the last force, as the simulator's final sample.
-    h_all[:, n] = c @ drift[:, -1] + step["D_r"] @ r[:, n] + step["o"]
-    sample_G = [c @ powers[i] for i in range(M + 1)]
-    sample_H = [c @ q_u[i] + scaled_df @ held(min(i, M - 1)) for i in range(M + 1)]
-
+def _sampled_cost(weights, sample_G, sample_H, held, h_all, n_z, nu, M, S, n):
+    """The "sampled" objective's (stage Hessian, last stage's, gradient, constant, scale, stride,
+    n_var): the mean over the N + 1 samples of the weighted rows, as a sum (scale N + 1)."""
     # Cost rows: the weighted axes × w k², the struts × w_s; the force term w_F per sample.
     row_w = np.zeros(len(OUTPUT_ROWS))
     for j, (key, _, _, factor) in enumerate(AXES):
@@ -423,6 +478,111 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
         for col, jj in enumerate(js):
             g[jj * stride:(jj + 1) * stride] += grad[:, col]
         constant += float(np.sum(wc[:, None] * hc ** 2))
+    return stage_h, last_h, g, constant, float(n + 1), stride, n_var
+
+
+def _exact_cost(exact, powers, q_u, drifts, drift_end, held, r_int, r_end, n_z, nu, M, S, grid):
+    """The "exact" objective's (stage Hessian, last stage's, gradient, constant, scale): per output
+    interval i of a stage, p_i = [z_i; c_i; v_i; 1] = L_i [z; u] + l_i (z_i from the stage's maps,
+    c_i the runway cubic, v_i the held force) and its cost p_iᵀ Q p_i (optimize.exact_cost); at the
+    record's end the tail (z_N − z_eq(r_N))ᵀ P (z_N − z_eq(r_N)). Divided by Δt (scale T/Δt = N), so
+    the QP's numbers are of the order of the sampled sum's."""
+    cost, tail, model = exact["cost"], exact["tail"], exact["model"]
+    dt = grid.output_dt
+    q = cost.Q / dt
+    p_tail = tail / dt
+    stride = n_z + nu
+    n_p = cost.n_p
+    at_v = n_z + 4 * N_RUNWAY
+    stage_h = np.zeros((stride, stride))
+    g = np.zeros(S * stride + n_z)
+    constant = 0.0
+    for i in range(M):
+        lift = np.zeros((n_p, stride))
+        lift[:n_z, :n_z] = powers[i]
+        lift[:n_z, n_z:] = q_u[i]
+        lift[at_v:at_v + 3, n_z:] = held(i)
+        rest = np.zeros((n_p, S))
+        rest[:n_z] = drifts[i]
+        rest[n_z:at_v] = r_int[:, :, i]
+        rest[-1] = 1.0
+        qlift = q @ lift
+        stage_h += 2 * lift.T @ qlift
+        grad = 2 * qlift.T @ rest  # stride × S
+        g[:S * stride] += grad.T.ravel()
+        constant += float(np.einsum("ij,ik,kj->", rest, q, rest))
+    end = np.hstack([powers[M], q_u[M]])
+    offset = drift_end[:, -1] - model.equilibrium(r_end[:N_RUNWAY])
+    last_h = stage_h + 2 * end.T @ p_tail @ end
+    g[(S - 1) * stride:S * stride] += 2 * end.T @ p_tail @ offset
+    constant += float(offset @ p_tail @ offset)
+    return stage_h, last_h, g, constant, float(grid.n_intervals)
+
+
+def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float, x0, weights: Weights,
+               limits: Limits, coupling: str = "consistent", stage_intervals: int | None = None,
+               cost: str = "sampled") -> BoundQP:
+    """The QP of the bound. parameters: the plant's parameter vector (AircraftParameters.vector());
+    coeffs: the runway's per-interval cubics (12 × N, `runway_cubics`); control_dt (s): a whole
+    number of output steps dividing the duration; x0: the plant's initial state (12; static
+    equilibrium on the profile); stage_intervals: control intervals per QP stage (default: the
+    divisor of their number nearest below STAGE_INTERVALS). Raises ValueError on a control
+    interval that does not fit the grid. cost: one of COSTS ("exact": the objective J = (∫₀ᵀ + tail)/T
+    of optimize.exact_cost, the QP's state the analogue filters'; "sampled": the mean over the
+    samples, the digital filters' state)."""
+    began = time.perf_counter()
+    if cost not in COSTS:
+        raise ValueError(f"cost must be one of {', '.join(COSTS)}, got {cost!r}")
+    m = control_steps(control_dt, grid)
+    n = grid.n_intervals
+    if n % m:
+        raise ValueError(f"the control interval {control_dt:g} s does not divide the duration {grid.duration:g} s")
+    n_c = n // m
+    p = stage_intervals_for(n_c, stage_intervals or STAGE_INTERVALS)
+    S, M = n_c // p, m * p
+    f_lim = np.asarray(limits.force, float)
+    exact = exact_step(parameters, grid.output_dt, coupling, weights, f_lim) if cost == "exact" else None
+    step = exact["step"] if exact else augmented_step(parameters, grid.output_dt, coupling)
+    n_z = step["n_z"]
+    r = sample_inputs(coeffs)
+    f_lim = np.asarray(limits.force, float)
+    scaled_bf = step["B_F"] * f_lim[None, :]  # u = F / F_max
+    scaled_df = step["D_F"] * f_lim[None, :]
+    a, c = step["A"], step["C"]
+    nu = 3 * p
+
+    def held(i):  # the stage's u entries that hold at sample i (its control interval's forces)
+        e = np.zeros((3, nu))
+        e[:, 3 * min(i // m, p - 1):3 * min(i // m, p - 1) + 3] = np.eye(3)
+        return e
+
+    # Within a stage, sample i (0 ≤ i ≤ M): z_i = P_i z + Q_i u + drift_i (the runway, per stage).
+    powers, q_u = [np.eye(n_z)], [np.zeros((n_z, nu))]
+    for i in range(M):
+        powers.append(a @ powers[-1])
+        q_u.append(a @ q_u[-1] + scaled_bf @ held(i))
+    r_int = r[:, :n].reshape(4 * N_RUNWAY, S, M)  # [row, stage, i]
+    drift = np.zeros((n_z, S))
+    drifts = []
+    h_all = np.zeros((len(OUTPUT_ROWS), n + 1))
+    for i in range(M):
+        drifts.append(drift)
+        h_all[:, i:n:M] = c @ drift + step["D_r"] @ r_int[:, :, i] + step["o"][:, None]
+        drift = a @ drift + step["B_r"] @ r_int[:, :, i] + step["e"][:, None]
+    # The final sample N belongs to the last stage (position M): z_N from its end map, the held
+    # input the last force, as the simulator's final sample.
+    h_all[:, n] = c @ drift[:, -1] + step["D_r"] @ r[:, n] + step["o"]
+    sample_G = [c @ powers[i] for i in range(M + 1)]
+    sample_H = [c @ q_u[i] + scaled_df @ held(min(i, M - 1)) for i in range(M + 1)]
+
+    if exact:
+        stage_h, last_h, g, constant, scale = _exact_cost(exact, powers, q_u, drifts, drift, held, r_int, r[:, n],
+                                                          n_z, nu, M, S, grid)
+        stride = n_z + nu
+        n_var = S * stride + n_z
+    else:
+        stage_h, last_h, g, constant, scale, stride, n_var = _sampled_cost(
+            weights, sample_G, sample_H, held, h_all, n_z, nu, M, S, n)
     ii, jj = np.meshgrid(np.arange(stride), np.arange(stride), indexing="ij")
     h_rows = np.concatenate([(j * stride + ii).ravel() for j in range(S)])
     h_cols = np.concatenate([(j * stride + jj).ravel() for j in range(S)])
@@ -430,19 +590,22 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
     hess = ca.DM.triplet(h_rows.tolist(), h_cols.tolist(), ca.DM(h_vals), n_var, n_var)
     z0 = np.zeros(n_z)
     z0[:N_PLANT] = np.asarray(x0, float)[:N_PLANT]
-    return BoundQP(grid, m, n_c, p, S, n_z, hess, g, constant, float(n + 1), f_lim, sample_G, sample_H, h_all,
+    return BoundQP(grid, m, n_c, p, S, n_z, hess, g, constant, scale, f_lim, sample_G, sample_H, h_all,
                    (powers[M], q_u[M], drift), step, r, z0, weights, limits,
-                   time.perf_counter() - began)
+                   time.perf_counter() - began, exact)
 
 
 @dataclass
 class BoundSolution:
     """A solved bound: forces (N; n_intervals × 3), the QP's objective J (mean over the record, as
-    `objective_terms`), the solver's record (one entry per round of constraint generation)."""
+    `objective_terms`; with cost="exact" the exact J with its tail), the solver's record (one entry
+    per round of constraint generation); detail: `predicted_objective` of the forces (cost="exact":
+    J_record, tail_share and the terms), None for "sampled"."""
 
     forces: np.ndarray
     objective: float
     solver: dict
+    detail: dict | None = None
 
 
 def _conic_options(qp: BoundQP, solver: str, ng: list, options: dict | None) -> dict:
@@ -518,7 +681,7 @@ def solve(qp: BoundQP, solver: str = "hpipm", options: dict | None = None, max_r
               "build_s": qp.build_s, "rounds": rounds, "n_variables": qp.n_variables, "n_stages": qp.n_stages,
               "stage_intervals": qp.stage_intervals, "constraint_rows": int(mask.sum()),
               "constraint_rows_total": int(mask.size)}
-    return BoundSolution(forces, cost, record)
+    return BoundSolution(forces, cost, record, predicted_objective(qp, forces) if qp.exact else None)
 
 
 def predict(qp: BoundQP, forces: np.ndarray) -> dict:
@@ -542,7 +705,15 @@ def predict(qp: BoundQP, forces: np.ndarray) -> dict:
 
 def predicted_objective(qp: BoundQP, forces: np.ndarray) -> dict:
     """The objective of a force history on the QP's model, term by term (as `objective_terms`, the
-    weighted accelerations taken from the filter states instead of weight_signal)."""
+    weighted accelerations taken from the filter states instead of weight_signal). With cost="exact":
+    optimize.exact_cost.score's J = (∫₀ᵀ + tail)/T, its terms (the tail one of them), J_record and
+    tail_share."""
+    if qp.exact:
+        e = qp.exact
+        held = np.repeat(np.asarray(forces, float), qp.control_steps, axis=0)
+        scored = X.score(e["cost"], e["tail"], e["model"], qp.z0, qp.runway[:, :qp.grid.n_intervals], held)
+        return {"total": scored["J"], "terms": scored["terms"], "J_record": scored["J_record"],
+                "tail_share": scored["tail_share"], "unit": "(m/s²)²", "cost": "exact"}
     y = predict(qp, forces)
     w = qp.weights
     terms = {key: getattr(w, key) * factor ** 2 * float(np.mean(np.square(y[f"a_w_{key}"])))
@@ -607,6 +778,6 @@ def constraint_report(columns, limits: Limits) -> dict:
     return out
 
 
-__all__ = ["AXES", "DEFAULT_FORCE_WEIGHT", "OUTPUT_ROWS", "SOLVERS", "BoundQP", "BoundSolution", "ForceHistory",
-           "Limits", "Weights", "augmented_step", "constraint_report", "objective_terms", "predict",
-           "predicted_objective", "resimulate", "runway_cubics", "sample_inputs", "solve", "transcribe"]
+__all__ = ["AXES", "COMFORT_VALUES", "COSTS", "exact_step", "DEFAULT_FORCE_WEIGHT", "OUTPUT_ROWS", "SOLVERS", "BoundQP", "BoundSolution", "ForceHistory",
+           "Limits", "Weights", "augmented_step", "comfort_comparison", "constraint_report", "objective_terms", "predict",
+           "predicted_objective", "record_comfort", "resimulate", "runway_cubics", "sample_inputs", "solve", "transcribe"]

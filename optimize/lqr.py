@@ -1,8 +1,9 @@
 """The LQR anchor of the MPC (issue 12, item 2): the infinite-horizon discrete LQR of the forced
 plant, the force per gear held over each control interval Δt_c = m·Δt (Δt the output step), with
 the comfort objective of optimize.bound as output weights on the ISO 2631 weighted accelerations
-carried as filter states. The reference a long-horizon MPC with no active constraint must equal,
-and the lifted per-control-interval model the MPC (optimize.mpc) predicts with.
+carried as filter states (the lifted model, the MPC's `model="lifted"`); and the exact LQR in
+deviation coordinates with the exact cost (below), whose model, cost and P the MPC shares by default.
+The reference an MPC with no active constraint must equal.
 
 Lifted model (`lifted_step`). optimize.bound.augmented_step gives the exact map over one output
 interval of the augmented state z = [x (12 plant states); s (filter states)] with the force held
@@ -28,8 +29,18 @@ in scaled units, rescaled to N.
 Valve lag (`valve_lag` τ > 0): a first-order lag on each force, ḟ = (u − f)/τ, as three more
 states discretised with the plant (`lagged_augmented_step`); the input is then the demanded force.
 
+Exact LQR (`exact_lqr`, issue 20 item 3: the gear type `lqr`). The LQR posed on the comfort
+problem itself: deviation coordinates δ = [x − X r; s] about the runway-following equilibrium (X r:
+the plant at rest on the runway r under the wheels; optimize.exact_cost.ContinuousModel), the
+analogue ISO filters s of the true accelerations, and the stage cost the continuous cost's exact
+integral over the control interval (optimize.exact_cost.van_loan), so the gain depends on Δt_c
+alone, never on a sample step. The MPC (optimize.mpc, its default model) predicts with the same
+model (`exact_step_model`: the same interval exponential, `deviation_interval`, plus the strut and
+tyre rows at its constraint samples and the cost's cross terms with a previewed ṙ) and takes its
+Riccati P as terminal cost; the lifted LQR above is the anchor of the MPC's `model="lifted"`.
+
 What not: no constraints (the LQR is the unconstrained anchor), no simulation, no file I/O; only
-models.* and optimize.bound are imported.
+models.*, optimize.bound and optimize.exact_cost are imported.
 """
 from __future__ import annotations
 
@@ -38,9 +49,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from activegear.models.controllers.sampled import forced_plant_system
-from activegear.models.exact import affine_terms, discrete_matrices
+from activegear.models.exact import affine_terms, balanced_expm, discrete_matrices
+from activegear.models.parameters import GEARS
 
 from .bound import AXES, N_PLANT, N_RUNWAY, OUTPUT_ROWS, augmented_step, runway_feedthrough, with_filters
+from .exact_cost import continuous_model, van_loan
 
 N_FORCE = 3
 SDA_TOLERANCE = 1e-13  # relative change of the Riccati iterate at which the doubling stops
@@ -265,6 +278,156 @@ def lqr(model: LiftedStep, weights: MpcWeights) -> LqrSolution:
     return LqrSolution(p, k, model.force_limit[:, None] * k, rho, model, cost)
 
 
-__all__ = ["MpcWeights", "LiftedStep", "LqrSolution", "extended_cost", "lagged_augmented_step", "lifted_step", "lqr",
+@dataclass(frozen=True)
+class ExactLqr:
+    """The LQR posed in deviation coordinates with the exact cost (module docstring, "Exact LQR").
+    State z̃ = [δ (n_z: x − X r on the plant, the analogue filter states); v⁻ (3, only with a force-rate
+    weight)], input v = F/F_max held over control_dt (s). A, B_v, B_rdot: the exact map over the
+    interval (z̃⁺ = A z̃ + B_v v + B_rdot ṙ, ṙ (m/s) the runway's rate held over the interval: its
+    ramp); cost {Q, N, R} in (m/s²)²·s per interval (the integral of the continuous cost, Van Loan);
+    P the Riccati solution, K_scaled (v = −K_scaled z̃), K (N), spectral_radius of A − B_v K_scaled;
+    model the optimize.exact_cost.ContinuousModel (X, force_limit)."""
+
+    control_dt: float
+    A: np.ndarray
+    B_v: np.ndarray
+    B_rdot: np.ndarray
+    cost: dict
+    P: np.ndarray
+    K_scaled: np.ndarray
+    K: np.ndarray
+    spectral_radius: float
+    model: object
+    n_delta: int
+
+
+def exact_lqr(parameters, control_dt: float, weights: MpcWeights, force_limit, coupling: str = "consistent") -> ExactLqr:
+    """The discrete LQR whose stage cost is the continuous cost's exact integral over the control
+    interval (no output step enters: the gain depends on control_dt only). Deviation coordinates
+    about the runway-following equilibrium (the plant at X r, struts static, accelerations and
+    filters at rest), so the runway's height is never fought; only its rate drives δ."""
+    h = float(control_dt)
+    model = continuous_model(parameters, weights, force_limit, coupling)
+    n = model.n_z
+    phi, q_d, _ = deviation_interval(model, h)
+    a_d, b_v, b_r = phi[:n, :n], phi[:n, n:n + N_FORCE], phi[:n, n + N_FORCE:]
+    q, cross, r = q_d[:n, :n], q_d[:n, n:n + N_FORCE], q_d[n:n + N_FORCE, n:n + N_FORCE]
+    if weights.force_rate:  # h·w_Ḟ |v − v⁻|² per interval: the state carries v⁻
+        wr = h * weights.force_rate
+        nx = n + N_FORCE
+        a = np.zeros((nx, nx))
+        a[:n, :n] = a_d
+        b = np.vstack([b_v, np.eye(N_FORCE)])
+        br = np.vstack([b_r, np.zeros((N_FORCE, N_RUNWAY))])
+        qq = np.zeros((nx, nx))
+        qq[:n, :n] = q
+        qq[n:, n:] = wr * np.eye(N_FORCE)
+        cc = np.vstack([cross, -wr * np.eye(N_FORCE)])
+        q, cross, r, a_d, b_v, b_r = qq, cc, r + wr * np.eye(N_FORCE), a, b, br
+    sym = lambda x: 0.5 * (x + x.T)  # noqa: E731
+    q, r = sym(q), sym(r)
+    p = solve_dare(a_d, b_v, q, r, cross)
+    k = np.linalg.solve(r + b_v.T @ p @ b_v, b_v.T @ p @ a_d + cross.T)
+    rho = float(np.max(np.abs(np.linalg.eigvals(a_d - b_v @ k))))
+    return ExactLqr(h, a_d, b_v, b_r, {"A": a_d, "B": b_v, "Q": q, "N": cross, "R": r}, p, k,
+                    model.force_limit[:, None] * k, rho, model, n)
+
+
+def deviation_generator(model, control_dt: float) -> np.ndarray:
+    """G ((n_z + 6)²) of ξ = [δ; v; ṙ] in s = t/h (h = control_dt s): δ̇ = A δ + B_v v + (B_ṙ − [X; 0]) ṙ,
+    v and ṙ held (the runway's ramp over the interval) — the exact LQR's and the MPC's interval."""
+    h = float(control_dt)
+    n = model.n_z
+    x_eq = np.zeros((n, N_RUNWAY))
+    x_eq[:N_PLANT] = model.X
+    size = n + 2 * N_FORCE
+    g = np.zeros((size, size))
+    g[:n, :n] = h * model.A
+    g[:n, n:n + N_FORCE] = h * model.B_v
+    g[:n, n + N_FORCE:] = h * (model.B_rdot - x_eq)
+    return g
+
+
+def deviation_interval(model, control_dt: float, rate_rows: bool = False) -> tuple:
+    """(Φ, Q_d, G) over one control interval on ξ = [δ; v; ṙ] (`deviation_generator`): Φ = e^G and
+    Q_d = ∫ ξᵀ Q_c ξ dt ((m/s²)²·s), Q_c the cost rows on δ and v (the exact LQR's); with rate_rows
+    also the rows' ṙ columns (the strut rows' D_ṙ: the MPC's linear term in a previewed ṙ; the
+    δ and v blocks of Q_d are the same either way, ṙ being held)."""
+    h = float(control_dt)
+    n = model.n_z
+    l_z = np.vstack([model.rows[t][0] for t in model.rows])
+    l_v = np.vstack([model.rows[t][3] for t in model.rows])
+    parts = [l_z, l_v]
+    if rate_rows:
+        parts.append(np.vstack([model.rows[t][2] for t in model.rows]))
+    big = np.hstack(parts)
+    size = n + 2 * N_FORCE
+    g = deviation_generator(model, h)
+    q_c = np.zeros((size, size))
+    q_c[:big.shape[1], :big.shape[1]] = h * big.T @ big
+    phi, q_d = van_loan(g, q_c)
+    return phi, q_d, g
+
+
+@dataclass(frozen=True)
+class ExactStep(LiftedStep):
+    """The MPC's per-control-interval model in deviation coordinates (the exact LQR's, module
+    docstring "Exact LQR"), in the fields of LiftedStep: n_z = n_δ (plant deviation x − X r, analogue
+    filters); A, B (on v = F/F_max) the exact map over control_dt = m·output_dt (s); Br (n_z × 6) on
+    the stage's runway data ρ = [r (m, at the interval's start); ṙ (m/s, its ramp over the
+    interval)] (only ṙ drives δ); e = 0. G, H, J (on ρ), c: OUTPUT_ROWS at the interval's samples
+    i·output_dt, i = 0 … m−1 (a_w rows: the filters'; strut and tyre rows: the plant's outputs with
+    x = δ + X(r + i·output_dt·ṙ), exact). q_d: the interval's Van Loan cost on [δ; v; ṙ]
+    ((m/s²)²·s, ṙ rows included); X (12 × 3); force_limit (N)."""
+
+    q_d: np.ndarray
+    X: np.ndarray
+    continuous: object
+
+
+N_STAGE_RUNWAY = 2 * N_RUNWAY  # ρ = [r; ṙ] per stage of ExactStep
+
+
+def exact_step_model(parameters, output_dt: float, m: int, weights: MpcWeights, force_limit,
+                     coupling: str = "consistent") -> ExactStep:
+    """ExactStep over a control interval of m output steps of output_dt (s) (its docstring)."""
+    if int(m) != m or m < 1:
+        raise ValueError(f"the control interval must be a whole number ≥ 1 of output steps, got {m!r}")
+    m, h = int(m), m * float(output_dt)
+    model = continuous_model(parameters, weights, force_limit, coupling)
+    n = model.n_z
+    phi, q_d, g = deviation_interval(model, h, rate_rows=True)
+    system = forced_plant_system(coupling)
+    terms = affine_terms(system, parameters)
+    names = list(system.output_names)
+    factors = np.array([a[3] for a in AXES])
+    rows_c = np.zeros((len(OUTPUT_ROWS), n))
+    rows_c[:3] = factors[:, None] * model.a_w_rows
+    idx = [names.index(f"strut_{gg}") for gg in GEARS] + [names.index(f"tyre_force_{gg}") for gg in GEARS]
+    c_y, d_r = terms["C"][idx], terms["D"][idx][:, :N_RUNWAY]
+    d_rdot, d_f, y0 = terms["D_wdot"][idx][:, :N_RUNWAY], terms["D"][idx][:, N_RUNWAY:], terms["y0"][idx]
+    at_r = c_y @ model.X + d_r  # the outputs' dependence on the runway at the equilibrium (0 for struts, tyres)
+    n_o = len(OUTPUT_ROWS)
+    G = np.zeros((m, n_o, n))
+    H = np.zeros((m, n_o, N_FORCE))
+    J = np.zeros((m, n_o, N_STAGE_RUNWAY))
+    c = np.zeros((m, n_o))
+    for i in range(m):
+        e_i = balanced_expm(g * (i / m)) if i else np.eye(g.shape[0])
+        G[i, :3] = rows_c[:3] @ e_i[:n, :n]
+        H[i, :3] = rows_c[:3] @ e_i[:n, n:n + N_FORCE]
+        J[i, :3, N_RUNWAY:] = rows_c[:3] @ e_i[:n, n + N_FORCE:]
+        G[i, 3:] = c_y @ e_i[:N_PLANT, :n]
+        H[i, 3:] = c_y @ e_i[:N_PLANT, n:n + N_FORCE] + d_f * model.force_limit[None, :]
+        J[i, 3:, :N_RUNWAY] = at_r
+        J[i, 3:, N_RUNWAY:] = c_y @ e_i[:N_PLANT, n + N_FORCE:] + i * float(output_dt) * at_r + d_rdot
+        c[i, 3:] = y0
+    br = np.zeros((n, N_STAGE_RUNWAY))
+    br[:, N_RUNWAY:] = phi[:n, n + N_FORCE:]
+    return ExactStep(m, float(output_dt), n, phi[:n, :n], phi[:n, n:n + N_FORCE], br, np.zeros(n), G, H, J, c,
+                     model.force_limit, q_d, model.X, model)
+
+
+__all__ = ["MpcWeights", "LiftedStep", "LqrSolution", "ExactLqr", "ExactStep", "exact_lqr", "exact_step_model", "deviation_interval", "extended_cost", "lagged_augmented_step", "lifted_step", "lqr",
            "solve_dare",
            "N_PLANT", "N_FORCE"]

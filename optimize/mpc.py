@@ -1,28 +1,32 @@
-"""Model-predictive control of the active force (issue 12, item 1): one constrained QP per control
-interval over a receding horizon, for the three gears at once, as a sampled law
+"""Model-predictive control of the active force (issue 12, item 1; issue 20 item 3): one constrained
+QP per control interval over a receding horizon, for the three gears at once, as a sampled law
 (models.controllers.sampled.SampledLaw) the sampled simulator calls.
 
-Prediction model: optimize.lqr.lifted_step — the forced plant discretised exactly over the sample
-step Δt_s (optimize.bound.augmented_step: matrix exponential, the runway as per-interval cubics),
-with an ideal force actuator (`valve_lag` 0, the default) or a first-order lag on each force
-(`valve_lag` τ s > 0: three lag states, optimize.lqr.lagged_augmented_step, the law's own like the
-filter states), the force held over each control interval Δt_c = m·Δt_s, the ISO 2631 weightings
-as filter states, the previous force as a state. Decision: v_k = F_k/F_max per gear over the
-horizon k = 0 … N−1, and one slack per soft constraint and stage.
+Prediction model (`model`, default "exact"): the exact LQR's (optimize.lqr.exact_step_model, the
+model of optimize.lqr.exact_lqr) — per control interval Δt_c the exact map of the deviation state
+δ = [x − X r (the plant about its runway-following equilibrium); the analogue ISO 2631 filter
+states of the true accelerations] with the force held and the runway's ramp ṙ_k over the interval
+as input, the stage cost the continuous cost's Van Loan integral over the interval (the exact LQR's
+Q, N, R, with its cross terms in a previewed ṙ), the terminal cost the exact LQR's Riccati P (with
+no active constraint the MPC is then the exact LQR, at any horizon), the free response's tail
+(`terminal="tail"`: optimize.exact_cost.tail_matrix, the exact bound's) or none. The runway per
+stage is ρ_k = [r_k; ṙ_k] from the preview at the control instants. "lifted": the former model,
+optimize.lqr.lifted_step (absolute state, digital filters, the force held over m samples of
+Δt_s, the cost summed over the samples, terminal cost the lifted LQR's P about the equilibrium
+(`terminal_offset`), or the final sample (`terminal="sample"`: the sampled bound's), optionally a
+valve lag (`valve_lag` τ s > 0). Both extend the state by the previous force; decision
+v_k = F_k/F_max per gear over the horizon k = 0 … N−1, and one slack per soft constraint and stage.
 
-Cost (a sum over the horizon's samples; weights optimize.lqr.MpcWeights): the stage cost of
-optimize.lqr (weighted accelerations, strut deflection, force, force rate), a terminal cost
-z̃_Nᵀ P z̃_N with P the LQR's Riccati solution (`terminal="lqr"`, the default: with no active
-constraint the MPC is then the LQR exactly, at any horizon), none, or the horizon's final sample as
-one more stage sample (`terminal="sample"`: the optimal-control bound's sum over all samples of a
-record, so that with a horizon covering the record the two are one QP), and the exact L1 penalty
-ρ·Σσ (+ a tiny quadratic SLACK_QUADRATIC·σ², for strict convexity) on the slacks.
+Cost: the stage cost, the terminal cost, and the exact L1 penalty ρ·Σσ (+ a tiny quadratic
+SLACK_QUADRATIC·σ², for strict convexity) on the slacks.
 
 Constraints: |F_g| ≤ F_max,g (box on v, hard); |F_k − F_{k−1}| ≤ Ḟ_max·Δt_c (hard; optional);
-soft at every `constraint_stride`-th sample of the horizon after the current one (default 1: all): −compression ≤ strut_g ≤ extension
-(− σ_g / + σ_g), total tyre force_g ≥ tyre_force_min − σ_{3+g}. The rows are scaled by the travel
-and the static tyre load, so ρ is per unit of that scale. Soft constraints keep the QP feasible
-whatever the state; a step whose applied stage has a slack above SLACK_ACTIVE is reported.
+soft at every `constraint_stride`-th sample (step Δt_s = `sample_dt`) of the horizon after the
+current one (default 1: all): −compression ≤ strut_g ≤ extension (− σ_g / + σ_g), total tyre
+force_g ≥ tyre_force_min − σ_{3+g} — on the exact model the plant's outputs at x = δ + X r(t), the
+deviation plus the known runway. The rows are scaled by the travel and the static tyre load, so ρ
+is per unit of that scale. Soft constraints keep the QP feasible whatever the state; a step whose
+applied stage has a slack above SLACK_ACTIVE is reported.
 
 The QP is built once (its Hessian and constraint matrix do not change) through CasADi `conic`,
 solver `hpipm` (stage structure passed, as optimize.bound), `osqp` or `qpoases` (the same sparse
@@ -37,12 +41,13 @@ every rate row and soft row with zero slack it satisfies the QP's KKT conditions
 unique optimum; otherwise the QP solver takes the step. Exact, not an approximation; counted in
 record()["shortcut_steps"] and ["box_steps"].
 
-State: full-state feedback of the 12 plant states is assumed. The filter states (and the previous
-force) are the law's own: at every call after the first, the filter part of the prediction the law
-made one control interval earlier (with the force it applied and the runway it assumed then) is
-kept and the plant part replaced by the measurement. With the true runway known over that interval
-(`full` preview, or a flat runway) this is the filters run on the model's accelerations; otherwise
-an estimate. The filters start from rest at `start`.
+State: full-state feedback of the 12 plant states and the measured runway under the wheels are
+assumed. The filter states (and the previous force) are the law's own. Exact model: the exact map
+over the last interval from the deviation then, the force applied and the runway's ramp between the
+two measurements (as the LQR law of optimize.laws). Lifted model: the filter part of the prediction
+the law made one control interval earlier (with the force it applied and the runway it assumed
+then) is kept and the plant part replaced by the measurement. The filters start from rest at
+`start`.
 
 What not: no file I/O, no YAML, no study logic, no simulation; only models.* and optimize.* are
 imported.
@@ -55,15 +60,18 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from activegear.models.controllers.sampled import PREVIEWS
+from activegear.models.controllers.sampled import PREVIEWS, forced_plant_system
+from activegear.models.exact import affine_terms
 from activegear.models.parameters import GEARS
 from activegear.models.simulation import TimeGrid, input_cubics
 
 from .bound import HPIPM_INF, N_PLANT, N_RUNWAY
-from .lqr import N_FORCE, MpcWeights, lifted_step, lqr
+from .exact_cost import tail_matrix
+from .lqr import N_FORCE, LqrSolution, MpcWeights, exact_lqr, exact_step_model, lifted_step, lqr
 
 QP_SOLVERS = ("hpipm", "osqp", "qpoases")
-TERMINALS = ("lqr", "none", "sample")
+TERMINALS = ("lqr", "none", "sample", "tail")
+MODELS = ("exact", "lifted")  # the prediction model: deviation + exact cost (the exact LQR's), or the old lifted one
 N_SOFT = 6  # slacks per stage: strut per gear, tyre contact per gear
 DEFAULT_SLACK_PENALTY = 1e4  # ρ: per unit of scaled violation (travel; static tyre load), cost units
 SLACK_QUADRATIC = 1e-6  # the slacks' quadratic weight: strict convexity, negligible against ρ
@@ -137,7 +145,7 @@ class MpcLaw:
                  sample_dt: float = 1e-3, preview: str = "none", solver: str = "hpipm", terminal: str = "lqr",
                  slack_penalty: float = DEFAULT_SLACK_PENALTY, coupling: str = "consistent",
                  solver_options: dict | None = None, constraint_stride: int = 1, shortcut: bool = True,
-                 valve_lag: float = 0.0):
+                 valve_lag: float = 0.0, model: str | None = None):
         began = time.perf_counter()
         if preview not in PREVIEWS:
             raise ValueError(f"preview must be one of {PREVIEWS}, got {preview!r}")
@@ -145,6 +153,15 @@ class MpcLaw:
             raise ValueError(f"solver must be one of {QP_SOLVERS}, got {solver!r}")
         if terminal not in TERMINALS:
             raise ValueError(f"terminal must be one of {TERMINALS}, got {terminal!r}")
+        if model is None:  # the exact model unless a feature only the lifted one has is asked for
+            model = "lifted" if terminal == "sample" or valve_lag else "exact"
+        if model not in MODELS:
+            raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+        if model == "exact" and (terminal == "sample" or valve_lag):
+            raise ValueError("terminal 'sample' and a valve lag need model='lifted' (the exact model has the tail "
+                             "terminal and no lag states)")
+        if model == "lifted" and terminal == "tail":
+            raise ValueError("terminal 'tail' needs model='exact'")
         if int(horizon) != horizon or horizon < 1:
             raise ValueError(f"the horizon must be a whole number ≥ 1 of control intervals, got {horizon!r}")
         if not np.isfinite(slack_penalty) or slack_penalty <= 0:
@@ -163,8 +180,15 @@ class MpcLaw:
         self.constraint_stride = int(constraint_stride)
         self.shortcut = bool(shortcut)
         self.valve_lag = float(valve_lag)
-        self.model = lifted_step(parameters, sample_dt, m, limits.force, coupling, valve_lag=self.valve_lag)
-        self.anchor = lqr(self.model, weights)
+        self.formulation = model
+        self.runway_equilibrium = runway_equilibrium(parameters, coupling)
+        if model == "exact":
+            self.model = exact_step_model(parameters, sample_dt, m, weights, limits.force, coupling)
+            self.exact = exact_lqr(parameters, self.control_dt, weights, limits.force, coupling)
+            self.anchor = _padded_anchor(self.exact, self.model)
+        else:
+            self.model = lifted_step(parameters, sample_dt, m, limits.force, coupling, valve_lag=self.valve_lag)
+            self.anchor = lqr(self.model, weights)
         self.qp = _build(self, solver, solver_options)
         self.build_s = time.perf_counter() - began
         self.start(0.0, np.zeros(N_PLANT), None)
@@ -172,6 +196,7 @@ class MpcLaw:
     # -- memory --------------------------------------------------------------------------------
     def start(self, t0, x0, parameters) -> None:
         self._z = None  # the predicted extended state at the next call (n_z), filters included
+        self._last = None  # exact model: (δ, v, r) of the last call
         self._v = np.zeros(N_FORCE)  # the applied force / F_max
         self._warm = None
         self._box_sets = None  # the force bounds active in the last shortcut step's plan, shifted
@@ -182,9 +207,22 @@ class MpcLaw:
         self.plans = []
         self.keep_plans = getattr(self, "keep_plans", False)
 
-    def state_estimate(self, x) -> np.ndarray:
-        """The extended state z̃ = [x; filters; F⁻/F_max] the QP starts from (module docstring)."""
+    def state_estimate(self, x, measured=None) -> np.ndarray:
+        """The extended state z̃ the QP starts from (module docstring): lifted [x; filters; F⁻/F_max];
+        exact [x − X r; analogue filters; F⁻/F_max], r the measured runway (m, 3; None: 0), the
+        filters the exact map over the last interval from the state then, its force and the
+        runway's ramp between the two measurements (as the exact LQR's law)."""
         z = np.zeros(self.model.n_z + N_FORCE)
+        if self.formulation == "exact":
+            r = np.zeros(N_RUNWAY) if measured is None else np.asarray(measured, float)[:N_RUNWAY]
+            if self._last is not None:
+                z_prev, v_prev, r_prev = self._last
+                m = self.model
+                predicted = m.A @ z_prev + m.B @ v_prev + m.Br[:, N_RUNWAY:] @ ((r - r_prev) / self.control_dt)
+                z[N_PLANT:m.n_z] = predicted[N_PLANT:]
+            z[:N_PLANT] = np.asarray(x, float)[:N_PLANT] - self.runway_equilibrium @ r
+            z[self.model.n_z:] = self._v
+            return z
         if self._z is not None:
             z[:self.model.n_z] = self._z
         z[:N_PLANT] = np.asarray(x, float)[:N_PLANT]
@@ -195,6 +233,14 @@ class MpcLaw:
         """The runway cubics per stage (horizon × 12m) from the preview at t: the values the law may
         know at the horizon's sample times, fitted per sample interval as the simulator does."""
         n = self.horizon * self.m
+        if self.formulation == "exact":  # ρ_k = [r(t + k·Δt_c); ṙ_k, the ramp to the next]
+            measured = np.zeros(N_RUNWAY) if preview is None else np.asarray(preview.measured, float)[:N_RUNWAY]
+            if preview is None or preview.kind == "none":
+                values = np.tile(measured, (self.horizon + 1, 1))
+            else:
+                values = np.asarray(preview(t + self.control_dt * np.arange(self.horizon + 1)), float)[:, :N_RUNWAY]
+                values[0] = measured
+            return np.hstack([values[:-1], np.diff(values, axis=0) / self.control_dt])
         if preview is None or preview.kind == "none":
             measured = np.zeros(N_RUNWAY) if preview is None else np.asarray(preview.measured, float)[:N_RUNWAY]
             coeffs = np.zeros((4 * N_RUNWAY, n))
@@ -205,7 +251,8 @@ class MpcLaw:
         return coeffs.T.reshape(self.horizon, self.m * 4 * N_RUNWAY)
 
     def __call__(self, t, x, preview) -> np.ndarray:
-        z = self.state_estimate(x)
+        measured = None if preview is None else np.asarray(preview.measured, float)[:N_RUNWAY]
+        z = self.state_estimate(x, measured)
         r = self.runway_stages(t, preview)
         tic = time.perf_counter()
         solution, outcome = _solve(self, z, r)
@@ -235,7 +282,10 @@ class MpcLaw:
         if np.max(slack) > SLACK_ACTIVE:
             self.slack_steps.append({"t": float(t), "slack": dict(zip(_SOFT_NAMES, map(float, slack)))})
         model = self.model
-        self._z = model.A @ z[:model.n_z] + model.B @ v + model.Br @ r[0] + model.e
+        if self.formulation == "exact":
+            self._last = (z[:model.n_z].copy(), v.copy(), np.zeros(N_RUNWAY) if measured is None else measured)
+        else:
+            self._z = model.A @ z[:model.n_z] + model.B @ v + model.Br @ r[0] + model.e
         self._v = v.copy()
         force = model.force_limit * v
         self.forces.append(force.copy())
@@ -259,7 +309,26 @@ class MpcLaw:
 
     def describe(self) -> dict:
         return {"type": "mpc", "control_dt_s": self.control_dt, "horizon": self.horizon, "preview": self.preview,
-                "solver": self.solver_name, "terminal": self.terminal, "valve_lag_s": self.valve_lag}
+                "solver": self.solver_name, "terminal": self.terminal, "valve_lag_s": self.valve_lag,
+                "model": self.formulation}
+
+
+def _padded_anchor(exact, model) -> LqrSolution:
+    """The exact LQR (optimize.lqr.ExactLqr) on the MPC's extended state z̃ = [δ; v⁻] (n_δ + 3): as
+    it is with a force-rate weight (its state then carries v⁻), else with v⁻ appended (A's block 0,
+    B's the identity; Q, N, P, K zero on it): the same cost, Riccati P and gain."""
+    n, nx = exact.n_delta, exact.n_delta + N_FORCE
+    if exact.A.shape[0] == nx:
+        cost = dict(exact.cost)
+        return LqrSolution(exact.P, exact.K_scaled, exact.K, exact.spectral_radius, model, cost)
+    pad = lambda a, rows, cols: np.pad(a, ((0, rows - a.shape[0]), (0, cols - a.shape[1])))  # noqa: E731
+    a = pad(exact.A, nx, nx)
+    b = np.vstack([exact.B_v, np.eye(N_FORCE)])
+    cost = {"A": a, "B": b, "Q": pad(exact.cost["Q"], nx, nx), "N": pad(exact.cost["N"], nx, N_FORCE),
+            "R": exact.cost["R"]}
+    k = pad(exact.K_scaled, N_FORCE, nx)
+    rho = float(np.max(np.abs(np.linalg.eigvals(a - b @ k))))
+    return LqrSolution(pad(exact.P, nx, nx), k, model.force_limit[:, None] * k, rho, model, cost)
 
 
 _SOFT_NAMES = tuple(f"strut_{g}" for g in GEARS) + tuple(f"tyre_{g}" for g in GEARS)
@@ -287,6 +356,8 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     terminal = np.zeros((nx, nx))
     if law.terminal == "lqr":
         terminal = 2 * law.anchor.P
+    elif law.terminal == "tail":  # the free response's cost after the horizon (optimize.exact_cost.tail_matrix)
+        terminal[:n_z, :n_z] = 2 * tail_matrix(model.continuous)
     elif law.terminal == "sample":  # the horizon's final sample as one more stage sample (optimize.bound)
         t_out = np.hstack([model.G[0], model.H[0]])  # o_N = [C̄, D̄_F] z̃_N + (runway): v⁻ held
         terminal = 2 * t_out.T @ (w[:, None] * t_out)
@@ -301,10 +372,17 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
                          n_var, n_var)
 
     # the linear cost term per stage from the runway: g = 2 Σ_i [G_i, 0, H_i]ᵀ W (J_i r + c_i)
-    gz_r = 2 * sum(model.G[i].T @ (w[:, None] * model.J[i]) for i in range(m))
-    gv_r = 2 * sum(model.H[i].T @ (w[:, None] * model.J[i]) for i in range(m))
-    gz_c = 2 * sum(model.G[i].T @ (w * model.c[i]) for i in range(m))
-    gv_c = 2 * sum(model.H[i].T @ (w * model.c[i]) for i in range(m))
+    if law.formulation == "exact":  # the exact cost's cross terms with the previewed ṙ: 2·Q_d[δ|v, ṙ] ṙ
+        q_d, nr = model.q_d, N_RUNWAY
+        gz_r, gv_r = np.zeros((n_z, 2 * nr)), np.zeros((N_FORCE, 2 * nr))
+        gz_r[:, nr:] = 2 * q_d[:n_z, n_z + N_FORCE:]
+        gv_r[:, nr:] = 2 * q_d[n_z:n_z + N_FORCE, n_z + N_FORCE:]
+        gz_c, gv_c = np.zeros(n_z), np.zeros(N_FORCE)
+    else:
+        gz_r = 2 * sum(model.G[i].T @ (w[:, None] * model.J[i]) for i in range(m))
+        gv_r = 2 * sum(model.H[i].T @ (w[:, None] * model.J[i]) for i in range(m))
+        gz_c = 2 * sum(model.G[i].T @ (w * model.c[i]) for i in range(m))
+        gv_c = 2 * sum(model.H[i].T @ (w * model.c[i]) for i in range(m))
 
     # constraint rows: per stage the dynamics (nx), the soft rows of its constrained samples, the rate rows
     ext, comp = np.asarray(limits.extension), np.asarray(limits.compression)
@@ -402,6 +480,7 @@ def qp_arguments(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> dict:
     stages[:, nx + N_FORCE:] = law.slack_penalty
     if law.terminal == "sample":
         g[N * stride:] = p["terminal_r"] @ final_runway(r) + p["terminal_c"]
+    g[N * stride:] += terminal_offset(law, r)
     lbx = np.full(qp.n_var, -np.inf)
     ubx = np.full(qp.n_var, np.inf)
     lbx[:nx] = ubx[:nx] = z
@@ -427,6 +506,26 @@ def qp_arguments(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> dict:
         args["x0"] = law._warm
         args["x0"][:nx] = z
     return args
+
+
+def runway_equilibrium(parameters, coupling: str = "consistent") -> np.ndarray:
+    """X (12 × 3): the forced plant at rest on a runway held at r (m) under nose, left, right is at
+    X r (the rigid runway-following position, struts at static; X = −A⁻¹B_r)."""
+    terms = affine_terms(forced_plant_system(coupling), parameters)
+    return -np.linalg.solve(terms["A"], terms["B_w"][:, :N_RUNWAY])
+
+
+def terminal_offset(law: "MpcLaw", r: np.ndarray) -> np.ndarray:
+    """The terminal cost's linear term (nx) of terminal="lqr" in deviation coordinates: the LQR's
+    P weighs z̃_N − z̃_eq, z̃_eq the plant at rest on the horizon's final runway (X r, filters and
+    previous force 0), not z̃_N itself — else the terminal cost pulls the aircraft to the
+    absolute heights of a flat runway and the MPC fights the runway's height (issue 20)."""
+    out = np.zeros(law.qp.nx)
+    if law.terminal != "lqr" or law.formulation == "exact":  # the exact model's state is the deviation itself
+        return out
+    z_eq = np.zeros(law.qp.nx)
+    z_eq[:N_PLANT] = law.runway_equilibrium @ final_runway(r)[:N_RUNWAY]
+    return -law.qp.parts["terminal"] @ z_eq
 
 
 def final_runway(r: np.ndarray) -> np.ndarray:
@@ -503,7 +602,7 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     gz[:, :n_z] = (p["gz_r"] @ r.T + p["gz_c"][:, None]).T
     gz += x[:N] @ c["hxx"]
     gv = x[:N] @ c["hxv"] + (p["gv_r"] @ r.T + p["gv_c"][:, None]).T
-    g_end = p["terminal"] @ x[N]
+    g_end = p["terminal"] @ x[N] + terminal_offset(law, r)
     if law.terminal == "sample":
         g_end = g_end + p["terminal_r"] @ final_runway(r) + p["terminal_c"]
     g_c = c["S_flat"].T @ gz.ravel() + gv.ravel() + c["S"][N].T @ g_end
@@ -652,4 +751,4 @@ def _shifted(qp: MpcQP, solution: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ["DEFAULT_SLACK_PENALTY", "QP_SOLVERS", "TERMINALS", "MpcLaw", "MpcLimits", "MpcQP", "MpcWeights"]
+__all__ = ["DEFAULT_SLACK_PENALTY", "MODELS", "QP_SOLVERS", "TERMINALS", "MpcLaw", "MpcLimits", "MpcQP", "MpcWeights"]

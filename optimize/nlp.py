@@ -20,7 +20,9 @@ optimize.objectives, so what the NLP minimises is what the re-simulation reports
 The exact Hessian would differentiate tens of thousands of RK4 steps twice; L-BFGS is the choice
 (measured in docs/model.md §14). Built once per problem; every start of a multi-start reuses the
 solver; a constraint far from its limit is left out until a solve violates it (constraint
-generation, NEAR); a failed start is recorded, not raised. No file I/O.
+generation, NEAR); a failed start is recorded, not raised. Every solve records what holds its point
+(`holding`: optimize.holding.Holding, the active bounds and constraints with IPOPT's multipliers and
+∂J/∂value in physical units). No file I/O.
 """
 from __future__ import annotations
 
@@ -36,6 +38,7 @@ from activegear.models.stability import linearised_eigenvalues, spectral_absciss
 
 # The integrator with the block's compiled adjoint and the measured mapaccum base (optimize.pid).
 from .pid import nlp_integrator
+from .holding import active_set, flat_threshold, stationarity_tolerance
 from .objectives import AGGREGATE_TOLERANCE, CONSTRAINTS, aggregate, constraint_samples, metric_expressions
 
 # L-BFGS on these problems reaches its objective in a few tens of iterations and then creeps
@@ -54,13 +57,18 @@ DEFAULT_IPOPT = {"max_iter": 100, "tol": 1e-6, "acceptable_tol": 1e-3, "acceptab
 @dataclass(frozen=True)
 class Decision:
     """One NLP variable: `name` (as the study and report call it), the System `parameters` it sets
-    (all to its value), its bounds and its scale (the NLP's variable is value/scale)."""
+    (all to its value), its bounds and its scale (the NLP's variable is value/scale), its `unit`,
+    and per bound the study's reason when that bound is a physical limit (`lower_reason`,
+    `upper_reason`; None: the bound is a choice, and if the optimum sits on it, it is limiting)."""
 
     name: str
     parameters: tuple
     lower: float
     upper: float
     scale: float = 1.0
+    unit: str = ""
+    lower_reason: str | None = None
+    upper_reason: str | None = None
 
     def __post_init__(self):
         if not self.lower <= self.upper:
@@ -166,6 +174,23 @@ class Problem:
     keep: list = field(default_factory=list)  # Callbacks must outlive the Functions that call them
     parts: tuple | None = None  # (z, objective, constraint rows, IPOPT options, name): subset NLPs
     solvers: dict = field(default_factory=dict)  # active constraints (tuple of indices) -> nlpsol
+    ipopt: dict = field(default_factory=dict)  # the IPOPT options used (tol, obj_scaling_factor, …)
+    derivatives: dict = field(default_factory=dict)  # lazily built ∂J/∂z, ∂g/∂z Functions
+
+    def objective_gradient(self, z) -> np.ndarray:
+        """∂J/∂z at z by reverse AD of the same `objective` Function IPOPT minimises (J's unit per z)."""
+        if "objective" not in self.derivatives:
+            x = ca.MX.sym("z", len(self.spec.decisions))
+            self.derivatives["objective"] = ca.Function("objective_gradient", [x], [ca.gradient(self.objective(x), x)])
+        return np.array(self.derivatives["objective"](z)).ravel()
+
+    def constraint_gradient(self, z, index: int) -> np.ndarray:
+        """∂g_index/∂z at z (the constraint's unit per z)."""
+        if index not in self.derivatives:
+            x = ca.MX.sym("z", len(self.spec.decisions))
+            self.derivatives[index] = ca.Function(f"constraint_gradient_{index}", [x],
+                                                  [ca.gradient(self.constraints(x)[index], x)])
+        return np.array(self.derivatives[index](z)).ravel()
 
     def solver_for(self, active: tuple) -> ca.Function:
         """IPOPT over the constraints `active` (indices into constraint_names), built once."""
@@ -260,7 +285,8 @@ def build(spec: ProblemSpec, solver: bool = True) -> Problem:
         parts = (z, objective, rows, {"ipopt": ipopt, "print_time": False}, system.name)
     problem = Problem(spec, None, ca.Function("objective", [z], [objective]),
                       ca.Function("terms", [z], [ca.horzcat(*terms)]), ca.Function("constraints", [z], [g]),
-                      parameters, constraint_names, np.array(limits), lower, upper, scale, 0.0, keep, parts)
+                      parameters, constraint_names, np.array(limits), lower, upper, scale, 0.0, keep, parts,
+                      ipopt=dict(ipopt) if solver else {})
     if solver:
         problem.solver = problem.solver_for(tuple(range(len(rows))))  # the whole problem, for callers that want it
     problem.build_s = time.perf_counter() - began
@@ -309,8 +335,31 @@ def solve(problem: Problem, start: dict | np.ndarray, label: str = "", generatio
         active += added
     problem.solver = solver
     success = bool(stats["success"]) and not any(g[i] > limits[i] for i in range(n_g) if i not in active)
+    lam_g = np.zeros(n_g)
+    lam_g[chosen] = np.array(result["lam_g"]).ravel()
+    items = holding_of(problem, z, np.array(result["lam_x"]).ravel(), g, lam_g, stats["return_status"])
     return {**record, "values": problem.values(z), "z": z.tolist(), "objective": float(problem.objective(z)),
+            "holding": items,
             "constraints": {n: {"value": float(v), "limit": float(l)}
                             for n, v, l in zip(problem.constraint_names, g, limits)},
             "status": stats["return_status"], "success": success, "iterations": iterations,
             "wall_s": time.perf_counter() - began, "rounds": rounds, "history": history}
+
+
+def holding_of(problem: Problem, z, lam_x, g, lam_g, status: str) -> tuple:
+    """optimize.holding.active_set of the solution z with nlpsol's lam_x (per decision) and lam_g (per
+    constraint of constraint_names; 0 for one left out): what holds it, in physical units. The flat
+    threshold is IPOPT's stationarity tolerance on its scaled objective, tol / obj_scaling_factor."""
+    decisions = problem.spec.decisions
+    flat = flat_threshold(stationarity_tolerance(problem.ipopt, status), problem.ipopt.get("obj_scaling_factor", 1.0))
+    reasons = {d.name: {"lower": d.lower_reason, "upper": d.upper_reason} for d in decisions}
+    args = ([d.name for d in decisions], [d.unit for d in decisions], np.asarray(z, float) * problem.scale,
+            [d.lower for d in decisions], [d.upper for d in decisions], problem.scale, problem.objective_gradient(z),
+            lam_x, problem.constraint_names, g, problem.limits, lam_g, reasons, flat)
+    first = active_set(*args)
+    # ∂g/∂z only for the constraints at their limit (a reverse sweep through the record each).
+    at_limit = [i for i, n in enumerate(problem.constraint_names)
+                if any(h.kind == "constraint" and h.name == n for h in first)]
+    if not at_limit:
+        return first
+    return active_set(*args, {problem.constraint_names[i]: problem.constraint_gradient(z, i) for i in at_limit})

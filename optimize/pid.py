@@ -19,6 +19,7 @@ import numpy as np
 from activegear.models.controllers import GEARS, pid_system
 from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
 
+from .holding import active_set, flat_threshold, stationarity_tolerance
 from .objectives import end_window_weights
 
 # The decision list: each decision variable, in the order of the NLP's vector, and the named
@@ -117,6 +118,8 @@ class PidProblem:
     upper: np.ndarray
     end_offsets: ca.Function | None = None  # z -> struts' end mean and drift (m), nose, left, right
     parameters: ca.Function | None = None  # z -> the closed loop's parameter vector the NLP integrates
+    penalised_gradient: ca.Function | None = None  # z -> ∂(what IPOPT minimises)/∂z, (m/s²)² per unit of z
+    ipopt: dict | None = None  # the IPOPT options used
 
 
 # The NLP's gradient (issue 10, item 5): reverse mode through the RK4 map, the block's adjoint
@@ -178,19 +181,34 @@ def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: Ti
     objective = ca.Function("pid_objective", [z], [mean_square])
     end_values = ca.Function("pid_end_offsets", [z], [end])
     vector = ca.Function("pid_parameters", [z], [parameters])
-    return PidProblem(nlp, objective, scale, np.asarray(upper, dtype=float), end_values, vector)
+    gradient = ca.Function("pid_penalised_gradient", [z], [ca.gradient(penalised, z)])
+    return PidProblem(nlp, objective, scale, np.asarray(upper, dtype=float), end_values, vector, gradient,
+                      options["ipopt"])
 
 
-def solve(problem: PidProblem, start: np.ndarray) -> dict:
-    """One IPOPT run from `start` (unscaled gains)."""
+# The units of GAIN_ORDER's gains (models.controllers.pid's tunables).
+GAIN_UNITS = {"kp": "", "ki": "1/s", "kd": "s"}
+
+
+def solve(problem: PidProblem, start: np.ndarray, reasons: dict | None = None) -> dict:
+    """One IPOPT run from `start` (unscaled gains). `holding`: the gains at a bound with IPOPT's
+    multiplier and the derivative of what IPOPT minimised (the mean square plus the end penalty,
+    (m/s²)² per unit of the gain), optimize.holding; `reasons` {gain: {lower, upper}} names the
+    bounds that are physical limits."""
     began = time.perf_counter()
     result = problem.solver(x0=np.asarray(start) / problem.scale, lbx=np.zeros(len(GAIN_ORDER)),
                             ubx=problem.upper / problem.scale)
     stats = problem.solver.stats()
     gains = np.array(result["x"]).ravel() * problem.scale
     z = np.array(result["x"]).ravel()
+    ipopt = problem.ipopt or DEFAULT_IPOPT
+    tol = stationarity_tolerance(ipopt, stats["return_status"])
+    items = active_set(GAIN_ORDER, [GAIN_UNITS[n.split("_")[0]] for n in GAIN_ORDER], gains, np.zeros(len(GAIN_ORDER)),
+                       problem.upper, problem.scale, np.array(problem.penalised_gradient(z)).ravel(),
+                       np.array(result["lam_x"]).ravel(), reasons=reasons,
+                       flat_z=flat_threshold(tol, ipopt.get("obj_scaling_factor", 1.0)))
     return {"gains": gains, "objective_rms": float(np.sqrt(float(problem.objective(z)))),
             "penalised_objective": float(result["f"]), "status": stats["return_status"],
             "end_offsets_m": [float(v) for v in np.array(problem.end_offsets(z)).ravel()],
             "success": bool(stats["success"]), "iterations": int(stats["iter_count"]),
-            "wall_s": time.perf_counter() - began}
+            "wall_s": time.perf_counter() - began, "holding": items}

@@ -7,12 +7,14 @@
 # and allow no preview). Every active law has the default servo's reach (G·l_max², 25 % of the static
 # strut load: 10.8 kN nose, 21.6 kN main).
 # - pid_zn: the paper's gains; pid_optimised: the gains studies/optimize_gains_bump.yaml finds on the
-#   paper's bumps (kd only; not re-tuned for this runway);
+#   paper's bumps (kp, ki on their latch caps; not re-tuned for this runway);
 # - skyhook: the ζ = 0.7 design at the PID's reach;
-# - lqr: the infinite-horizon LQR on the same comfort weights (optimize/lqr.py), force clipped;
-# - mpc_none / mpc_wheelbase: the MPC (optimize/mpc.py), 10 ms interval, 0.1 s horizon, the LQR's P
-#   as terminal cost, without preview (the runway held at its measured value) and with the wheelbase
-#   preview (the mains get what the nose rolled over);
+# - lqr: the infinite-horizon LQR in deviation coordinates with the exact cost and Bryson's weights
+#   (optimize/lqr.py exact_lqr, docs/mpc.md), force clipped;
+# - mpc_none / mpc_wheelbase: the MPC (optimize/mpc.py), 10 ms interval, 0.1 s horizon, on the exact
+#   LQR's state and cost (deviation coordinates, analogue filters, Van Loan cost, Bryson's weights)
+#   with its Riccati P as terminal cost, without preview (the runway held at its measured value) and
+#   with the wheelbase preview (the mains get what the nose rolled over);
 # - the bound: one QP over the whole record with full knowledge of the runway (optimize/bound.py).
 # Size: 5 s at 1 ms, 7 cases; the two MPC runs take 1000 QP solves.
 name: mpc_bump
@@ -35,7 +37,7 @@ cases:
   - name: pid_optimised
     gear:
       type: pid
-      gains: {nose: {kp: 0.0, ki: 0.0, kd: 1.61}, main: {kp: 0.0, ki: 0.0, kd: 2.26}}
+      gains: {nose: {kp: -14.0, ki: -56.4, kd: 0.0324}, main: {kp: -30.7, ki: -20.0, kd: 0.175}}
   - name: skyhook
     gear:
       type: skyhook

@@ -20,14 +20,19 @@ cases:
   - name: pid_optimised
     gear:
       type: pid
-      gains: {nose: {kp: 0.0, ki: 0.0, kd: 1.61}, main: {kp: 0.0, ki: 0.0, kd: 2.26}}
+      gains: {nose: {kp: -14.0, ki: -56.4, kd: 0.0324}, main: {kp: -30.7, ki: -20.0, kd: 0.175}}
   - name: skyhook
     gear:
       type: skyhook
       c_sky: {nose: 7.6e4, main: 8.4e4}
       F_max: {nose: 1.08e4, main: 2.16e4}
+  # The LQR's force weight by the rule of optimize/laws.py: the smallest w_F = 0.315²·10^(k/4)
+  # (k = 0: Bryson's default) whose clip share on this runway is ≤ 5 % per gear: k = 1 here
+  # (k = 0 clips 16–18 % of the steps; tests/optimize/test_lqr_baseline.py checks both).
   - name: lqr
-    gear: {type: lqr}
+    gear: {type: lqr, weight_force: 0.17645}
+  # The MPCs: the exact LQR's state and cost (deviation coordinates, analogue filters, Van Loan cost,
+  # Bryson's weights) with its Riccati P as terminal cost, the constraints, and the preview.
   - name: mpc_none
     gear: {type: mpc, horizon: 0.1, preview: none}
   - name: mpc_wheelbase

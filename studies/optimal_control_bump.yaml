@@ -31,7 +31,7 @@ controllers:
   - name: pid_optimised
     gear:
       type: pid
-      gains: {nose: {kp: 0.0, ki: 0.0, kd: 1.61}, main: {kp: 0.0, ki: 0.0, kd: 2.26}}
+      gains: {nose: {kp: -14.0, ki: -56.4, kd: 0.0324}, main: {kp: -30.7, ki: -20.0, kd: 0.175}}
   - name: skyhook
     gear:
       type: skyhook

@@ -8,6 +8,13 @@
 # own Ziegler–Nichols gains where its loop has an ultimate gain (with valve sign +1 it has none: the
 # start is skipped, and said so) and two seeded random points (the problem is not convex: starts
 # end at different local optima).
+# Bounds: kp and ki may go negative, down to the model's own latch caps. With valve sign +1 a
+# negative kp is a damper of −N·kp on the strut and a negative ki a spring of −N·ki (N the describing
+# gain of F = G l|l| at full valve, 8 G l_max / (3π)): below −0.9 cs/N or −0.9 ks/N the strut's net
+# damping or stiffness at full valve is negative and it latches (issue 8; optimize.pid
+# sign_minus_caps gives the values for the Fokker and the default servo). Those caps are physical
+# limits, named below; every other bound is the law's default box and is limiting if the optimum
+# sits on it (then the report calls the point bound-limited).
 name: optimize_gains_bump
 kind: optimize_gains
 description: PID gains minimising the ISO 2631 point vibration total value on the paper's bump case.
@@ -22,3 +29,9 @@ optimize:
   starts: [zn_paper, zn_model]
   random_starts: 2
   max_iter: 60
+  bounds: {kp_nose: [-14.0, 100], kp_main: [-30.7, 100], ki_nose: [-66.1, 1000], ki_main: [-20.0, 1000]}
+  limit_reasons:
+    kp_nose: {lower: "negative-damper cap −0.9 cs1/N at full valve: below it the nose strut's net damping is negative at full valve and it latches"}
+    kp_main: {lower: "negative-damper cap −0.9 cs2/N at full valve: below it the main struts' net damping is negative at full valve and they latch"}
+    ki_nose: {lower: "negative-spring cap −0.9 ks1/N at full valve: below it the nose strut's net stiffness is negative at full valve and it latches"}
+    ki_main: {lower: "negative-spring cap −0.9 ks2/N at full valve: below it the main struts' net stiffness is negative at full valve and they latch"}

@@ -7,6 +7,10 @@
 # constraint on a rough runway: the struts still move at the end; the verdict's relative return
 # test judges each record). Starts: the textbook ζ = 0.7 design (studies/skyhook_bumps.yaml)
 # and one seeded random point.
+# Bounds: c_sky ≥ 0 is the law itself, named below: a sky-hook damper takes energy out of the body's
+# absolute motion; a negative c_sky would push with the body's velocity and put energy in, another
+# law (the gear schema refuses it). The report gives the multiplier on that limit, i.e. how much an
+# energy-injecting law would still lower the objective.
 name: optimize_gains_random
 kind: optimize_gains
 description: Sky-hook damping per gear, robust over five class-E random runways (mean a_w,z + force price).
@@ -22,3 +26,7 @@ optimize:
   random_starts: 1
   seed: 7
   max_iter: 60
+  limit_reasons:
+    c_sky_nose: {lower: "c_sky ≥ 0 is the sky-hook law: a damper to the sky dissipates; a negative one would inject energy (another law)"}
+    c_sky_left: {lower: "c_sky ≥ 0 is the sky-hook law: a damper to the sky dissipates; a negative one would inject energy (another law)"}
+    c_sky_right: {lower: "c_sky ≥ 0 is the sky-hook law: a damper to the sky dissipates; a negative one would inject energy (another law)"}

@@ -4,6 +4,12 @@
 # (left and right main gear tied). Size: 6 × 6 = 36 cases of 10 s on the exact path, ≈ 0.15 s each
 # with their metrics (≈ 5 s on 2 cores); the stroke limit is drawn on the contour map where a strut
 # would use its whole stroke.
+# The grid's best admissible case lies on its softest damper (the low end of cs2): the grid does not
+# bracket the optimum. `refine:` is therefore on (docs/sweep.md §1.4): while the best lies on an
+# axis end, one log step beyond it (÷ 2 or × 2, every value of the other axis, at most 4 steps,
+# ≈ 6 cases a step); then a local NLP from the best case (the optimize_design kind: IPOPT, exact
+# gradients, minimising a_v with the stroke and tyre contact held; ≈ 15 s), re-simulated, judged
+# by the verdict and reported with what holds it (the constraint and its multiplier).
 name: sweep_strut_ks_cs
 kind: sweep
 description: Main-gear strut stiffness and damping (left = right) on the class-E random runway, passive Fokker.
@@ -25,3 +31,7 @@ sweep:
   metrics: [rms.bounce_acc, rms.pitch_acc, comfort.total.a_v, peaks.bounce_acc_abs_max, stability.stroke_used,
             peaks.tyre_force_min, rms.strut]
   max_cases: 36
+refine:
+  metric: comfort.total.a_v
+  extend: {max_steps: 4, factor: 2.0}
+  local: true

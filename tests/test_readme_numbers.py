@@ -167,16 +167,23 @@ def test_optimize_gains_bump_numbers(shipped_run):
     j, passive, paper = o["objective"]["optimized"], o["objective"]["passive"], o["objective"]["zn_paper"]
     g = o["gains"]
     starts = o["solver"]["starts"]
-    assert all(s["accepted"] for s in starts)
-    spread = max(s["resimulated_objective"] for s in starts) / min(s["resimulated_objective"] for s in starts) - 1
+    converged = [s for s in starts if s["accepted"]]
     assert_in_readme(
         f"a_v {j:.4f} m/s² against {passive:.4f} passive ({_pct_of(j, passive)}) and {paper:.4f} with the "
         f"paper's gains ({_pct_of(j, paper)})",
-        f"kd {g['nose']['kd']:.2f} (nose) and {g['main']['kd']:.2f} (main)",
-        f"all {len(starts)} starts end at the same optimum, within 1e-6 of each other",
-        "agrees with the NLP to better than 1e-4")
-    assert spread < 1e-6 and abs(o["nlp_relative_gap"]) < 1e-4
-    assert max(g["nose"]["kp"], g["main"]["kp"], g["nose"]["ki"], g["main"]["ki"]) < 1e-3  # "kp = ki = 0"
+        f"kp {g['nose']['kp']:.1f} (nose) and {g['main']['kp']:.1f} (main) and ki_main {g['main']['ki']:.1f}",
+        f"kd is small ({g['nose']['kd']:.3f} nose, {g['main']['kd']:.3f} main) and ki_nose ({g['nose']['ki']:.1f})",
+        f"agrees with the NLP (smooth twin, fixed step) to {100 * abs(o['nlp_relative_gap']):.3f} %",
+        "The optimum is **held by physical limits**")
+    # "the paper's gains (converged, …), … two seeded random points, which stopped at the 60-iteration cap"
+    assert len(converged) == 1 and "zn_paper" in converged[0]["start"]
+    # what holds it: the three caps, physical limits with positive multipliers; nothing limiting
+    physical = {h["name"] for h in o["holding"] if h["kind"] == "bound" and h["classification"] == "physical limit"
+                and h["side"] == "lower" and h["multiplier"] > 0}
+    assert physical == {"kp_nose", "kp_main", "ki_main"} and not o["bound_limited"]
+    # "widening the bounds to the caps moved a_v by …" against the bound-limited point it replaced
+    assert_in_readme(f"a_v 0.2873) was\nbound-limited, and widening the bounds to the caps moved a_v by "
+                     f"{_pct_of(j, 0.2873)}")
 
 
 @pytest.mark.slow
@@ -199,9 +206,23 @@ def test_optimize_design_numbers(shipped_run):
     assert code == 0
     j, fokker = o["objective"]["optimized"], o["objective"]["study"]
     p = o["parameters"]
+    stroke = next(h for h in o["holding"] if h["kind"] == "constraint" and h["name"] == "stroke")
     assert_in_readme(
         f"a_v {j:.4f} m/s² against {fokker:.4f} for the Fokker 100 ({_pct_of(j, fokker)})",
-        f"ks {p['ks_main'] / 1e3:.0f} kN/m and cs {p['cs_main'] / 1e3:.0f} kN·s/m per main gear")
+        f"ks {p['ks_main'] / 1e3:.0f} kN/m and cs {p['cs_main'] / 1e3:.0f}\nkN·s/m per main gear",
+        f"multiplier\n{stroke['multiplier']:.2g} m/s² per unit of travel fraction",
+        f"ks moved {100 * (p['ks_main'] - 2.5e5) / 2.5e5:+.0f} %",
+        "The optimum is **held by the stroke constraint**")
+    assert stroke["classification"] == "holding" and not o["bound_limited"]
+    assert not any(h["kind"] == "bound" for h in o["holding"])  # "is not active"
+    # "sags 94 % of its stroke ... leaves 24 mm of compression travel"
+    from activegear.models.parameters import load_parameters
+
+    design = load_parameters(overrides={"ks2": p["ks_main"], "ks3": p["ks_main"], "cs2": p["cs_main"],
+                                        "cs3": p["cs_main"]})
+    travel = design.strut_travel()
+    assert_in_readme(f"sags {100 * travel['extension'][1] / travel['stroke'][1]:.0f} % of its stroke under the static load "
+                     f"and leaves {1e3 * travel['compression'][1]:.0f} mm of\ncompression travel")
 
 
 @pytest.mark.slow
@@ -209,29 +230,74 @@ def test_optimize_gains_random_numbers(shipped_run):
     code, o = _optimization(shipped_run, "optimize_gains_random")
     assert code == 0
     design = o["candidate_stability"]["study"]
-    assert_in_readme(f"{o['objective']['optimized']:.4f} against {o['objective']['study']:.4f} for the ζ = 0.7 design")
+    assert_in_readme(f"{o['objective']['optimized']:.4f} against {o['objective']['study']:.4f} for the ζ = 0.7 design",
+                     "Zero is **held by the law's own limit** c_sky ≥ 0, named in the study")
     assert not design["accepted"] and any("tyre_contact" in r for r in design["reasons"])
+    held = {h["name"]: h for h in o["holding"]}
+    assert set(held) == {"c_sky_nose", "c_sky_left", "c_sky_right"} and not o["bound_limited"]
+    assert all(h["classification"] == "physical limit" and h["side"] == "lower" and h["multiplier"] > 0
+               for h in held.values())
+    assert all(o["gains"][g]["c_sky"] == 0.0 for g in ("nose", "left", "right"))
+    assert_in_readme(f"The multipliers on it are {held['c_sky_nose']['multiplier']:.1e} (nose) and "
+                     f"{held['c_sky_left']['multiplier']:.1e} (each main)".replace("e-0", "e-"))
+    assert held["c_sky_left"]["multiplier"] == pytest.approx(held["c_sky_right"]["multiplier"], rel=1e-6)
+
+
+def _change(value) -> str:
+    return "–" if value is None else f"{value:+.1f} %"
+
+
+def _whole_pct(value) -> str:
+    return f"{value:+.0f} %".replace("-0 %", "+0 %")
 
 
 @pytest.mark.slow
 def test_optimal_control_numbers(shipped_run):
+    """The bound's table: a_v and its change (the headline), J beside it as a mean square, and the
+    motion the weightings hardly see; the exact score and its tail."""
     code, o = _optimization(shipped_run, "optimal_control_bump")
     assert code == 0
-    j = o["objective"]
-    passive = j["passive"]
     assert o["bound_not_above"]["holds"]
-    assert_in_readme(*(f"| {name} | {j[name]:.4f} | {_pct_of(j[name], passive) if name != 'passive' else '–'} |"
-                       for name in ("passive", "zn_paper", "pid_optimised", "skyhook", "bound")))
+    c = o["comfort_comparison"]
+    assert c["reference_case"] == "passive"
+    rows = c["cases"]
+    for name in ("passive", "zn_paper", "pid_optimised", "skyhook", "bound"):
+        r = rows[name]
+        ref = name == "passive"
+        assert r["J_mean_square_m2_s4"] == o["objective"][name]
+        assert_in_readme(f"| {name} | {r['a_v_m_s2']:.4f} | {'–' if ref else _change(r['a_v_change_pct'])} | "
+                         f"{r['J_mean_square_m2_s4']:.4f} | {'–' if ref else _change(r['J_mean_square_change_pct'])} | "
+                         f"{'–' if ref else _whole_pct(r['pitch_acc_rms_rad_s2_change_pct'])} | "
+                         f"{1e3 * r['strut_rms_max_m']:.1f} |")
+    share = c["share_of_bound_a_v_reduction"]
+    assert_in_readme(f"The bound is {abs(c['bound_a_v_change_pct']):.1f} % below passive in a_v; the optimised PID "
+                     f"reaches {100 * share['pid_optimised']:.0f} % of that reduction and the\nsky-hook "
+                     f"{100 * share['skyhook']:.0f} %.")
+    b, p = rows["bound"], rows["passive"]
+    assert_in_readme(f"{1e3 * b['strut_rms_max_m']:.1f} mm of strut RMS against {1e3 * p['strut_rms_max_m']:.1f} mm\n"
+                     f"passive, and {_whole_pct(b['pitch_acc_rms_rad_s2_change_pct'])} of unweighted pitch acceleration")
+    ex = o["exact_objective"]
+    sampled_bound = ex["cases"]["bound (sampled QP)"]
+    under = 100 * (1 - sampled_bound["J_sampled"] / sampled_bound["J_record"])
+    assert_in_readme(f"the bound's forces give J = {sampled_bound['J']:.4f}: the samples under-read the record by "
+                     f"{under:.1f} %\n({sampled_bound['J_record']:.4f}), and the tail is "
+                     f"{100 * sampled_bound['tail_share']:.1f} % of the whole",
+                     f"The exact QP reaches J = {ex['bound']['J']:.5f}, with a tail of {ex['bound']['tail_share']:.0e} of it"
+                     .replace("e-06", "e-6"),
+                     f"Passive scores {ex['cases']['passive']['J']:.5f} exactly against "
+                     f"{ex['cases']['passive']['J_sampled']:.5f} on the samples")
+    assert ex["bound_not_above"] and ex["bound"]["J"] <= min(v["J"] for v in ex["cases"].values())
 
 
 @pytest.mark.slow
 def test_main_job_bound_numbers(shipped_run):
     code, m, _ = metrics(shipped_run, "paper_reproduction")
     entry = m["scenarios"]["bump"]["optimal_control"]
-    j = entry["objective"]
     assert entry["bound_not_above"]
-    assert_in_readme(f"bound J = {j['bound']:.4f} (m/s²)² against {j['passive']:.4f} passive and "
-                     f"{j['pid_zn']:.4f} for the paper's PID")
+    rows = entry["comfort_comparison"]["cases"]
+    assert_in_readme(f"bound a_v = {rows['bound']['a_v_m_s2']:.4f}\nm/s² against {rows['passive']['a_v_m_s2']:.4f} "
+                     f"passive ({_change(rows['bound']['a_v_change_pct'])}) and {rows['pid_zn']['a_v_m_s2']:.4f} "
+                     "for the paper's PID")
 
 
 MPC_ROWS = ("passive", "pid_zn", "pid_optimised", "skyhook", "lqr", "mpc_none", "mpc_wheelbase", "bound")
@@ -240,25 +306,63 @@ MPC_ROWS = ("passive", "pid_zn", "pid_optimised", "skyhook", "lqr", "mpc_none", 
 @pytest.mark.slow
 @pytest.mark.parametrize("stem", ["mpc_bump", "mpc_random"])
 def test_mpc_study_numbers(shipped_run, stem):
-    """The README's MPC table: J and the share of the bound each controller reaches, and what the
-    wheelbase preview changes."""
+    """The README's MPC table: a_v, its change and the share of the bound's a_v reduction each
+    controller reaches, J, the motion beside them and the verdict; and what the wheelbase preview
+    changes (a_v first)."""
     code, m, _ = metrics(shipped_run, stem)
     assert code == 0
     entry = m["scenarios"]["main"]
     oc, (effect,) = entry["optimal_control"], entry["preview_effect"]
-    j, reach = oc["objective"], oc["share_of_bound_reached"]
+    c = oc["comfort_comparison"]
+    rows, reach = c["cases"], c["share_of_bound_a_v_reduction"]
     for name in MPC_ROWS:
+        r = rows[name]
         share = "–" if name in ("passive", "bound") else f"{100 * reach[name]:.0f} %"
-        assert_in_readme(f"| {stem} | {name} | {j[name]:.4f} | {share} |")
-    assert_in_readme(f"`{stem}`: J {pct(effect['J_change_pct'])}, a_v {pct(effect['a_v_change_pct'])}")
+        if name == "bound":
+            verdict = "–"
+        else:
+            st = m["cases"][name]["stability"]
+            verdict = "accepted" if st["accepted"] else "rejected: " + ", ".join(st["reason_codes"])
+        ref = name == "passive"
+        assert_in_readme(f"| {stem} | {name} | {r['a_v_m_s2']:.4f} | {'–' if ref else _change(r['a_v_change_pct'])} | "
+                         f"{share} | {r['J_mean_square_m2_s4']:.4f} | "
+                         f"{'–' if ref else _whole_pct(r['pitch_acc_rms_rad_s2_change_pct'])} | "
+                         f"{1e3 * r['strut_rms_max_m']:.1f} | {verdict} |")
+    assert_in_readme(f"`{stem}`: a_v {pct(effect['a_v_change_pct'])} (J, a mean square, {pct(effect['J_change_pct'])})")
+    if stem == "mpc_random":
+        assert_in_readme(f"the MPC leads: {100 * reach['mpc_none']:.0f} % and {100 * reach['mpc_wheelbase']:.0f} % of "
+                         f"the bound's a_v reduction, against {100 * reach['lqr']:.0f} % for\nthe LQR")
+        st = m["cases"]["pid_optimised"]["stability"]["return_to_equilibrium"]["signals"]
+        worst = max((s for k, s in st.items() if k.startswith("strut_")), key=lambda s: abs(s["offset"]) - s["limit"])
+        assert_in_readme(f"(no_return, {1e3 * abs(worst['offset']):.1f} mm off against {1e3 * worst['limit']:.1f} mm)")
+    else:
+        assert_in_readme(f"the MPC without preview is the LQR: {100 * reach['lqr']:.0f} % of the bound's reduction for "
+                         f"both", f"The wheelbase preview\nlifts it to {100 * reach['mpc_wheelbase']:.0f} %, level with the "
+                         f"PID tuned on the paper's bumps ({100 * reach['pid_optimised']:.0f} %)",
+                         f"pitch (+{rows['bound']['pitch_acc_rms_rad_s2_change_pct']:.0f} % unweighted on the bump) and "
+                         f"strut travel\n({1e3 * rows['bound']['strut_rms_max_m']:.1f} mm RMS)")
+        # "is the LQR": the same share to the digit shown, its closed loop the LQR's (no constraint active)
+        assert abs(reach["lqr"] - reach["mpc_none"]) < 5e-3
+    # "in both studies the LQR and the MPCs stay within 3.5 % of passive in pitch"
+    assert all(abs(rows[n]["pitch_acc_rms_rad_s2_change_pct"]) <= 3.5 for n in ("lqr", "mpc_none", "mpc_wheelbase"))
 
 
 @pytest.mark.slow
 def test_main_job_mpc_numbers(shipped_run):
     code, m, _ = metrics(shipped_run, "paper_reproduction")
-    entry = m["scenarios"]["bump"]["optimal_control"]
-    j = entry["objective"]
-    assert_in_readme(f"the LQR J = {j['lqr']:.4f} and the MPC J = {j['mpc']:.4f} (m/s²)² beside the bound")
+    oc = m["scenarios"]["bump"]["optimal_control"]
+    rows = oc["comfort_comparison"]["cases"]
+    assert_in_readme(f"the LQR a_v = {rows['lqr']['a_v_m_s2']:.4f} m/s² ({_change(rows['lqr']['a_v_change_pct'])}) and "
+                     f"the MPC a_v = {rows['mpc']['a_v_m_s2']:.4f} m/s² ({_change(rows['mpc']['a_v_change_pct'])}) "
+                     f"beside\nthe bound ({rows['bound']['a_v_m_s2']:.4f} m/s², {_change(rows['bound']['a_v_change_pct'])})",
+                     f"the LQR is {oc['objective']['lqr']:.4f} and the MPC {oc['objective']['mpc']:.4f} (m/s²)² against "
+                     f"the bound's {oc['objective']['bound']:.4f}")
+    clip = oc["controllers"]["lqr"]["controller"]["clip_share"]
+    assert_in_readme(f"clipped in {100 * min(clip.values()):.1f}–{100 * max(clip.values()):.1f} % of the steps")
+    for name in ("lqr", "mpc"):
+        st = oc["controllers"][name]["stability"]
+        assert st["accepted"]
+        assert max(abs(v) for v in st["end_offset"]["strut"].values()) < 1e-4  # "their struts back within 0.1 mm"
 
 
 @pytest.mark.slow
@@ -284,10 +388,37 @@ def test_sweep_numbers(shipped_run):
     code, m, _ = metrics(shipped_run, "sweep_strut_ks_cs")
     assert code == 0
     with open(shipped_run("sweep_strut_ks_cs")[1] / "sweep.csv") as f:
-        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
-    best = min(rows, key=lambda r: float(r["comfort.total.a_v"]))
+        rows = list(csv.DictReader(f))
+    grid = [r for r in rows if r["status"] == "ok" and r.get("stage", "grid") == "grid"]
+    best = min((r for r in grid if r["accepted"] == "True"), key=lambda r: float(r["comfort.total.a_v"]))
     base = m["base_case"]["comfort.total.a_v"]
     a_v = float(best["comfort.total.a_v"])
-    assert_in_readme(f"a_v {a_v:.3f} m/s² at ks {float(best['aircraft.overrides.ks2']) / 1e3:.0f} kN/m and cs "
-                     f"{float(best['aircraft.overrides.cs2']) / 1e3:.0f} kN·s/m against {base:.3f} for the Fokker "
-                     f"({pct(100 * (a_v - base) / base)}), {len(rows)} of {m['sweep']['cases']} cases")
+    assert_in_readme(f"grid's best is a_v {a_v:.3f} m/s² at ks {float(best['aircraft.overrides.ks2']) / 1e3:.0f} kN/m and "
+                     f"cs {float(best['aircraft.overrides.cs2']) / 1e3:.0f} kN·s/m against {base:.3f} for the Fokker "
+                     f"({pct(100 * (a_v - base) / base)}), {len(grid)} of {m['sweep']['cases']} cases finished")
+    sweep = m["sweep"]
+    assert sweep["best"]["on_edge"]["aircraft.overrides.cs2"] == "low" and not sweep["best"]["brackets"]
+    ext = sweep["refine"]["extension"]
+    stopped = ext["stopped"]
+    assert_in_readme(f"beyond the edge in {len(ext['steps'])} steps ({sweep['refine']['extension_cases']} cases)",
+                     f"cs stops at {stopped['aircraft.overrides.cs2']['at'] / 1e3:.1f} kN·s/m",
+                     f"ks stops at {stopped['aircraft.overrides.ks2']['at'] / 1e3:.1f} kN/m",
+                     f"The best extended case is a_v {ext['best']['value']:.3f} at ks "
+                     f"{ext['best']['parameters']['aircraft.overrides.ks2'] / 1e3:.0f}, cs "
+                     f"{ext['best']['parameters']['aircraft.overrides.cs2'] / 1e3:.0f}")
+    assert stopped["aircraft.overrides.cs2"]["reason"] == "inadmissible"
+    assert "over-stroke" in stopped["aircraft.overrides.cs2"]["detail"] and "109 %" in stopped["aircraft.overrides.cs2"]["detail"]
+    assert stopped["aircraft.overrides.ks2"]["reason"] == "invalid"
+    local = sweep["refine"]["local"]
+    opt = local["optimum"]
+    j = local["resimulated_objective"]
+    held = [h for h in local["holding"] if h["classification"] in ("holding", "physical limit")]
+    assert local["accepted"] and not local["bound_limited"] and [h["name"] for h in held] == ["stroke"]
+    assert not any(h["kind"] == "bound" for h in local["holding"])  # "no bound is active"
+    assert_in_readme(f"ends at ks {opt['aircraft.overrides.ks2'] / 1e3:.0f} kN/m and cs "
+                     f"{opt['aircraft.overrides.cs2'] / 1e3:.1f} kN·s/m: a_v {j:.3f} m/s² ({pct(100 * (j - base) / base)} "
+                     "against the Fokker)",
+                     f"multiplier {held[0]['multiplier']:.2g} m/s² per unit",
+                     f"a_v moved by {pct(100 * (j - a_v) / a_v)}: cs × "
+                     f"{opt['aircraft.overrides.cs2'] / float(best['aircraft.overrides.cs2']):.3f}, ks × "
+                     f"{opt['aircraft.overrides.ks2'] / float(best['aircraft.overrides.ks2']):.2f}")

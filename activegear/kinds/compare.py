@@ -3,9 +3,10 @@
 Every case runs on every scenario with the same simulator settings; each pair writes
 cases/<case>/ (one scenario) or cases/<scenario>-<case>/ with its timeseries.csv and metrics.json.
 The top-level metrics.json holds the `cases` map, per-scenario comparisons against the reference case,
-the paper's Tables 4 and 6 rebuilt side by side where a scenario is the paper's, and an optional
+the paper's Tables 4 and 6 rebuilt side by side where a scenario and its aircraft are the paper's
+(scenario.paper_case; otherwise `paper_case` says how they differ), and an optional
 servo-gain sweep (one System, its G entries varied: nothing is rebuilt per point) of a case whose
-law offers one. Gear types are handled through the law registry (models.controllers.LAWS): no line
+law offers one. Gear types are handled through the law registry (activegear.gear.GEAR_LAWS): no line
 here names one.
 """
 from __future__ import annotations
@@ -17,7 +18,6 @@ import numpy as np
 
 from activegear.models import coupling_audit as CA
 from activegear.models import metrics as M
-from activegear.models.controllers import LAWS
 from activegear.models.errors import RunFailure
 from activegear.models.plant import COUPLINGS
 from activegear.models.analysis import (best_point, bump_claims, curve_end, displacement_score,  # noqa: F401
@@ -29,8 +29,9 @@ from activegear.models.stability import assess
 
 from .. import report_compare, roundoff
 from ..results import CaseResult, StudyResult
-from ..gear import GEAR, build_gear, check_control_interval, check_preview, is_active
-from ..scenario import (Scenario, build_stage, case_settings, initial_state, case_metrics, contact_outcome, paper_reproduction, run_case, seed_spread,
+from ..gear import GEAR, GEAR_LAWS, build_gear, check_control_interval, check_preview, is_active
+from ..scenario import (Scenario, build_stage, case_settings, initial_state, case_metrics, contact_outcome,
+                        paper_aircraft_differences, paper_case, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
 from ..parallel import ordered_map
@@ -40,7 +41,7 @@ from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_na
 from .kind import Kind
 from .optimal_control import CONTROLLER as BOUND_CONTROLLER
 from .optimal_control import FIELDS as BOUND_FIELDS
-from .optimal_control import compute_bound, plain_controller_name
+from .optimal_control import check_bound_interval, compute_bound, exact_objective, plain_controller_name
 
 CASE = Section(fields={"name": Text(), "gear": GEAR, "aircraft": Section(fields={
     "preset": Choice(None, options=COMMON_FIELDS["aircraft"].fields["preset"].options), "overrides": Free(None)})})
@@ -139,8 +140,8 @@ def prepare(data: dict, parameters, checker) -> dict:
                                       checker.source))
     sweep = data["servo_gain_sweep"]
     if sweep["enabled"]:
-        sweepable = [n for n, c in zip(names, data["cases"]) if LAWS[c["gear"]["type"]].servo_gain_sweep]
-        laws = " or ".join(name for name, law in LAWS.items() if law.servo_gain_sweep)
+        sweepable = [n for n, c in zip(names, data["cases"]) if GEAR_LAWS[c["gear"]["type"]].servo_gain_sweep]
+        laws = " or ".join(name for name, law in GEAR_LAWS.items() if law.servo_gain_sweep)
         sweep["case"] = sweep["case"] or (sweepable[0] if sweepable else None)
         if sweep["case"] not in sweepable:
             checker.error("servo_gain_sweep.case", f"needs a {laws} case ({laws} cases: {', '.join(sweepable) or 'none'})")
@@ -150,6 +151,9 @@ def prepare(data: dict, parameters, checker) -> dict:
         bound["scenario"] = bound["scenario"] or (known[0] if known else None)
         if known and bound["scenario"] not in known:
             checker.error("optimal_control.scenario", f"unknown scenario {bound['scenario']!r} (allowed: {', '.join(known)})")
+        chosen = next((sc for sc in scenarios if sc.name == bound["scenario"]), None)
+        if chosen is not None:
+            check_bound_interval(bound, chosen.grid, checker, "optimal_control.control_interval")
         w = bound["weights"]
         if all(isinstance(w[k], float) for k in w) and w["bounce"] + w["pitch"] + w["roll"] + w["strut"] == 0:
             checker.error("optimal_control.weights", "all weights on the objective are zero (bounce, pitch, roll, "
@@ -188,7 +192,8 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
     """The optimal-control bound on `scenario` (optimize.bound: one QP, forces held over the control
     interval, full runway knowledge) and every case's score on the same objective (the same code,
     optimize.bound.objective_terms), with the share of the bound's improvement over the reference
-    case each one reaches. The bound's force history is re-simulated on the forced plant."""
+    case each one reaches; and every case and the bound in a_v and a_w per axis with their changes
+    (optimize.bound.comfort_comparison). The bound's force history is re-simulated on the forced plant."""
     from activegear.optimize import bound as B
 
     section = study.data["optimal_control"]
@@ -197,30 +202,46 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
     weights, f_max, solution, run = computed["weights"], computed["f_max"], computed["solution"], computed["run"]
     bound, limits, dt = computed["score"], computed["limits"], scenario.grid.output_dt
     reference = study.data["reference_case"]
-    scores = {}
+    scores, comforts, motions = {}, {}, {}
     for name, _, gear in study.built["cases"]:
         case = results[case_folder(scenario, name, single)]
         scores[name] = B.objective_terms(case.columns, dt, weights, f_max)["total"]
-    controllers = {}
+        comforts[name] = case.metrics["comfort"]
+        motions[name] = B.record_motion(case.columns)
+    controllers, bound_records = {}, {}
     for name, gear in study.built.get("bound_controllers", []):
         build_stage(scenario, gear, progress)
         result = run_case(scenario, gear)
         metrics = case_metrics(scenario, result, study.parameters, study.name, "simulate", gear)
         scores[name] = B.objective_terms(result.columns, dt, weights, f_max)["total"]
+        comforts[name] = metrics["comfort"]
+        motions[name] = B.record_motion(result.columns)
+        bound_records[name] = result.columns
         controllers[name] = {k: metrics[k] for k in ("gear", "stability", "controller", "peaks", "actuator_power_W",
                                                      "comfort", "lift_off", "solver") if k in metrics}
         progress.stage(f"{scenario.name}: {name} beside the bound, J = {scores[name]:.6g} (m/s²)² "
                        f"({result.solver['integrator']}, {result.solver['wall_s']:.2f} s)")
     base = scores[reference]
     reach = {name: ((base - j) / (base - bound["total"]) if base > bound["total"] else None) for name, j in scores.items()}
-    return {"scenario": scenario.name, "objective": {**scores, "bound": bound["total"]}, "unit": "(m/s²)²",
+    comforts["bound"] = B.record_comfort(run.t, run.columns)
+    motions["bound"] = B.record_motion(run.columns)
+    objective = {**scores, "bound": bound["total"]}
+    # every record and the bound scored by the exact J with its tail, as the optimal_control kind does
+    records = {name: (results[case_folder(scenario, name, single)].columns, scores[name])
+               for name, _, _ in study.built["cases"]}
+    records.update({name: (columns, scores[name]) for name, columns in bound_records.items()})
+    records["bound (sampled QP)"] = (run.columns, bound["total"])
+    exact = exact_objective(section, study.parameters, scenario, computed, records, progress)
+    return {"scenario": scenario.name, "objective": objective, "unit": "(m/s²)²",
+            "comfort_comparison": B.comfort_comparison(comforts, objective, reference, motions),
             "weights": dict(section["weights"]), "control_interval": section["control_interval"],
             "force_limit": dict(zip(M.GEARS, map(float, f_max))), "reference_case": reference,
             "share_of_bound_reached": reach, "qp_objective": solution.objective,
             "solver": {k: solution.solver[k] for k in ("name", "status", "success", "iterations", "wall_s")},
             "resimulation": run.solver["integrator"], "wall_s": time.perf_counter() - began,
             "bound_not_above": all(j >= bound["total"] * (1 - 1e-9) for j in scores.values()),
-            "constraints": B.constraint_report(run.columns, limits), "controllers": controllers}
+            "constraints": B.constraint_report(run.columns, limits), "controllers": controllers,
+            "exact_objective": exact}
 
 
 def preview_effect(gears: dict, comforts: dict, objective: dict | None) -> list[dict]:
@@ -325,6 +346,31 @@ def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, r
             "paper_claims": {"random_acceleration_rms_change_pct": PAPER_CLAIMS["random_acceleration_rms_change_pct"]}}
 
 
+def paper_case_of_cases(scenario: Scenario, cases: list, gears: dict, reference: str) -> dict | None:
+    """Whether the paper's table applies to this scenario's cases (scenario.paper_case, by value): the
+    runway must be the paper's, and the passive column needs a passive case on the paper's aircraft
+    (the reference case if it is one); active cases on another aircraft are left out of the table,
+    each with its differences. None for a runway the paper has no table for. Returns the
+    paper_case record with `cases` (those the table is rebuilt for) and `excluded_cases`."""
+    runway = scenario.paper_runway_differences()
+    if runway is None:
+        return None
+    aircraft = {name: paper_aircraft_differences(params) for name, params, _ in cases}
+    passive = [n for n, _, _ in cases if not is_active(gears[n])]
+    usable = [n for n in passive if not aircraft[n]]
+    differences = list(runway)
+    if not passive:
+        differences.append("no passive case (the paper's passive column needs one)")
+    elif not usable:
+        base = reference if reference in passive else passive[0]
+        differences += [f"{d} in case `{base}`" for d in aircraft[base]]
+    eligible = [n for n, _, _ in cases if not aircraft[n]]
+    return {"table": "Table 4" if scenario.runway_data["type"] == "paper_bumps" else "Table 6",
+            "paper_case": not differences, "differences": differences,
+            "cases": eligible if not differences else [],
+            "excluded_cases": {n: d for n, d in aircraft.items() if d}}
+
+
 def sweep_metric(windowed: bool) -> str:
     return ((BUMP_METRIC if windowed else RANDOM_METRIC).format(quantity="bounce acceleration")
             + ", against G = 0 (the passive gear)")
@@ -356,6 +402,21 @@ def _finite(result) -> float | None:
     return float(result.t[np.argmax(bad)]) if bad.any() else None
 
 
+def scored_quantities(scenario: Scenario, result, rec: dict | None = None) -> dict:
+    """What a sweep point's score is computed from (models.analysis.sweep_score): per window the
+    peak-to-peak bounce acceleration and bounce, and the record's RMS bounce acceleration and bounce
+    (about its mean, as models.metrics.record_metrics gives it). The one definition for the sweep's
+    points and the coupling audit's replays, so that their scores compare like with like. `rec`:
+    record_metrics(result) if already computed."""
+    out = {}
+    if scenario.windows:
+        w = M.window_metrics(result, scenario.windows, scenario.event_starts())
+        out["windows"] = {k: {"bounce_acc_p2p": v["bounce_acc_p2p"], "bounce_p2p": v["bounce_p2p"]} for k, v in w.items()}
+    rec = M.record_metrics(result) if rec is None else rec
+    out["rms"] = {"bounce_acc": rec["rms"]["bounce_acc"], "bounce": rec["rms"]["bounce"]}
+    return out
+
+
 def sweep_point(scenario: Scenario, model, params, factor: float, integrator: str) -> tuple[dict, object]:
     """Simulate one point and give its metrics and verdict (without the score, which needs G = 0)."""
     servo_gain = model.law.servo_gain_sweep.servo_gain(model.parameters)
@@ -373,11 +434,8 @@ def sweep_point(scenario: Scenario, model, params, factor: float, integrator: st
                       "lift_off": None,
                       "force_abs_max": {g: None for g in M.GEARS}, "stability": {"accepted": False, "reasons": [diverged]}})
         return point, None
-    if scenario.windows:
-        w = M.window_metrics(result, scenario.windows, scenario.event_starts())
-        point["windows"] = {k: {"bounce_acc_p2p": v["bounce_acc_p2p"], "bounce_p2p": v["bounce_p2p"]} for k, v in w.items()}
     rec = M.record_metrics(result)
-    point["rms"] = {"bounce_acc": rec["rms"]["bounce_acc"], "bounce": rec["rms"]["bounce"]}
+    point.update(scored_quantities(scenario, result, rec))
     lifted = [g for g, v in rec["lift_off"].items() if v]
     point["lift_off"] = bool(lifted)
     point["force_abs_max"] = rec["peaks"]["force_abs_max"]
@@ -488,25 +546,39 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
     factor = curve["best"]["factor"]
     closed = _sweep_model(gear, gear.law.servo_gain_sweep.system("paper", gear.description), factor, curve["valve_sign"])
     result = run_case(scenario, closed, integrator=sweep["integrator"])
+    # the replays run on the fixed path; the closed loop they are checked against too, so that the
+    # only difference between the two is the replay's interpolation of the forces
+    if result.solver["integrator"] != "fixed":
+        result = run_case(scenario, closed, integrator="fixed")
     forces = result.gear("force")
     base_point = curve["points"][0]
+    closed_point = scored_quantities(scenario, result)
     audited = {"coupling": "paper", "valve_sign": curve["valve_sign"], "factor": factor,
                "closed_loop_score": curve["best"]["score"],
+               "closed_loop_displacement_score": curve["best"].get("displacement_change_pct"),
                "net_force": CA.net_force_summary(forces, params, "paper"),
                "net_force_if_consistent": CA.net_force_summary(forces, params, "consistent")}
+    replayed_record = {"score": point_score(closed_point, base_point),
+                       "displacement_score": displacement_score(closed_point, base_point)}
     x0 = _initial_plant_state(gear, scenario)
     sim = scenario.simulation
+    # Each replay twice: with the forces at every output sample, and at every other one. Linear
+    # interpolation's error is O(h²), so the change halving the samples makes is three times the
+    # replay's own error (models.coupling_audit.replay_agreement).
+    halved = CA.halved_samples(result.t.size)
     for coupling in COUPLINGS:
-        replayed = CA.replay(scenario.runway, forces, result.t, params, scenario.grid, coupling,
-                             integrator="fixed", max_step=sim["max_step"], jit=sim["jit"], x0=x0)
-        point = {"factor": factor}
-        if scenario.windows:
-            w = M.window_metrics(replayed, scenario.windows, scenario.event_starts())
-            point["windows"] = {k: {"bounce_acc_p2p": v["bounce_acc_p2p"], "bounce_p2p": v["bounce_p2p"]} for k, v in w.items()}
-        point["rms"] = {"bounce_acc": M.rms(replayed["bounce_acc"]), "bounce": M.rms(replayed["bounce"])}
-        audited[f"replay_{coupling}"] = {"score": point_score(point, base_point),
-                                         "displacement_score": displacement_score(point, base_point),
-                                         "net_force": CA.net_force_summary(forces, params, coupling)}
+        scores = []
+        for keep in (slice(None), halved):
+            replayed = CA.replay(scenario.runway, forces[keep], result.t[keep], params, scenario.grid, coupling,
+                                 integrator="fixed", max_step=sim["max_step"], jit=sim["jit"], x0=x0)
+            point = {"factor": factor, **scored_quantities(scenario, replayed)}
+            scores.append({"score": point_score(point, base_point),
+                           "displacement_score": displacement_score(point, base_point)})
+        audited[f"replay_{coupling}"] = {**scores[0], "net_force": CA.net_force_summary(forces, params, coupling),
+                                         "halved_samples": scores[1]}
+    audited["replay_check"] = CA.replay_agreement(replayed_record, audited["replay_paper"],
+                                                  audited["replay_paper"]["halved_samples"])
+    audited["replay_check"]["closed_loop_integrator"] = result.solver["integrator"]
     closed_score, physical = audited["closed_loop_score"], audited["replay_consistent"]["score"]
     audited["reduction_from_missing_reaction_pct_points"] = (None if closed_score is None or physical is None
                                                             else physical - closed_score)
@@ -536,7 +608,7 @@ def run(study: Study, progress) -> StudyResult:
                 build_stage(scenario, gear, progress, scenario.variability["integrator"])
                 metrics["variability"] = seed_spread(scenario, gear, progress, params)  # judged on the case's aircraft
             case_data = next(c for c in study.data["cases"] if c["name"] == name)
-            if not is_active(gear.description) and not case_data["aircraft"]["overrides"]:
+            if not is_active(gear.description) and (paper_case(scenario, params) or {}).get("paper_case"):
                 passive_reproduction(scenario, metrics, result)
             folder = case_folder(scenario, name, single)
             top["cases"][folder] = metrics
@@ -547,9 +619,15 @@ def run(study: Study, progress) -> StudyResult:
             progress.stage(f"{scenario.name}: {name} simulated ({result.solver['integrator']}, "
                            f"{result.solver['wall_s']:.2f} s)")
         entry = {"cases": list(per_case), "comparison": comparison(per_case, study.data["reference_case"])}
-        rep = reproduction_side_by_side(scenario, per_case, gears, study.data["reference_case"])
-        if rep:
-            entry["reproduction"] = rep
+        check = paper_case_of_cases(scenario, cases, gears, study.data["reference_case"])
+        if check is not None:
+            entry["paper_case"] = check
+        if check is not None and check["paper_case"]:
+            eligible = check["cases"]
+            rep = reproduction_side_by_side(scenario, {n: per_case[n] for n in eligible},
+                                            {n: gears[n] for n in eligible}, study.data["reference_case"])
+            if rep:
+                entry["reproduction"] = rep
         if study.data["servo_gain_sweep"]["enabled"] and (scenario.is_paper_bumps() or scenario.is_paper_random()
                                                           or len(scenarios) == 1):
             entry["servo_gain_sweep"] = servo_gain_sweep(study, scenario, progress)

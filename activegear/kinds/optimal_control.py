@@ -22,8 +22,11 @@ from activegear.models.sampled_simulation import control_steps
 from activegear.models.simulation import TimeGrid
 from activegear.models.stability import assess
 from activegear.optimize import bound as B
+from activegear.optimize import exact_cost as X
 
-from ..report import _save, image, plt, stability_section, table
+from ..report import _save, image, stability_section, subplots, table
+from ..report_bound import exact_section
+from ..report_bound import section as comfort_comparison_section
 from ..gear import GEAR, PerGearNumber, build_gear, per_gear
 from ..results import CaseResult, StudyResult
 from ..scenario import case_metrics, case_settings, run_case
@@ -74,6 +77,20 @@ def force_limits(section: dict, parameters) -> np.ndarray:
     return default_force_reach(parameters.static_state()["strut_load"])
 
 
+def check_bound_interval(section: dict, grid: TimeGrid, checker, key: str) -> None:
+    """The bound's control interval against the grid, by arithmetic only (nothing is built): a
+    multiple of the output step that divides the record, and at most MAX_INTERVALS of them."""
+    try:
+        m = control_steps(section["control_interval"], grid)
+    except (TypeError, ValueError) as exc:
+        checker.error(key, str(exc))
+        return
+    if grid.n_intervals % m:
+        checker.error(key, f"{section['control_interval']:g} s does not divide the duration {grid.duration:g} s")
+    elif grid.n_intervals // m > MAX_INTERVALS:
+        checker.error(key, f"{grid.n_intervals // m} control intervals; at most {MAX_INTERVALS} in one QP")
+
+
 def prepare(data: dict, parameters, checker) -> dict:
     section = data["bound"]
     sim = data["simulation"]
@@ -86,15 +103,10 @@ def prepare(data: dict, parameters, checker) -> dict:
                                        "nothing to minimise")
     try:
         grid = TimeGrid(float(sim["duration"]), float(sim["output_dt"]))
-        m = control_steps(section["control_interval"], grid)
-        if grid.n_intervals % m:
-            checker.error("bound.control_interval", f"{section['control_interval']:g} s does not divide the duration "
-                                                    f"{grid.duration:g} s")
-        elif grid.n_intervals // m > MAX_INTERVALS:
-            checker.error("bound.control_interval", f"{grid.n_intervals // m} control intervals; at most "
-                                                    f"{MAX_INTERVALS} in one QP")
     except (TypeError, ValueError) as exc:
         checker.error("bound.control_interval", str(exc))
+    else:
+        check_bound_interval(section, grid, checker, "bound.control_interval")
     if section["coupling"] and not is_affine(forced_plant_system(section["coupling"])):
         checker.error("bound.coupling", "the forced plant is not linear under this coupling: no exact QP")
     controllers, names = [], [c["name"] for c in data["controllers"]]
@@ -134,7 +146,38 @@ def compute_bound(section: dict, params, scenario, progress, integrator: str = "
     run = B.resimulate(solution.forces, section["control_interval"], params.vector(), scenario.runway, grid, x0,
                        section["coupling"], integrator=integrator)
     return {"weights": weights, "f_max": f_max, "limits": limits, "qp": qp, "solution": solution, "run": run,
-            "score": B.objective_terms(run.columns, grid.output_dt, weights, f_max)}
+            "score": B.objective_terms(run.columns, grid.output_dt, weights, f_max), "x0": x0,
+            "coeffs": B.runway_cubics(grid, scenario.runway)}
+
+
+def exact_objective(section: dict, params, scenario, computed: dict, records: dict, progress) -> dict:
+    """Issue 20 item 4 beside the sampled J: the bound solved again with the exact objective
+    (optimize.bound cost="exact": the integral over every held interval, analogue ISO filters, and
+    the tail of the free response after the record), and every record — each controller's and the
+    sampled bound's re-simulation — scored by the same exact J (optimize.exact_cost.score_record).
+    {definition, unit, bound: {J, J_record, tail_share, solver status}, cases: {name: {J, J_record,
+    tail_share, J_sampled}}, bound_not_above}."""
+    grid, weights, f_max, x0, coeffs = scenario.grid, computed["weights"], computed["f_max"], computed["x0"], computed["coeffs"]
+    qp = B.transcribe(params.vector(), coeffs, grid, section["control_interval"], x0, weights, computed["limits"],
+                      section["coupling"], cost="exact")
+    solution = B.solve(qp, section["solver"])
+    detail = solution.detail
+    progress.stage(f"exact bound: {solution.solver['status']}, J = {solution.objective:.6g} (m/s²)², "
+                   f"tail {100 * detail['tail_share']:.2g} % of it")
+    cases = {}
+    for name, (columns, j_sampled) in records.items():
+        scored = X.score_record(params.vector(), weights, f_max, grid, coeffs, columns, x0, section["coupling"])
+        cases[name] = {"J": scored["J"], "J_record": scored["J_record"], "tail_share": scored["tail_share"],
+                       "J_sampled": j_sampled}
+    return {"definition": "J = (∫₀ᵀ cost dt + tail) / T: the continuous cost (analogue Wk/We filters of the true "
+                          "accelerations, strut and force terms) integrated exactly over every held output interval, "
+                          "the tail the free response's cost after the record (a Lyapunov equation); "
+                          "optimize/exact_cost.py",
+            "unit": "(m/s²)²",
+            "bound": {"J": solution.objective, "J_record": detail["J_record"], "tail_share": detail["tail_share"],
+                      "status": solution.solver["status"], "success": solution.solver["success"]},
+            "cases": cases,
+            "bound_not_above": all(c["J"] >= solution.objective * (1 - 1e-9) for c in cases.values())}
 
 
 def run(study: Study, progress) -> StudyResult:
@@ -168,7 +211,15 @@ def run(study: Study, progress) -> StudyResult:
     metrics["stability"] = assess(system, params.vector(), bound_run, params)
     stability = {k: metrics["stability"][k] for k in ("stable", "reasons", "spectral_abscissa", "end_offset",
                                                        "drift_rate", "stroke_used")}
+    exact = exact_objective(section, params, scenario, bound, {
+        **{name: (case.columns, objective[name]) for name, case in results.items()},
+        "bound (sampled QP)": (bound_run.columns, resim["total"])}, progress)
     above = {name: value for name, value in objective.items() if name != "bound" and value < resim["total"]}
+    comforts = {**{name: case.metrics["comfort"] for name, case in results.items()}, "bound": metrics["comfort"]}
+    reference = "passive" if "passive" in comforts else next(iter(comforts))
+    motions = {**{name: B.record_motion(case.columns) for name, case in results.items()},
+               "bound": B.record_motion(bound_run.columns)}
+    comparison = B.comfort_comparison(comforts, objective, reference, motions)
     optimization = {
         # the optimum is a force history, not gains: summarised here, whole in timeseries.csv (force_*)
         "gains": None,
@@ -183,12 +234,16 @@ def run(study: Study, progress) -> StudyResult:
                       "weights": dict(section["weights"]),
                       **objective, "optimized": objective["bound"], "zn_model": objective.get("zn_model"),
                       "terms": terms},
+        # a_v and the weighted RMS per axis of every case and the bound, with their changes: the
+        # units the reductions are stated in (J beside them, a mean square)
+        "comfort_comparison": comparison,
         "resimulated_objective": resim["total"],
         "qp_objective": solution.objective,
         "predicted_objective": predicted["total"],
         "agreement": {"qp_vs_resimulated_relative": abs(solution.objective - resim["total"]) / resim["total"],
                       "meaning": "the QP's optimal cost against the same forces re-simulated with CVODES"},
         "bound_not_above": {"holds": not above, "controllers_below_bound": above},
+        "exact_objective": exact,
         "constraints": constraints,
         "violations": violations,
         "stability": stability,
@@ -197,7 +252,8 @@ def run(study: Study, progress) -> StudyResult:
                    "details": s, "starts": [{"start": "qp", **s}]},
         "scenario": scenario.runway.describe(),
     }
-    metrics["optimization"] = {k: optimization[k] for k in ("objective", "resimulated_objective", "solver")}
+    metrics["optimization"] = {k: optimization[k] for k in ("objective", "comfort_comparison", "resimulated_objective",
+                                                            "solver")}
     code = 0
     if not s["success"]:
         progress.always(f"error: the QP solver did not succeed ({s['name']}: {s['status']}); see optimization.json")
@@ -214,7 +270,9 @@ def _percent(value, reference):
 
 
 def write(out: Path, result: StudyResult) -> None:
-    """report.md: the objective table (every case by the same objective, CVODES), the bound's
+    """report.md: the comfort table (a_v and a_w per axis of every case and the bound, their
+    changes, J beside them as a mean square; the headline in a_v), the objective table (every
+    case by the same objective, CVODES), the bound's
     solver record and agreement, the constraints on its re-simulation (each violation with its
     size), the verdicts, and overlaid bounce acceleration and force per gear."""
     opt = result.documents["optimization.json"]
@@ -225,14 +283,14 @@ def write(out: Path, result: StudyResult) -> None:
     reference = objective.get("passive")
     names = [*cases, "bound"]
 
-    fig, ax = plt.subplots(figsize=(8, 3.4))
+    fig, ax = subplots(figsize=(8, 3.4))
     for name in names:
         case = result.cases[name]
         ax.plot(case.t, case["bounce_acc"], lw=1.4 if name == "bound" else 0.8, label=name)
     ax.set(xlabel="time (s)", ylabel="bounce acc. (m/s²)", title="Bounce acceleration (CVODES)")
     ax.legend(fontsize=8)
     acc = _save(fig, out / "figures" / "bounce_acc.png")
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6.4), sharex=True)
+    fig, axes = subplots(3, 1, figsize=(8, 6.4), sharex=True)
     for ax, g in zip(axes, GEARS):
         for name in names:
             case = result.cases[name]
@@ -263,11 +321,17 @@ def write(out: Path, result: StudyResult) -> None:
              "simulated with CVODES on the same scenario and scored by the same code (models.comfort).", "",
              f"Objective ({opt['objective']['unit']}): {opt['objective']['definition']}; weights "
              + ", ".join(f"{k} {v:g}" for k, v in opt["objective"]["weights"].items()) + ".", "",
-             "## Objective", "",
-             table(["case", "J", "bounce", "pitch", "roll", "strut", "force", "vs passive", "stability verdict"], rows), "",
-             ("The bound is below every controller." if opt["bound_not_above"]["holds"] else
+             "## Comfort: a_v and the weighted RMS per axis", "",
+             *comfort_comparison_section(opt["comfort_comparison"]),
+             "## Objective J (mean square, (m/s²)²)", "",
+             "J term by term (each a mean square), the QP's objective; its change is not the comfort reduction "
+             "(that is a_v's, above).", "",
+             table(["case", "J (mean square)", "bounce", "pitch", "roll", "strut", "force", "J (mean square) vs passive",
+                    "stability verdict"], rows), "",
+             ("The bound's J is below every controller's (the objective the QP minimises)." if opt["bound_not_above"]["holds"] else
               "**Controllers below the bound** (the bound is over forces held per control interval): "
               + ", ".join(f"{k} {v:.6g}" for k, v in opt["bound_not_above"]["controllers_below_bound"].items())), "",
+             *exact_section(opt.get("exact_objective")),
              "## The QP", "",
              table(["solver", "status", "iterations", "wall (s)", "QP objective", "re-simulated (CVODES)", "relative difference"],
                    [[s["name"], s["status"], s["iterations"], s["wall_s"], opt["qp_objective"], opt["resimulated_objective"],

@@ -2,7 +2,8 @@
 aircraft parameter of Table 1 within bounds the study gives — for the same objectives and
 constraints as optimize_gains (activegear.optimization, activegear.optimize.nlp). The optimum is
 re-simulated with CVODES and judged by the stability verdict with its own static state and strut
-travel, and reported beside the study's aircraft (the Fokker 100 values by default).
+travel, and reported beside the study's aircraft (the Fokker 100 values by default), with what holds
+it (`holding`, docs/model.md §14.7; `optimize.limit_reasons` names the bounds that are physical).
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from activegear.models.parameters import GEARS, static_loads
+from activegear.models.parameters import GEARS, SYMBOL_BY_NAME, bound_problems, static_loads
 from activegear.models.plant import PLANT_PARAMETER_NAMES
 from activegear.optimize import nlp
 
@@ -61,10 +62,16 @@ def prepare(data: dict, parameters, checker) -> dict:
                             allowed_text="a Table 1 symbol such as ks2, or " + ", ".join(PER_GEAR)
                                          + " by group: _nose, _main, _left, _right")
     chosen = {n: bounds[n] for n in settings["bounds"] if n in names}
-    for name, (lower, upper) in chosen.items():
+    for name, (lower, upper) in list(chosen.items()):
         if lower <= 0:
             checker.error(f"optimize.bounds.{name}", f"a design parameter is positive: lower bound must be > 0, "
                                                     f"got {lower:g}")
+            continue
+        # a bound is a value the run will use: the range aircraft.overrides takes applies to it
+        problems = bound_problems(names[name][:1], lower, upper)
+        if problems:
+            checker.error(f"optimize.bounds.{name}", problems[0])
+            chosen.pop(name)
     # A strut whose static compression N/ks reaches its stroke is bottomed out before it moves: the
     # lower bound of a stiffness must keep N_i/ks_i below the stroke at the study's loads.
     strut_load = static_loads(parameters.values)[0]
@@ -79,9 +86,10 @@ def prepare(data: dict, parameters, checker) -> dict:
                                   f"load (N/ks = {strut_load[i] / lower:.3g} m ≥ stroke {stroke:g} m): it must be > "
                                   f"{strut_load[i] / stroke:.4g} N/m")
                     break
+    reasons = O.check_limit_reasons(settings, chosen, checker)
     if gear is None:
         return {}
-    return {"gear": gear, "bounds": chosen}
+    return {"gear": gear, "bounds": chosen, "limit_reasons": reasons}
 
 
 def aircraft_with(study: Study, decisions: tuple):
@@ -105,7 +113,10 @@ def run(study: Study, progress) -> StudyResult:
     for name, (lower, upper) in bounds.items():
         members = names[name]
         value = float(np.mean([gear.system.parameter_value(gear.parameters, n) for n in members]))
-        decisions.append(nlp.Decision(name, members, lower, upper, abs(value) or 1.0))
+        why = study.built.get("limit_reasons", {}).get(name) or {}
+        unit = getattr(SYMBOL_BY_NAME.get(members[0]), "unit", "")
+        decisions.append(nlp.Decision(name, members, lower, upper, abs(value) or 1.0, unit, why.get("lower"),
+                                      why.get("upper")))
     decisions = tuple(decisions)
     settings = study.data["optimize"]
     starts = [("study", {d.name: float(np.mean([gear.system.parameter_value(gear.parameters, n) for n in d.parameters]))

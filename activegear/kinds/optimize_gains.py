@@ -4,7 +4,9 @@ right), for the study's objective over its runways, under stroke, tyre-contact, 
 stability constraints (activegear.optimization, activegear.optimize.nlp). Every start's optimum
 and every candidate — the study's own gains, the paper's and the model's Ziegler–Nichols gains for a
 PID, the passive gear — is re-simulated with CVODES and the hard limits and judged by the stability
-verdict; only an accepted optimum is a result. Writes optimization.json beside the optimum's outputs.
+verdict; only an accepted optimum is a result. Writes optimization.json beside the optimum's outputs,
+with what holds it (`holding`: active bounds and constraints with IPOPT's multipliers; a bound the
+study's `optimize.limit_reasons` does not name is limiting, and the result is then "bound-limited").
 """
 from __future__ import annotations
 
@@ -37,10 +39,11 @@ FIELDS = {
 }
 
 
-def decisions_for(gear: GearModel, groups: str, bounds: dict | None = None) -> tuple:
+def decisions_for(gear: GearModel, groups: str, bounds: dict | None = None, reasons: dict | None = None) -> tuple:
     """The NLP's decisions of `gear`'s law: one per tunable parameter and gear group, named by the
     law's pattern with the group ("kp_main" sets kp_left and kp_right), scaled by the study's value
-    or a hundredth of the range, whichever is larger."""
+    or a hundredth of the range, whichever is larger, in the tunable's unit; `reasons` {decision:
+    {lower, upper}} the study's limit_reasons (optimization.check_limit_reasons)."""
     vector, system = gear.parameters, gear.system
     out = []
     for tunable in gear.law.tunable:
@@ -53,7 +56,8 @@ def decisions_for(gear: GearModel, groups: str, bounds: dict | None = None) -> t
             # 1e-4–2.5e-3 against optima near 1: scaled by them, z ran to 1e4 and L-BFGS crawled.
             span = 1e-2 * (upper - lower) if np.isfinite(upper - lower) else 0.0
             scale = max(abs(value), span) or 1.0
-            out.append(nlp.Decision(name, names, lower, upper, scale))
+            why = (reasons or {}).get(name) or {}
+            out.append(nlp.Decision(name, names, lower, upper, scale, tunable.unit, why.get("lower"), why.get("upper")))
     return tuple(out)
 
 
@@ -80,7 +84,8 @@ def prepare(data: dict, parameters, checker) -> dict:
         elif start.startswith("zn_") and data["gear"]["type"] != "pid":
             checker.error(f"optimize.starts[{i}]", f"{start} needs a PID gear, got {data['gear']['type']!r}")
     bounds = O.check_bounds(settings, default_bounds(gear, data["groups"]), checker)
-    return {"gear": gear, "bounds": bounds}
+    reasons = O.check_limit_reasons(settings, bounds, checker)
+    return {"gear": gear, "bounds": bounds, "limit_reasons": reasons}
 
 
 def _values_of(gear: GearModel, decisions: tuple, vector) -> dict:
@@ -97,7 +102,7 @@ def _pid_vector(gear: GearModel, gains: np.ndarray) -> np.ndarray:
 def run(study: Study, progress) -> StudyResult:
     began = time.perf_counter()
     gear, bounds, settings = study.built["gear"], study.built["bounds"], study.data["optimize"]
-    decisions = decisions_for(gear, study.data["groups"], bounds)
+    decisions = decisions_for(gear, study.data["groups"], bounds, study.built.get("limit_reasons"))
     candidates = {"study": gear.parameters}
     if study.data["gear"]["type"] == "pid":
         paper = GAIN_PRESETS["zn_paper"]

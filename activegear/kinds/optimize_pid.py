@@ -2,7 +2,9 @@
 (optimize.pid, IPOPT with exact gradients through the fixed path), from several starts, compared —
 all re-simulated with CVODES on the same scenario — with the paper's Ziegler–Nichols gains, the
 model's own Ziegler–Nichols gains (where the loop has an ultimate gain) and the passive gear.
-Writes optimization.json (docs/study_format.md) beside the usual outputs of the optimised case.
+Writes optimization.json (docs/study_format.md) beside the usual outputs of the optimised case, with
+what holds the optimum (`holding`; a valve-sign −1 cap is a physical limit, the zero lower bounds
+are not unless `optimize.limit_reasons` says so).
 """
 from __future__ import annotations
 
@@ -16,13 +18,16 @@ from activegear.models.controllers import GAIN_PRESETS
 from activegear.models.simulation import input_cubics, passive_system
 from activegear.models.stability import assess
 from activegear.models.tuning import zn_gains
-from activegear.optimize.pid import END_LIMIT, GAIN_ORDER, build_problem, gains_table, sign_minus_caps, solve, with_gains
+from activegear.optimize.holding import bound_limited
+from activegear.optimize.pid import (END_LIMIT, GAIN_ORDER, NEGATIVE_SPRING_MARGIN, build_problem, gains_table,
+                                     sign_minus_caps, solve, with_gains)
 
+from .. import optimization as O
 from .. import report
 from ..results import CaseResult, StudyResult
 from ..gear import GEAR, GearModel, build_gear
 from ..scenario import case_metrics, case_settings, initial_state, run_case
-from ..schema import Integer, ListOf, Number, Section, Text
+from ..schema import Free, Integer, ListOf, Number, Section, Text
 from ..study import Study
 from .kind import Kind
 from .zn_tune import gear_ultimate_gain
@@ -35,7 +40,9 @@ FIELDS = {
                          doc=f"initial gains: {', '.join(STARTS)}"),
         "upper_bounds": Section(fields={"kp": Number(100.0, gt=0), "ki": Number(1000.0, gt=0),
                                         "kd": Number(10.0, gt=0)}),
-        "max_iter": Integer(60, ge=1),
+        "max_iter": Integer(60, ge=1, le=O.MAX_ITERATIONS),
+        "limit_reasons": Free({}, doc="gain: the reason its bounds are physical limits, one text for both or "
+                                      "{lower: text, upper: text}"),
     }),
 }
 
@@ -47,8 +54,9 @@ def prepare(data: dict, parameters, checker) -> dict:
     for i, start in enumerate(data["optimize"]["starts"]):
         if start not in STARTS:
             checker.error(f"optimize.starts[{i}]", f"unknown value {start!r} (allowed: {', '.join(STARTS)})")
+    reasons = O.check_limit_reasons(data["optimize"], GAIN_ORDER, checker)
     gear = build_gear(data["gear"], parameters, checker)
-    return {"gear": gear} if gear is not None else {}
+    return {"gear": gear, "limit_reasons": reasons} if gear is not None else {}
 
 
 def preset_gains(name: str) -> np.ndarray:
@@ -85,9 +93,16 @@ def run(study: Study, progress) -> StudyResult:
     d = gear.description
     caps = sign_minus_caps(study.parameters, list(d["servo_gain"].values()), list(d["valve_stroke_limit"].values()),
                            d["valve_sign"])
+    reasons = {name: dict(why) for name, why in study.built.get("limit_reasons", {}).items()}
     for i, name in enumerate(GAIN_ORDER):
         if name in caps and caps[name] < upper[i]:
             upper[i] = caps[name]
+            # The cap is the model's own limit (optimize.pid.sign_minus_caps), unless the study says otherwise.
+            what = "stiffness" if name.startswith("ki") else "damping"
+            reasons.setdefault(name, {"lower": None, "upper": None})
+            reasons[name]["upper"] = reasons[name].get("upper") or (
+                f"with valve sign −1 a larger value leaves the strut's net {what} negative at full valve "
+                f"({NEGATIVE_SPRING_MARGIN:g} of the {'ks' if name.startswith('ki') else 'cs'}/N cap)")
             progress.stage(f"{name} bounded by {caps[name]:.4g}: with valve sign -1 a larger value is a negative "
                            f"{'spring' if name.startswith('ki') else 'damper'} at full valve")
     first = starts[0][1] if starts else preset_gains("zn_paper")
@@ -108,7 +123,7 @@ def run(study: Study, progress) -> StudyResult:
 
     runs = []
     for name, gains in progress.iterate(starts, "starts"):
-        outcome = solve(problem, np.clip(gains, 0, upper))
+        outcome = solve(problem, np.clip(gains, 0, upper), reasons)
         vector = with_gains(gear.parameters, outcome["gains"], gear.system)
         verdict = assess(gear.system, vector, resimulate(vector), study.parameters)
         outcome["stability"] = {k: verdict[k] for k in ("stable", "reasons", "spectral_abscissa", "end_offset",
@@ -159,9 +174,15 @@ def run(study: Study, progress) -> StudyResult:
         "resimulated_objective": evaluated["optimized"],
         "nlp_objective": best["objective_rms"] if best else None,
         "constraints": constraints,
+        "holding": O.holding_records(best["holding"]) if best else None,
+        "bound_limited": bound_limited(best["holding"]) if best else None,
+        "holding_tolerances": {**O.HOLDING_TOLERANCES, "where": "the NLP's solution (fixed-step path); the derivative "
+                                                               "is of what IPOPT minimised, the mean square bounce "
+                                                               "acceleration plus the end penalty, (m/s²)²"},
         "solver": {"status": best["status"] if best else "no start", "iterations": best["iterations"] if best else 0,
                    "wall_s": time.perf_counter() - began,
-                   "starts": [{k: (gains_table(v) if k == "gains" else v) for k, v in r.items()} for r in runs]},
+                   "starts": [{k: (gains_table(v) if k == "gains" else O.holding_records(v) if k == "holding" else v)
+                               for k, v in r.items()} for r in runs]},
         "scenario": scenario.runway.describe(),
     }
     if best:

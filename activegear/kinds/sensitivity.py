@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from activegear.models.parameters import SYMBOL_BY_NAME, SYMBOL_NAMES
+from activegear.models.parameters import SYMBOL_BY_NAME, SYMBOL_NAMES, bound_problems
 from activegear.models.simulation import TimeGrid, input_cubics
 from activegear.optimize import sensitivity as S
 from activegear.optimize.objectives import METRICS, metric_values
 
 from .. import report_sensitivity
-from ..gear import GEAR, build_gear
+from ..gear import GEAR, build_gear, law_spec
 from ..results import CaseResult, StudyResult
 from ..scenario import build_stage, case_metrics, case_settings, run_case
 from ..schema import Choice, Free, Integer, ListOf, Number, Section, Text
@@ -88,8 +88,15 @@ def prepare(data: dict, parameters, checker) -> dict:
     if gear is None:
         return {}
     if gear.sampled is not None:
-        checker.error("gear.control_interval", f"a sampled law ({data['gear']['type']} with control_interval) has no "
-                                               f"differentiable fixed path here; remove control_interval")
+        law = data["gear"]["type"]
+        # state_feedback is continuous unless given a control_interval; lqr and mpc always have one
+        if law_spec(data["gear"]).defaults().get("control_interval") is None:
+            checker.error("gear.control_interval", f"a sampled law ({law} with control_interval) has no "
+                                                   f"differentiable fixed path here; remove control_interval")
+        else:  # a law that is sampled by its nature (lqr, mpc): nothing the user set can be removed
+            checker.error("gear.type", f"{law} is a sampled law (it acts at a control interval): it has no "
+                                       f"differentiable fixed path for the sensitivity; use a continuous law "
+                                       f"(passive, pid, skyhook, state_feedback)")
         return {}
     if data["variability"]["seeds"]:
         checker.error("variability.seeds", "has no effect in a sensitivity study (it reruns no seeds): remove it, "
@@ -162,6 +169,11 @@ def prepare(data: dict, parameters, checker) -> dict:
             continue
         if lower < 0:
             checker.error(key, f"lower bound must be >= 0, got {lower:g}")
+            continue
+        # a bound is a value the run will use: the range aircraft.overrides takes applies to it
+        problems = bound_problems(symbols, lower, upper)
+        if problems:
+            checker.error(key, problems[0])
             continue
         bounds[name] = (lower, upper)
     samples = settings["samples"]

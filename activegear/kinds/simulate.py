@@ -1,5 +1,6 @@
 """`simulate`: one aircraft, one gear configuration, one runway. Writes timeseries.csv, metrics.json,
-figures and report.md; compares with the paper's Tables 4 and 6 when the runway is the paper's.
+figures and report.md; compares with the paper's Tables 4 and 6 when the runway and aircraft are
+the paper's (else `paper_case` says how they differ).
 With `runway.analysis: covariance` (random runway, linear gear) it simulates nothing: metrics.json
 holds the stationary RMS (activegear.report_covariance, models.covariance).
 """
@@ -10,8 +11,8 @@ from pathlib import Path
 from .. import report, report_covariance
 from ..gear import GEAR, build_gear, is_active
 from ..results import CaseResult, StudyResult
-from ..scenario import (build_stage, case_metrics, case_settings, contact_outcome, paper_reproduction, run_case, seed_spread,
-                        sigma_equivalence)
+from ..scenario import (build_stage, case_metrics, case_settings, contact_outcome, paper_case, paper_reproduction,
+                        run_case, seed_spread, sigma_equivalence)
 from ..study import Study
 from .kind import Kind
 
@@ -36,7 +37,10 @@ def run(study: Study, progress) -> StudyResult:
                    f"in {result.solver['wall_s']:.3f} s{total}")
     metrics = case_metrics(scenario, result, study.parameters, study.name, study.data["kind"], gear)
     column = "active" if is_active(gear.description) else "passive"
-    reproduction = None if study.data["aircraft"]["overrides"] else paper_reproduction(scenario, metrics, result, column)
+    check = paper_case(scenario, study.parameters)  # the paper's runway and aircraft, by value
+    if check is not None:
+        metrics["paper_case"] = check
+    reproduction = paper_reproduction(scenario, metrics, result, column, study.parameters)
     if reproduction:
         metrics["reproduction"] = reproduction
     if scenario.variability["seeds"]:

@@ -4,20 +4,25 @@ linspace or logspace ranges, or a sampled design (Latin hypercube, Sobol) with b
 Every case is validated by the base study's own validation before anything runs; each one's
 metrics become one row of sweep.csv; a case that fails to run (RunFailure) is a row with its reason.
 Finished cases are kept as they finish (activegear.sweep_cases), so that a rerun into the same
---out computes only the missing ones. docs/sweep.md is the reference of every key.
+--out computes only the missing ones. Every grid says where its best admissible case lies (an axis
+end: the grid does not bracket the optimum); `refine:` extends the axes beyond that end and runs a
+local NLP from the best (activegear.sweep_refine). docs/sweep.md is the reference of every key.
 """
 from __future__ import annotations
 
 import importlib.util
+import math
 import time
 from pathlib import Path
 
 from .. import report_sweep
 from .. import sweep_cases as S
+from .. import sweep_refine as R
 from ..results import StudyResult
-from ..schema import Checker, Choice, Integer, ListOf, Number, Section, Spec, StudyError, Text, _describe_type, \
+from ..schema import Checker, Choice, Flag, Integer, ListOf, Number, Section, Spec, StudyError, Text, _describe_type, \
     read_yaml, short_repr
 from ..study import COMMON_FIELDS, MAX_SIMULATED_SAMPLES
+from . import optimize_design
 from .kind import Kind
 
 DEFAULT_METRICS = ["rms.bounce_acc", "rms.pitch_acc", "comfort.total.a_v", "peaks.bounce_acc_abs_max",
@@ -26,12 +31,25 @@ DEFAULT_METRICS = ["rms.bounce_acc", "rms.pitch_acc", "comfort.total.a_v", "peak
 METRIC_ROOTS = ("windows", "rms", "mean", "peaks", "lift_off", "comfort", "static", "modes", "runway", "gear",
                 "stability", "solver", "reproduction", "variability")
 MAX_CASES = 2000
+# A LocalCluster of more worker processes than this is a typo, not a machine (each is a Python
+# process with its own compiled blocks, ~0.3 GB): refused at validation.
+MAX_WORKERS = 256
+# Log steps beyond an axis end: factor 2 over 20 steps is a factor of 1e6, beyond any physical range.
+MAX_EXTENSION_STEPS = 20
 MAX_ERROR_LINES = 5  # case validation: at most this many distinct errors are listed
 UNSWEPT_ROOTS = ("kind", "name", "description", "activegear_version")
 
 
 class AnyValue(Spec):
     """Any YAML value (an explicit axis value may be a number, a string or a whole mapping)."""
+
+
+class OptionalSection(Section):
+    """A section that is off when absent (or null): None; given (even as {}), its keys with their
+    defaults."""
+
+    def check(self, checker, key, value):
+        return None if value is None else super().check(checker, key, value)
 
 
 class BaseSpec(Spec):
@@ -67,8 +85,19 @@ FIELDS = {
         "max_cases": Integer(MAX_CASES, ge=1, doc="more cases than this is refused (raise it with --set)"),
         "executor": Choice("local", options=S.EXECUTORS),
         "address": Text(None, doc="dask: the scheduler's address (tcp://host:8786); default a LocalCluster"),
-        "workers": Integer(None, ge=1, doc="dask LocalCluster: worker processes; default the jobs (--jobs)"),
+        "workers": Integer(None, ge=1, le=MAX_WORKERS, doc="dask LocalCluster: worker processes; default the jobs (--jobs)"),
+        "worker_timeout": Number(S.NO_WORKER_S, gt=0, le=86400.0, unit="s",
+                                 doc="dask: with no worker alive this long, the sweep ends (exit 1; finished cases kept)"),
         "chunk": Integer(None, ge=1, doc="cases per task; default about four tasks per worker, at most 50"),
+    }),
+    "refine": OptionalSection(None, doc="grid only: find the edge (docs/sweep.md §1.4); absent: off", fields={
+        "metric": Text("comfort.total.a_v", doc="the scalar metric minimised (one of sweep.metrics)"),
+        "extend": Section(fields={
+            "max_steps": Integer(4, ge=0, le=MAX_EXTENSION_STEPS, doc="at most this many log steps beyond an axis end (0: no extension)"),
+            "factor": Number(2.0, gt=1, doc="each step: the end value ÷ factor (low end) or × factor (high end)"),
+        }),
+        "local": Flag(True, doc="then a local NLP from the best case (axes of aircraft.overrides only)"),
+        "max_iter": Integer(60, ge=1, doc="the local NLP's IPOPT iterations"),
     }),
 }
 
@@ -237,18 +266,24 @@ def prepare(data: dict, parameters, checker) -> dict:
     _check_metrics(sweep, checker)
     if sweep["executor"] == "dask" and importlib.util.find_spec("distributed") is None:
         checker.error("sweep.executor", "dask needs dask.distributed (pip install 'activegear[dask]')")
+    if sweep["address"] is not None and not S.dask_address_ok(sweep["address"]):
+        checker.error("sweep.address", f"{short_repr(sweep['address'])} is not a scheduler address (allowed: "
+                                       "tcp://host:port, tls://host:port, or host:port)")
     if sweep["executor"] == "local" and (sweep["address"] is not None or sweep["workers"] is not None):
         checker.error("sweep.address" if sweep["address"] is not None else "sweep.workers",
                       "acts only with executor: dask")
     if raw is None or not axes_ok:
         return {}
     folder, base_study = loaded
+    refine = _check_refine(data, raw, folder, checker, load_study)
     n_cases = S.design_size(sweep)
     if n_cases > sweep["max_cases"]:
         checker.error("sweep.max_cases", f"the sweep has {n_cases} cases, more than max_cases {sweep['max_cases']}; "
                                          f"confirm with --set sweep.max_cases={n_cases}")
         return {}
     samples = (base_study.grid.n_intervals + 1.0) * (1 + base_study.data["variability"]["seeds"])
+    if refine:  # the most the extension can add: every axis extended at every step
+        n_cases = math.prod(S.axis_length(a) + data["refine"]["extend"]["max_steps"] for a in sweep["axes"])
     if n_cases * samples > MAX_SIMULATED_SAMPLES:
         checker.error("sweep.axes", f"{n_cases} cases of {samples:.3g} output samples each is "
                                     f"{n_cases * samples:.3g} in all; the limit is {MAX_SIMULATED_SAMPLES:.3g} "
@@ -278,7 +313,59 @@ def prepare(data: dict, parameters, checker) -> dict:
         return {}
     data["base"] = raw  # study.yaml holds the base it ran, so that it can be run again as it is
     return {"sweep": {"load": load_study, "base": raw, "base_dir": str(folder), "cases": cases,
-                      "base_key": S.case_key(base_study.data), "base_name": base_study.name}}
+                      "base_key": S.case_key(base_study.data), "base_name": base_study.name,
+                      "refine": refine or None}}
+
+
+def _check_refine(data: dict, raw: dict, folder, checker, load_study) -> dict | None:
+    """The `refine:` section's cross-field checks (each error on its key); {"decisions": {axis key:
+    optimize_design decision}} when it is on and valid, else None."""
+    refine, sweep = data.get("refine"), data["sweep"]
+    if refine is None:
+        return None
+    ok = True
+    if sweep["design"] != "grid":
+        checker.error("refine", f"refines a grid design only (its axes have ends), got design {sweep['design']}")
+        return None
+    metric = refine["metric"]
+    if metric is not None and metric not in (sweep["metrics"] or []):
+        checker.error("refine.metric", f"{short_repr(metric)} must be one of sweep.metrics "
+                                       f"({', '.join(m for m in sweep['metrics'] or [] if m)})")
+        ok = False
+    keys = []
+    for i, axis in enumerate(sweep["axes"]):
+        values = S.axis_values(axis)
+        if axis.get("labels") or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            checker.error(f"sweep.axes[{i}]", f"{axis['key']}: refine needs numeric axes (an axis with ends), "
+                                              "got explicit non-numeric or labelled values")
+            ok = False
+        elif min(values) <= 0:
+            checker.error(f"sweep.axes[{i}]", f"{axis['key']}: refine extends in log steps and needs values > 0, "
+                                              f"got {min(values):g}")
+            ok = False
+        keys.append(axis["key"])
+    decisions = {}
+    if ok and refine["local"]:
+        if metric not in R.LOCAL_METRICS:
+            checker.error("refine.metric", f"the local NLP minimises {', '.join(R.LOCAL_METRICS)} "
+                                           f"(got {short_repr(metric)}); or set refine.local: false")
+            return None
+        decisions, why = R.design_decisions(keys, sweep["tie"] or [], optimize_design.design_names())
+        if why:
+            checker.error("refine.local", why + "; or set refine.local: false")
+            return None
+        # the NLP's study over the grid's own box, validated now (the run's box is the extended grid's)
+        grid_box = {a["key"]: [min(S.axis_values(a)), max(S.axis_values(a))] for a in sweep["axes"]}
+        study, overrides = R.local_study(raw, decisions, grid_box, {k: b[0] for k, b in grid_box.items()},
+                                         sweep["tie"] or [], metric, refine["max_iter"])
+        try:
+            load_study(study, overrides=overrides, base_dir=folder)
+        except StudyError as exc:
+            for line in exc.lines[:MAX_ERROR_LINES]:
+                checker.error("refine.local", "the local NLP over the grid's box is refused: "
+                                              + line.split(": ", 1)[-1])
+            return None
+    return {"decisions": decisions, "keys": keys} if ok else None
 
 
 def _axis_of(message: str, keys: list, tie: list) -> str:
@@ -306,10 +393,12 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     journal, previous = resume.get("journal"), resume.get("previous")
     began = time.perf_counter()
 
+    mismatched: list = []  # stored cases that did not match their digest: recomputed, and said so
+
     def stored(key: str):
         for folder in (journal, None if previous is None else Path(previous) / "cases"):
             if folder is not None:
-                found = S.read_case(folder, key)
+                found = S.read_case(folder, key, mismatched)
                 if found is not None:
                     return found
         return None
@@ -318,15 +407,16 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     base_reused = base_outcome is not None
     if base_outcome is None:
         base_outcome = S.evaluate_case(built["load"], built["base"], built["base_dir"], {})
-        if journal is not None:
-            S.write_case(journal, built["base_key"], base_outcome)
     if base_outcome["status"] != S.STATUS_OK:
         from activegear.models.errors import RunFailure
 
         raise RunFailure(f"the base study (the reference point of the sweep) failed: {base_outcome['reason']}")
     for i, path in enumerate(sweep["metrics"]):
         if S.metric_value(base_outcome["metrics"], path) is None:
+            # bad input (exit 2): checked before anything is kept, so no journal is left beside --out
             raise StudyError([f"{study.path}: sweep.metrics[{i}]: {path!r} is not in the base case's metrics.json"])
+    if journal is not None and not base_reused:
+        S.write_case(journal, built["base_key"], base_outcome)
     progress.stage(f"base case {'reused' if base_reused else 'simulated'} ({built['base_name']})")
 
     outcomes, pending, queued = {}, [], set()
@@ -340,21 +430,30 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     reused = len(outcomes)
     if reused:
         progress.stage(f"{reused} of {len(built['cases'])} case(s) found finished in the output folder")
-    bar = progress.counter(len(pending), f"sweep cases ({sweep['executor']})")
-    on_case = (lambda n: [bar() for _ in range(n)]) if pending else None
-    started = time.perf_counter()
+    if mismatched:
+        progress.stage(f"{len(mismatched)} stored case(s) did not match their digest and are recomputed "
+                       f"(first: {mismatched[0]})")
     record = {"executor": sweep["executor"]}
-    if pending and sweep["executor"] == "dask":
-        done, record = S.run_dask(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"],
-                                  sweep["address"], on_case, sweep["workers"])
-    elif pending:
+
+    def compute(pending: list, title: str) -> dict:
+        """Evaluate `pending` [(key, overrides)] on the sweep's executor (the same machinery for the
+        grid, its extension and the refined point: each worker keeps the Functions it built)."""
+        if not pending:
+            return {}
+        bar = progress.counter(len(pending), f"{title} ({sweep['executor']})")
+        on_case = lambda n: [bar() for _ in range(n)]  # noqa: E731
+        if sweep["executor"] == "dask":
+            done, used = S.run_dask(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"],
+                                    sweep["address"], on_case, sweep["workers"], sweep["worker_timeout"])
+            record.update(used)
+            return done
         from ..parallel import jobs
 
-        done = S.run_local(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"],
-                           on_case)
-        record.update({"jobs": min(jobs(), len(pending))})
-    else:
-        done = {}
+        record.update({"jobs": max(record.get("jobs", 0), min(jobs(), len(pending)))})
+        return S.run_local(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"], on_case)
+
+    started = time.perf_counter()
+    done = compute(pending, "sweep cases")
     wall = time.perf_counter() - started
     outcomes.update(done)
     names = {a["key"]: {S.label(v): n for v, n in zip(a["values"], a["labels"])}
@@ -364,21 +463,104 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
                   outcomes[c["key"]], sweep["metrics"]) for c in built["cases"]]
     base_row = S.row(-1, built["base_key"], {}, base_outcome, sweep["metrics"])
     failed = [r for r in rows if r["status"] != S.STATUS_OK]
+    metric = report_sweep.comfort_column(rows + [base_row], sweep["metrics"]) if study.data.get("refine") is None \
+        else study.data["refine"]["metric"]
+    edge = R.edge_record(rows, R.numeric_keys(sweep["axes"], rows), metric) if sweep["design"] == "grid" else None
     summary = {"design": sweep["design"], "axes": [a["key"] for a in sweep["axes"]], "tie": sweep["tie"],
                "metrics": sweep["metrics"], "cases": len(rows), "ok": len(rows) - len(failed), "failed": len(failed),
+               "rejected": sum(1 for r in rows if r["status"] == S.STATUS_OK and not r["accepted"]),
                "reused": reused, "computed": len(pending), "base_reused": base_reused,
                "wall_s": wall, "total_wall_s": time.perf_counter() - began, "execution": record,
-               "failures": [{"case": r["case"], "reason": r["reason"]} for r in failed[:20]]}
+               "failures": [{"case": r["case"], "reason": r["reason"]} for r in failed[:20]],
+               "best": edge, "refine": None,
+               # stored cases found changed (not their digest, or computed for another case): recomputed
+               "store_mismatches": {"count": len(mismatched), "first": mismatched[:20]}}
     progress.stage(f"{len(pending)} case(s) simulated in {wall:.2f} s, {reused} reused, {len(failed)} failed")
+    extra = []
+    if built.get("refine") and any(r["status"] == S.STATUS_OK for r in rows):
+        extra, summary["refine"] = _refine(study, built, rows, base_row, outcomes, stored, compute, progress)
+    summary["total_wall_s"] = time.perf_counter() - began
     metrics = {**base_outcome["metrics"], "study": study.name, "kind": "sweep", "base_case": base_row,
                "sweep": summary}
     code = 0 if len(failed) < len(rows) else 1
     if code:
         progress.always("error: every case of the sweep failed (sweep.csv lists their reasons)")
-    context = {"rows": rows, "base_row": base_row, "outcomes": {k: outcomes[k] for k in dict.fromkeys(
-        c["key"] for c in built["cases"])}, "base_key": built["base_key"], "base_outcome": base_outcome,
-        "axes": sweep["axes"], "design": sweep["design"]}
+    keys = dict.fromkeys([c["key"] for c in built["cases"]] + [r["key"] for r in extra])
+    context = {"rows": rows, "extra_rows": extra, "base_row": base_row, "outcomes": {k: outcomes[k] for k in keys},
+               "base_key": built["base_key"], "base_outcome": base_outcome, "axes": sweep["axes"],
+               "design": sweep["design"], "metric": metric}
     return StudyResult(study.data, "sweep", code, metrics, {}, write, context=context)
+
+
+def _refine(study, built: dict, rows: list, base_row: dict, outcomes: dict, stored, compute, progress) -> tuple:
+    """The extension and the local NLP of `refine:` (activegear.sweep_refine); the new cases run on
+    the sweep's executor and are kept in the case store like the grid's. Returns (their rows, the
+    summary's `refine` record)."""
+    sweep, settings = study.data["sweep"], study.data["refine"]
+    tie, metric, keys = sweep["tie"] or [], settings["metric"], built["refine"]["keys"]
+    began = time.perf_counter()
+    counter = [len(rows)]
+
+    def evaluate(combos: list, stage: str) -> tuple[list, dict]:
+        cases, invalid = [], {}
+        for i, params in enumerate(combos):
+            overrides = S.case_overrides(params, tie)
+            try:
+                case = built["load"](built["base"], overrides=overrides, base_dir=built["base_dir"])
+            except StudyError as exc:
+                invalid[i] = "; ".join(line.split(": ", 1)[-1] for line in exc.lines)
+                continue
+            cases.append((params, overrides, S.case_key(case.data)))
+        pending = []
+        for _, overrides, key in cases:
+            found = outcomes.get(key) or stored(key)
+            if found is not None:
+                outcomes[key] = found
+            elif all(key != k for k, _ in pending):
+                pending.append((key, overrides))
+        outcomes.update(compute(pending, stage))
+        made = []
+        for params, _, key in cases:
+            row = S.row(counter[0], key, params, outcomes[key], sweep["metrics"])
+            row["stage"] = stage
+            counter[0] += 1
+            made.append(row)
+        return made, invalid
+
+    for r in rows:
+        r["stage"] = "grid"
+    extend = settings["extend"]
+    added, extension = R.extend(rows, keys, metric, extend["factor"], extend["max_steps"], evaluate)
+    progress.stage(f"extension: {len(extension['steps'])} step(s), {len(added)} case(s); "
+                   + "; ".join(f"{k}: {v['reason']}" for k, v in extension["stopped"].items()))
+    every = rows + added
+    record = {"metric": metric, "extension": extension, "extension_cases": len(added), "local": None,
+              "refined": None, "moved": None}
+    extra = list(added)
+    if settings["local"]:
+        local = R.local_nlp(built["load"], built["base"], built["base_dir"], every, keys, tie, metric,
+                            built["refine"]["decisions"], extend["factor"], settings["max_iter"], optimize_design.run,
+                            progress)
+        record["local"] = local
+        if local.get("optimum"):
+            made, invalid = evaluate([local["optimum"]], "refined")
+            if made:
+                refined = made[0]
+                extra += made
+                record["refined"] = {"case": refined["case"], "parameters": local["optimum"],
+                                     "value": refined.get(metric), "accepted": R.admissible(refined),
+                                     "verdict": refined["verdict"] or refined["reason"]}
+                grid_best = R.best_row(rows, metric)
+                record["moved"] = {"from_grid_best": R.moved(grid_best, refined, keys, metric, base_row.get(metric)),
+                                   "from_extended_best": R.moved(R.best_row(every, metric), refined, keys, metric,
+                                                                 base_row.get(metric))}
+            else:
+                record["refined"] = {"parameters": local["optimum"], "invalid": list(invalid.values())}
+        progress.stage(f"local NLP: {local['status']}"
+                       + (f", {metric} {local['resimulated_objective']:.5g}" if local.get("resimulated_objective")
+                          else ""))
+    record["wall_s"] = time.perf_counter() - began
+    return extra, record
 
 
 def write(out: Path, result: StudyResult) -> None:
@@ -387,7 +569,7 @@ def write(out: Path, result: StudyResult) -> None:
     ctx = result.context
     for key, outcome in {**ctx["outcomes"], ctx["base_key"]: ctx["base_outcome"]}.items():
         S.write_case(out / "cases", key, outcome)
-    report_sweep.write_sweep_csv(out / "sweep.csv", ctx["rows"])
+    report_sweep.write_sweep_csv(out / "sweep.csv", ctx["rows"] + ctx.get("extra_rows", []))
     report_sweep.write_sweep_report(out, result)
 
 

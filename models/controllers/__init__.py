@@ -1,7 +1,7 @@
 """Control laws as plug-ins: one module per law, each with its `LAW` (a models.controllers.law
-LawSpec that builds the closed-loop System), and the registry `LAWS` that the study's `gear.type`
-picks from. Adding a law is its module and its name in LAW_MODULES below: nothing else in the tool
-names a law. The generic hooks (integral_mode_count, describing_function_twin,
+LawSpec that builds the closed-loop System), and the registry `LAWS` of this package's laws, which
+the app's registry of gear types (activegear.gear.GEAR_LAWS) includes. Adding a law is its module
+and its name in LAW_MODULES below: nothing else in the tool names a law. The generic hooks (integral_mode_count, describing_function_twin,
 valve_stroke_limit) find the law that built a System. Re-exports what code imported from the
 former single module `models.controllers` (the PID law's names); every other law's names are
 imported from its own module. No simulation, no file I/O.
@@ -22,10 +22,10 @@ LAW_MODULES = ("passive", "pid", "skyhook", "state_feedback")
 """The registered laws' modules, in the order the gear types are listed to the user."""
 REGISTERED = tuple(import_module(f"{__name__}.{module}").LAW for module in LAW_MODULES)
 LAWS: dict[str, LawSpec] = {law.name: law for law in REGISTERED}
-"""gear type name -> LawSpec. Laws of other layers (optimize.laws: mpc, lqr) are added to it by
-their own `register()`, which the app layer calls before it reads the registry."""
+"""gear type name -> LawSpec, the laws of models.controllers only; nothing outside adds to it (the
+app layer composes its own registry with the optimisation layer's laws: activegear.gear.GEAR_LAWS)."""
 LAW_NAMES = tuple(LAWS)
-"""The laws of models.controllers only (LAWS may hold more once others registered)."""
+"""The names of the laws of models.controllers."""
 
 
 def law_of(system: System) -> LawSpec | None:

@@ -112,6 +112,10 @@ def _no_smooth_twin(system):
     return None
 
 
+def _no_size_problems(options: dict) -> list:
+    return []
+
+
 def _no_summary(description: dict) -> dict:
     return {}
 
@@ -142,7 +146,10 @@ class LawSpec:
     describing function; valve_stroke_limit(system, vector) -> array | None;
     summary(description) -> {column label: text}, a few words per setting for report tables;
     servo_gain_sweep: a ServoGainSweep if the compare kind may sweep its servo gain;
-    tunable: its Tunable parameters (optimize_gains; none: nothing to tune)."""
+    tunable: its Tunable parameters (optimize_gains; none: nothing to tune);
+    size_problems(options) -> [(option, message)]: what is too large to build, by arithmetic on the
+    options alone (a horizon of 1e3 control intervals, a sample step of 1e-9 s), checked before
+    build is called, so that validation never builds what it must refuse."""
 
     name: str
     doc: str
@@ -157,6 +164,7 @@ class LawSpec:
     summary: Callable[[dict], dict] = _no_summary
     servo_gain_sweep: ServoGainSweep | None = None
     tunable: tuple = ()
+    size_problems: Callable[[dict], list] = _no_size_problems
 
     def parameter(self, name: str) -> LawParameter:
         return next(p for p in self.parameters if p.name == name)
@@ -166,18 +174,20 @@ class LawSpec:
         return {p.name: p.default for p in self.parameters if p.default is not REQUIRED}
 
 
-_SYSTEM_LAW: dict[str, str] = {}  # System name -> law name, filled by the laws' System builders
+# System (keyed by its structure_key: its graph, not its name) -> law name, filled by the laws'
+# System builders.
+_SYSTEM_LAW: dict[System, str] = {}
 
 
 def register_system(law: str, system: System) -> System:
     """Record that `law` built `system` (so hooks can be found from a System); returns it."""
-    _SYSTEM_LAW[system.name] = law
+    _SYSTEM_LAW[system] = law
     return system
 
 
 def law_name_of(system: System) -> str | None:
     """The name of the law that built `system`, or None (a System built outside any law)."""
-    return _SYSTEM_LAW.get(getattr(system, "name", None))
+    return _SYSTEM_LAW.get(system) if isinstance(system, System) else None
 
 
 def make_system(name: str, ode, outputs, n_states: int, n_inputs: int, parameter_names: tuple,

@@ -85,7 +85,9 @@ SATURATIONS = ("hard", "smooth")
 # every c (the largest gap is at |c| = L; docs/model.md §13.1), i.e. 1 % of the valve limit. The
 # optimiser solves on it and the result is re-simulated with the hard clip.
 SMOOTH_SATURATION = 0.02
-_PID_STRUCTURE: dict = {}  # system name -> (coupling, valve_lag, servo form, saturation), filled by pid_system
+# System (by its structure_key, never its name alone) -> (coupling, valve_lag, servo form, saturation),
+# filled by pid_system.
+_PID_STRUCTURE: dict = {}
 
 
 @lru_cache(maxsize=None)
@@ -145,12 +147,12 @@ def pid_system(coupling: str = "consistent", valve_lag: bool = True, servo: str 
     y = ca.vertcat(plant_out(x_plant, ground, ground_rate, force, p_plant), valve, valve_cmd, integral)
     name = (f"pid_{coupling}_{'lag' if valve_lag else 'nolag'}" + ("" if servo == "quadratic" else "_linear")
             + ("" if saturation == "hard" else "_smooth"))
-    _PID_STRUCTURE[name] = (coupling, valve_lag, servo, saturation)
     ode = ca.Function(f"{name}_ode", [x, w, w_rate, p], [xdot])
     outputs = ca.Function(f"{name}_outputs", [x, w, w_rate, p], [ca.densify(y)])
-    return register_system("pid", make_system(
-        name, ode, outputs, x.numel(), 6, PID_PARAMETER_NAMES,
-        ("ug_nose", "ug_left", "ug_right", "ref_nose", "ref_left", "ref_right"), CLOSED_LOOP_OUTPUT_NAMES))
+    system = make_system(name, ode, outputs, x.numel(), 6, PID_PARAMETER_NAMES,
+                         ("ug_nose", "ug_left", "ug_right", "ref_nose", "ref_left", "ref_right"), CLOSED_LOOP_OUTPUT_NAMES)
+    _PID_STRUCTURE[system] = (coupling, valve_lag, servo, saturation)
+    return register_system("pid", system)
 
 
 def pid_parameter_vector(params: AircraftParameters, gains: PidGains, actuator: ActuatorSettings,
@@ -177,7 +179,7 @@ def integral_mode_count(system: System) -> int:
     conserves I + ki·s while its valve is inside its limit (İ = ki(ṙ − ṡ)); with ki = 0 its I stays
     at its initial value. Either way that eigenvalue is the free constant of the integral term, not
     a mode that can grow, and the verdict sets it aside."""
-    return 3 if system.name in _PID_STRUCTURE else 0
+    return 3 if system in _PID_STRUCTURE else 0
 
 
 def describing_function_twin(system: System, vector: np.ndarray, amplitude) -> tuple[System, np.ndarray] | None:
@@ -186,7 +188,7 @@ def describing_function_twin(system: System, vector: np.ndarray, amplitude) -> t
     its parameter vector; None for systems that are not a quadratic-servo PID loop. The quadratic
     law has zero slope at l = 0, so the small-signal linearisation cannot see what the loop does at
     a finite valve stroke (a negative spring from ki with valve sign −1, for one)."""
-    structure = _PID_STRUCTURE.get(system.name)
+    structure = _PID_STRUCTURE.get(system)
     if structure is None or structure[2] != "quadratic":
         return None
     twin = pid_system(structure[0], structure[1], "linear", structure[3])
@@ -198,7 +200,7 @@ def describing_function_twin(system: System, vector: np.ndarray, amplitude) -> t
 
 def valve_stroke_limit(system: System, vector: np.ndarray) -> np.ndarray | None:
     """The effective valve stroke limit per gear of a PID loop's parameter vector (None otherwise)."""
-    if system.name not in _PID_STRUCTURE:
+    if system not in _PID_STRUCTURE:
         return None
     return np.asarray(vector, float)[system.parameter_indices(_VALVE_LIMITS)]
 
@@ -206,7 +208,7 @@ def valve_stroke_limit(system: System, vector: np.ndarray) -> np.ndarray | None:
 def smooth_twin(system: System) -> System | None:
     """The loop with the smooth valve limit (SMOOTH_SATURATION) in place of the clip: the same
     parameter vector drives both. None for a System that is not a hard-limited PID loop."""
-    structure = _PID_STRUCTURE.get(system.name)
+    structure = _PID_STRUCTURE.get(system)
     if structure is None or structure[3] != "hard":
         return None
     return pid_system(structure[0], structure[1], structure[2], "smooth")

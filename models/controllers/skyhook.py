@@ -30,7 +30,7 @@ import casadi as ca
 import numpy as np
 
 from ..actuator import DEFAULT_VALVE_LAG
-from ..parameters import GRAVITY, AircraftParameters
+from ..parameters import GRAVITY, AircraftParameters, plausible_range
 from ..plant import (COUPLINGS, N_COORDS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, kinematic_matrix,
                      plant_function, plant_output_function)
 from ..simulation import System
@@ -125,7 +125,8 @@ LAW = LawSpec(
     name="skyhook",
     doc="sky-hook: each gear's force opposes the fuselage's absolute vertical velocity at its attachment",
     parameters=(
-        LawParameter("c_sky", "per_gear", "N·s/m", "sky-hook damping per gear", ge=0),
+        # le: the plausible damping range of aircraft.overrides (models.parameters.plausible_range)
+        LawParameter("c_sky", "per_gear", "N·s/m", "sky-hook damping per gear", ge=0, le=plausible_range("damping")[1]),
         LawParameter("F_max", "per_gear", "N", "force limit per gear; none: a linear law", default=None, gt=0),
         LawParameter("tau_v", "number", "s", "the servo valve's lag, as a first-order lag on the force; 0: none",
                      default=DEFAULT_VALVE_LAG, ge=0, time_constant=True),

@@ -18,7 +18,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from ..parameters import AircraftParameters
+from ..parameters import AircraftParameters, plausible_range
 from ..plant import (COORDINATE_NAMES, COUPLINGS, N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, numeric_matrices,
                      plant_function, plant_output_function)
 from ..simulation import System
@@ -116,8 +116,10 @@ LAW = LawSpec(
     name="state_feedback",
     doc="constant-gain full-state feedback F = -K x on the plant state",
     parameters=(
+        # le: |K| entries within the plausible stiffness range (N/m on a displacement, the largest of the
+        # ranges of aircraft.overrides): a larger gain is no gear (1e300 overflows the loop's matrices)
         LawParameter("K", "matrix", "N per state unit", "3 × 12 gain, rows nose, left, right; columns STATE_NAMES",
-                     shape=GAIN_SHAPE, presets=GAIN_PRESETS),
+                     shape=GAIN_SHAPE, presets=GAIN_PRESETS, le=plausible_range("stiffness")[1]),
         LawParameter("coupling", "choice", doc="B_a of docs/model.md §2", default="consistent", options=COUPLINGS),
         LawParameter("control_interval", "number", "s", "sample-and-hold interval of the law (a whole number of "
                      "output steps); none: continuous", default=None, gt=0),

@@ -16,6 +16,7 @@ import pytest
 
 import activegear
 from activegear.results import CaseResult, StudyResult
+from activegear import sweep_cases as S
 from activegear.runner import RUN_MARKER
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -89,13 +90,20 @@ TIMING_LINE = re.compile(r"wall|integrator `|path, \d|\(total|s\)\.$")
 
 
 def compare_folders(api: Path, cli: Path) -> list[str]:
-    """Differences between two output folders: the same files (the CLI's run marker aside), JSON
+    """Differences between two output folders: the same files (the run marker, with its time, aside), JSON
     and CSV numbers to RTOL, study.yaml identical, report.md identical but for wall-clock times."""
-    names = {str(p.relative_to(api)) for p in api.rglob("*") if p.is_file()}
+    names = {str(p.relative_to(api)) for p in api.rglob("*") if p.is_file()} - {RUN_MARKER}
     cli_names = {str(p.relative_to(cli)) for p in cli.rglob("*") if p.is_file()} - {RUN_MARKER}
     problems = [f"files only in one folder: {sorted(names ^ cli_names)}"] if names != cli_names else []
     for name in sorted(names & cli_names):
         a, b = api / name, cli / name
+        if Path(name).name == S.DIGEST_FILE:
+            # a sweep case's checksum of its own metrics.json, whose wall times differ between two runs:
+            # each is checked against its own folder's file, the files themselves compared above/below
+            for folder in (api, cli):
+                if S.read_case(folder / Path(name).parent.parent, Path(name).parent.name) is None:
+                    problems.append(f"{folder / name}: does not match its case file")
+            continue
         if name.endswith(".json"):
             problems += same_numbers(json.loads(a.read_text()), json.loads(b.read_text()), name)
         elif name.endswith(".csv"):

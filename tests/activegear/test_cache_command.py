@@ -62,3 +62,69 @@ def test_a_run_without_a_c_compiler_says_so_once_and_still_runs(tmp_path, folder
     notes = [line for line in done.stderr.splitlines() if "no C compiler found" in line]
     assert len(notes) == 1 and "interpreted" in notes[0]
     assert not folder.exists() or os.listdir(folder) == []
+
+
+@pytest.mark.parametrize("action", ["info", "clear"])
+def test_a_file_where_the_folder_goes_is_exit_1(cli, folder, action):
+    """Issue 21 item 8: glob sees no entries in a file, and `cache` said 0 entries, exit 0."""
+    folder.write_text("a file")
+    code, out, err = cli("cache", action)
+    assert code == 1 and out == ""
+    assert err.startswith(f"error: cache {action}: not a folder: {folder}") and err.count("\n") == 1
+    assert folder.read_text() == "a file"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads any folder")
+@pytest.mark.parametrize("action", ["info", "clear"])
+def test_an_unreadable_folder_is_exit_1(cli, folder, action):
+    folder.mkdir()
+    (folder / "a-1-0123456789abcdef.so").write_bytes(b"\0")
+    folder.chmod(0o000)
+    try:
+        code, out, err = cli("cache", action)
+    finally:
+        folder.chmod(0o755)
+    assert code == 1 and out == "" and err.startswith(f"error: cache {action}: ") and err.count("\n") == 1
+    assert os.listdir(folder) == ["a-1-0123456789abcdef.so"]
+
+
+def test_a_killed_compiles_folder_is_removed_by_the_next_compile(folder):
+    """A compile killed outright leaves its private folder; the next compile into the cache removes
+    it (its process is gone), and never one of a live process."""
+    import casadi as ca
+
+    from activegear.models import compiled as C
+
+    if C.find_compiler() is None:
+        pytest.skip("no C compiler")
+    folder.mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_pid = int(dead.stdout)  # a process that has ended
+    (folder / f"{C.TEMP_PREFIX}{dead_pid}-abcd1234").mkdir()
+    live = folder / f"{C.TEMP_PREFIX}{os.getppid()}-efgh5678"  # our parent is alive
+    live.mkdir()
+    x = ca.SX.sym("x")
+    C.compiled(ca.Function(f"stale_probe_{os.getpid()}", [x], [2 * x]))
+    left = sorted(p.name for p in folder.iterdir() if p.name.startswith(C.TEMP_PREFIX))
+    assert left == [live.name]
+
+
+def test_progress_never_says_loaded_from_the_cache_when_compiling_failed(tmp_path):
+    """Issue 21 item 8: a cache folder that cannot be used (here a file) made the stage say "compiled
+    (loaded from the cache)" and then "compiling … failed". The stage now says what happened."""
+    from activegear.models.compiled import find_compiler
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler")
+    blocked = tmp_path / "cache-is-a-file"
+    blocked.write_text("x")
+    study = tmp_path / "study.yaml"
+    study.write_text("kind: simulate\nrunway: {type: bumps, bumps: [{position: 1, length: 5, height: 0.02}]}\n"
+                     "simulation: {duration: 0.021, integrator: fixed, jit: true}\n")
+    env = {**os.environ, "ACTIVEGEAR_CACHE_DIR": str(blocked)}
+    done = subprocess.run([sys.executable, "-m", "activegear.cli", "run", str(study), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, env=env, timeout=600)
+    text = done.stdout + done.stderr
+    assert done.returncode == 0, text
+    assert "loaded from the cache" not in text and "built (not compiled: compiling failed" in text, text
+    assert blocked.read_text() == "x"

@@ -54,9 +54,9 @@ CASES = {
     "unknown_gain_preset": (
         "kind: simulate\ngear: {type: pid, gains: zn_fast}\n", {}, [],
         [(FILE, "gear.gains: ", "unknown value 'zn_fast' (allowed: zn_paper, zn_paper_pi, zn_paper_p")]),
-    "negative_gain": (
-        "kind: simulate\ngear: {type: pid, gains: {nose: {kp: 0.1}, main: {kp: -0.6}}}\n", {}, [],
-        [(FILE, "gear.gains.main.kp: ", "must be >= 0")]),
+    "infinite_gain": (  # negative gains are allowed (a negative damper or spring; the verdict judges them)
+        "kind: simulate\ngear: {type: pid, gains: {nose: {kp: 0.1}, main: {kp: -.inf}}}\n", {}, [],
+        [(FILE, "gear.gains.main.kp: ", "must be finite")]),
     "gains_bad_keys": (
         "kind: simulate\ngear: {type: pid, gains: {front: {kp: 0.1}}}\n", {}, [],
         [(FILE, "gear.gains: ", "expected the keys nose and main, or nose, left and right")]),

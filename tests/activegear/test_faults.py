@@ -30,7 +30,7 @@ WAITING = textwrap.dedent("""
     tag, go, out, study = sys.argv[1], pathlib.Path(sys.argv[2]), sys.argv[3], sys.argv[4]
     class Waiting:
         exit_code = 0
-        def save(self, folder, figures=True):
+        def write_files(self, folder, figures=True):
             (folder / "study.yaml").write_text("kind: simulate")
             (folder / f"{tag}.txt").write_text(tag)
             pathlib.Path(f"{go}.started-{tag}").write_text(str(folder))

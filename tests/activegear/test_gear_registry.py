@@ -1,4 +1,4 @@
-"""The gear section takes its types from the law registry (models.controllers.LAWS): each law's keys
+"""The gear section takes its types from the app's law registry (activegear.gear.GEAR_LAWS): each law's keys
 and errors, `simulate` and `compare` with every registered law beside passive and pid (tiny
 studies: 1 s, CVODES), their reports, the paper comparison with any active law, and the shipped
 studies of the laws."""
@@ -15,7 +15,7 @@ from activegear.kinds.compare import reproduction_side_by_side
 from activegear.report_compare import cases_table, reproduction_tables
 from activegear.schema import Checker, load_yaml
 from activegear.loader import load_study
-from activegear.models.controllers import LAWS
+from activegear.gear import GEAR_LAWS as LAWS
 from activegear.models.controllers.skyhook import design_damping
 from tests.markdown_tables import check_report
 

@@ -12,6 +12,9 @@ import pytest
 from activegear.gear import GEARS
 
 MPC_STUDIES = ("mpc_bump", "mpc_random")
+# The active results the verdict rejects, with their reason code, as the README states them: the
+# PID tuned on the bumps (kp, ki on their latch caps) does not return on the random runway.
+EXPECTED_REJECTED = {("mpc_random", "pid_optimised"): ["no_return"]}
 
 
 def _metrics(shipped_run, stem):
@@ -44,6 +47,10 @@ def test_every_active_case_is_judged_and_the_mpc_constraints_hold_or_are_listed(
     code, m, out = _metrics(shipped_run, stem)
     for name, case in m["cases"].items():
         if case["gear"]["type"] == "passive":
+            continue
+        expected = EXPECTED_REJECTED.get((stem, name))
+        if expected:
+            assert not case["stability"]["accepted"] and case["stability"]["reason_codes"] == expected
             continue
         assert case["stability"]["accepted"], (name, case["stability"]["reasons"])
         if case["gear"]["type"] in ("mpc", "lqr"):

@@ -59,6 +59,24 @@ def test_the_bound_is_below_every_controller(small_run):
         assert check.returncode == 0, check.stdout
 
 
+def test_the_bound_is_reported_in_a_v_from_the_case_metrics(small_run):
+    """optimization.json's comfort_comparison holds each record's own a_v and a_w (its metrics'
+    comfort, the bound's too), and the report's headline is the bound's a_v change."""
+    result, out = small_run
+    opt = json.loads((out / "optimization.json").read_text())
+    c = opt["comfort_comparison"]
+    assert c == json.loads((out / "metrics.json").read_text())["optimization"]["comfort_comparison"]
+    for name in ("passive", "zn_paper", "skyhook", "bound"):
+        comfort = json.loads((out / ("" if name == "bound" else f"cases/{name}") / "metrics.json").read_text())["comfort"]
+        row = c["cases"][name]
+        assert row["a_v_m_s2"] == comfort["total"]["a_v"]
+        assert row["a_w_z_m_s2"] == comfort["axes"]["z"]["a_w"]
+        assert row["J_mean_square_m2_s4"] == opt["objective"][name]
+    assert c["bound_a_v_change_pct"] < 0
+    report = (out / "report.md").read_text()
+    assert f"the bound is **{abs(c['bound_a_v_change_pct']):.1f} % below `passive`**" in report
+
+
 @pytest.mark.parametrize("changes, key", [
     ({"bound": {"control_interval": 0.0025}}, "bound.control_interval"),
     ({"bound": {"control_interval": 0.003}}, "bound.control_interval"),  # does not divide 2 s

@@ -25,7 +25,7 @@ DESIGN = {
     "name": "optimize_design_test", "kind": "optimize_design", "gear": {"type": "passive"},
     "runway": RIGHT_BUMP, "simulation": {"duration": 2.5, "output_dt": 0.001},
     "optimize": {"objective": {"a_w_z": 1.0}, "bounds": {"ks_main": [2.5e5, 1.6e6], "cs_main": [1.5e5, 2.5e6]},
-                 "max_iter": 40},
+                 "limit_reasons": {"ks_main": {"lower": "the test says so"}}, "max_iter": 40},
 }
 
 
@@ -72,6 +72,39 @@ def test_the_optimum_values_are_inside_their_bounds(pid_result):
     o = pid_result.documents["optimization.json"]
     for name, d in o["decisions"].items():
         assert d["lower"] <= d["value"] <= d["upper"], name
+
+
+@pytest.mark.slow
+def test_what_holds_the_point_is_recorded_and_reported(pid_result, tmp_path):
+    """optimization.json's `holding` (issue 20, item 1) of the chosen start: every decision within
+    1e-4 of its scale of a bound is listed with its side; a bound's ∂J/∂value is −side·multiplier
+    when no constraint holds the point (stationarity); bound_limited is true iff a bound is
+    limiting; the report heads its section with the same verdict and has a sentence per record."""
+    from activegear import report_holding
+    from activegear.optimize.holding import BOUND_TOL
+
+    o = pid_result.documents["optimization.json"]
+    records = o["holding"]
+    assert records is not None and o["solver"]["starts"][0]["holding"] is not None
+    listed = {(r["name"], r["side"]) for r in records if r["kind"] == "bound"}
+    for name, d in o["decisions"].items():
+        scale = max(abs(d["start"]), 1e-2 * (d["upper"] - d["lower"])) or 1.0
+        for side in ("lower", "upper"):
+            assert (abs(d["value"] - d[side]) <= BOUND_TOL * max(scale, abs(d[side]))) == ((name, side) in listed), \
+                (name, side, d)
+    held = any(r["kind"] == "constraint" and r["classification"] == "holding" for r in records)
+    for r in records:
+        if r["kind"] == "bound" and not held and r["classification"] != "flat":
+            sign = -1.0 if r["side"] == "lower" else 1.0
+            assert r["gradient"] == pytest.approx(-sign * r["multiplier"], rel=1e-2), r
+    assert o["bound_limited"] == any(r["kind"] == "bound" and r["classification"] == "limiting" for r in records)
+    pid_result.save(tmp_path / "out", figures=False)
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert f"## What holds the {report_holding.point_word(records)}" in text
+    for r in records:
+        assert report_holding.sentence(r) in text
+    if o["bound_limited"]:
+        assert "optimum" not in text.lower()
 
 
 @pytest.mark.slow
@@ -125,6 +158,12 @@ def test_design_optimum_is_judged_with_its_own_strut():
     assert result.metrics["static"]["strut_compression"]["left"] == pytest.approx(load / ks, rel=1e-12)
     settings = result.cases["final"].settings
     assert settings["aircraft"]["overrides"]["ks2"] == pytest.approx(ks)
+    # A bound the study names a physical limit (optimize.limit_reasons) is never 'limiting'.
+    for r in o["holding"]:
+        if (r["name"], r["side"]) == ("ks_main", "lower"):
+            assert (r["classification"], r["reason"]) == ("physical limit", "the test says so")
+    assert o["decisions"]["ks_main"]["limit_reasons"] == {"lower": "the test says so", "upper": None}
+    print("design holding:", o["holding"])
 
 
 @pytest.mark.slow

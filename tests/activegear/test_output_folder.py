@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from activegear import runner
+from activegear import output_folder
 from activegear.cli import main
 from activegear.kinds import KINDS
 from activegear.runner import RUN_MARKER, OutputFolder, is_run_folder
@@ -44,14 +44,15 @@ def kind_run(monkeypatch):
 
 @dataclasses.dataclass
 class _Written:
-    """A stand-in result: its save writes `names` (a '/' makes a subfolder) and calls `then(out)`."""
+    """A stand-in result: its write_files (what the runner calls on its temporary folder) writes
+    `names` (a '/' makes a subfolder) and calls `then(out)`."""
 
     names: tuple
     exit_code: int
     then: object
 
-    def save(self, out, figures=True):
-        (out / "study.yaml").write_text("kind: simulate\n")  # as StudyResult.save
+    def write_files(self, out, figures=True):
+        (out / "study.yaml").write_text("kind: simulate\n")  # as StudyResult.write_files
         for name in self.names:
             (out / name).parent.mkdir(parents=True, exist_ok=True)
             (out / name).write_text(name)
@@ -370,7 +371,7 @@ def test_disk_full_when_putting_in_place_keeps_the_earlier_run(tmp_path, capsys,
             raise OSError(errno.ENOSPC, "No space left on device")
         return real_rename(src, dst)
 
-    monkeypatch.setattr(runner.os, "rename", rename)
+    monkeypatch.setattr(output_folder.os, "rename", rename)
     kind_run(writes("metrics.json"))
     code, _, err = run_cli(capsys, study, "--out", out, "--quiet")
     assert code == 1 and "cannot put the results in place" in err

@@ -23,6 +23,14 @@ def _fail(context, item):
     return item
 
 
+def _killed(context, item):
+    if item == 3:
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)  # as the OOM killer or `kill -9` would
+    return item
+
+
 @pytest.fixture(autouse=True)
 def default_jobs():
     yield
@@ -43,6 +51,16 @@ def test_a_failing_task_raises_in_the_caller():
     parallel.set_jobs(2)
     with pytest.raises(ValueError, match="item 2 failed"):
         parallel.ordered_map(_fail, None, range(5))
+
+
+def test_a_killed_worker_is_a_named_run_failure_not_an_internal_error():
+    """Issue 21 item 7: a SIGKILLed pool worker surfaced as BrokenProcessPool ("internal error")."""
+    from activegear.models.errors import RunFailure
+
+    parallel.set_jobs(2)
+    with pytest.raises(parallel.WorkerLost, match="a worker process ended abruptly") as caught:
+        parallel.ordered_map(_killed, None, range(6))
+    assert isinstance(caught.value, RunFailure) and "\n" not in str(caught.value)
 
 
 def test_seed_reruns_in_parallel_are_bit_identical_to_serial():

@@ -17,7 +17,8 @@ from tests.activegear.test_cli_errors import assert_invalid
 from tests.markdown_tables import check_report
 
 # One full-width bump placed in space, 10 m at 55.5 m/s: the nose meets it at 0.09 s, the mains
-# (a + b = 9.7 m) 0.17 s later; a 1-s record at 1 ms.
+# (a + b = 9.7 m) 0.17 s later; a 3-s record at 1 ms (the verdict rejects a record that has not
+# returned to equilibrium, for every law: 1 s is too short for the passive gear's slowest mode).
 LOCAL = """\
 name: sens_local
 kind: sensitivity
@@ -25,7 +26,7 @@ runway:
   type: bumps
   speed: 55.5
   bumps: [{position: 5.0, length: 10.0, height: 0.05}]
-simulation: {duration: 1.0, output_dt: 0.001, jit: false}
+simulation: {duration: 3.0, output_dt: 0.001, jit: false}
 sensitivity:
   method: local
   parameters: [ks_nose, cs_main, a, speed]
@@ -37,7 +38,7 @@ kind: sensitivity
 runway:
   type: paper_bumps
   bumps: [{gear: nose, height: 0.04, start: 0.1, duration: 0.3}]
-simulation: {duration: 1.0, output_dt: 0.001, jit: false}
+simulation: {duration: 3.0, output_dt: 0.001, jit: false}
 sensitivity:
   method: sobol
   parameters: [ks_nose, cs_nose]
@@ -77,7 +78,7 @@ def exact_metrics(fokker, values: dict, speed=55.5, names=("a_w_z", "strut_trave
     runway = PhysicalBumps((PlacedBump(5.0, 10.0, 0.05),), GearTrack(speed, params["a"] + params["b"]))
     system = passive_system()
     vector = system.parameter_vector(fokker.vector(), values)
-    grid = TimeGrid(1.0, 0.001)
+    grid = TimeGrid(3.0, 0.001)  # the LOCAL study's record
     result = simulate(system, runway.elevation, vector, grid, "exact", x0=np.zeros(12),
                       breakpoints=runway.breakpoints())
     m = metric_values(result.columns, grid.output_dt, list(names))
@@ -195,7 +196,7 @@ gear: {type: skyhook, c_sky: {nose: 7.6e4, main: 8.4e4}}
 runway:
   type: paper_bumps
   bumps: [{gear: nose, height: 0.04, start: 0.1, duration: 0.3}, {gear: left, height: 0.04, start: 0.3, duration: 0.3}]
-simulation: {duration: 1.0, output_dt: 0.001, jit: false}
+simulation: {duration: 3.0, output_dt: 0.001, jit: false}
 sensitivity:
   parameters: [c_sky_nose, c_sky_main, force_lag, ks_main]
   metrics: [a_w_z, force_rms]

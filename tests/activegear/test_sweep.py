@@ -96,6 +96,9 @@ def test_dask_executor_equals_local(one_job):
     dask = activegear.run(activegear.load(sweep_study(values=KS[:2], executor="dask", workers=2, chunk=1)))
     assert dask.metrics["sweep"]["execution"]["executor"] == "dask"
     assert dask.metrics["sweep"]["execution"]["workers"] == 2
+    # Bitwise: the same code per case. dask's workers run with OPENBLAS_NUM_THREADS=1 (distributed's
+    # nanny pre-spawn-environ), this process with OpenBLAS's default: identical only while no BLAS
+    # reduction in a row is long enough to be threaded (checked: 1 and 2 threads give the same rows).
     assert dask.context["rows"] == local
 
 

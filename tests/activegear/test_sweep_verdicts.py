@@ -5,6 +5,7 @@ from types import SimpleNamespace
 
 import matplotlib
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from activegear import report_compare
 from activegear.kinds.compare import best_point, curve_end, point_score
@@ -109,7 +110,7 @@ def captured(monkeypatch):
     figures = []
 
     def keep(fig, path, layout=True):
-        fig.canvas.draw()
+        FigureCanvasAgg(fig).draw()  # a bare Figure (activegear.report.subplots): laid out on the PNG canvas savefig uses
         figures.append(fig)
         return f"figures/{path.name}"
 

@@ -124,6 +124,8 @@ def test_sinusoid_metrics(name, f):
     a_w = weight_signal(name, amplitude * np.sin(2 * np.pi * f * t), DT)[10000:30000]
     duration = a_w.size * DT
     gain = abs(frequency_response(name, f))
+    # rel=1e-3: the digital filter's gain is within 1e-4 of |W| (test above); the sampled peak of a
+    # 10-Hz sine at 1 kHz is within 1 − cos(π f Δt) = 4.9e-4 of its amplitude.
     assert weighted_rms(a_w) == pytest.approx(gain * amplitude / math.sqrt(2), rel=1e-3)
     assert crest_factor(a_w) == pytest.approx(math.sqrt(2), rel=1e-3)
     assert mtvv(a_w, DT) == pytest.approx(weighted_rms(a_w), rel=1e-6)

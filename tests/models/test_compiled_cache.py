@@ -29,7 +29,7 @@ SCRIPT = BLOCK + '''
 import json, sys
 from activegear.models import compiled as C
 f = C.compiled(block, derivatives=("reverse",), flags=("-O1",))
-print(json.dumps({**C.counters(), "external": f.is_a("External"),
+print(json.dumps({**C.counters(), "external": f.class_name() == "External",  # is_a("External") is False on CasADi 3.6
                   "value": [float(v) for v in f([0.3, -0.2], [1.5, 0.7, 2.0])[0].full().ravel()]}))
 '''
 scope: dict = {}
@@ -118,7 +118,7 @@ def test_the_key_follows_the_flags_the_source_and_the_compiler(cache):
 def test_without_a_compiler_the_block_runs_interpreted_with_a_note(cache, monkeypatch):
     monkeypatch.setattr(C, "find_compiler", lambda: None)
     f = C.compiled(block, derivatives=("reverse",))
-    assert f is block and not f.is_a("External")
+    assert f is block and not f.class_name() == "External"
     np.testing.assert_array_equal(np.array(f(X0, P0)[0]).ravel(), EXPECTED)
     note = C.compiled_note()
     assert note and "no C compiler" in note and "\n" not in note
@@ -138,7 +138,7 @@ def test_the_gradient_through_a_mapaccum_of_the_cached_block_is_the_uncompiled_o
     """Only the derivative compiled into the library is there: CasADi's AD through the map finds it
     (adj1_<name> or fwd1_<name>) and gives the uncompiled Function's gradient."""
     compiled = C.compiled(block, derivatives=(derivative,), flags=("-O1",))
-    assert compiled.is_a("External")
+    assert compiled.class_name() == "External"
     assert compiled.name_in() == block.name_in() and compiled.name_out() == block.name_out()
     for i in range(block.n_in()):
         assert compiled.sparsity_in(i) == block.sparsity_in(i)

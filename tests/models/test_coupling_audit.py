@@ -76,3 +76,69 @@ def test_the_missing_reaction_changes_the_answer(fokker):
     forces = closed.gear("force")
     physical = CA.replay(runway, forces, closed.t, fokker, GRID, "consistent", jit=False)
     assert np.max(np.abs(physical["bounce_acc"] - closed["bounce_acc"])) > 0.05 * np.max(np.abs(closed["bounce_acc"]))
+
+
+def _random_closed_loop(fokker):
+    """The paper-coupling PID (valve sign −1, G × 8) on the paper's class-E runway at 5 m/s, seed 1,
+    from static equilibrium on the profile: it starts 0.1 m off zero, so the bounce has a mean."""
+    from activegear.models.plant import ground_equilibrium_state
+    from activegear.models.runway import GearTrack
+    from activegear.models.runway_random import ShapingFilterRunway
+
+    runway = ShapingFilterRunway(sigma=0.032, track=GearTrack(5.0, fokker["a"] + fokker["b"]), seed=1,
+                                 duration=GRID.duration, mapping="same")
+    gain = default_servo_gain(fokker.static_state()["strut_load"], np.ones(3), 0.25) * 8
+    settings = ActuatorSettings(servo_gain=tuple(gain), valve_limit=(1.0,) * 3, force_limit=(np.inf,) * 3,
+                                valve_lag=0.004, valve_sign=-1, coupling="paper")
+    vector = pid_parameter_vector(fokker, PidGains.preset("zn_paper"), settings)
+    system = pid_system("paper", True)
+    x0 = np.zeros(system.n_states)
+    x0[:12] = ground_equilibrium_state(fokker.vector(), runway.elevation(np.zeros(1))[0])
+    signal = lambda t: np.hstack([runway.elevation(t), np.zeros((np.size(t), 3))])  # noqa: E731
+    return runway, x0, simulate(system, signal, vector, GRID, "fixed", x0=x0, jit=False)
+
+
+def _about_mean(values):
+    return float(np.sqrt(np.mean((values - np.mean(values)) ** 2)))
+
+
+def test_replay_on_the_random_runway_reproduces_the_closed_loop(fokker):
+    """The issue's "+31.9 % against −3.1 %": on a random runway the bounce has a mean (the profile
+    under the wheels at t = 0), and the sweep scores the bounce RMS about it. Replayed from the same
+    initial state, the forces reproduce the closed loop's RMS about the mean within the replay's own
+    interpolation error estimate (replay_agreement); the plain RMS is another quantity, off by far more."""
+    runway, x0, closed = _random_closed_loop(fokker)
+    assert abs(np.mean(closed["bounce"])) > 0.5 * _about_mean(closed["bounce"])  # a mean that matters
+    forces = closed.gear("force")
+    assert np.max(np.abs(forces)) > 1e3
+    keep = CA.halved_samples(closed.t.size)
+    replays = [CA.replay(runway, forces[k], closed.t[k], fokker, GRID, "paper", jit=False, x0=x0[:12])
+               for k in (slice(None), keep)]
+    as_score = lambda r: {"score": 100 * np.sqrt(np.mean(r["bounce_acc"] ** 2)),  # noqa: E731
+                          "displacement_score": 100 * _about_mean(r["bounce"])}
+    check = CA.replay_agreement(as_score(closed), *map(as_score, replays))
+    assert check["reproduces"], check
+    plain = 100 * float(np.sqrt(np.mean(replays[0]["bounce"] ** 2)))
+    assert abs(plain - as_score(closed)["displacement_score"]) > 100 * check["scores"]["displacement_score"]["tolerance"]
+
+
+def test_halved_samples_keep_both_ends():
+    assert CA.halved_samples(5).tolist() == [0, 2, 4]
+    assert CA.halved_samples(6).tolist() == [0, 2, 4, 5]
+    assert CA.halved_samples(1).tolist() == [0]
+
+
+def test_replay_agreement_from_the_numbers():
+    """Within |s(2h) − s(h)| of the closed loop: reproduces; beyond it, or a score missing: does not."""
+    closed = {"score": -3.1, "displacement_score": -20.0}
+    good = CA.replay_agreement(closed, {"score": -3.1004, "displacement_score": -20.0},
+                               {"score": -3.1016, "displacement_score": -20.0})
+    assert good["reproduces"] and good["scores"]["score"]["tolerance"] == pytest.approx(0.0012)
+    assert good["scores"]["score"]["error_estimate"] == pytest.approx(0.0004)
+    assert good["scores"]["displacement_score"]["tolerance"] == CA.REPLAY_FLOOR_PCT_POINTS
+    bad = CA.replay_agreement({"score": -3.1, "displacement_score": -3.1}, {"score": -3.1, "displacement_score": 31.9},
+                              {"score": -3.1, "displacement_score": 31.8})
+    assert not bad["reproduces"] and not bad["scores"]["displacement_score"]["within"]
+    assert bad["scores"]["score"]["within"]
+    missing = CA.replay_agreement({"score": None}, {"score": 1.0}, {"score": 1.0})
+    assert not missing["reproduces"]

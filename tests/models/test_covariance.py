@@ -57,6 +57,8 @@ def test_against_scipy_lyapunov(mapping):
     aug = cv.augmented(system, P, 5.0, SIGMA_E, SHAPING_ALPHA, mapping, pade_order=8)
     cov = scipy_linalg.solve_continuous_lyapunov(aug["A"], -aug["B"] @ aug["B"].T)
     var = np.diag(aug["C"] @ cov @ aug["C"].T)
+    # rel=1e-8: the difference is SciPy's own forward error (its Newton correction L⁻¹(Res) accounts
+    # for all of it, measured ≤ 2.8e-11 of the RMS on these three mappings), 350× below.
     for i, name in enumerate(system.output_names):
         if name.startswith("tyre_force"):
             assert r["rms"][name] == np.inf  # ct·u̇_g: a white-noise feedthrough

@@ -10,6 +10,8 @@ from activegear.models.discretise import expm, zero_order_hold
 def test_expm_matches_scipy(scale):
     rng = np.random.default_rng(7)
     m = rng.normal(size=(12, 12)) * scale / 12
+    # e^M's relative condition number is ≥ ‖M‖ (3e3 at the largest scale): two accurate algorithms
+    # differ by up to ~‖M‖·eps ≈ 7e-13 there (measured 2.6e-13 elementwise); rtol 1e-11 is 15× that.
     assert np.allclose(expm(m), scipy_expm(m), rtol=1e-11, atol=1e-13 * np.abs(scipy_expm(m)).max())
 
 

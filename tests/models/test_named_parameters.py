@@ -7,16 +7,14 @@ import numpy as np
 import pytest
 
 from activegear.models.actuator import ActuatorSettings
-from activegear.models.controllers import LAWS, PidGains, pid_system
+from activegear.models.controllers import PidGains, pid_system
 from activegear.models.controllers.sampled import forced_plant_system
 from activegear.models.controllers.skyhook import skyhook_system
 from activegear.models.controllers.state_feedback import state_feedback_system
 from activegear.models.coupling_audit import forced_system
 from activegear.models.plant import COUPLINGS, PLANT_PARAMETER_NAMES, ground_equilibrium_state
 from activegear.models.simulation import ParameterNameError, System, passive_system
-from activegear.optimize import laws as optimisation_laws
-
-optimisation_laws.register()  # mpc and lqr, as the app layer registers them: the registry is then whole
+from activegear.gear import GEAR_LAWS as LAWS  # the app's registry: the models' laws, mpc and lqr
 from tests.oracle import _attachment_matrix, oracle_accelerations, oracle_closed_loop_rhs
 from tests.stubs import ConstantRunway
 
@@ -145,7 +143,8 @@ def test_a_system_refuses_names_that_do_not_fit():
     unnamed = System("unnamed", *fields)  # still allowed: a System built elsewhere, without names
     with pytest.raises(ParameterNameError, match="'unnamed' has no parameter names"):
         unnamed.parameter_index("M")
-    assert unnamed == System("unnamed", *fields, TABLE_1) and hash(unnamed) == hash("unnamed")
+    # a System is what it says of itself (graph, sizes and names; models.simulation.System.structure_key)
+    assert unnamed == System("unnamed", *fields) and unnamed != System("unnamed", *fields, TABLE_1)
 
 
 def test_ks2_by_name_is_the_left_strut_spring(fokker):

@@ -173,8 +173,9 @@ def test_undamped_modes_equal_oracle_eigenvalues():
     np.testing.assert_allclose(undamped_frequencies_hz(params), expected, rtol=1e-8)
     # docs/model.md §2 (undamped limit), to its printed rounding
     np.testing.assert_allclose(expected, (1.02, 1.93, 2.83, 13.96, 13.99, 21.08), atol=0.006)
-    # the undamped frequencies do not depend on the damping
-    np.testing.assert_allclose(undamped_frequencies_hz(load_parameters()), expected, rtol=1e-12)
+    # the undamped frequencies do not depend on the damping: the same computation on the same M and K,
+    # so bitwise identity is the claim (not 1e-12 of the oracle, which the function meets only to 1e-8)
+    np.testing.assert_array_equal(undamped_frequencies_hz(load_parameters()), undamped_frequencies_hz(params))
 
 
 # ---------------------------------------------------------------- physics invariants

@@ -298,4 +298,5 @@ def test_the_laws_are_sampled_laws_and_the_forced_plant_names_its_inputs(fokker)
     if hasattr(system, "parameter_names"):
         assert tuple(system.parameter_names) == SYMBOL_NAMES
     x = np.random.default_rng(1).normal(size=12)
+    # K @ x (BLAS) against x.sum() (pairwise): each within 12·eps·Σ|x| = 12·eps·2.3|Σx| ≈ 6e-15 relative.
     np.testing.assert_allclose(SampledStateFeedback(np.ones((3, 12)), 0.004)(0.0, x, None), -np.full(3, x.sum()), rtol=1e-14)

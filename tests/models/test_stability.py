@@ -192,22 +192,24 @@ def test_displacement_rms_is_about_the_mean():
     m = record_metrics(SimulationResult(t, columns))
     assert m["rms"]["bounce"] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
     assert m["mean"]["bounce"] == pytest.approx(-0.029, abs=1e-4)
+    # a constant's mean is itself to pairwise summation's log₂(n)·eps of 0.2 (≤ 4.4e-16; measured 1 ulp)
     assert m["rms"]["pitch"] == pytest.approx(0.0, abs=1e-15)
 
 
-def test_a_short_record_does_not_reject_a_stable_linear_loop_but_does_a_servo_loop(fokker):
-    """The same unsettled record: for the passive (linear, stable) gear a warning — it cannot latch,
-    the record is short for its slowest mode; for the quadratic-servo PID loop a reason."""
+def test_a_short_record_rejects_a_stable_linear_loop_and_a_servo_loop_alike(fokker):
+    """The same unsettled record is rejected (`no_return`) for the passive (linear, stable) gear and
+    for the quadratic-servo PID loop: one rule for every law. Only the words differ: the linear loop's
+    reason says it is still moving at the end of the record (lengthen the record)."""
     t = np.linspace(0, 2, 2001)
     unsettled = 0.01 * (1 - np.exp(-t / 1.53))  # the passive 0.1 Hz pole still relaxing
     record = synthetic(t, [unsettled] * 3)
     passive = assess(passive_system(), fokker.vector(), record, fokker)
-    assert passive["stable"] and passive["reasons"] == []
-    assert any("has not returned to equilibrium by the end of the record" in w for w in passive["warnings"])
+    assert not passive["stable"] and passive["reason_codes"] == ["no_return"]
+    assert all("has not returned to equilibrium by the end of the record" in r for r in passive["reasons"])
     system, vector, _ = pid_gear(fokker)
     servo = assess(system, vector, record, fokker)
     assert not servo["stable"] and any("does not return to equilibrium" in r for r in servo["reasons"])
-    assert servo["reason_codes"] == ["no_return"] and passive["reason_codes"] == []
+    assert servo["reason_codes"] == ["no_return"]
 
 
 def test_a_strut_bottomed_out_by_its_static_load_has_used_its_whole_travel(fokker):
@@ -222,3 +224,29 @@ def test_a_strut_bottomed_out_by_its_static_load_has_used_its_whole_travel(fokke
     check = stroke_check(record, soft)
     assert check["left"]["used"] == float("inf") and not check["left"]["within"]
     assert check["nose"]["within"]
+
+
+def test_on_ground_still_rough_at_the_end_only_the_offset_is_judged(fokker):
+    """Where the ground under the wheels still moves over the end window (a rough runway), a strut
+    swinging through it has a slope no drift test can tell from its response: the drift is not
+    judged (said in the record), the mean offset still is."""
+    t = np.linspace(0, 4, 4001)
+    # a swing whose half period is the end window [3.2, 4] s: zero mean there, rising through it
+    swing = 0.01 * np.sin(2 * np.pi * 0.625 * (t - 3.6))
+    rough = 0.005 * np.sin(2 * np.pi * 1.3 * t)  # ground moving under every wheel
+    still = return_to_equilibrium(synthetic(t, [swing] * 3), fokker)
+    # the same strut record: judged on its slope on still ground, not on moving ground
+    assert still["drift_judged"] and not still["returned"]
+    record = synthetic(t, [swing] * 3)
+    for g in GEARS:
+        record.columns[f"ug_{g}"] = rough
+    record.columns["bounce"] = rough
+    moving = return_to_equilibrium(record, fokker)
+    assert not moving["drift_judged"] and moving["returned"]
+    assert moving["ground_motion_m"] == pytest.approx(np.ptp(rough[t >= 3.2 - 1e-12]), rel=1e-12)
+    offset = synthetic(t, [swing + 0.01] * 3)  # the same swing 10 mm off equilibrium: the offset is judged
+    for g in GEARS:
+        offset.columns[f"ug_{g}"] = rough
+    offset.columns["bounce"] = rough
+    shifted = return_to_equilibrium(offset, fokker)
+    assert not shifted["drift_judged"] and not shifted["returned"]

@@ -49,8 +49,10 @@ def test_classic_rules():
 
 def test_describing_function_of_the_quadratic_servo():
     """Fundamental of sin θ|sin θ|: (1/π)∫ sin²θ|sin θ| dθ = 8/(3π)."""
-    theta = np.linspace(0, 2 * np.pi, 200001)
-    b1 = np.trapezoid(np.sin(theta) * np.abs(np.sin(theta)) * np.sin(theta), theta) / np.pi
+    # The trapezoid rule over one period is the mean of the periodic integrand on a uniform grid; the
+    # integrand's kinks at 0 and π (|sin θ|³ is C²) leave an O(h⁴) error: ≈ 1e-19 at h = 2π/200 000.
+    theta = np.arange(200000) * (2 * np.pi / 200000)
+    b1 = 2.0 * np.mean(np.sin(theta) * np.abs(np.sin(theta)) * np.sin(theta))
     assert describing_gain(1.0, 1.0) == pytest.approx(b1, rel=1e-8)
     assert describing_gain(3.0, 0.5) == pytest.approx(1.5 * b1, rel=1e-8)
 

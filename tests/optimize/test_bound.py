@@ -66,8 +66,30 @@ def lqr_oracle(params, dt, weights, force_limit):
     q = Cz.T @ w @ Cz
     cross = Cz.T @ w @ Dz
     r = Dz.T @ w @ Dz + weights.force * np.diag(1.0 / np.asarray(force_limit) ** 2)
-    p = sla.solve_discrete_are(A, Bm, q, r, s=cross)
-    return lambda z0: float(z0 @ p @ z0)
+    p, remaining = refined_dare(A, Bm, q, r, cross)
+
+    def cost(z0):
+        return float(z0 @ p @ z0)
+
+    cost.error = lambda z0: abs(float(z0 @ remaining @ z0))  # its first-order error estimate along z0
+    return cost
+
+
+def refined_dare(a, b, q, r, s):
+    """SciPy's stabilising DARE solution refined by one Newton (Hewer) step, and the next step.
+    Each step is E = L⁻¹(Res(P)) (L(X) = X − A_cᵀXA_c, a Stein solve): P's first-order forward error,
+    as the residual is exactly a backward error in Q. SciPy's own P is off by an amount that changes
+    with its version (1.3e-8 of z0ᵀPz0 along the flat-QP test's start with SciPy 1.17), of the order
+    of the 8-s truncation gap; refined, the next step is 2e-10 (round-off: more steps stay there)."""
+    def step(p):
+        x = a.T @ p @ b + s
+        k = np.linalg.solve(r + b.T @ p @ b, x.T)
+        res = a.T @ p @ a - x @ k + q - p
+        return sla.solve_discrete_lyapunov((a - b @ k).T, 0.5 * (res + res.T))
+
+    p = sla.solve_discrete_are(a, b, q, r, s=s)
+    p = p + step(p)
+    return p, step(p)
 
 
 def flat_qp(params, duration, dt, x0, weights):
@@ -93,6 +115,9 @@ def test_qp_equals_lqr_on_a_flat_runway_with_the_gap_shrinking_with_the_record(a
     z0 = np.zeros(12 + 26)
     z0[:12] = x0
     exact = oracle(z0)
+    # The gap is ≥ 0 (a truncated horizon costs less); measured it is off by the oracle's error (10×
+    # its estimate, 2e-9) and the QP's (HPIPM's 1e-10 KKT residuals on the O(1e2) scaled objective).
+    slack = 10 * oracle.error(z0) / exact + 1e-10
     gaps = {}
     for duration in (4.0, 8.0):
         qp = flat_qp(aircraft, duration, dt, x0, weights)
@@ -102,8 +127,8 @@ def test_qp_equals_lqr_on_a_flat_runway_with_the_gap_shrinking_with_the_record(a
         assert solution.solver["constraint_rows"] == 0  # nothing near a stroke or tyre limit
         total = solution.objective * qp.scale
         gaps[duration] = (exact - total) / exact
-    assert 0 <= gaps[4.0] < 1e-4
-    assert 0 <= gaps[8.0] < 1e-7
+    assert -slack <= gaps[4.0] < 1e-4
+    assert -slack <= gaps[8.0] < 1e-7
     assert gaps[8.0] < 1e-2 * gaps[4.0]
 
 

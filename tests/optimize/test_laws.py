@@ -1,7 +1,8 @@
 """The optimisation layer's gear types (optimize.laws): the LQR as a sampled law is the Riccati
 feedback on its own model, its verdict's eigenvalues are its closed loop's, the unconstrained MPC
 without a terminal cost is the finite-horizon Riccati gain (an oracle independent of the QP), and
-both laws are in the registry the study reads."""
+both laws are in the registry the study reads. (The LQR law's own feedback, gain and cost:
+tests/optimize/test_lqr_exact.py.)"""
 from __future__ import annotations
 
 import numpy as np
@@ -25,38 +26,12 @@ def options(law, **changes):
     return out
 
 
-def test_register_adds_mpc_and_lqr_once():
-    L.register()
-    L.register()
-    assert LAWS["mpc"] is L.LAW_MPC and LAWS["lqr"] is L.LAW_LQR
-    assert list(LAWS).count("mpc") == 1
+def test_the_apps_registry_holds_mpc_and_lqr_and_the_models_registry_stays_its_own():
+    from activegear.gear import GEAR_LAWS
 
-
-def test_lqr_law_is_the_riccati_feedback_on_its_own_model(aircraft):
-    """On its own prediction model from a displaced state, far from the force limit, the law's forces
-    are −K z̃ with K from SciPy's Riccati solution (an independent oracle), to 1e-6 of their peak."""
-    scipy_linalg = pytest.importorskip("scipy.linalg")
-    loop = L.LAW_LQR.build(aircraft, options(L.LAW_LQR))
-    law = loop.sampled
-    cost = law.anchor.cost
-    p = scipy_linalg.solve_discrete_are(cost["A"], cost["B"], cost["Q"], cost["R"], s=cost["N"])
-    k = np.linalg.solve(cost["R"] + cost["B"].T @ p @ cost["B"], cost["B"].T @ p @ cost["A"] + cost["N"].T)
-    model = law.model
-    law.start(0.0, None, None)
-    z = np.zeros(model.n_z + 3)
-    z[6] = 0.005  # bounce rate 5 mm/s
-    got, want = [], []
-    for step in range(20):
-        force = law(step * law.control_dt, z[:12], None)
-        v_ref = -k @ z
-        v = force / model.force_limit
-        got.append(force)
-        want.append(model.force_limit * v_ref)
-        z = np.concatenate([model.A @ z[:model.n_z] + model.B @ v + model.e, v])
-    got, want = np.array(got), np.array(want)
-    assert np.max(np.abs(want)) < 0.5 * np.min(model.force_limit)  # no clipping
-    assert np.max(np.abs(got - want)) <= 1e-6 * np.max(np.abs(want))
-    assert law.record()["saturated_steps"] == 0
+    assert GEAR_LAWS["mpc"] is L.LAW_MPC and GEAR_LAWS["lqr"] is L.LAW_LQR
+    assert set(GEAR_LAWS) == set(LAWS) | {"mpc", "lqr"}
+    assert "mpc" not in LAWS and "lqr" not in LAWS  # importing the app layer changed nothing in models/
 
 
 def test_the_verdict_reads_the_laws_own_loop(aircraft):
@@ -84,10 +59,12 @@ def test_receding_gain_without_terminal_cost_tends_to_the_lqr(aircraft):
     assert np.all(np.isfinite(p))
 
 
-def test_unconstrained_mpc_without_terminal_cost_is_the_receding_gain(aircraft):
-    """The QP's first move with no terminal cost and no active limit equals −K_N z̃ from the
-    Riccati recursion (NumPy, no QP): the MPC's verdict eigenvalues are of the law it applies."""
-    law = L.LAW_MPC.build(aircraft, options(L.LAW_MPC, horizon=0.05, terminal="none")).sampled
+@pytest.mark.parametrize("terminal", ["none", "tail"])
+def test_unconstrained_mpc_without_terminal_cost_is_the_receding_gain(aircraft, terminal):
+    """The QP's first move with no terminal cost (or the free response's tail) and no active limit
+    equals −K_N z̃ from the Riccati recursion from that terminal weight (NumPy, no QP): the MPC's
+    verdict eigenvalues are of the law it applies."""
+    law = L.LAW_MPC.build(aircraft, options(L.LAW_MPC, horizon=0.05, terminal=terminal)).sampled
     k_n = L.receding_gain(law)
     law.start(0.0, None, None)
     z = np.zeros(law.model.n_z + 3)
@@ -105,3 +82,26 @@ def test_mpc_description_names_its_settings(aircraft):
     static = aircraft.static_state()["strut_load"]
     assert d["force_limit"]["nose"] == pytest.approx(0.25 * static[0])
     assert set(L.summary_mpc(d)) == {"horizon, interval", "preview", "weights", "force limit nose / main (N)"}
+
+
+def test_the_default_mpc_shares_the_default_lqrs_state_cost_and_gain(aircraft):
+    """The gear types' defaults: the MPC (exact model, terminal P) and the LQR have the same weights
+    (Bryson's: force 0.315², strut by bryson_strut_weight), the same cost and Riccati P on the
+    deviation state (the MPC's with v⁻ appended, zero on it) and the same gain, so the unconstrained
+    MPC's verdict eigenvalues are the LQR's (to the eigensolver's round-off on the extra zero modes:
+    the largest real part equal within 1e-9 relative); at rest at the origin both ask no force."""
+    mpc_loop, lqr_loop = L.LAW_MPC.build(aircraft, options(L.LAW_MPC)), L.LAW_LQR.build(aircraft, options(L.LAW_LQR))
+    assert mpc_loop.description["weights"] == lqr_loop.description["weights"]
+    assert mpc_loop.description["weights"]["force"] == pytest.approx(L.BRYSON_FORCE_WEIGHT, rel=1e-15)
+    assert mpc_loop.description["model"] == "exact"
+    mpc, lqr = mpc_loop.sampled, lqr_loop.sampled
+    n = lqr.anchor.n_delta
+    assert mpc.model.n_z == n
+    for key in ("Q", "N", "R"):
+        np.testing.assert_array_equal(mpc.anchor.cost[key][:n, :lqr.anchor.cost[key].shape[1]], lqr.anchor.cost[key])
+    np.testing.assert_array_equal(mpc.anchor.P[:n, :n], lqr.anchor.P)
+    np.testing.assert_array_equal(mpc.anchor.K_scaled[:, :n], lqr.anchor.K_scaled)
+    assert not np.any(mpc.anchor.K_scaled[:, n:]) and not np.any(mpc.anchor.P[n:])
+    lam_mpc, lam_lqr = mpc.loop_eigenvalues(), lqr.loop_eigenvalues()
+    assert np.max(lam_mpc.real) == pytest.approx(np.max(lam_lqr.real), rel=1e-9)
+    assert np.max(np.abs(mpc(0.0, np.zeros(12), None))) == 0.0

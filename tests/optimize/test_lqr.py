@@ -23,27 +23,64 @@ def force_limit(params):
     return 0.25 * params.static_state()["strut_load"]
 
 
-def riccati_residual(p, c):
+EPS = np.finfo(float).eps
+RESIDUAL_MARGIN = 100  # × n·eps: the doubling measured ≤ 4.1 n·eps on these two problems (see the test)
+FORWARD_MARGIN = 10  # × the first-order forward error estimate (see the test's docstring)
+
+
+def riccati_terms(p, c):
+    """(residual, scale) of P in the DARE of cost c: the residual AᵀPA − X(R + BᵀPB)⁻¹Xᵀ + Q − P
+    (X = AᵀPB + N, symmetrised) and the scale ‖A‖²‖P‖ + ‖X‖²‖(R + BᵀPB)⁻¹‖ + ‖Q‖ + ‖P‖ (2-norms) of
+    its terms: a P correct to round-off leaves a residual of O(n·eps) of this scale (rounding P
+    itself moves AᵀPA by up to eps‖A‖²‖P‖; each product sums n terms)."""
     a, b, q, r, s = c["A"], c["B"], c["Q"], c["R"], c["N"]
     x = a.T @ p @ b + s
-    return np.max(np.abs(a.T @ p @ a - x @ np.linalg.solve(r + b.T @ p @ b, x.T) + q - p)) / np.max(np.abs(p))
+    g = r + b.T @ p @ b
+    res = a.T @ p @ a - x @ np.linalg.solve(g, x.T) + q - p
+    n2 = lambda m: np.linalg.norm(m, 2)  # noqa: E731
+    scale = n2(a) ** 2 * n2(p) + n2(x) ** 2 * n2(np.linalg.inv(g)) + n2(q) + n2(p)
+    return 0.5 * (res + res.T), scale
 
 
 @pytest.mark.parametrize("weights", [L.MpcWeights(), L.MpcWeights(strut=10.0, force=1e-3, force_rate=1e-2)],
                          ids=["comfort", "strut_rate"])
 def test_the_doubling_riccati_solution_equals_scipys(aircraft, weights):
     """P and K against scipy.linalg.solve_discrete_are (with the cross term) at Δt_c = 10 ms of
-    1-ms samples. The two differ by the equation's conditioning, not by either solver: the
-    doubling's relative residual is at most SciPy's (measured 2.7e-10 vs 7.2e-10 on `comfort`),
-    and P agrees to 1e-6 relative (measured 1.2e-7), K to 1e-6 (3.0e-8)."""
+    1-ms samples, with tolerances from the equation's conditioning, never ours-vs-SciPy's round-off.
+
+    (1) Our own residual: ‖Res(P)‖₂ ≤ 100·n·eps × the scale of its terms (riccati_terms). n·eps of
+    the scale is what a P correct to round-off leaves; the doubling's error grows with the condition
+    of its I + G_k H_k (here up to 5e9 on `comfort`: w_F = 1e-6 is nearly cheap control), measured
+    4.1 n·eps (`comfort`), 0.07 n·eps (`strut_rate`): the margin 100 is 24× the worst.
+    (2) Agreement: the residual is exactly a backward error in Q (P solves the DARE with Q − Res), and
+    the derivative of the stabilising solution with respect to Q is L⁻¹, L(X) = X − A_cᵀXA_c with
+    A_c = A − BK the closed loop: so E = L⁻¹(Res(P)) (one Stein solve) is each solution's first-order
+    forward error, and ‖P − P_SciPy‖₂ ≤ ‖E‖ + ‖E_SciPy‖ to first order. The tolerance is 10× that
+    sum: the margin covers the residuals' own evaluation round-off carried into E (the problem is
+    ill-conditioned: E is ≈ 1e-8 of ‖P‖ here, measured sum/difference 1.15–1.3) and the second-order
+    term. Worst-case bounds (‖L⁻¹‖·‖Res‖, or a condition number × eps) hold too but exceed ‖P‖ on
+    `comfort`: the residual's error is not in L⁻¹'s worst direction.
+    (3) K = (R + BᵀPB)⁻¹(BᵀPA + Nᵀ) moves by (R + BᵀPB)⁻¹Bᵀ ΔP A_c to first order: its tolerance is
+    10 × the sum of that map applied to each E (the norm bound ‖(R + BᵀPB)⁻¹Bᵀ‖‖A_c‖ is 1e11 here)."""
     model = L.lifted_step(aircraft.vector(), 1e-3, 10, force_limit(aircraft))
     sol = L.lqr(model, weights)
     c = sol.cost
-    p_ref = sla.solve_discrete_are(c["A"], c["B"], c["Q"], c["R"], s=c["N"])
-    k_ref = np.linalg.solve(c["R"] + c["B"].T @ p_ref @ c["B"], c["B"].T @ p_ref @ c["A"] + c["N"].T)
-    assert riccati_residual(sol.P, c) <= max(riccati_residual(p_ref, c), 1e-12)
-    assert np.max(np.abs(sol.P - p_ref)) <= 1e-6 * np.max(np.abs(p_ref))
-    assert np.max(np.abs(sol.K_scaled - k_ref)) <= 1e-6 * np.max(np.abs(k_ref))
+    a, b, q, r, s = c["A"], c["B"], c["Q"], c["R"], c["N"]
+    n = a.shape[0]
+    p_ref = sla.solve_discrete_are(a, b, q, r, s=s)
+    k_ref = np.linalg.solve(r + b.T @ p_ref @ b, b.T @ p_ref @ a + s.T)
+    res, scale = riccati_terms(sol.P, c)
+    res_ref, _ = riccati_terms(p_ref, c)
+    assert np.linalg.norm(res, 2) <= RESIDUAL_MARGIN * n * EPS * scale
+    closed = a - b @ sol.K_scaled
+    errors = [sla.solve_discrete_lyapunov(closed.T, rr) for rr in (res, res_ref)]  # E = L⁻¹(Res), each
+    gain = np.linalg.solve(r + b.T @ sol.P @ b, b.T)
+    tol_p = FORWARD_MARGIN * sum(np.linalg.norm(e, 2) for e in errors)
+    tol_k = FORWARD_MARGIN * sum(np.linalg.norm(gain @ e @ closed, 2) for e in errors)
+    # tol_p, tol_k measured 3e-7 of ‖P‖, 1.6e-7 of ‖K‖ (`comfort`); the differences 0.09, 0.07 of them.
+    assert np.linalg.norm(sol.P - p_ref, 2) <= tol_p
+    assert np.linalg.norm(sol.K_scaled - k_ref, 2) <= tol_k
+    # The same product lqr forms (F_max·K_scaled): bitwise identity is the claim.
     np.testing.assert_array_equal(sol.K, model.force_limit[:, None] * sol.K_scaled)
 
 
@@ -63,13 +100,16 @@ def test_the_closed_loop_is_stable_and_its_cost_is_the_riccati_cost_to_go(aircra
         total += float(z @ c["Q"] @ z + 2 * z @ c["N"] @ v + v @ c["R"] @ v)
         z = c["A"] @ z + c["B"] @ v
     assert float(z @ sol.P @ z) < 1e-14 * expected
+    # The sum's round-off is ~20000 eps ≈ 4e-12; the difference is P's own forward error along z:
+    # z̃ᵀL⁻¹(Res(P))z̃ (test above) estimates it at 7e-10 of z̃ᵀPz̃, measured 8e-10: 1e-8 is 12× that.
     assert total == pytest.approx(expected, rel=1e-8)
 
 
 def test_one_sample_per_interval_equals_the_independent_discretisation(aircraft):
     """m = 1: the LQR's cost-to-go z̃ᵀPz̃ equals test_bound's lqr_oracle (the plant from M, C, K,
     B_a and SciPy's expm; its own filters and weights) for random states, to 1e-6 relative, at
-    test_bound's setting (Δt = 2 ms, w_F = 1e-3; measured ≤ 1.2e-7 per state direction). With the
+    test_bound's setting (Δt = 2 ms, w_F = 1e-3; measured ≤ 7e-9 per state direction with the
+    oracle's SciPy solution refined by a Newton step). With the
     default w_F = 1e-6 (nearly cheap control) the Riccati equation is ill-conditioned and the two
     differ by up to 3e-5 at 1 ms: not used as a check."""
     dt = 2e-3

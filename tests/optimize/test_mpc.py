@@ -1,7 +1,11 @@
-"""The MPC law (optimize.mpc): with no active constraint it is the LQR anchor (terminal cost P)
-step for step; with no response weight it is the passive gear; its constraints hold on the
-CVODES-simulated plant or the steps are listed; the wheelbase preview is never worse than none on
-a full-width bump; bad settings are refused by name."""
+"""The MPC law (optimize.mpc): with no active constraint it is the exact LQR's closed loop
+(optimize.lqr.exact_lqr: its deviation state, Van Loan cost and Riccati P as terminal cost) step
+for step; its prediction model's constraint rows are the plant's; with full preview over the record
+it is the exact bound (optimize.bound, cost="exact") of the runway it sees; with no response weight
+it is the passive gear; its constraints hold on the CVODES-simulated plant or the steps are listed;
+the wheelbase preview is never worse than none on a full-width bump; bad settings are refused by
+name. The lifted model (model="lifted": absolute state, digital filters, sampled cost) keeps its
+own tests: the final-sample terminal cost against the sampled bound, the valve lag."""
 from __future__ import annotations
 
 import casadi as ca
@@ -22,7 +26,8 @@ from activegear.models.sampled_simulation import simulate_sampled
 from activegear.models.simulation import TimeGrid
 from activegear.optimize import bound as B
 from activegear.optimize import mpc as M
-from activegear.optimize.lqr import MpcWeights
+from activegear.optimize.lqr import MpcWeights, exact_lqr
+from tests.optimize.test_cost_claims import hpipm_force_tolerance
 
 CONTROL_DT = 0.01  # s
 SAMPLE_DT = 0.002  # s: the prediction's sample step (5 per control interval)
@@ -37,43 +42,96 @@ def limits(aircraft, **kw):
     return M.MpcLimits.of(aircraft, 0.25 * aircraft.static_state()["strut_load"], **kw)
 
 
-def model_loop(law, z0, steps):
-    """The law on its own prediction model (flat runway): the forces (N) it applies, step by step."""
+def exact_loop(law, z0, steps, gain=None):
+    """The plant on the exact LQR's model (flat runway: δ = the state, filters included), from z0
+    (n_δ): under the law (gain None; it sees the 12 plant states, its filters its own) or under
+    v = −gain δ. The forces (N), step by step."""
     model = law.model
-    z, forces = z0.copy(), []
+    z, v_prev, forces = z0.copy(), np.zeros(3), []
     for k in range(steps):
-        force = law(k * law.control_dt, z[:12], None)
-        v = force / model.force_limit
-        z = np.concatenate([model.A @ z[:model.n_z] + model.B @ v + model.e, v])
-        forces.append(force)
-    return np.array(forces)
-
-
-def lqr_loop(law, z0, steps):
-    model, k_scaled = law.model, law.anchor.K_scaled
-    z, forces = z0.copy(), []
-    for _ in range(steps):
-        v = -k_scaled @ z
-        z = np.concatenate([model.A @ z[:model.n_z] + model.B @ v + model.e, v])
+        if gain is None:
+            v = law(k * law.control_dt, z[:12], None) / model.force_limit
+        else:
+            v = -gain @ (np.concatenate([z, v_prev]) if gain.shape[1] > z.size else z)
+        z = model.A @ z + model.B @ v
+        v_prev = v
         forces.append(model.force_limit * v)
     return np.array(forces)
 
 
-@pytest.mark.parametrize("weights", [MpcWeights(), MpcWeights(strut=10.0, force_rate=1e-2)], ids=["comfort", "rate"])
+@pytest.mark.parametrize("shortcut", [True, False], ids=["shortcut", "hpipm"])
+@pytest.mark.parametrize("weights", [MpcWeights(force=0.315 ** 2, strut=24.1),
+                                     MpcWeights(strut=10.0, force=0.1, force_rate=1e-2)], ids=["bryson", "rate"])
 @pytest.mark.parametrize("horizon", [3, 15])
-def test_with_no_active_constraint_the_mpc_is_the_lqr_closed_loop(aircraft, weights, horizon):
+def test_with_no_active_constraint_the_mpc_is_the_exact_lqr_closed_loop(aircraft, weights, horizon, shortcut):
     """From a displaced state on a flat runway, forces well inside every limit: the MPC's force
-    sequence (terminal cost the LQR's P) equals the LQR closed loop's within 1e-6 relative to its
-    peak (measured ≈ 1e-9: the QP's tolerance) at any horizon, no slack active, no failed solve."""
-    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, horizon, weights, limits(aircraft), sample_dt=SAMPLE_DT)
-    z0 = np.zeros(law.model.n_z + 3)
+    sequence (terminal cost the exact LQR's P, its state and Van Loan cost) equals the closed loop of
+    optimize.lqr.exact_lqr (built here on its own, not the law's anchor) at any horizon — P is its
+    own Riccati fixed point, so the first move is −K z̃ up to the DARE's convergence (1e-13). By the
+    shortcut (the condensed solve) within 1e3·cond(H_c)·ε of the peak force (measured ≈ 1e-14); by
+    HPIPM within 1e-6 (its stationarity tolerance 1e-10 on a cost of order 1e-2…1: measured ≈ 1e-9);
+    no slack active, no failed solve."""
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, horizon, weights, limits(aircraft), sample_dt=SAMPLE_DT,
+                   shortcut=shortcut)
+    anchor = exact_lqr(aircraft.vector(), CONTROL_DT, weights, law.limits.force)
+    z0 = np.zeros(law.model.n_z)
     z0[6], z0[7] = 0.005, 0.002  # bounce rate 5 mm/s, pitch rate 2 mrad/s
-    mpc, lqr = model_loop(law, z0, 25), lqr_loop(law, z0, 25)
+    mpc, lqr = exact_loop(law, z0, 25), exact_loop(law, z0, 25, anchor.K_scaled)
     assert np.all(np.abs(lqr) < 0.5 * law.model.force_limit[None, :])  # no force limit near
-    assert np.max(np.abs(mpc - lqr)) <= 1e-6 * np.max(np.abs(lqr))
+    assert np.max(np.abs(lqr)) > 1e-3 * np.min(law.model.force_limit)  # a test that moves
+    if shortcut:
+        tolerance = 1e3 * np.linalg.cond(law.qp.parts["condensed"]["H_inv"]) * np.finfo(float).eps
+        assert tolerance < 1e-6
+    else:
+        tolerance = 1e-6
+    assert np.max(np.abs(mpc - lqr)) <= tolerance * np.max(np.abs(lqr))
     record = law.record()
     assert record["slack_active_steps"] == 0 and record["failed_solves"] == 0
+    assert record["shortcut_steps"] == (25 if shortcut else 0)
     assert record["solve_ms"]["median"] <= record["solve_ms"]["p95"] <= record["solve_ms"]["max"]
+
+
+def ramp_runway(knots_t, knots_r):
+    """A runway linear between knots (s; m per gear, rows): the exact model's own runway."""
+    knots_t, knots_r = np.asarray(knots_t, float), np.asarray(knots_r, float)
+
+    class Ramp:
+        def elevation(self, t):
+            t = np.atleast_1d(np.asarray(t, float))
+            return np.stack([np.interp(t, knots_t, knots_r[:, g]) for g in range(3)], axis=1)
+
+        def breakpoints(self):
+            return knots_t.copy()
+    return Ramp()
+
+
+def test_the_exact_models_constraint_rows_are_the_plant(aircraft):
+    """The exact model's strut and tyre rows at every 2-ms sample (ExactStep G, H, J, c on the
+    deviation δ, the force and the stage's runway [r; ṙ]), a random force held over 10-ms intervals
+    and a runway ramping between 10-ms knots, equal CVODES on the forced plant within 1e-6 of each
+    column's peak (measured ≤ 1e-9)."""
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 3, MpcWeights(), limits(aircraft), sample_dt=SAMPLE_DT)
+    model, steps = law.model, 30
+    rng = np.random.default_rng(7)
+    v = rng.uniform(-0.8, 0.8, (steps, 3))
+    knots_t = CONTROL_DT * np.arange(steps + 1)
+    knots_r = np.vstack([np.zeros(3), np.cumsum(rng.uniform(-2e-3, 2e-3, (steps, 3)), axis=0)])
+    runway = ramp_runway(knots_t, knots_r)
+    grid = TimeGrid(steps * CONTROL_DT, SAMPLE_DT)
+    result = simulate_sampled(forced_plant_system(), B.ForceHistory(v * model.force_limit[None, :], CONTROL_DT),
+                              runway.elevation, aircraft.vector(), grid, "cvodes", breakpoints=runway.breakpoints())
+    z, rows = np.zeros(model.n_z), []
+    for k in range(steps):
+        rho = np.concatenate([knots_r[k], (knots_r[k + 1] - knots_r[k]) / CONTROL_DT])
+        for i in range(model.m):
+            rows.append(model.G[i] @ z + model.H[i] @ v[k] + model.J[i] @ rho + model.c[i])
+        z = model.A @ z + model.B @ v[k] + model.Br @ rho
+    predicted = np.array(rows)
+    columns = result.columns
+    for j, name in enumerate([f"strut_{g}" for g in GEARS] + [f"tyre_force_{g}" for g in GEARS]):
+        series = np.asarray(columns[name], float)[:predicted.shape[0]]
+        peak = np.max(np.abs(series - series[0])) or 1.0
+        assert np.max(np.abs(predicted[:, 3 + j] - series)) <= 1e-6 * peak, name
 
 
 def small_bump():
@@ -107,9 +165,9 @@ def test_every_constraint_holds_on_the_cvodes_plant_or_its_steps_are_listed(airc
     compresses the left strut 3.6 mm): on the CVODES record the force and its rate never exceed
     their limits (hard), no QP fails, and the stroke limit the record exceeds (the force cannot
     prevent it) is exceeded in a run whose law listed its slack-active steps; the report
-    (optimize.bound.constraint_report) gives each violation's size (measured: nose extension
-    0.58 mm, nose compression 0.18 mm, left compression 0.08 mm beyond; 12 steps listed; 47 of the
-    150 steps solved by the shortcut, 26 of them with a force bound active; 36 of the QPs, those
+    (optimize.bound.constraint_report) gives each violation's size (measured, the exact model: nose extension
+    0.61 mm, nose compression 0.21 mm, left 0.09 mm, right 0.003 mm beyond; 13 steps listed; 48 of
+    the 150 steps solved by the shortcut, 27 of them with a force bound active; 36 of the QPs, those
     with an active slack, stop at HPIPM's iteration limit and are counted as inaccurate, their last
     iterate applied, none failed)."""
     grid = TimeGrid(1.5, 0.001)
@@ -136,8 +194,8 @@ def test_every_constraint_holds_on_the_cvodes_plant_or_its_steps_are_listed(airc
 def test_wheelbase_preview_is_never_worse_than_none(aircraft):
     """A full-width 20 mm bump met by the nose then, (a + b)/V later, by the mains: the closed-loop
     objective (optimize.bound.objective_terms of the CVODES record, the MPC's weights) with the
-    wheelbase preview is at most that without preview (measured: 0.237 against 0.268 (m/s²)²,
-    12 % less; horizon 0.15 s)."""
+    wheelbase preview is at most that without preview (measured, the exact model: 0.213 against
+    0.265 (m/s²)², 19 % less; horizon 0.15 s)."""
     track = GearTrack(40.0, 9.7)
     runway = PhysicalBumps((PlacedBump(4.0, 4.0, 0.02),), track)
     grid = TimeGrid(1.0, 0.001)
@@ -165,6 +223,10 @@ def test_wheelbase_preview_is_never_worse_than_none(aircraft):
     ({"slack_penalty": 0.0}, "slack penalty"),
     ({"constraint_stride": 0}, "constraint stride"),
     ({"valve_lag": -0.004}, "valve lag"),
+    ({"model": "analogue"}, "model"),
+    ({"model": "exact", "terminal": "sample"}, "lifted"),
+    ({"model": "exact", "valve_lag": 0.004}, "lifted"),
+    ({"model": "lifted", "terminal": "tail"}, "exact"),
 ])
 def test_bad_settings_are_refused_by_name(aircraft, change, message):
     settings = {"control_dt": CONTROL_DT, "horizon": 3, "weights": MpcWeights(), "limits": limits(aircraft),
@@ -232,11 +294,12 @@ def bound_case(aircraft, force_fraction, compression=None):
     return runway, B.Limits(force, tuple(travel["extension"]), comp)
 
 
-def first_plan(law, runway, x0):
-    """The law's first QP at t = 0 with the full preview: (forces (N; horizon × 3), slacks, outcome)."""
+def first_plan(law, runway, x0, end=BOUND_T):
+    """The law's first QP at t = 0 with the full preview of a record ending at `end` (s): (forces (N;
+    horizon × 3), slacks, outcome)."""
     law.start(0.0, x0, None)
-    preview = RunwayPreview("full", 0.0, runway.elevation(np.zeros(1))[0], runway.elevation, end=BOUND_T)
-    x, outcome = M._solve(law, law.state_estimate(x0), law.runway_stages(0.0, preview))
+    preview = RunwayPreview("full", 0.0, runway.elevation(np.zeros(1))[0], runway.elevation, end=end)
+    x, outcome = M._solve(law, law.state_estimate(x0, preview.measured), law.runway_stages(0.0, preview))
     qp = law.qp
     stages = x[:law.horizon * qp.stride].reshape(law.horizon, qp.stride)
     return stages[:, qp.nx:qp.nx + 3] * law.model.force_limit[None, :], stages[:, qp.nx + 3:], outcome
@@ -261,7 +324,8 @@ def test_full_preview_over_the_record_is_the_optimal_control_bound(aircraft, for
     bound = B.solve(qp)
     n = int(round(BOUND_T / CONTROL_DT))
     law = M.MpcLaw(aircraft.vector(), CONTROL_DT, n, MpcWeights(strut=1.0), M.MpcLimits(lim.force, lim.extension,
-                   lim.compression), sample_dt=BOUND_DT, preview="full", terminal="sample")
+                   lim.compression), sample_dt=BOUND_DT, preview="full", terminal="sample",
+                   model="lifted")
     forces, slacks, outcome = first_plan(law, runway, x0)
     assert outcome != "failed"
     peak = np.max(np.abs(bound.forces))
@@ -276,6 +340,95 @@ def test_full_preview_over_the_record_is_the_optimal_control_bound(aircraft, for
         assert min(np.min(y[f"strut_{g}"]) for g in GEARS) <= -compression * (1 - 1e-6)
 
 
+REDUCED_T = 0.3  # s: the fast tier's record, 30 intervals (the bump's whole 0.2 s)
+
+
+def test_full_preview_over_a_short_record_is_the_optimal_control_bound(aircraft):
+    """The `force` case of the test above on a 0.3-s record (30 stages; fast): the MPC's first plan
+    with horizon the record, full preview and terminal='sample' is the bound's force history within
+    the error estimate of HPIPM's stated tolerances on the bound
+    (tests/optimize/test_cost_claims.hpipm_force_tolerance: 1.3e-3 of F_max here; measured 1.2e-7);
+    the MPC's step goes by its shortcut, exact to round-off (its KKT certificate), or by HPIPM (then
+    twice the estimate). No slack used; the force limit binds. (The `force+stroke` case stays in the
+    slow tier: with a stroke row active the MPC's HPIPM stops at its iteration limit, 'inaccurate',
+    the slack bounds' multipliers being of order ρ = 1e4, so no stated tolerance holds for its plan.)"""
+    runway, lim = bound_case(aircraft, 0.05)
+    grid = TimeGrid(REDUCED_T, BOUND_DT)
+    x0 = np.zeros(12)
+    qp = B.transcribe(aircraft.vector(), B.runway_cubics(grid, runway), grid, CONTROL_DT, x0, B.Weights(strut=1.0), lim)
+    bound = B.solve(qp)
+    assert bound.solver["success"]
+    n = int(round(REDUCED_T / CONTROL_DT))
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, n, MpcWeights(strut=1.0), M.MpcLimits(lim.force, lim.extension,
+                   lim.compression), sample_dt=BOUND_DT, preview="full", terminal="sample",
+                   model="lifted")
+    forces, slacks, outcome = first_plan(law, runway, x0, end=REDUCED_T)
+    assert outcome in ("shortcut", "box", "solved")
+    tolerance = (2 if outcome == "solved" else 1) * hpipm_force_tolerance(law, qp)
+    limit = np.asarray(lim.force)
+    assert tolerance < 1e-2  # an estimate tight enough to mean something (1 % of F_max)
+    assert np.max(np.abs(forces - bound.forces) / limit[None, :]) <= tolerance
+    assert np.max(slacks) <= 1e-9
+    assert np.mean(np.abs(bound.forces) >= limit * (1 - 1e-6)) > 0.3  # the force limit binds
+
+
+EXACT_BOUND_RES = 1e-11  # the exact bound's HPIPM residual tolerances here (its default 1e-10)
+
+
+def ramp_cubics(runway, grid):
+    """The runway as the exact MPC sees it with the full preview: linear between the control
+    knots (grid.output_dt = the control interval), as optimize.bound's per-interval cubics
+    (c0 = r_k, c1 = r_k+1 − r_k, c2 = c3 = 0)."""
+    knots = runway.elevation(grid.output_dt * np.arange(grid.n_intervals + 1))
+    coeffs = np.zeros((12, grid.n_intervals))
+    coeffs[:3], coeffs[3:6] = knots[:-1].T, np.diff(knots, axis=0).T
+    return coeffs
+
+
+@pytest.mark.parametrize("force_fraction, compression", [(0.05, None), (0.25, 0.004)], ids=["force", "force+stroke"])
+def test_the_exact_mpc_with_full_preview_over_the_record_is_the_exact_bound(aircraft, force_fraction, compression):
+    """The shipped MPC (the exact LQR's state and Van Loan cost), horizon the 0.3-s record (30 × 10
+    ms), full preview, terminal='tail' (the free response's cost after the record, the bound's
+    tail): its first plan is the force history of the bound with the exact objective
+    (optimize.bound.transcribe(cost="exact"), J = (∫ + tail)/T, its own transcription: absolute
+    state, cubic runway, hard rows by constraint generation) on the runway the MPC sees — linear
+    between the 10-ms knots (ramp_cubics; the bound of the true cosine differs by that
+    interpolation) — and the constraints at the knots (sample_dt = the control interval, the
+    bound's output step). Within twice hpipm_force_tolerance (its estimate from the bound's HPIPM
+    residuals, here 1e-11, on the bound's Hessian; twice: the MPC's HPIPM where it solves;
+    estimate 2.6e-3 and 1.5e-3 of F_max; measured 7e-10 with the force limit active 99 % of the
+    time, 1.3e-6 with the 4 mm compression limit active too, there by the MPC's HPIPM); J on the bound's model equal within 1e-9 relative
+    (measured ≤ 4e-13); no slack used."""
+    runway, lim = bound_case(aircraft, force_fraction, compression)
+    grid = TimeGrid(REDUCED_T, CONTROL_DT)
+    x0 = np.zeros(12)
+    weights = B.Weights(strut=1.0)
+    qp = B.transcribe(aircraft.vector(), ramp_cubics(runway, grid), grid, CONTROL_DT, x0, weights, lim, cost="exact")
+    bound = B.solve(qp, options={key: EXACT_BOUND_RES for key in ("res_g_max", "res_b_max", "res_d_max", "res_m_max")})
+    assert bound.solver["success"]
+    n = grid.n_intervals
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, n, MpcWeights(strut=1.0, force=weights.force),
+                   M.MpcLimits(lim.force, lim.extension, lim.compression), sample_dt=CONTROL_DT, preview="full",
+                   terminal="tail")
+    assert law.formulation == "exact"
+    forces, slacks, outcome = first_plan(law, runway, x0, end=REDUCED_T)
+    assert outcome in ("shortcut", "box", "solved")
+    limit = np.asarray(lim.force)
+    # hpipm_force_tolerance's estimate at the residuals used here, on the bound's Hessian: the exact
+    # bound divides its cost by the output step (optimize.bound._exact_cost), the MPC's is the
+    # integral itself, so ‖H_bound⁻¹‖ = Δt·‖H_c⁻¹‖
+    tolerance = 2 * hpipm_force_tolerance(law, qp) * grid.output_dt * EXACT_BOUND_RES / B.HPIPM_OPTIONS["res_g_max"]
+    assert tolerance < 1e-2
+    assert np.max(np.abs(forces - bound.forces) / limit[None, :]) <= tolerance
+    assert np.max(slacks) <= 1e-9
+    objective = B.predicted_objective(qp, forces)["total"]
+    assert abs(objective - bound.objective) <= 1e-9 * bound.objective
+    assert np.mean(np.abs(bound.forces) >= limit * (1 - 1e-6)) > 0.5  # the force limit binds
+    if compression is not None:  # and the stroke: a strut at its cut travel
+        y = B.predict(qp, bound.forces)
+        assert min(np.min(y[f"strut_{g}"]) for g in GEARS) <= -compression * (1 - 1e-6)
+
+
 @pytest.mark.slow  # ~2–5 s: the bound and three closed loops on CVODES
 def test_no_controller_beats_the_bound(aircraft):
     """The bound's force history re-simulated on CVODES (optimize.bound.resimulate) scores at most
@@ -283,8 +436,9 @@ def test_no_controller_beats_the_bound(aircraft):
     aircraft's travel (no stroke limit near): the passive gear, the MPC without preview and with
     full preview (horizons 0.15 and 0.2 s). Each score is optimize.bound.objective_terms of the
     CVODES record; the bound's re-simulation equals its QP objective within 1e-6 relative
-    (measured 3e-9). Measured: bound 0.7262, MPC full 0.7495 (+3.2 %), MPC none 0.7604 (+4.7 %),
-    passive 0.8556 (m/s²)² (+18 %)."""
+    (measured 3e-9). Measured (the MPCs on the exact model, scored by the sampled
+    objective): bound 0.7262, MPC full 0.7504 (+3.3 %), MPC none 0.7540 (+3.8 %), passive 0.8556
+    (m/s²)² (+18 %)."""
     runway, lim = bound_case(aircraft, 0.05)
     grid = TimeGrid(BOUND_T, BOUND_DT)
     weights = B.Weights(strut=1.0)

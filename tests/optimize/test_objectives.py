@@ -13,7 +13,7 @@ from activegear.models.parameters import static_loads
 from activegear.models.stability import END_FRACTION, MIN_END_S
 from activegear.models.simulation import simulate
 from activegear.optimize.objectives import (AGGREGATE_TOLERANCE, CONSTRAINTS, METRICS, aggregate, constraint_samples,
-                                            constraint_value, metric_expressions, metric_values)
+                                            constraint_value, end_window_weights, metric_expressions, metric_values)
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "studies" / "optimize_pid_right_bump.yaml"
@@ -78,11 +78,33 @@ def test_aggregate_bounds_the_exact_maximum_within_its_tolerance(record, name):
     ys, ps = ca.MX.sym("y", *y.shape), ca.MX.sym("p", system.n_parameters)
     rows = constraint_samples(system, ys, dt, ps, stroke, name, valve)
     smooth = float(ca.Function("agg", [ys, ps], [aggregate(rows, AGGREGATE_TOLERANCE[name])])(y, gear.parameters))
-    assert exact <= smooth <= exact + AGGREGATE_TOLERANCE[name]
+    # smooth ≥ CasADi's own maximum exactly (shift + log(Σ) / ρ, Σ ≥ 1: the shifted maximum gives e⁰);
+    # that maximum is of rows CasADi computes, not NumPy's: the two differ by `slack` (round-off).
+    slack = rows_roundoff(system, y, dt, constraint_samples(system, y, dt, np.asarray(gear.parameters), stroke, name,
+                                                            valve), name)
+    assert exact - slack <= smooth <= exact + AGGREGATE_TOLERANCE[name] + slack
     # The symbolic rows are the NumPy rows (the same maximum, not just a bound that happens to hold).
     symbolic_max = float(ca.Function("mx", [ys, ps], [ca.mmax(ca.horzcat(*[ca.reshape(r, 1, -1) for r in rows]))])(
         y, gear.parameters))
-    assert symbolic_max == pytest.approx(exact, rel=1e-12, abs=1e-15)
+    assert symbolic_max == pytest.approx(exact, rel=0, abs=slack)
+
+
+def rows_roundoff(system, y, dt, rows, name):
+    """A bound on |NumPy row − CasADi row| for constraint_samples' rows of `name` (NumPy `rows`).
+    end_offset: each row is a dot product of a strut over the n samples with the end window's mean
+    or drift weights (NumPy's BLAS order, CasADi's mtimes in its own): each within γ_n Σ|s_k w_k| of
+    the exact sum, so the two within 2·n·eps of Σ|s_k w_k|, not of the row (the drift weights change
+    sign: the sum cancels; on the record Σ|s w| is 3× the largest row, the difference 0.65 eps of it).
+    The others are elementwise: the same ≤ 16 correctly rounded operations on each side
+    (static_loads' 8, N_i/ks_i, stroke − N_i/ks_i, a division, a sign), within 2·16·eps of the
+    largest |row|. The log-sum-exp's own log(Σ)/ρ ≤ tolerance adds a few eps of the tolerance,
+    far below either."""
+    eps = np.finfo(float).eps
+    if name == "end_offset":
+        mean, drift = end_window_weights(y.shape[1], dt)
+        struts = np.abs(y[[system.output_names.index(f"strut_{g}") for g in GEARS]])
+        return 2 * y.shape[1] * eps * float(np.max(struts @ np.abs(np.column_stack([mean, drift]))))
+    return 2 * 16 * eps * max(float(np.max(np.abs(r))) for r in rows)
 
 
 def test_constraint_samples_are_what_the_record_shows(record):
@@ -132,7 +154,8 @@ def test_aggregate_error_bound_is_reached_and_not_exceeded():
     for n in (2, 7, 1000):
         v = np.full(n, 1e4)
         got = float(aggregate([ca.DM(v).T], tol))
-        assert got == pytest.approx(1e4 + tol, rel=0, abs=1e-9)
+        # 1e4 + log(n)/ρ rounded: within ulp(1e4)/2 (+ a few eps of tol); 4 ulps.
+        assert got == pytest.approx(1e4 + tol, rel=0, abs=4 * np.spacing(1e4))
     v = np.array([0.0] * 99 + [1.0])
     assert float(aggregate([ca.DM(v).T], tol)) == pytest.approx(1.0, abs=1e-12)
     # Rows and scalars mixed, as constraint_samples gives them for end_offset.

@@ -122,3 +122,13 @@ def test_optimize_pid_study(tmp_path):
         for gain, bound in zip(("kp", "ki", "kd"), (20, 300, 1)):  # the study's bounds, or tighter caps
             assert 0 <= o["gains"][gear][gain] <= min(bound, o["upper_bounds"][f"{gain}_{gear}"]) * (1 + 1e-6)
     assert all(c["value"] <= c["limit"] for c in o["constraints"].values())
+    # What holds the point (issue 20, item 1): every gain within 1e-4 of its scale of a bound is a
+    # record; a valve-sign −1 cap is a physical limit with its reason; the report says the same.
+    assert o["holding"] is not None and o["solver"]["starts"][0]["holding"] is not None
+    for r in o["holding"]:
+        assert r["kind"] == "bound" and r["classification"] in ("limiting", "physical limit", "flat"), r
+        if r["side"] == "upper" and r["limit"] < {"kp": 20, "ki": 300, "kd": 1}[r["name"].split("_")[0]]:
+            assert r["classification"] == "physical limit" and "valve sign" in r["reason"], r
+    assert o["bound_limited"] == any(r["classification"] == "limiting" for r in o["holding"])
+    report = (out / "report.md").read_text()
+    assert ("## What holds the bound-limited point" if o["bound_limited"] else "## What holds the optimum") in report
