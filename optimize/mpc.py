@@ -77,6 +77,10 @@ DEFAULT_SLACK_PENALTY = 1e4  # ρ: per unit of scaled violation (travel; static 
 SLACK_QUADRATIC = 1e-6  # the slacks' quadratic weight: strict convexity, negligible against ρ
 BOX_MAX_ITER = 20  # box_qp's primal-dual iterations from the unconstrained minimiser's sets (no warm sets)
 BOX_WARM_ITER = 10  # … from the previous step's sets
+ACTIVE_SET_MAX_ITER = 400  # the dual active-set method's iteration cap (`dual_active_set`); hit: a failed solve
+ACTIVE_SET_TOL = 1e-9  # its feasibility tolerance on a row C v ≥ b (scaled units: travel, static tyre load, v)
+FALLBACK = ("a failed solve (an iteration cap hit) is not applied: the previous plan's next move (the plan shifted one "
+            "stage; the LQR move without one), clipped to the force box and the rate")
 SLACK_ACTIVE = 1e-7  # a slack above this (scaled units: 1e-7 of the travel) counts as active
 # HPIPM's residual tolerances, as optimize.bound's: the stationarity one (res_g) sets how close the
 # unconstrained MPC is to the LQR (1e-8: 1.3e-5 relative; 1e-10: 6e-9).
@@ -145,7 +149,8 @@ class MpcLaw:
                  sample_dt: float = 1e-3, preview: str = "none", solver: str = "hpipm", terminal: str = "lqr",
                  slack_penalty: float = DEFAULT_SLACK_PENALTY, coupling: str = "consistent",
                  solver_options: dict | None = None, constraint_stride: int = 1, shortcut: bool = True,
-                 valve_lag: float = 0.0, model: str | None = None):
+                 valve_lag: float = 0.0, model: str | None = None, active_set: bool = True,
+                 active_set_max_iter: int = ACTIVE_SET_MAX_ITER):
         began = time.perf_counter()
         if preview not in PREVIEWS:
             raise ValueError(f"preview must be one of {PREVIEWS}, got {preview!r}")
@@ -179,6 +184,10 @@ class MpcLaw:
             raise ValueError(f"the constraint stride must be a whole number ≥ 1 of samples, got {constraint_stride!r}")
         self.constraint_stride = int(constraint_stride)
         self.shortcut = bool(shortcut)
+        self.active_set = bool(active_set) and self.shortcut  # the condensed path needs the condensed problem
+        if int(active_set_max_iter) != active_set_max_iter or active_set_max_iter < 0:
+            raise ValueError(f"the active-set iteration cap must be a whole number ≥ 0, got {active_set_max_iter!r}")
+        self.active_set_max_iter = int(active_set_max_iter)
         self.valve_lag = float(valve_lag)
         self.formulation = model
         self.runway_equilibrium = runway_equilibrium(parameters, coupling)
@@ -202,6 +211,10 @@ class MpcLaw:
         self._box_sets = None  # the force bounds active in the last shortcut step's plan, shifted
         self.solve_s, self.slack_steps, self.failed, self.forces, self.times = [], [], [], [], []
         self.inaccurate = []
+        self.outcomes = []  # per step: shortcut | box | active_set | solved | failed
+        self.iterations = []  # per active-set step: the dual active-set method's iterations
+        self._active_rows = None  # the last active-set step's working set (rows of `_one_sided_rows`)
+        self._last_iterations = 0
         self.shortcut_steps = 0  # steps solved without the QP solver (`_shortcut`)
         self.box_steps = 0  # of which a force limit bound (`box_qp`)
         self.plans = []
@@ -259,9 +272,10 @@ class MpcLaw:
         self.solve_s.append(time.perf_counter() - tic)
         qp = self.qp
         nx = qp.nx
-        if outcome == "inaccurate":
-            self.inaccurate.append(float(t))
-        elif outcome in ("shortcut", "box"):
+        self.outcomes.append(outcome)
+        if outcome == "active_set" or (outcome == "failed" and self._last_iterations):
+            self.iterations.append(int(self._last_iterations))
+        if outcome in ("shortcut", "box"):
             self.shortcut_steps += 1
             self.box_steps += outcome == "box"
         if outcome != "failed":
@@ -270,11 +284,15 @@ class MpcLaw:
             self._warm = _shifted(qp, solution)
             if self.keep_plans:
                 self.plans.append(solution.copy())
-        else:  # fall back on the LQR force, clipped to the limits and the rate
-            self.failed.append(float(t))
-            v = np.clip(-self.anchor.K_scaled @ z, -1.0, 1.0)
+        else:  # FALLBACK: the previous plan's next move (the plan shifted one stage), else the LQR move
+            self.failed.append({"t": float(t), "reason": self._failure or "no finite iterate"})
+            if self._warm is not None:
+                v = self._warm[nx:nx + N_FORCE].copy()
+                self._warm = _shifted(qp, self._warm)
+            else:
+                v = -self.anchor.K_scaled @ z
             slack = np.zeros(N_SOFT)
-            self._warm = None
+            self._active_rows = None
         # the hard limits hold exactly on the applied force (the solver's tolerance, an inaccurate
         # iterate or the fallback aside): the box, then the rate about the previous force
         rate = self.qp.parts["rate"]
@@ -294,16 +312,40 @@ class MpcLaw:
 
     def record(self) -> dict:
         """The run's controller record: type, control_interval (s), horizon, solver, preview,
-        solve_ms {median, p95, max}, slack_active_steps (count, and the steps), failed_solves (the
-        LQR force, clipped, applied instead), inaccurate_solves (HPIPM's iteration limit: its last
-        iterate applied)."""
+        solve_ms {median, p95, max} over every step; constrained_solve_ms over the steps where a
+        limit binds (a force bound, a soft or rate row) and binding_solve_ms over those where a soft
+        or rate row binds (None without such steps); binding_steps and binding_share (of all
+        steps); active_set_steps (`_active_set_step`) with their iterations {median, max};
+        qp_solver_steps (the sparse QP solver: a slack needed); slack_active_steps (count, and the
+        steps); failed_solves (an iteration cap hit — counted in iteration_cap_hits — or no finite
+        iterate; `fallback` says what is applied instead), inaccurate_solves (kept for the record's
+        readers: always 0, a cap hit is a failed solve)."""
         ms = 1e3 * np.asarray(self.solve_s) if self.solve_s else np.full(1, np.nan)
+        outcomes = np.array(self.outcomes, dtype=object)
+
+        def stats(mask):
+            if not mask.any():
+                return None
+            x = ms[mask]
+            return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x)),
+                    "steps": int(mask.sum())}
+        n = len(self.outcomes)
+        binding = np.isin(outcomes, ("active_set", "solved", "failed")) if n else np.zeros(0, bool)
+        constrained = binding | (outcomes == "box") if n else np.zeros(0, bool)
+        iterations = np.asarray(self.iterations) if self.iterations else np.zeros(1)
         return {"type": "mpc", "control_interval": self.control_dt, "horizon": self.horizon,
                 "horizon_s": self.horizon * self.control_dt, "solver": self.solver_name, "preview": self.preview,
                 "solve_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
                              "max": float(np.max(ms))},
+                "constrained_solve_ms": stats(constrained), "binding_solve_ms": stats(binding),
+                "steps": n, "binding_steps": int(binding.sum()), "binding_share": float(binding.mean()) if n else 0.0,
+                "active_set_steps": int(np.sum(outcomes == "active_set")) if n else 0,
+                "active_set_iterations": {"median": float(np.median(iterations)), "max": int(np.max(iterations))},
+                "qp_solver_steps": int(np.sum(outcomes == "solved")) if n else 0,
                 "slack_active_steps": len(self.slack_steps), "slack_steps": list(self.slack_steps),
-                "failed_solves": len(self.failed), "inaccurate_solves": len(self.inaccurate), "build_s": self.build_s,
+                "failed_solves": len(self.failed), "failed_steps": list(self.failed),
+                "iteration_cap_hits": sum("cap" in f["reason"] for f in self.failed), "fallback": FALLBACK,
+                "inaccurate_solves": len(self.inaccurate), "build_s": self.build_s,
                 "shortcut_steps": self.shortcut_steps, "box_steps": self.box_steps, "constraint_stride": self.constraint_stride,
                 "sample_dt": self.sample_dt}
 
@@ -438,7 +480,12 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
         t_out = np.hstack([model.G[0], model.H[0]])
         parts["terminal_r"] = 2 * t_out.T @ (w[:, None] * model.J[0][:, :4 * N_RUNWAY])
         parts["terminal_c"] = 2 * t_out.T @ (w * model.c[0])
-    return MpcQP(f, solver, N, nx, stride, n_var, hess, amat, ng, positions, parts, time.perf_counter() - began)
+    qp = MpcQP(f, solver, N, nx, stride, n_var, hess, amat, ng, positions, parts, 0.0)
+    if law.active_set:
+        law.qp = qp
+        parts["rows"] = _one_sided_rows(law)
+    qp.build_s = time.perf_counter() - began
+    return qp
 
 
 def constrained_positions(horizon: int, m: int, stride: int) -> list:
@@ -581,16 +628,13 @@ def _condense(law: MpcLaw, cost: dict, hs: np.ndarray, terminal: np.ndarray, spe
             "lo": np.concatenate(lo) if lo else np.zeros(0), "up": np.concatenate(up) if up else np.zeros(0)}
 
 
-def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
-    """The QP's optimum when no soft row and no rate row binds: the condensed problem (every slack
-    zero) solved on the force box alone — its unconstrained minimiser, or, where that leaves the
-    box, `box_qp`. Returned as (the full solution vector, whether a force bound is active) only
-    if it keeps every rate row and soft row with zero slack: then it satisfies the QP's KKT
-    conditions (zero multipliers on every row, ρ on the slacks' lower bounds, the box's own on the
-    forces), so it is the QP's unique optimum. None otherwise (the QP solver takes the step)."""
+def _free_response(law: MpcLaw, z: np.ndarray, r: np.ndarray):
+    """The condensed problem's per-call data at extended state z and runway stages r: the free
+    response x (N+1 × nx: no force), the linear term g_c (3N) of ½vᵀH_c v + g_cᵀv, and the soft
+    rows' offsets (A_c v + offsets is the rows' value, in the order of the condensed rows)."""
     qp, model = law.qp, law.model
     p, c = qp.parts, qp.parts["condensed"]
-    N, nx, n_z, stride = qp.horizon, qp.nx, model.n_z, qp.stride
+    N, nx, n_z = qp.horizon, qp.nx, model.n_z
     drift = np.zeros((N, nx))
     drift[:, :n_z] = r @ model.Br.T + model.e[None, :]
     x = np.empty((N + 1, nx))
@@ -606,6 +650,35 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     if law.terminal == "sample":
         g_end = g_end + p["terminal_r"] @ final_runway(r) + p["terminal_c"]
     g_c = c["S_flat"].T @ gz.ravel() + gv.ravel() + c["S"][N].T @ g_end
+    offsets = (np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel() for ks, az_t, jr_t, cr in c["groups"]])
+               if c["groups"] else np.zeros(0))
+    return x, g_c, offsets
+
+
+def _full_solution(law: MpcLaw, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The sparse QP's solution vector of forces v (3N) from the free response x, every slack 0."""
+    qp, c = law.qp, law.qp.parts["condensed"]
+    N, nx, stride = qp.horizon, qp.nx, qp.stride
+    states = x + c["S"] @ v
+    solution = np.zeros(qp.n_var)
+    stages = solution[:N * stride].reshape(N, stride)
+    stages[:, :nx] = states[:N]
+    stages[:, nx:nx + N_FORCE] = v.reshape(N, N_FORCE)
+    solution[N * stride:] = states[N]
+    return solution
+
+
+def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray, free=None):
+    """The QP's optimum when no soft row and no rate row binds: the condensed problem (every slack
+    zero) solved on the force box alone — its unconstrained minimiser, or, where that leaves the
+    box, `box_qp`. Returned as (the full solution vector, whether a force bound is active) only
+    if it keeps every rate row and soft row with zero slack: then it satisfies the QP's KKT
+    conditions (zero multipliers on every row, ρ on the slacks' lower bounds, the box's own on the
+    forces), so it is the QP's unique optimum. None otherwise (the QP solver takes the step)."""
+    qp, model = law.qp, law.model
+    p, c = qp.parts, qp.parts["condensed"]
+    N, n_z = qp.horizon, model.n_z
+    x, g_c, offsets = _free_response(law, z, r) if free is None else free
     v = -c["H_inv"] @ g_c
     box = np.max(np.abs(v)) > 1.0
     if box:  # some force limit binds: the box-constrained condensed QP
@@ -620,17 +693,197 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     if np.any(np.abs(steps[:, p["has_rate"]]) > p["rate"][p["has_rate"]]):
         return None
     if c["groups"]:
-        y = c["A_c"] @ v + np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel()
-                                           for ks, az_t, jr_t, cr in c["groups"]])
+        y = c["A_c"] @ v + offsets
         if np.any(y < c["lo"]) or np.any(y > c["up"]):
             return None
-    states = x + c["S"] @ v
-    solution = np.zeros(qp.n_var)
-    stages = solution[:N * stride].reshape(N, stride)
-    stages[:, :nx] = states[:N]
-    stages[:, nx:nx + N_FORCE] = v.reshape(N, N_FORCE)
-    solution[N * stride:] = states[N]
-    return solution, box
+    return _full_solution(law, x, v), box
+
+
+# -- the constrained step: the condensed QP by a dual active-set method ------------------------------------------
+def _one_sided_rows(law: MpcLaw) -> dict:
+    """Every limit of the condensed problem with its slacks at zero as a row C_i v ≥ b_i (built
+    once): the soft rows' finite sides (b = lo − offset, or −(up − offset) with C = −A_c), the rate
+    rows (stage 0 against the previous force), the force box (±v ≥ −1). M = C H_c⁻¹ (H_c⁻¹Cᵀ's
+    rows), `shift` the row one stage earlier (−1: none), `slack` the slack column (6k + s) of a
+    soft row (−1: a hard row)."""
+    qp, c = law.qp, law.qp.parts["condensed"]
+    p = qp.parts
+    N, nv = qp.horizon, N_FORCE * qp.horizon
+    stage_of, slack_of, local_of = [], [], []
+    for ks, *_ in c["groups"]:
+        spec = p["specs"][ks[0]]
+        for k in ks:
+            stage_of += [k] * spec["n"]
+            slack_of += list(N_SOFT * k + spec["slack"])
+            local_of += list(range(spec["n"]))
+    stage_of, slack_of, local_of = (np.array(a, int) for a in (stage_of, slack_of, local_of))
+    lo_rows, up_rows = np.flatnonzero(np.isfinite(c["lo"])), np.flatnonzero(np.isfinite(c["up"]))
+    blocks, keys, slack, kind = [c["A_c"][lo_rows], -c["A_c"][up_rows]], [], [], []
+    keys += [("lo", stage_of[j], local_of[j]) for j in lo_rows] + [("up", stage_of[j], local_of[j]) for j in up_rows]
+    slack += [slack_of[j] for j in lo_rows] + [slack_of[j] for j in up_rows]
+    rate_g = np.flatnonzero(p["has_rate"])
+    rate_rows = []
+    for k in range(N):
+        for g in rate_g:
+            for sign in (1.0, -1.0):  # ±(v_k − v_{k−1}) ≥ −rate
+                row = np.zeros(nv)
+                row[N_FORCE * k + g] = sign
+                if k:
+                    row[N_FORCE * (k - 1) + g] = -sign
+                rate_rows.append(row), keys.append(("rate", k, g, sign)), slack.append(-1)
+    blocks.append(np.array(rate_rows).reshape(-1, nv))
+    eye = np.eye(nv)
+    blocks += [eye, -eye]
+    keys += [("box", j // N_FORCE, j % N_FORCE, 1.0) for j in range(nv)]
+    keys += [("box", j // N_FORCE, j % N_FORCE, -1.0) for j in range(nv)]
+    slack += [-1] * (2 * nv)
+    C = np.ascontiguousarray(np.vstack(blocks))
+    index = {key: i for i, key in enumerate(keys)}
+    shift = np.array([index.get((key[0], key[1] - 1) + key[2:], -1) if key[1] > 0 else -1 for key in keys], int)
+    M = np.ascontiguousarray(C @ c["H_inv"])
+    return {"C": C, "M": M, "G": C @ M.T, "lo_rows": lo_rows, "up_rows": up_rows,
+            "n_soft": lo_rows.size + up_rows.size, "rate_g": rate_g, "n_rate": len(rate_rows), "shift": shift,
+            "slack": np.array(slack, int), "n_slack": N_SOFT * N}
+
+
+def _row_bounds(law: MpcLaw, rows: dict, offsets: np.ndarray, v_prev: np.ndarray) -> np.ndarray:
+    """b of the rows C v ≥ b (`_one_sided_rows`) at this call: the soft rows' offsets, the rate
+    rows' limit (stage 0 about the previous force v⁻), the box."""
+    c, p = law.qp.parts["condensed"], law.qp.parts
+    rate = p["rate"][rows["rate_g"]]
+    b_rate = np.tile(np.repeat(-rate, 2), law.horizon)
+    if rate.size:  # stage 0: ±v_0 ≥ ±v⁻ − rate
+        b_rate[:2 * rate.size] += np.ravel(np.column_stack([v_prev[rows["rate_g"]], -v_prev[rows["rate_g"]]]))
+    nv = N_FORCE * law.horizon
+    return np.concatenate([c["lo"][rows["lo_rows"]] - offsets[rows["lo_rows"]],
+                           -(c["up"][rows["up_rows"]] - offsets[rows["up_rows"]]), b_rate, -np.ones(2 * nv)])
+
+
+def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndarray, start=None,
+                    max_iter: int = ACTIVE_SET_MAX_ITER, tol: float = ACTIVE_SET_TOL, G: np.ndarray | None = None):
+    """min ½vᵀHv + gᵀv subject to C v ≥ b (H positive definite, given by M = C H⁻¹ and the
+    unconstrained minimiser v_free = −H⁻¹g) by the dual active-set method of Goldfarb & Idnani
+    (1983): from a dual-feasible working set W (the minimiser with W's rows held as equalities and
+    their multipliers λ ≥ 0; empty: v_free) it adds the most violated row, each step keeping the
+    rows of W held and λ ≥ 0, dropping the row whose multiplier reaches zero first. Warm start:
+    `start`, the rows of the previous step's W (shifted one stage), held and, while a multiplier
+    is negative, those with negative ones dropped (each a Schur-complement solve, counted as an
+    iteration). Each iteration solves (C_W H⁻¹ C_Wᵀ) of W's size. Returns (v, W, λ, iterations,
+    status): "optimal" (every row within tol, λ ≥ 0, v recomputed from W: Hv + g = C_Wᵀλ),
+    G = C H⁻¹ Cᵀ (optional, built once: the Schur complements are then read, not formed),
+    "infeasible" (a violated row no step can satisfy), "cap" (max_iter hit: a failed solve)."""
+    it, W, lam = 0, [], np.zeros(0)
+    if G is None:
+        G = C @ M.T
+
+    def held(rows):  # the minimiser with `rows` held: (v, λ), or None if C_W H⁻¹ C_Wᵀ is singular
+        if not rows:
+            return v_free.copy(), np.zeros(0)
+        gram = G[np.ix_(rows, rows)]
+        try:
+            lam_w = np.linalg.solve(gram, b[rows] - C[rows] @ v_free)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(lam_w)):
+            return None
+        return v_free + M[rows].T @ lam_w, lam_w
+
+    v = v_free.copy()
+    if start is not None and len(start):
+        W = list(dict.fromkeys(int(i) for i in start))
+        while W and it < max_iter:
+            it += 1
+            found = held(W)
+            if found is None:
+                W = []
+                break
+            v, lam = found
+            if np.all(lam >= 0):
+                break
+            W = [w for w, negative in zip(W, lam < 0) if not negative]
+        if not W:
+            v, lam = v_free.copy(), np.zeros(0)
+    while True:
+        s = C @ v - b
+        p = int(np.argmin(s))
+        if s[p] >= -tol:  # optimal: v and λ afresh from W (no accumulated round-off) where that holds too
+            found = held(W)
+            if found is not None:
+                v2, lam2 = found
+                if np.all(C @ v2 - b >= -tol) and np.all(lam2 >= 0):
+                    return v2, W, lam2, it, "optimal"
+            return v, W, np.maximum(lam, 0.0), it, "optimal"
+        lam_p = 0.0
+        while True:
+            it += 1
+            if it > max_iter:
+                return v, W, lam, it - 1, "cap"
+            m_p = M[p]
+            if W:
+                try:
+                    rr = np.linalg.solve(G[np.ix_(W, W)], G[W, p])
+                except np.linalg.LinAlgError:
+                    return v, W, lam, it, "infeasible"
+                z = m_p - M[W].T @ rr
+                nz = float(G[p, p] - G[p, W] @ rr)
+            else:
+                rr, z = np.zeros(0), m_p
+                nz = float(G[p, p])
+            slack_p = float(C[p] @ v - b[p])
+            t1 = -slack_p / nz if nz > 1e-14 * float(G[p, p]) else np.inf
+            positive = rr > 1e-12 * max(1.0, np.max(np.abs(rr), initial=0.0))
+            t2, j = np.inf, -1
+            if positive.any():
+                ratios = np.where(positive, lam / np.where(positive, rr, 1.0), np.inf)
+                j = int(np.argmin(ratios))
+                t2 = float(ratios[j])
+            if not np.isfinite(t1) and not np.isfinite(t2):
+                return v, W, lam, it, "infeasible"
+            if t2 < t1:  # a held row's multiplier reaches zero first: drop it, go on towards p
+                v = v + t2 * z
+                lam = lam - t2 * rr
+                lam_p += t2
+                del W[j]
+                lam = np.delete(lam, j)
+                continue
+            v = v + t1 * z
+            lam = np.append(lam - t1 * rr, lam_p + t1)
+            W.append(p)
+            break
+
+
+def _active_set_step(law: MpcLaw, z: np.ndarray, r: np.ndarray, free):
+    """The constrained step (a soft or rate row binds): the condensed QP with every slack zero by
+    `dual_active_set` from the previous constrained step's working set shifted. Its answer is the
+    full QP's optimum when it is "optimal" and, per slack, the multipliers of the soft rows that
+    slack relaxes sum to at most ρ (then σ = 0 satisfies the slacks' KKT conditions: the exact
+    penalty; the slacks' quadratic weight has zero gradient at 0). Returns (solution vector or
+    None, status, iterations): status "optimal", "slack" (the hard problem infeasible or a slack's
+    multipliers above ρ: the sparse QP solver takes the step), or "cap" (the iteration cap: a
+    failed solve)."""
+    c = law.qp.parts["condensed"]
+    rows = law.qp.parts["rows"]
+    x, g_c, offsets = free
+    b = _row_bounds(law, rows, offsets, z[law.model.n_z:])
+    start = None
+    if law._active_rows is not None:
+        shifted = rows["shift"][law._active_rows]
+        start = shifted[shifted >= 0]
+    v, W, lam, iterations, status = dual_active_set(rows["C"], rows["M"], -c["H_inv"] @ g_c, b, start,
+                                                   law.active_set_max_iter, G=rows["G"])
+    law._active_rows = None
+    if status == "cap":
+        return None, "cap", iterations
+    if status != "optimal":
+        return None, "slack", iterations
+    W = np.array(W, int)
+    law._active_rows = W
+    soft = W[rows["slack"][W] >= 0]
+    if soft.size:
+        load = np.bincount(rows["slack"][soft], weights=lam[rows["slack"][W] >= 0], minlength=rows["n_slack"])
+        if np.max(load) > law.slack_penalty:
+            return None, "slack", iterations
+    return _full_solution(law, x, v), "optimal", iterations
 
 
 def _shifted_sets(upper: np.ndarray, lower: np.ndarray) -> tuple:
@@ -722,24 +975,36 @@ def _primal_active_set(h_inv, v_free, v, max_iter):
 
 
 def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
-    """One QP at extended state z (nx) and runway stages r (N × 12m): (solution vector, outcome:
-    shortcut (no limit binds: `_shortcut`) | solved | inaccurate | failed)."""
+    """One QP at extended state z (nx) and runway stages r (N × 12m): (solution vector, outcome).
+    Outcomes: shortcut (no limit binds: `_shortcut`), box (a force bound binds, `box_qp`),
+    active_set (a soft or rate row binds: `_active_set_step`, the condensed QP with a KKT and
+    exact-penalty certificate), solved (the sparse QP solver: a slack is needed), failed (an
+    iteration cap hit — the active-set method's or the QP solver's — or no finite iterate: the
+    solution is not applied; MpcLaw.__call__ applies its fallback)."""
     qp = law.qp
+    law._last_iterations, law._failure = 0, None
     if law.shortcut:
-        found = _shortcut(law, z, r)
+        free = _free_response(law, z, r)
+        found = _shortcut(law, z, r, free)
         if found is not None:
+            law._active_rows = None
             return found[0], "box" if found[1] else "shortcut"
+        if law.active_set:
+            solution, status, law._last_iterations = _active_set_step(law, z, r, free)
+            if status == "optimal":
+                return solution, "active_set"
+            if status == "cap":
+                law._failure = "active-set iteration cap"
+                return np.full(qp.n_var, np.nan), "failed"
     out = qp.solver(**qp_arguments(law, z, r))
     stats = qp.solver.stats()
     x = np.array(out["x"]).ravel()
-    if not np.all(np.isfinite(x)):
+    if not np.all(np.isfinite(x)) or not stats.get("success", False):
+        # HPIPM at its iteration limit (status 1) included: a cap hit is a failed solve, its iterate not applied
+        capped = qp.solver_name == "hpipm" and stats.get("return_status") == 1
+        law._failure = f"{qp.solver_name} iteration cap" if capped else f"{qp.solver_name}: {stats.get('return_status')}"
         return x, "failed"
-    if stats.get("success", False):
-        return x, "solved"
-    # HPIPM at its iteration limit (status 1) with a finite iterate: taken, and counted as inaccurate
-    # (with an active slack its multipliers are of order ρ, and the absolute stationarity tolerance
-    # is then beyond reach, though the iterate no longer moves)
-    return x, "inaccurate" if qp.solver_name == "hpipm" and stats.get("return_status") == 1 else "failed"
+    return x, "solved"
 
 
 def _shifted(qp: MpcQP, solution: np.ndarray) -> np.ndarray:

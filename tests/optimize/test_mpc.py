@@ -363,7 +363,7 @@ def test_full_preview_over_a_short_record_is_the_optimal_control_bound(aircraft)
                    lim.compression), sample_dt=BOUND_DT, preview="full", terminal="sample",
                    model="lifted")
     forces, slacks, outcome = first_plan(law, runway, x0, end=REDUCED_T)
-    assert outcome in ("shortcut", "box", "solved")
+    assert outcome in ("shortcut", "box", "active_set", "solved")
     tolerance = (2 if outcome == "solved" else 1) * hpipm_force_tolerance(law, qp)
     limit = np.asarray(lim.force)
     assert tolerance < 1e-2  # an estimate tight enough to mean something (1 % of F_max)
@@ -412,7 +412,7 @@ def test_the_exact_mpc_with_full_preview_over_the_record_is_the_exact_bound(airc
                    terminal="tail")
     assert law.formulation == "exact"
     forces, slacks, outcome = first_plan(law, runway, x0, end=REDUCED_T)
-    assert outcome in ("shortcut", "box", "solved")
+    assert outcome in ("shortcut", "box", "active_set", "solved")
     limit = np.asarray(lim.force)
     # hpipm_force_tolerance's estimate at the residuals used here, on the bound's Hessian: the exact
     # bound divides its cost by the output step (optimize.bound._exact_cost), the MPC's is the
