@@ -803,8 +803,8 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             W = [w for w, negative in zip(W, lam < 0) if not negative]
         if not W:
             v, lam = v_free.copy(), np.zeros(0)
+    s = C @ v - b  # the rows' values, kept up to date along each step (C z = G[:, p] − G[:, W] r)
     while True:
-        s = C @ v - b
         p = int(np.argmin(s))
         if s[p] >= -tol:  # optimal: v and λ afresh from W (no accumulated round-off) where that holds too
             found = held(W)
@@ -812,7 +812,10 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 v2, lam2 = found
                 if np.all(C @ v2 - b >= -tol) and np.all(lam2 >= 0):
                     return v2, W, lam2, it, "optimal"
-            return v, W, np.maximum(lam, 0.0), it, "optimal"
+            s = C @ v - b  # the kept values afresh: go on if round-off hid a violation
+            if np.all(s >= -tol):
+                return v, W, np.maximum(lam, 0.0), it, "optimal"
+            continue
         lam_p = 0.0
         while True:
             it += 1
@@ -821,15 +824,16 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             m_p = M[p]
             if W:
                 try:
-                    rr = np.linalg.solve(G[np.ix_(W, W)], G[W, p])
+                    rr = np.linalg.solve(G[np.ix_(W, W)], G[p, W])
                 except np.linalg.LinAlgError:
                     return v, W, lam, it, "infeasible"
                 z = m_p - M[W].T @ rr
-                nz = float(G[p, p] - G[p, W] @ rr)
+                cz = G[p] - rr @ G[W]  # G symmetric: its rows (contiguous), not its columns
             else:
                 rr, z = np.zeros(0), m_p
-                nz = float(G[p, p])
-            slack_p = float(C[p] @ v - b[p])
+                cz = G[p].copy()
+            nz = float(cz[p])
+            slack_p = float(s[p])
             t1 = -slack_p / nz if nz > 1e-14 * float(G[p, p]) else np.inf
             positive = rr > 1e-12 * max(1.0, np.max(np.abs(rr), initial=0.0))
             t2, j = np.inf, -1
@@ -841,12 +845,15 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 return v, W, lam, it, "infeasible"
             if t2 < t1:  # a held row's multiplier reaches zero first: drop it, go on towards p
                 v = v + t2 * z
+                s = s + t2 * cz
                 lam = lam - t2 * rr
                 lam_p += t2
                 del W[j]
                 lam = np.delete(lam, j)
                 continue
             v = v + t1 * z
+            s = s + t1 * cz
+            s[p] = 0.0
             lam = np.append(lam - t1 * rr, lam_p + t1)
             W.append(p)
             break
