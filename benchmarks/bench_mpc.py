@@ -15,6 +15,10 @@ optimum; with `shortcut: false` every step is the QP. A solver whose steps excee
 stopped and marked `"stopped": true` (a single solve is not interrupted: run a slow solver under
 `timeout`).
 
+`stroke` (first): the constrained step side by side in the same run — the new path (the condensed
+QP by the dual active-set method) and the previous one (the sparse QP by HPIPM) on the same steps of
+a stroke-limited case (`stroke_steps`), median / p95 / max each.
+
 `closed_loop`: the paper's three bumps (10 s, 1 ms output, CVODES, restarted at every control
 instant), the MPC at horizon 0.5 s / 10 ms, force limit 25 % of the static strut load (the default
 actuator's reach), per prediction sample step and constraint stride: the run's wall time, the MPC's
@@ -82,8 +86,66 @@ def run(case, solver, steps, budget, model="exact"):
             "initial_bounce_rate_m_s": bounce_rate, "n_variables": law.qp.n_var, "n_constraint_rows": int(law.qp.A.size1()), "build_s": build,
             "steps": done, "stopped": done < steps, "solve_ms": record["solve_ms"],
             "shortcut_steps": record["shortcut_steps"], "box_steps": record["box_steps"],
-            "failed_solves": record["failed_solves"],
-            "inaccurate_solves": record["inaccurate_solves"]}
+            "failed_solves": record["failed_solves"], "binding_share": record["binding_share"],
+            "constrained_solve_ms": record["constrained_solve_ms"]}
+
+
+def _ms(seconds) -> dict:
+    ms = 1e3 * np.asarray(seconds) if len(seconds) else np.full(1, np.nan)
+    return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)), "max": float(np.max(ms)), "steps": len(seconds)}
+
+
+def stroke_steps(steps: int = 20, previous_steps: int = 5, travel: float = 0.003) -> dict:
+    """The constrained step side by side in one run (issue 22, item 2): the MPC of
+    studies/mpc_stroke_limited.yaml's shape (horizon 0.5 s, 10 ms, soft rows at every 2-ms sample,
+    Bryson's weights, force 25 %), compression travel cut to `travel` m, on its own model from the
+    body falling at 0.15 m/s: the stroke rows bind. Per step: the new path (shortcut, then the
+    condensed QP by the dual active-set method) and, on the same (z̃, runway) of the first
+    `previous_steps` steps, the previous path (the sparse QP by HPIPM, warm-started from the
+    previous plan; its cap hits counted). Median / p95 / max per path, split by unconstrained and
+    constrained steps, with the largest force difference between the paths (of F_max)."""
+    from activegear.optimize import laws as L
+    base = load_parameters("fokker_paper")
+    ext = base.strut_travel()["extension"]
+    aircraft = load_parameters("fokker_paper", {f"stroke{i + 1}": float(ext[i] + travel) for i in range(3)})
+    options = {p.name: p.default for p in L.LAW_MPC.parameters}
+    options.update(horizon=0.5, preview="none")
+    law = L.LAW_MPC.build(aircraft, options).sampled
+    old = L.LAW_MPC.build(aircraft, {**options}).sampled
+    old.shortcut = old.active_set = False
+    model = law.model
+    z = np.zeros(model.n_z)
+    z[6] = -0.15
+    law.start(0.0, z[:12], None)
+    old.start(0.0, z[:12], None)
+    old_s, old_caps, diff = [], 0, 0.0
+    for k in range(steps):
+        zz, r = law.state_estimate(z[:12]), law.runway_stages(k * law.control_dt, None)
+        if k < previous_steps:
+            old._warm = None if k == 0 else old._warm
+            tic = time.perf_counter()
+            x, outcome = M._solve(old, zz, r)
+            old_s.append(time.perf_counter() - tic)
+            old_caps += outcome == "failed"
+            if np.all(np.isfinite(x)):
+                old._warm = M._shifted(old.qp, x)
+        v = law(k * law.control_dt, z[:12], None) / model.force_limit
+        if k < previous_steps:
+            diff = max(diff, float(np.max(np.abs(x[old.qp.nx:old.qp.nx + 3] - v))))
+        z = model.A @ z + model.B @ v
+    record = law.record()
+    outcomes = np.array(law.outcomes)
+    solve = np.asarray(law.solve_s)
+    return {"horizon": law.horizon, "sample_dt_s": law.sample_dt, "compression_travel_m": travel,
+            "n_forces": 3 * law.horizon, "n_condensed_rows": int(law.qp.parts["rows"]["C"].shape[0]),
+            "n_sparse_variables": law.qp.n_var, "n_sparse_rows": int(law.qp.A.size1()),
+            "new": {"unconstrained": _ms(solve[np.isin(outcomes, ("shortcut",))]),
+                    "constrained": _ms(solve[np.isin(outcomes, ("box", "active_set", "solved", "failed"))]),
+                    "binding_share": record["binding_share"], "failed_solves": record["failed_solves"],
+                    "active_set_iterations": record["active_set_iterations"]},
+            "previous_hpipm": {"constrained": _ms(old_s), "iteration_cap_hits": int(old_caps),
+                               "note": "a cap hit was applied as 'inaccurate' before; now a failed solve"},
+            "max_force_difference_of_F_max": diff}
 
 
 def pid_wall(repeats: int = 3) -> dict:
@@ -132,7 +194,8 @@ def closed_loop(name, preview="none", model="exact") -> dict:
             "shortcut_steps": record["shortcut_steps"], "box_steps": record["box_steps"],
             "solve_total_s": float(np.sum(law.solve_s)),
             "slack_active_steps": record["slack_active_steps"], "failed_solves": record["failed_solves"],
-            "inaccurate_solves": record["inaccurate_solves"], "objective": score["total"],
+            "binding_share": record["binding_share"], "constrained_solve_ms": record["constrained_solve_ms"],
+            "objective": score["total"],
             "force_abs_max_fraction": float(np.max(np.abs(np.array(law.forces)) / force[None, :])),
             "violations": {k: v["violation"] for k, v in report.items() if v["violation"] > 0}}
 
@@ -149,7 +212,9 @@ def zero_force_wall() -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", default="steps,closed_loop")
+    parser.add_argument("--parts", default="stroke,steps,closed_loop")
+    parser.add_argument("--stroke-steps", type=int, default=20)
+    parser.add_argument("--previous-steps", type=int, default=5, help="steps the previous (HPIPM) path also solves")
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--solvers", default="hpipm")
     parser.add_argument("--budget", type=float, default=120.0, help="seconds per case and solver")
@@ -169,6 +234,8 @@ def main(argv=None):
         print(json.dumps({key: value}), flush=True)  # one line per result as it comes
 
     parts = args.parts.split(",")
+    if "stroke" in parts:
+        emit("stroke_limited", stroke_steps(args.stroke_steps, args.previous_steps), append=False)
     if "steps" in parts:
         for case in args.cases.split(","):
             for solver in args.solvers.split(","):
