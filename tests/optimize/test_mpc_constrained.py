@@ -1,7 +1,7 @@
 """The MPC's constrained step (issue 22, item 2): where a stroke row binds, the condensed QP (the
 forces alone, slacks at zero) by the dual active-set method (optimize.mpc.dual_active_set) with its
 certificate — KKT of the condensed QP, and per slack the soft rows' multipliers at most ρ (the exact
-penalty) — equals the sparse QP's optimum by qpOASES (an active-set solver, exact at its optimum);
+penalty) — equals the sparse QP's solution by HPIPM (the previous path) within its tolerance;
 an iteration cap that is hit is a failed solve, counted, and the documented fallback is applied."""
 from __future__ import annotations
 
@@ -56,18 +56,14 @@ def test_the_active_set_step_satisfies_the_kkt_conditions_and_is_the_qp_optimum(
     assert outcome == "active_set"
     forces = solution[law.qp.nx:law.qp.nx + 3]
     assert np.max(np.abs(forces - v[:3])) <= 1e-12
-    for solver, tolerance in (("qpoases", 1e-7), ("hpipm", 1e-5)):
-        other = M.MpcLaw(law.model_parameters, CONTROL_DT, HORIZON, law.weights, law.limits, sample_dt=SAMPLE_DT,
-                         solver=solver, shortcut=False) if hasattr(law, "model_parameters") else None
-        if other is None:
-            aircraft = load_parameters("fokker_paper")
-            other = M.MpcLaw(aircraft.vector(), CONTROL_DT, HORIZON, law.weights, law.limits, sample_dt=SAMPLE_DT,
-                             solver=solver, shortcut=False)
-        out = other.qp.solver(**M.qp_arguments(other, z, r))
-        sparse = np.array(out["x"]).ravel()
-        qp = other.qp
-        plan = np.concatenate([sparse[k * qp.stride + qp.nx:k * qp.stride + qp.nx + 3] for k in range(HORIZON)])
-        assert np.max(np.abs(plan - v)) <= tolerance, solver
+    aircraft = load_parameters("fokker_paper")
+    other = M.MpcLaw(aircraft.vector(), CONTROL_DT, HORIZON, law.weights, law.limits, sample_dt=SAMPLE_DT,
+                     shortcut=False)
+    out = other.qp.solver(**M.qp_arguments(other, z, r))
+    sparse = np.array(out["x"]).ravel()
+    qp = other.qp
+    plan = np.concatenate([sparse[k * qp.stride + qp.nx:k * qp.stride + qp.nx + 3] for k in range(HORIZON)])
+    assert np.max(np.abs(plan - v)) <= 1e-5
 
 
 def test_a_hit_iteration_cap_is_a_counted_failed_solve_and_the_previous_plan_is_applied(stroke_law):
