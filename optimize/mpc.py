@@ -219,6 +219,7 @@ class MpcLaw:
         self.box_steps = 0  # of which a force limit bound (`box_qp`)
         self.plans = []
         self.keep_plans = getattr(self, "keep_plans", False)
+        self.plan_states = getattr(self, "plan_states", False)  # the plan's states in solutions (`_full_solution`)
 
     def state_estimate(self, x, measured=None) -> np.ndarray:
         """The extended state z̃ the QP starts from (module docstring): lifted [x; filters; F⁻/F_max];
@@ -481,8 +482,10 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
         parts["terminal_r"] = 2 * t_out.T @ (w[:, None] * model.J[0][:, :4 * N_RUNWAY])
         parts["terminal_c"] = 2 * t_out.T @ (w * model.c[0])
     qp = MpcQP(f, solver, N, nx, stride, n_var, hess, amat, ng, positions, parts, 0.0)
+    law.qp = qp
+    if law.shortcut and law.formulation == "exact":
+        parts["affine"] = _affine_free(law)
     if law.active_set:
-        law.qp = qp
         parts["rows"] = _one_sided_rows(law)
     qp.build_s = time.perf_counter() - began
     return qp
@@ -628,10 +631,26 @@ def _condense(law: MpcLaw, cost: dict, hs: np.ndarray, terminal: np.ndarray, spe
             "lo": np.concatenate(lo) if lo else np.zeros(0), "up": np.concatenate(up) if up else np.zeros(0)}
 
 
-def _free_response(law: MpcLaw, z: np.ndarray, r: np.ndarray):
-    """The condensed problem's per-call data at extended state z and runway stages r: the free
-    response x (N+1 × nx: no force), the linear term g_c (3N) of ½vᵀH_c v + g_cᵀv, and the soft
-    rows' offsets (A_c v + offsets is the rows' value, in the order of the condensed rows)."""
+class _Free:
+    """The condensed problem's per-call data (`_free_response`): the linear term g_c (3N) of
+    ½vᵀH_c v + g_cᵀv, the soft rows' offsets (A_c v + offsets is the rows' value, in the order of
+    the condensed rows), and the free response x (N+1 × nx: no force), formed only when read."""
+
+    __slots__ = ("g_c", "offsets", "_x", "_zr", "_affine")
+
+    def __init__(self, g_c, offsets, x=None, zr=None, affine=None):
+        self.g_c, self.offsets, self._x, self._zr, self._affine = g_c, offsets, x, zr, affine
+
+    @property
+    def x(self) -> np.ndarray:
+        if self._x is None:
+            a = self._affine
+            self._x = (a["x"] @ self._zr + a["x0"]).reshape(a["x_shape"])
+        return self._x
+
+
+def _free_loop(law: MpcLaw, z: np.ndarray, r: np.ndarray):
+    """(x, g_c, offsets) of `_Free` by the recursion itself (any model)."""
     qp, model = law.qp, law.model
     p, c = qp.parts, qp.parts["condensed"]
     N, nx, n_z = qp.horizon, qp.nx, model.n_z
@@ -655,16 +674,57 @@ def _free_response(law: MpcLaw, z: np.ndarray, r: np.ndarray):
     return x, g_c, offsets
 
 
-def _full_solution(law: MpcLaw, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The sparse QP's solution vector of forces v (3N) from the free response x, every slack 0."""
+def _free_response(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> _Free:
+    """The condensed problem's per-call data at extended state z and runway stages r (`_Free`):
+    on the exact model by the affine maps of [z; r] built once (`_affine_free`: two matrix-vector
+    products, the free response only when read), else by the recursion (`_free_loop`)."""
+    affine = law.qp.parts.get("affine")
+    if affine is None:
+        x, g_c, offsets = _free_loop(law, z, r)
+        return _Free(g_c, offsets, x=x)
+    zr = np.concatenate([z, r.ravel()])
+    x = (affine["x"] @ zr + affine["x0"]).reshape(affine["x_shape"])
+    groups = law.qp.parts["condensed"]["groups"]  # the soft rows' offsets from x by stage groups (as `_free_loop`)
+    offsets = (np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel() for ks, az_t, jr_t, cr in groups])
+               if groups else np.zeros(0))
+    return _Free(affine["g"] @ zr + affine["g0"], offsets, x=x)
+
+
+def _affine_free(law: MpcLaw) -> dict:
+    """The free response x and g_c of `_free_loop` on the exact model (linear in z̃ and in its
+    runway stages, N × 6) as affine maps of [z; r]: their columns from the recursion at the unit
+    vectors (nx + 6N + 1 runs at build). The same numbers up to round-off (ε·‖map‖). Measured (0.5-s
+    horizon, this 2-core machine): the recursion 0.5–1.2 ms, the maps 0.35 ms (x) + 0.02 ms (g_c);
+    the soft rows' offsets from x by stage groups 0.14 ms (a map of all 2241 offsets: 0.65 ms)."""
+    N, nx = law.horizon, law.qp.nx
+    n_in = nx + N * 2 * N_RUNWAY
+
+    def run(zr):
+        x, g_c, _ = _free_loop(law, zr[:nx], zr[nx:].reshape(N, 2 * N_RUNWAY))
+        return x.ravel(), g_c
+    x0, g0 = run(np.zeros(n_in))
+    maps = [np.empty((x0.size, n_in)), np.empty((g0.size, n_in))]
+    unit = np.zeros(n_in)
+    for j in range(n_in):
+        unit[j] = 1.0
+        for target, value, base in zip(maps, run(unit), (x0, g0)):
+            target[:, j] = value - base
+        unit[j] = 0.0
+    return {"x": maps[0], "x0": x0, "x_shape": (N + 1, nx), "g": np.ascontiguousarray(maps[1]), "g0": g0}
+
+
+def _full_solution(law: MpcLaw, free: _Free, v: np.ndarray) -> np.ndarray:
+    """The sparse QP's solution vector of forces v (3N), every slack 0; its states (x + S v) only
+    with law.plan_states (the law reads the forces and slacks alone; tests read the states)."""
     qp, c = law.qp, law.qp.parts["condensed"]
     N, nx, stride = qp.horizon, qp.nx, qp.stride
-    states = x + c["S"] @ v
     solution = np.zeros(qp.n_var)
     stages = solution[:N * stride].reshape(N, stride)
-    stages[:, :nx] = states[:N]
     stages[:, nx:nx + N_FORCE] = v.reshape(N, N_FORCE)
-    solution[N * stride:] = states[N]
+    if law.plan_states or law.keep_plans:
+        states = free.x + c["S"] @ v
+        stages[:, :nx] = states[:N]
+        solution[N * stride:] = states[N]
     return solution
 
 
@@ -678,8 +738,8 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray, free=None):
     qp, model = law.qp, law.model
     p, c = qp.parts, qp.parts["condensed"]
     N, n_z = qp.horizon, model.n_z
-    x, g_c, offsets = _free_response(law, z, r) if free is None else free
-    v = -c["H_inv"] @ g_c
+    free = _free_response(law, z, r) if free is None else free
+    v = -c["H_inv"] @ free.g_c
     box = np.max(np.abs(v)) > 1.0
     if box:  # some force limit binds: the box-constrained condensed QP
         found = box_qp(c["H_inv"], v, c["c"], start=law._box_sets)
@@ -693,10 +753,10 @@ def _shortcut(law: MpcLaw, z: np.ndarray, r: np.ndarray, free=None):
     if np.any(np.abs(steps[:, p["has_rate"]]) > p["rate"][p["has_rate"]]):
         return None
     if c["groups"]:
-        y = c["A_c"] @ v + offsets
+        y = c["A_c"] @ v + free.offsets
         if np.any(y < c["lo"]) or np.any(y > c["up"]):
             return None
-    return _full_solution(law, x, v), box
+    return _full_solution(law, free, v), box
 
 
 # -- the constrained step: the condensed QP by a dual active-set method ------------------------------------------
@@ -788,7 +848,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             return None
         return v_free + M[rows].T @ lam_w, lam_w
 
-    v = v_free.copy()
+    v, fresh = v_free.copy(), True  # fresh: v and λ as `held` gives them (no step taken since)
     if start is not None and len(start):
         W = list(dict.fromkeys(int(i) for i in start))
         while W and it < max_iter:
@@ -803,9 +863,13 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             W = [w for w, negative in zip(W, lam < 0) if not negative]
         if not W:
             v, lam = v_free.copy(), np.zeros(0)
-    s = C @ v - b  # the rows' values, kept up to date along each step (C z = G[:, p] − G[:, W] r)
+    s = C @ v - b  # the rows' values, kept up to date along each step (C z = G[p] − r G[W])
+    rows_g = np.empty((min(len(v_free), C.shape[0]) + 1, C.shape[0]))  # G[W] (G symmetric: its rows), kept
+    rows_g[:len(W)] = G[W]
     while True:
         p = int(np.argmin(s))
+        if s[p] >= -tol and fresh:
+            return v, W, lam, it, "optimal"
         if s[p] >= -tol:  # optimal: v and λ afresh from W (no accumulated round-off) where that holds too
             found = held(W)
             if found is not None:
@@ -816,25 +880,26 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             if np.all(s >= -tol):
                 return v, W, np.maximum(lam, 0.0), it, "optimal"
             continue
-        lam_p = 0.0
+        lam_p, fresh = 0.0, False
         while True:
             it += 1
             if it > max_iter:
                 return v, W, lam, it - 1, "cap"
             m_p = M[p]
-            if W:
+            k = len(W)
+            if k:
+                held_g = rows_g[:k]
                 try:
-                    rr = np.linalg.solve(G[np.ix_(W, W)], G[p, W])
+                    rr = np.linalg.solve(held_g[:, W], held_g[:, p])
                 except np.linalg.LinAlgError:
                     return v, W, lam, it, "infeasible"
-                z = m_p - M[W].T @ rr
-                cz = G[p] - rr @ G[W]  # G symmetric: its rows (contiguous), not its columns
+                z = m_p - rr @ M[W]
+                cz = G[p] - rr @ held_g
             else:
                 rr, z = np.zeros(0), m_p
                 cz = G[p].copy()
             nz = float(cz[p])
-            slack_p = float(s[p])
-            t1 = -slack_p / nz if nz > 1e-14 * float(G[p, p]) else np.inf
+            t1 = -float(s[p]) / nz if nz > 1e-14 * float(G[p, p]) else np.inf
             positive = rr > 1e-12 * max(1.0, np.max(np.abs(rr), initial=0.0))
             t2, j = np.inf, -1
             if positive.any():
@@ -843,18 +908,21 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 t2 = float(ratios[j])
             if not np.isfinite(t1) and not np.isfinite(t2):
                 return v, W, lam, it, "infeasible"
-            if t2 < t1:  # a held row's multiplier reaches zero first: drop it, go on towards p
+            if t2 < t1:  # a held row's multiplier reaches zero first: drop it (the last row into its place)
                 v = v + t2 * z
-                s = s + t2 * cz
+                s += t2 * cz
                 lam = lam - t2 * rr
                 lam_p += t2
-                del W[j]
-                lam = np.delete(lam, j)
+                last = k - 1
+                W[j], lam[j], rows_g[j] = W[last], lam[last], rows_g[last]
+                W.pop()
+                lam = lam[:last]
                 continue
             v = v + t1 * z
-            s = s + t1 * cz
+            s += t1 * cz
             s[p] = 0.0
             lam = np.append(lam - t1 * rr, lam_p + t1)
+            rows_g[k] = G[p]
             W.append(p)
             break
 
@@ -870,13 +938,12 @@ def _active_set_step(law: MpcLaw, z: np.ndarray, r: np.ndarray, free):
     failed solve)."""
     c = law.qp.parts["condensed"]
     rows = law.qp.parts["rows"]
-    x, g_c, offsets = free
-    b = _row_bounds(law, rows, offsets, z[law.model.n_z:])
+    b = _row_bounds(law, rows, free.offsets, z[law.model.n_z:])
     start = None
     if law._active_rows is not None:
         shifted = rows["shift"][law._active_rows]
         start = shifted[shifted >= 0]
-    v, W, lam, iterations, status = dual_active_set(rows["C"], rows["M"], -c["H_inv"] @ g_c, b, start,
+    v, W, lam, iterations, status = dual_active_set(rows["C"], rows["M"], -c["H_inv"] @ free.g_c, b, start,
                                                    law.active_set_max_iter, G=rows["G"])
     law._active_rows = None
     if status == "cap":
@@ -890,7 +957,7 @@ def _active_set_step(law: MpcLaw, z: np.ndarray, r: np.ndarray, free):
         load = np.bincount(rows["slack"][soft], weights=lam[rows["slack"][W] >= 0], minlength=rows["n_slack"])
         if np.max(load) > law.slack_penalty:
             return None, "slack", iterations
-    return _full_solution(law, x, v), "optimal", iterations
+    return _full_solution(law, free, v), "optimal", iterations
 
 
 def _shifted_sets(upper: np.ndarray, lower: np.ndarray) -> tuple:
@@ -992,13 +1059,19 @@ def _solve(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, str]:
     law._last_iterations, law._failure = 0, None
     if law.shortcut:
         free = _free_response(law, z, r)
-        found = _shortcut(law, z, r, free)
+        warm = law.active_set and law._active_rows is not None  # the last step bound a row: its set, no shortcut
+        found = None if warm else _shortcut(law, z, r, free)
         if found is not None:
             law._active_rows = None
             return found[0], "box" if found[1] else "shortcut"
         if law.active_set:
             solution, status, law._last_iterations = _active_set_step(law, z, r, free)
             if status == "optimal":
+                rows = law.qp.parts["rows"]
+                W = law._active_rows
+                if not np.any(W < rows["n_soft"] + rows["n_rate"]):  # no soft or rate row held: not binding
+                    law._active_rows = None
+                    return solution, "box" if W.size else "shortcut"
                 return solution, "active_set"
             if status == "cap":
                 law._failure = "active-set iteration cap"

@@ -287,7 +287,7 @@ def test_the_shortcut_is_not_taken_when_the_unconstrained_plan_breaks_a_soft_row
     assert broken[case] < -0.01, broken  # broken by over 1 % of its scale, 1e6 × the tolerance below
 
     x, outcome = M._solve(law, z, law.runway_stages(0.0, None))
-    assert outcome == "solved"
+    assert outcome in ("active_set", "solved")  # the condensed QP by the dual active-set method, or HPIPM
     qp = law.qp
     stages = x[:horizon * qp.stride].reshape(horizon, qp.stride)
     v, slack = stages[:, qp.nx:qp.nx + 3], stages[:, qp.nx + 3:]

@@ -476,6 +476,7 @@ def test_a_step_with_a_force_bound_active_is_solved_by_the_shortcut_at_the_qp_op
                    sample_dt=SAMPLE_DT)
     x0 = np.zeros(12)
     x0[6] = -0.1
+    law.plan_states = True  # the solution vector with the plan's states (the law itself reads only the forces)
     z, r = law.state_estimate(x0), law.runway_stages(0.0, None)
     x, outcome = M._solve(law, z, r)
     assert outcome == "box"

@@ -39,7 +39,8 @@ def test_the_active_set_step_satisfies_the_kkt_conditions_and_is_the_qp_optimum(
     law, x0 = stroke_law
     law.start(0.0, x0, None)
     z, r = law.state_estimate(x0), law.runway_stages(0.0, None)
-    x, g_c, offsets = M._free_response(law, z, r)
+    free = M._free_response(law, z, r)
+    g_c, offsets = free.g_c, free.offsets
     assert M._shortcut(law, z, r) is None  # a soft row binds
     rows, c = law.qp.parts["rows"], law.qp.parts["condensed"]
     b = M._row_bounds(law, rows, offsets, z[law.model.n_z:])
