@@ -77,7 +77,9 @@ DEFAULT_SLACK_PENALTY = 1e4  # ρ: per unit of scaled violation (travel; static 
 SLACK_QUADRATIC = 1e-6  # the slacks' quadratic weight: strict convexity, negligible against ρ
 BOX_MAX_ITER = 20  # box_qp's primal-dual iterations from the unconstrained minimiser's sets (no warm sets)
 BOX_WARM_ITER = 10  # … from the previous step's sets
-ACTIVE_SET_MAX_ITER = 400  # the dual active-set method's iteration cap (`dual_active_set`); hit: a failed solve
+# the dual active-set method's iteration cap (`dual_active_set`); hit: a failed solve. A cold start on a
+# degenerate QP takes a few times its size (test_mpc's exact bound, 90 forces, 88 rows held: 304).
+ACTIVE_SET_MAX_ITER = 1000
 ACTIVE_SET_TOL = 1e-9  # its feasibility tolerance on a row C v ≥ b (scaled units: travel, static tyre load, v)
 FALLBACK = ("a failed solve (an iteration cap hit) is not applied: the previous plan's next move (the plan shifted one "
             "stage; the LQR move without one), clipped to the force box and the rate")
@@ -770,12 +772,15 @@ def _one_sided_rows(law: MpcLaw) -> dict:
     p = qp.parts
     N, nv = qp.horizon, N_FORCE * qp.horizon
     stage_of, slack_of, local_of = [], [], []
+    per_sample = 3 * 2 + 3  # `_soft_rows`' order: per sample position, strut lower/upper per gear, the tyre rows
     for ks, *_ in c["groups"]:
         spec = p["specs"][ks[0]]
         for k in ks:
+            positions = law.qp_positions[k]
             stage_of += [k] * spec["n"]
             slack_of += list(N_SOFT * k + spec["slack"])
-            local_of += list(range(spec["n"]))
+            # a row's key: its sample position and kind, so that the shift maps it to the same instant
+            local_of += [positions[i // per_sample] * per_sample + i % per_sample for i in range(spec["n"])]
     stage_of, slack_of, local_of = (np.array(a, int) for a in (stage_of, slack_of, local_of))
     lo_rows, up_rows = np.flatnonzero(np.isfinite(c["lo"])), np.flatnonzero(np.isfinite(c["up"]))
     blocks, keys, slack, kind = [c["A_c"][lo_rows], -c["A_c"][up_rows]], [], [], []
@@ -836,17 +841,17 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
     if G is None:
         G = C @ M.T
 
+    free_rows = C @ v_free - b  # every row's value at the unconstrained minimiser
+
     def held(rows):  # the minimiser with `rows` held: (v, λ), or None if C_W H⁻¹ C_Wᵀ is singular
         if not rows:
             return v_free.copy(), np.zeros(0)
-        gram = G[np.ix_(rows, rows)]
-        try:
-            lam_w = np.linalg.solve(gram, b[rows] - C[rows] @ v_free)
+        rows = np.asarray(rows)
+        try:  # (a NaN from a near-singular system fails every test below: the rows are dropped or the step fails)
+            lam_w = np.linalg.solve(G[np.ix_(rows, rows)], -free_rows[rows])
         except np.linalg.LinAlgError:
             return None
-        if not np.all(np.isfinite(lam_w)):
-            return None
-        return v_free + M[rows].T @ lam_w, lam_w
+        return v_free + lam_w @ M[rows], lam_w
 
     v, fresh = v_free.copy(), True  # fresh: v and λ as `held` gives them (no step taken since)
     if start is not None and len(start):
@@ -863,24 +868,26 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             W = [w for w, negative in zip(W, lam < 0) if not negative]
         if not W:
             v, lam = v_free.copy(), np.zeros(0)
-    s = C @ v - b  # the rows' values, kept up to date along each step (C z = G[p] − r G[W])
-    rows_g = np.empty((min(len(v_free), C.shape[0]) + 1, C.shape[0]))  # G[W] (G symmetric: its rows), kept
-    rows_g[:len(W)] = G[W]
+    s = free_rows.copy() if fresh and not W else C @ v - b  # every row's value C v − b, kept up to date
+    rows_g = np.empty((len(v_free) + 1, C.shape[0]))  # G[W] (G symmetric: its rows), kept: C z = G[p] − r G[W]
+    if W:
+        rows_g[:len(W)] = G[W]
     while True:
-        p = int(np.argmin(s))
-        if s[p] >= -tol and fresh:
-            return v, W, lam, it, "optimal"
-        if s[p] >= -tol:  # optimal: v and λ afresh from W (no accumulated round-off) where that holds too
-            found = held(W)
+        q = int(np.argmin(s))
+        if s[q] >= -tol:  # optimal: W's v and λ afresh (no accumulated round-off), every row checked
+            found = held(W) if not fresh else (v, lam)
             if found is not None:
                 v2, lam2 = found
-                if np.all(C @ v2 - b >= -tol) and np.all(lam2 >= 0):
+                full = C @ v2 - b
+                if np.all(full >= -tol) and np.all(lam2 >= 0):
                     return v2, W, lam2, it, "optimal"
             s = C @ v - b  # the kept values afresh: go on if round-off hid a violation
             if np.all(s >= -tol):
                 return v, W, np.maximum(lam, 0.0), it, "optimal"
             continue
+        p = q
         lam_p, fresh = 0.0, False
+        g_p = G[p]
         while True:
             it += 1
             if it > max_iter:
@@ -888,41 +895,41 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             m_p = M[p]
             k = len(W)
             if k:
-                held_g = rows_g[:k]
-                try:
-                    rr = np.linalg.solve(held_g[:, W], held_g[:, p])
+                held_rows = np.array(W)
+                try:  # solved afresh each step (an inverse kept by rank-one updates drifted on 88 held rows of 90)
+                    rr = np.linalg.solve(G[np.ix_(held_rows, held_rows)], G[p, held_rows])
                 except np.linalg.LinAlgError:
                     return v, W, lam, it, "infeasible"
-                z = m_p - rr @ M[W]
-                cz = G[p] - rr @ held_g
+                z = m_p - rr @ M[held_rows]
+                cz = g_p - rr @ rows_g[:k]
             else:
                 rr, z = np.zeros(0), m_p
-                cz = G[p].copy()
-            nz = float(cz[p])
-            t1 = -float(s[p]) / nz if nz > 1e-14 * float(G[p, p]) else np.inf
-            positive = rr > 1e-12 * max(1.0, np.max(np.abs(rr), initial=0.0))
+                cz = g_p.copy()
+            nz = float(cz[q])
+            t1 = -float(s[q]) / nz if nz > 1e-14 * float(G[p, p]) else np.inf
             t2, j = np.inf, -1
-            if positive.any():
-                ratios = np.where(positive, lam / np.where(positive, rr, 1.0), np.inf)
-                j = int(np.argmin(ratios))
-                t2 = float(ratios[j])
+            if k and rr.max() > 1e-12 * max(1.0, -float(rr.min())):
+                blocking = np.flatnonzero(rr > 1e-12 * max(1.0, float(np.abs(rr).max())))
+                if blocking.size:
+                    ratios = lam[blocking] / rr[blocking]
+                    jj = int(np.argmin(ratios))
+                    j, t2 = int(blocking[jj]), float(ratios[jj])
             if not np.isfinite(t1) and not np.isfinite(t2):
                 return v, W, lam, it, "infeasible"
-            if t2 < t1:  # a held row's multiplier reaches zero first: drop it (the last row into its place)
+            if t2 < t1:  # a held row's multiplier reaches zero first: drop it
                 v = v + t2 * z
                 s += t2 * cz
-                lam = lam - t2 * rr
+                keep = np.arange(k) != j
+                lam = (lam - t2 * rr)[keep]
                 lam_p += t2
-                last = k - 1
-                W[j], lam[j], rows_g[j] = W[last], lam[last], rows_g[last]
-                W.pop()
-                lam = lam[:last]
+                del W[j]
+                rows_g[j:k - 1] = rows_g[j + 1:k]
                 continue
             v = v + t1 * z
             s += t1 * cz
-            s[p] = 0.0
+            s[q] = 0.0
             lam = np.append(lam - t1 * rr, lam_p + t1)
-            rows_g[k] = G[p]
+            rows_g[k] = g_p
             W.append(p)
             break
 
