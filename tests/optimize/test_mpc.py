@@ -166,10 +166,10 @@ def test_every_constraint_holds_on_the_cvodes_plant_or_its_steps_are_listed(airc
     their limits (hard), no QP fails, and the stroke limit the record exceeds (the force cannot
     prevent it) is exceeded in a run whose law listed its slack-active steps; the report
     (optimize.bound.constraint_report) gives each violation's size (measured, the exact model: nose extension
-    0.61 mm, nose compression 0.21 mm, left 0.09 mm, right 0.003 mm beyond; 13 steps listed; 48 of
-    the 150 steps solved by the shortcut, 27 of them with a force bound active; 36 of the QPs, those
-    with an active slack, stop at HPIPM's iteration limit and are counted as inaccurate, their last
-    iterate applied, none failed)."""
+    0.61 mm, nose compression 0.21 mm, left 0.09 mm, right 0.003 mm beyond; 13 steps listed; 49 of
+    the 150 steps solved by the shortcut, 28 of them with a force bound active; 70 by the condensed
+    QP's dual active-set method; 31, those needing a slack, by HPIPM at its ρ-scaled tolerances
+    (optimize.mpc._slack_solver), none at an iteration cap, none failed)."""
     grid = TimeGrid(1.5, 0.001)
     runway = PaperBumps((TimedBump("left", 0.03, 0.3, 0.2),))
     force = 0.05 * aircraft.static_state()["strut_load"]
