@@ -80,7 +80,7 @@ BOX_WARM_ITER = 10  # … from the previous step's sets
 # the dual active-set method's iteration cap (`dual_active_set`); hit: a failed solve. A cold start on a
 # degenerate QP takes a few times its size (test_mpc's exact bound, 90 forces, 88 rows held: 304).
 ACTIVE_SET_MAX_ITER = 1000
-ACTIVE_SET_TOL = 1e-9  # its feasibility tolerance on a row C v ≥ b (scaled units: travel, static tyre load, v)
+ACTIVE_SET_TOL = 1e-11  # its feasibility tolerance on a row C v ≥ b (scaled units: travel, static tyre load, v)
 FALLBACK = ("a failed solve (an iteration cap hit) is not applied: the previous plan's next move (the plan shifted one "
             "stage; the LQR move without one), clipped to the force box and the rate")
 SLACK_ACTIVE = 1e-7  # a slack above this (scaled units: 1e-7 of the travel) counts as active
@@ -333,7 +333,8 @@ class MpcLaw:
             return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x)),
                     "steps": int(mask.sum())}
         n = len(self.outcomes)
-        binding = np.isin(outcomes, ("active_set", "solved", "failed")) if n else np.zeros(0, bool)
+        # which steps bind is known where the shortcut tried them first (shortcut=False: every step is the QP)
+        binding = np.isin(outcomes, ("active_set", "solved", "failed")) if n and self.shortcut else np.zeros(n, bool)
         constrained = binding | (outcomes == "box") if n else np.zeros(0, bool)
         iterations = np.asarray(self.iterations) if self.iterations else np.zeros(1)
         return {"type": "mpc", "control_interval": self.control_dt, "horizon": self.horizon,
@@ -341,7 +342,8 @@ class MpcLaw:
                 "solve_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
                              "max": float(np.max(ms))},
                 "constrained_solve_ms": stats(constrained), "binding_solve_ms": stats(binding),
-                "steps": n, "binding_steps": int(binding.sum()), "binding_share": float(binding.mean()) if n else 0.0,
+                "steps": n, "binding_steps": int(binding.sum()) if self.shortcut else None,
+                "binding_share": (float(binding.mean()) if n else 0.0) if self.shortcut else None,
                 "active_set_steps": int(np.sum(outcomes == "active_set")) if n else 0,
                 "active_set_iterations": {"median": float(np.median(iterations)), "max": int(np.max(iterations))},
                 "qp_solver_steps": int(np.sum(outcomes == "solved")) if n else 0,
@@ -848,11 +850,16 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
         if not rows:
             return v_free.copy(), np.zeros(0)
         rows = np.asarray(rows)
+        gram = G[np.ix_(rows, rows)]
         try:  # (a NaN from a near-singular system fails every test below: the rows are dropped or the step fails)
-            lam_w = np.linalg.solve(G[np.ix_(rows, rows)], -free_rows[rows])
+            lam_w = np.linalg.solve(gram, b[rows] - C[rows] @ v_free)
+            v_w = v_free + lam_w @ M[rows]
+            # one step of iterative refinement on the held rows' residual: the held system can be
+            # conditioned far beyond H_c (88 rows held of 90 forces: 1e-7 in v without it)
+            correction = np.linalg.solve(gram, b[rows] - C[rows] @ v_w)
         except np.linalg.LinAlgError:
             return None
-        return v_free + lam_w @ M[rows], lam_w
+        return v_w + correction @ M[rows], lam_w + correction
 
     v, fresh = v_free.copy(), True  # fresh: v and λ as `held` gives them (no step taken since)
     if start is not None and len(start):
@@ -867,24 +874,35 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             if np.all(lam >= 0):
                 break
             W = [w for w, negative in zip(W, lam < 0) if not negative]
-        if not W:
-            v, lam = v_free.copy(), np.zeros(0)
-    s = free_rows.copy() if fresh and not W else C @ v - b  # every row's value C v − b, kept up to date
-    rows_g = np.empty((len(v_free) + 1, C.shape[0]))  # G[W] (G symmetric: its rows), kept: C z = G[p] − r G[W]
+        if not W or lam.size != len(W):  # none held, or the cap came between a drop and its solve
+            W, v, lam = [], v_free.copy(), np.zeros(0)
+    # every row's value C v − b, kept up to date: with W held, C v = C v_free + G[:, W] λ (G symmetric:
+    # its rows G[W], kept in rows_g); along a step C z = G[p] − r G[W]
+    rows_g = np.empty((len(v_free) + 1, C.shape[0]))
     if W:
         rows_g[:len(W)] = G[W]
+    s = free_rows + lam @ rows_g[:len(W)] if W else free_rows.copy()
     while True:
         q = int(np.argmin(s))
         if s[q] >= -tol:  # optimal: W's v and λ afresh (no accumulated round-off), every row checked
             found = held(W) if not fresh else (v, lam)
-            if found is not None:
-                v2, lam2 = found
-                full = C @ v2 - b
-                if np.all(full >= -tol) and np.all(lam2 >= 0):
-                    return v2, W, lam2, it, "optimal"
-            s = C @ v - b  # the kept values afresh: go on if round-off hid a violation
+            if found is None:
+                return v, W, lam, it, "infeasible"
+            v, lam = found
+            scale = max(1.0, float(np.max(np.abs(lam), initial=0.0)))
+            if np.any(lam < -tol * scale):  # round-off made a held row's multiplier negative: drop it, go on
+                W = [w for w, negative in zip(W, lam < -tol * scale) if not negative]
+                lam = lam[lam >= -tol * scale]
+                found = held(W)
+                if found is None:
+                    return v, W, lam, it, "infeasible"
+                v, lam = found
+                rows_g[:len(W)] = G[W] if W else rows_g[:0]
+            lam = np.maximum(lam, 0.0)
+            s = C @ v - b  # every row afresh: optimal, or go on where round-off hid a violation
+            fresh = True
             if np.all(s >= -tol):
-                return v, W, np.maximum(lam, 0.0), it, "optimal"
+                return v, W, lam, it, "optimal"
             continue
         p = q
         lam_p, fresh = 0.0, False
