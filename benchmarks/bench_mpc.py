@@ -1,8 +1,10 @@
 """How long one MPC step takes (optimize.mpc.MpcLaw), and the closed loop on the 10-s paper bump
 case against the PID run's wall time (issue 12's speed targets: median < 2 ms and worst < 10 ms per
-step at horizon 0.5 s / 10 ms control interval; closed loop within 20× the PID run).
+step at horizon 0.5 s / 10 ms control interval; closed loop within 20× the PID run; issue 22: a
+constrained step p95 ≤ 10 ms, median ≤ 2 ms, no hit iteration cap applied).
 
-    python -m benchmarks.bench_mpc [--parts steps,closed_loop] [--steps 10] [--solvers hpipm,osqp,qpoases]
+    python -m benchmarks.bench_mpc [--parts stroke,steps,closed_loop] [--steps 10] [--solvers hpipm,osqp,qpoases]
+                                   [--stroke-steps 20] [--previous-steps 5]
                                    [--budget 120] [--model exact|lifted] [--out bench.json]
 
 `--model`: the MPC's prediction model, `exact` (the default: the exact LQR's deviation state and
