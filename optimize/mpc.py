@@ -809,7 +809,7 @@ def _one_sided_rows(law: MpcLaw) -> dict:
     index = {key: i for i, key in enumerate(keys)}
     shift = np.array([index.get((key[0], key[1] - 1) + key[2:], -1) if key[1] > 0 else -1 for key in keys], int)
     M = np.ascontiguousarray(C @ c["H_inv"])
-    return {"C": C, "M": M, "G": C @ M.T, "lo_rows": lo_rows, "up_rows": up_rows,
+    return {"C": C, "M": M, "G": GramRows(C, M), "lo_rows": lo_rows, "up_rows": up_rows,
             "n_soft": lo_rows.size + up_rows.size, "rate_g": rate_g, "n_rate": len(rate_rows), "shift": shift,
             "slack": np.array(slack, int), "n_slack": N_SOFT * N}
 
@@ -827,8 +827,38 @@ def _row_bounds(law: MpcLaw, rows: dict, offsets: np.ndarray, v_prev: np.ndarray
                            -(c["up"][rows["up_rows"]] - offsets[rows["up_rows"]]), b_rate, -np.ones(2 * nv)])
 
 
+class GramRows:
+    """Rows of G = C H⁻¹ Cᵀ = C Mᵀ (symmetric) as `dual_active_set` reads them: each formed when
+    first read (C M[p]: one product) and kept, up to GRAM_ROWS_KEPT (then the kept ones are let
+    go). A working set reads few rows, and steps that follow each other mostly the same ones; the
+    whole G (2541² at a 0.5-s horizon: 52 MB, and a second to form) is never built. `full`: a G
+    already formed (small problems)."""
+
+    def __init__(self, C: np.ndarray, M: np.ndarray, full: np.ndarray | None = None):
+        self.C, self.M, self.full, self.kept = C, M, full, {}
+
+    def row(self, p: int) -> np.ndarray:
+        if self.full is not None:
+            return self.full[p]
+        out = self.kept.get(p)
+        if out is None:
+            if len(self.kept) >= GRAM_ROWS_KEPT:
+                self.kept.clear()
+            out = self.kept[p] = self.C @ self.M[p]
+        return out
+
+    def rows(self, W) -> np.ndarray:
+        return np.array([self.row(int(w)) for w in W]).reshape(len(W), self.C.shape[0])
+
+    def block(self, W) -> np.ndarray:
+        return self.rows(W)[:, np.asarray(W, int)]
+
+
+GRAM_ROWS_KEPT = 512  # rows of G that `GramRows` keeps (512 × 2541 doubles at a 0.5-s horizon: 10 MB)
+
+
 def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndarray, start=None,
-                    max_iter: int = ACTIVE_SET_MAX_ITER, tol: float = ACTIVE_SET_TOL, G: np.ndarray | None = None):
+                    max_iter: int = ACTIVE_SET_MAX_ITER, tol: float = ACTIVE_SET_TOL, G=None):
     """min ½vᵀHv + gᵀv subject to C v ≥ b (H positive definite, given by M = C H⁻¹ and the
     unconstrained minimiser v_free = −H⁻¹g) by the dual active-set method of Goldfarb & Idnani
     (1983): from a dual-feasible working set W (the minimiser with W's rows held as equalities and
@@ -838,11 +868,11 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
     is negative, those with negative ones dropped (each a Schur-complement solve, counted as an
     iteration). Each iteration solves (C_W H⁻¹ C_Wᵀ) of W's size. Returns (v, W, λ, iterations,
     status): "optimal" (every row within tol, λ ≥ 0, v recomputed from W: Hv + g = C_Wᵀλ),
-    G = C H⁻¹ Cᵀ (optional, built once: the Schur complements are then read, not formed),
+    G = C H⁻¹ Cᵀ (optional: a `GramRows` kept across calls, or the matrix; else formed row by row),
     "infeasible" (a violated row no step can satisfy), "cap" (max_iter hit: a failed solve)."""
     it, W, lam = 0, [], np.zeros(0)
-    if G is None:
-        G = C @ M.T
+    if not isinstance(G, GramRows):
+        G = GramRows(C, M, G)
 
     free_rows = C @ v_free - b  # every row's value at the unconstrained minimiser
 
@@ -850,7 +880,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
         if not rows:
             return v_free.copy(), np.zeros(0)
         rows = np.asarray(rows)
-        gram = G[np.ix_(rows, rows)]
+        gram = G.block(rows)
         try:  # (a NaN from a near-singular system fails every test below: the rows are dropped or the step fails)
             lam_w = np.linalg.solve(gram, b[rows] - C[rows] @ v_free)
             v_w = v_free + lam_w @ M[rows]
@@ -880,7 +910,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
     # its rows G[W], kept in rows_g); along a step C z = G[p] − r G[W]
     rows_g = np.empty((len(v_free) + 1, C.shape[0]))
     if W:
-        rows_g[:len(W)] = G[W]
+        rows_g[:len(W)] = G.rows(W)
     s = free_rows + lam @ rows_g[:len(W)] if W else free_rows.copy()
     while True:
         q = int(np.argmin(s))
@@ -897,7 +927,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 if found is None:
                     return v, W, lam, it, "infeasible"
                 v, lam = found
-                rows_g[:len(W)] = G[W] if W else rows_g[:0]
+                rows_g[:len(W)] = G.rows(W)
             lam = np.maximum(lam, 0.0)
             s = C @ v - b  # every row afresh: optimal, or go on where round-off hid a violation
             fresh = True
@@ -906,7 +936,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             continue
         p = q
         lam_p, fresh = 0.0, False
-        g_p = G[p]
+        g_p = G.row(p)
         while True:
             it += 1
             if it > max_iter:
@@ -916,7 +946,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             if k:
                 held_rows = np.array(W)
                 try:  # solved afresh each step (an inverse kept by rank-one updates drifted on 88 held rows of 90)
-                    rr = np.linalg.solve(G[np.ix_(held_rows, held_rows)], G[p, held_rows])
+                    rr = np.linalg.solve(rows_g[:k][:, held_rows], g_p[held_rows])
                 except np.linalg.LinAlgError:
                     return v, W, lam, it, "infeasible"
                 z = m_p - rr @ M[held_rows]
@@ -925,7 +955,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 rr, z = np.zeros(0), m_p
                 cz = g_p.copy()
             nz = float(cz[q])
-            t1 = -float(s[q]) / nz if nz > 1e-14 * float(G[p, p]) else np.inf
+            t1 = -float(s[q]) / nz if nz > 1e-14 * float(g_p[p]) else np.inf
             t2, j = np.inf, -1
             if k and rr.max() > 1e-12 * max(1.0, -float(rr.min())):
                 blocking = np.flatnonzero(rr > 1e-12 * max(1.0, float(np.abs(rr).max())))
