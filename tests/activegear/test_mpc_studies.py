@@ -97,3 +97,21 @@ def test_bound_controllers_need_the_bound_and_unique_names(tmp_path, cli):
                      "  controllers: [{name: m, gear: {type: mpc, preview: wheelbase}}]\n")
     code, _, err = cli("validate", study)
     assert code == 2 and "optimal_control.controllers[0].gear.preview: `wheelbase` needs a runway along a track" in err
+
+
+@pytest.mark.slow
+def test_the_stroke_limited_study_binds_in_most_steps_and_no_solve_fails(shipped_run):
+    """studies/mpc_stroke_limited.yaml (issue 22, item 2): the stroke rows bind in most steps, every
+    binding step solved (no failed solve, no iteration cap hit), its solve times reported (never
+    asserted), and the MPC holds the cut compression travel on the simulated plant to within 1 %
+    (the rows are held at the 2-ms prediction samples, the plant is recorded at 1 ms)."""
+    code, m, _ = _metrics(shipped_run, "mpc_stroke_limited")
+    assert code == 0
+    case = m["cases"]["mpc_stroke"]
+    record = case["controller"]
+    assert record["binding_share"] > 0.5 and record["binding_steps"] == record["active_set_steps"] + record["qp_solver_steps"]
+    assert record["failed_solves"] == 0 and record["iteration_cap_hits"] == 0 and record["failed_steps"] == []
+    times = record["binding_solve_ms"]
+    assert times["steps"] == record["binding_steps"] and times["median"] <= times["p95"] <= times["max"]
+    for stroke in case["stability"]["stroke"].values():
+        assert stroke["compression_max"] <= 1.01 * stroke["compression_travel"]
