@@ -907,7 +907,8 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
         if not W or lam.size != len(W):  # none held, or the cap came between a drop and its solve
             W, v, lam = [], v_free.copy(), np.zeros(0)
     # every row's value C v − b, kept up to date: with W held, C v = C v_free + G[:, W] λ (G symmetric:
-    # its rows G[W], kept in rows_g); along a step C z = G[p] − r G[W]
+    # its rows G[W], kept in rows_g); along a step C z = G[p] − r G[W]. v itself is not followed along
+    # the steps: it is v_free + M_Wᵀλ, formed afresh from W where the steps end (`held`)
     rows_g = np.empty((len(v_free) + 1, C.shape[0]))
     if W:
         rows_g[:len(W)] = G.rows(W)
@@ -941,7 +942,6 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             it += 1
             if it > max_iter:
                 return v, W, lam, it - 1, "cap"
-            m_p = M[p]
             k = len(W)
             if k:
                 held_rows = np.array(W)
@@ -949,10 +949,9 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                     rr = np.linalg.solve(rows_g[:k][:, held_rows], g_p[held_rows])
                 except np.linalg.LinAlgError:
                     return v, W, lam, it, "infeasible"
-                z = m_p - rr @ M[held_rows]
                 cz = g_p - rr @ rows_g[:k]
             else:
-                rr, z = np.zeros(0), m_p
+                rr = np.zeros(0)
                 cz = g_p.copy()
             nz = float(cz[q])
             t1 = -float(s[q]) / nz if nz > 1e-14 * float(g_p[p]) else np.inf
@@ -966,7 +965,6 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             if not np.isfinite(t1) and not np.isfinite(t2):
                 return v, W, lam, it, "infeasible"
             if t2 < t1:  # a held row's multiplier reaches zero first: drop it
-                v = v + t2 * z
                 s += t2 * cz
                 keep = np.arange(k) != j
                 lam = (lam - t2 * rr)[keep]
@@ -974,7 +972,6 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 del W[j]
                 rows_g[j:k - 1] = rows_g[j + 1:k]
                 continue
-            v = v + t1 * z
             s += t1 * cz
             s[q] = 0.0
             lam = np.append(lam - t1 * rr, lam_p + t1)
