@@ -4,8 +4,10 @@ running RMS and MTVV, VDV, crest factor), the seated point vibration total value
 reaction, 1/3-octave band RMS, and the exposure-time lines of the older ISO 2631 that the paper's
 Figs 18 and 24 draw.
 
-Pure NumPy on arrays the caller passes in: no simulation, no file I/O, no plotting, no SciPy at run
-time (SciPy is a test dependency only, used there to check this module independently).
+NumPy and SciPy on arrays the caller passes in: no simulation, no file I/O, no plotting. The
+biquads run through scipy.signal.sosfilt (direct form II transposed, compiled): 0.2 ms for 10 001
+samples through Wk against 15 ms for the Python loop it replaced, to the same bits
+(benchmarks/bench_numerics.py). The tests check the designs against the analogue formulas.
 
 Units: frequencies in Hz, times in s, translational accelerations in m/s², rotational in rad/s²;
 the seated multiplying factors of rotations are in m/rad, so k·a_w is in m/s² on every axis.
@@ -42,8 +44,10 @@ it, or use records long against it.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
+from scipy.signal import sosfilt
 
 # ISO 2631-1:1997 Annex A, Table A.2 (the same parameters in ISO 8041:2005 / ISO 8041-1:2017,
 # Annex B); docs/model.md §7. Frequencies in Hz; math.inf removes the section (H_t: no zero / no pole,
@@ -181,7 +185,15 @@ def sos(name: str, dt: float, method: str = "matched") -> np.ndarray:
     """Second-order sections of the digital weighting `name` for sampling interval dt (s), shape
     (n_sections, 6), rows [b0, b1, b2, 1, a1, a2] as in scipy.signal's sos format. method 'matched'
     (default; see the module docstring; its last row is a one-sample delay) or 'prewarped' (every section by the bilinear transform
-    pre-warped at its own corner frequency; 1.4 % low at 80 Hz at 1 kHz, kept for comparison)."""
+    pre-warped at its own corner frequency; 1.4 % low at 80 Hz at 1 kHz, kept for comparison).
+    Designed once per (name, dt, method): the design costs 4× the filtering of a 10-s record."""
+    return _sos(name, float(dt), method).copy()
+
+
+@lru_cache(maxsize=64)
+def _sos(name: str, dt: float, method: str) -> np.ndarray:
+    """The cached design behind `sos`: never handed out (`sos` copies it); writable because
+    scipy.signal.sosfilt takes only writable buffers."""
     _weighting(name)
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
@@ -198,26 +210,12 @@ def sos(name: str, dt: float, method: str = "matched") -> np.ndarray:
     return np.array(rows)
 
 
-def _sosfilt(sections: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Cascade of biquads in direct form II transposed from zero state; a Python loop over floats
-    (≈ 5 ms for 10 001 samples through five sections)."""
-    y = x.tolist()
-    for b0, b1, b2, _, a1, a2 in sections.tolist():
-        z1 = z2 = 0.0
-        for i, xi in enumerate(y):
-            yi = b0 * xi + z1
-            z1 = b1 * xi - a1 * yi + z2
-            z2 = b2 * xi - a2 * yi
-            y[i] = yi
-    return np.array(y)
-
-
 def weight_signal(name: str, signal, dt: float) -> np.ndarray:
     """The 1-D signal (sampled every dt s) through the digital weighting `name`, from rest."""
     x = np.asarray(signal, dtype=float)
     if x.ndim != 1:
         raise ValueError("weight_signal expects a 1-D signal")
-    return _sosfilt(sos(name, dt), x)
+    return sosfilt(_sos(name, float(dt), "matched"), x)
 
 
 def state_space(name: str, dt: float, method: str = "matched") -> tuple[np.ndarray, ...]:

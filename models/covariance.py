@@ -44,7 +44,8 @@ Paths. `stationary_rms` / `stationary_rms_batch` (NumPy, the fast path): one bat
 decomposition of Ā per case, the Lyapunov solution in modal coordinates (P̃_ab = −Q̃_ab/(λ_a + λ̄_b)),
 the weighting filters appended through their constant modal form (block-triangular, so no
 further decomposition). A case with a nearly defective Ā (eigenvectors nearly parallel), or a loop mode on a weighting
-filter's, falls back to dense vec–Kronecker solves of the same equations. `covariance_function` (CasADi, differentiable):
+filter's, falls back to dense solves of the same equations (SciPy's Bartels–Stewart on balanced matrices,
+models.discretise). `covariance_function` (CasADi, differentiable):
 the same equations as MX linear solves of their vec–Kronecker forms, staged by the block-triangular
 structure (loop, then each weighting filter's Sylvester and Lyapunov blocks), so ∂RMS/∂p comes by
 AD. `spectral_rms` is an independent check by quadrature of |H(jω)|²Φ(ω) with the exact delay
@@ -64,7 +65,8 @@ import casadi as ca
 import numpy as np
 
 from .comfort import SEATED_FACTORS, analogue_sections, frequency_response as weighting_response
-from .exact import affine_terms, balance, discrete_matrices, require_affine
+from .discretise import balance, lyapunov, sylvester
+from .exact import affine_terms, discrete_matrices, require_affine
 from .runway_random import GEAR_MAPPINGS, shaping_psd
 
 MAPPINGS = GEAR_MAPPINGS
@@ -200,7 +202,7 @@ def weighting_state_space(name: str) -> tuple:
         c_s = np.array([[b2 - b0 * a2, b1 - b0 * a1]])
         d_s = np.array([[b0]])
         a_m, b_m, c_m, d_m = _series((a_m, b_m, c_m, d_m), (a_s, b_s, c_s, d_s))
-    # diagonal scaling (powers of 2 from models.exact.balance): the sections' states differ by
+    # diagonal scaling (powers of 2 from models.discretise.balance): the sections' states differ by
     # ω² ≈ 4e5 (H_l at 100 Hz); a similarity transform, the response is unchanged
     d = balance(np.block([[a_m, b_m], [c_m, d_m]]))[:a_m.shape[0]]
     a_m, b_m, c_m = a_m * d[None, :] / d[:, None], b_m / d[:, None], c_m * d[None, :]
@@ -262,22 +264,6 @@ def _check(system, speed, sigma, alpha, mapping, pade_order):
         pade_delay(pade_order)  # validates the order
 
 
-def lyapunov_kronecker(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """P of A P + P Aᵀ + Q = 0 by the dense vec–Kronecker solve (I ⊗ A + A ⊗ I) vec P = −vec Q
-    (balanced first: models.exact.balance). For the sizes here (≤ 40 states) and as the fallback
-    of the modal path. No check that A is stable (an unstable A has no stationary covariance:
-    callers check)."""
-    dvec = balance(a)
-    ab = a * dvec[None, :] / dvec[:, None]
-    qb = q / np.outer(dvec, dvec)
-    n = a.shape[0]
-    eye = np.eye(n)
-    k = np.kron(eye, ab) + np.kron(ab, eye)
-    p = np.linalg.solve(k, -qb.ravel(order="F")).reshape((n, n), order="F")
-    p = 0.5 * (p + p.T)
-    return p * np.outer(dvec, dvec)
-
-
 # --- the fast NumPy path ----------------------------------------------------------------------------
 
 class UnstableLoop(ValueError):
@@ -322,7 +308,7 @@ def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False, 
                 {axis: np.array([r[1][axis] for r in results]) for axis in weighted})
     if stacked is None:
         stacked = {key: np.stack([s[key] for s in aug_list]) for key in ("A", "B", "C")}
-    # one diagonal similarity for the batch (models.exact.balance of its first case): forces of 1e4 N
+    # one diagonal similarity for the batch (models.discretise.balance of its first case): forces of 1e4 N
     # beside displacements of mm would make distinct modes' eigenvectors look parallel
     d = balance(stacked["A"][0])
     a = stacked["A"] * (d[None, None, :] / d[None, :, None])
@@ -353,35 +339,28 @@ def _solve_batch(aug_list, rows_out: list, weighted: dict, dense: bool = False, 
             out_w[axis][k] = _dense_weighted(aug_list[k], row, name)
     fall = _defective(v) | ~np.all(np.isfinite(var), axis=1)
     for k in np.flatnonzero(fall):
-        p = lyapunov_kronecker(aug_list[k]["A"], aug_list[k]["B"] @ aug_list[k]["B"].T)
+        p = lyapunov(aug_list[k]["A"], aug_list[k]["B"] @ aug_list[k]["B"].T)
         cc = aug_list[k]["C"][rows_out]
         var[k] = np.einsum("ij,jk,ik->i", cc, p, cc)
     return var, out_w
-
-
-def sylvester_kronecker(a: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """X of A X + X Bᵀ + Q = 0 by the dense vec–Kronecker solve (I ⊗ A + B ⊗ I) vec X = −vec Q."""
-    na, nb = a.shape[0], b.shape[0]
-    k = np.kron(np.eye(nb), a) + np.kron(b, np.eye(na))
-    return np.linalg.solve(k, -np.asarray(q).ravel(order="F")).reshape((na, nb), order="F")
 
 
 def _dense_weighted(aug: dict, row: int, name: str, p_cov: np.ndarray | None = None) -> float:
     """Variance of the weighted output `row` through weighting `name`, staged as the CasADi path:
     the loop's P (given or solved), then A_f X + X Āᵀ + B_f c P = 0 and the filter's own Lyapunov."""
     a_f, b_f, c_f, _ = weighting_state_space(name)
-    p_cov = lyapunov_kronecker(aug["A"], aug["B"] @ aug["B"].T) if p_cov is None else p_cov
+    p_cov = lyapunov(aug["A"], aug["B"] @ aug["B"].T) if p_cov is None else p_cov
     coupling = b_f @ aug["C"][row:row + 1]
-    p_fx = sylvester_kronecker(a_f, aug["A"], coupling @ p_cov)
+    p_fx = sylvester(a_f, aug["A"], coupling @ p_cov)
     q_ff = coupling @ p_fx.T
-    p_ff = lyapunov_kronecker(a_f, q_ff + q_ff.T)
+    p_ff = lyapunov(a_f, q_ff + q_ff.T)
     return float((c_f @ p_ff @ c_f.T)[0, 0])
 
 
 def _dense_case(aug: dict, rows_out: list, weighted: dict):
     """Variances and weighted variances of one case by the dense staged solves (no eigenvectors:
     right for a defective Ā, e.g. the delay's cascade of equal Padé sections)."""
-    p_cov = lyapunov_kronecker(aug["A"], aug["B"] @ aug["B"].T)
+    p_cov = lyapunov(aug["A"], aug["B"] @ aug["B"].T)
     cc = aug["C"][rows_out]
     return (np.einsum("ij,jk,ik->i", cc, p_cov, cc),
             {axis: _dense_weighted(aug, row, name, p_cov) for axis, (row, name) in weighted.items()})

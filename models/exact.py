@@ -9,7 +9,7 @@ state of a chain of integrators, u = (w, w', w'', w''') in s, u' = N u (N the sh
 
     d/ds [x; u; 1] = [[Δt A, Δt B_w, B_ẇ, 0, 0, Δt f₀], [0, N, 0], [0, 0, 0]] [x; u; 1],
 
-and one expm of this (n + 4m + 1)-square matrix (models.discretise.expm) gives A_d (top left) and
+and one expm of this (n + 4m + 1)-square matrix (models.discretise.balanced_expm, SciPy's) gives A_d (top left) and
 Γ (top right); u(0) = (c₀, c₁, 2c₂, 6c₃), so E_j = j!·Γ_j and e₀ is Γ's last column. The outputs at
 the interval starts are y_k = C x_k + D c₀ + D_ẇ c₁/Δt + y₀ (and the final sample from the last
 cubic re-expanded at s = 1), from the same step: [x_{k+1}; y_k] = M [x_k; c_k; 1] with
@@ -35,7 +35,7 @@ from math import factorial
 import casadi as ca
 import numpy as np
 
-from .discretise import expm
+from .discretise import balanced_expm
 
 METHOD = "discrete map (matrix exponential of the augmented system)"
 # Maps kept (System, output_dt, p): a few, so that a sweep over p does not hold them all.
@@ -116,48 +116,9 @@ def affine_terms(system, parameters) -> dict:
     return out
 
 
-def balance(matrix: np.ndarray, sweeps: int = 100) -> np.ndarray:
-    """Diagonal d (powers of 2) such that diag(d)⁻¹ M diag(d) has rows and columns of comparable
-    1-norms (Parlett & Reinsch 1969, the scaling of LAPACK's gebal, without permutations).
-    A loop mixes units (forces of 1e4 N and lags of ms with displacements of mm: entries of 1e8 next
-    to 1e-3); the exponential of the balanced matrix needs fewer squarings and keeps the small
-    entries: on the sky-hook loop with its lag, 7.8e-5 of peak against CVODES unbalanced, 2e-8 balanced."""
-    a = np.array(matrix, dtype=float)
-    d = np.ones(a.shape[0])
-    off = ~np.eye(a.shape[0], dtype=bool)
-    for _ in range(sweeps):
-        converged = True
-        for i in range(a.shape[0]):
-            c = np.abs(a[:, i][off[:, i]]).sum()
-            r = np.abs(a[i, :][off[i, :]]).sum()
-            if c == 0.0 or r == 0.0:
-                continue
-            total, f = c + r, 1.0
-            while c < r / 2.0:
-                f, c, r = f * 2.0, c * 2.0, r / 2.0
-            while c > r * 2.0:
-                f, c, r = f / 2.0, c / 2.0, r * 2.0
-            if c + r < 0.95 * total:
-                converged = False
-                d[i] *= f
-                a[:, i] *= f
-                a[i, :] /= f
-        if converged:
-            break
-    return d
-
-
-def balanced_expm(matrix: np.ndarray) -> np.ndarray:
-    """e^M as diag(d) e^{diag(d)⁻¹ M diag(d)} diag(d)⁻¹ (d: `balance`; exact in floating point,
-    powers of 2)."""
-    d = balance(matrix)
-    scaled = matrix * d[None, :] / d[:, None]
-    return expm(scaled) * d[:, None] / d[None, :]
-
-
-def discrete_matrices(terms: dict, output_dt: float) -> dict:
-    """A_d (n × n), E (n × 4m: E_0 … E_3 side by side, acting on c₀ … c₃), e0 (n) of
-    x_{k+1} = A_d x_k + E c_k + e₀ over one output interval of output_dt (s), from one expm."""
+def step_generator(terms: dict, output_dt: float) -> np.ndarray:
+    """The (n + 4m + 1)-square matrix whose exponential is the step over output_dt (s) (module
+    docstring): d/ds [x; u; 1] = Z [x; u; 1] over s ∈ [0, 1]."""
     a, bw, bwd, f0 = terms["A"], terms["B_w"], terms["B_wdot"], terms["f0"]
     n, m = a.shape[0], bw.shape[1]
     size = n + 4 * m + 1
@@ -168,7 +129,14 @@ def discrete_matrices(terms: dict, output_dt: float) -> dict:
     z[:n, -1] = output_dt * f0
     for i in range(3):  # u_i' = u_{i+1}: the chain of integrators of the cubic
         z[n + i * m:n + (i + 1) * m, n + (i + 1) * m:n + (i + 2) * m] = np.eye(m)
-    e = balanced_expm(z)
+    return z
+
+
+def discrete_matrices(terms: dict, output_dt: float) -> dict:
+    """A_d (n × n), E (n × 4m: E_0 … E_3 side by side, acting on c₀ … c₃), e0 (n) of
+    x_{k+1} = A_d x_k + E c_k + e₀ over one output interval of output_dt (s), from one expm."""
+    n, m = terms["A"].shape[0], terms["B_w"].shape[1]
+    e = balanced_expm(step_generator(terms, output_dt))
     gamma = e[:n, n:n + 4 * m]
     scale = np.repeat([float(factorial(j)) for j in range(4)], m)  # u(0) = (c₀, c₁, 2c₂, 6c₃)
     return {"A_d": e[:n, :n], "E": gamma * scale[None, :], "e0": e[:n, -1]}

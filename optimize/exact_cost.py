@@ -29,7 +29,8 @@ import numpy as np
 
 from activegear.models import comfort as C
 from activegear.models.controllers.sampled import forced_plant_system
-from activegear.models.exact import affine_terms, balanced_expm
+from activegear.models.discretise import balanced_expm, lyapunov
+from activegear.models.exact import affine_terms
 from activegear.models.parameters import GEARS
 
 # (weight key, ISO weighting, plant output column, seated factor): as optimize.bound.AXES.
@@ -66,19 +67,9 @@ def analogue_filter(name: str) -> tuple[np.ndarray, ...]:
     # Scaled so that every state, under white-noise input, has the output's variance (the
     # controllability Gramian's diagonal): the canonical form's states span 1e-6 … 1 of the input
     # otherwise (the 100-Hz low-pass's position ≈ input/ω²), which stalls the bound's QP solver.
-    gram = continuous_lyapunov(a.T, b @ b.T)
+    gram = lyapunov(a, b @ b.T)
     scale = np.sqrt(np.diag(gram) / float((c @ gram @ c.T)[0, 0]))
     return a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :], d
-
-
-def continuous_lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """P of Aᵀ P + P A + Q = 0 (A stable, Q symmetric) by the Kronecker form (n² unknowns, NumPy:
-    n = 32 here), symmetrised. P = ∫₀^∞ e^{Aᵀt} Q e^{At} dt, the cost of the free response."""
-    n = a.shape[0]
-    eye = np.eye(n)
-    lhs = np.kron(eye, a.T) + np.kron(a.T, eye)
-    p = np.linalg.solve(lhs, -q.reshape(-1, order="F")).reshape(n, n, order="F")
-    return 0.5 * (p + p.T)
 
 
 def van_loan(generator: np.ndarray, q_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -264,7 +255,7 @@ def tail_matrix(model: ContinuousModel, terms=TERMS) -> np.ndarray:
     q = sum(model.rows[t][0].T @ model.rows[t][0] for t in terms)
     if np.max(np.linalg.eigvals(model.A).real) >= 0:
         raise ValueError("the free plant is not asymptotically stable: its tail cost is unbounded")
-    return continuous_lyapunov(model.A, q)
+    return lyapunov(model.A.T, q)  # Aᵀ P + P A + Q = 0
 
 
 def interval_inputs(z: np.ndarray, coeffs: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -353,7 +344,7 @@ def score_record(parameters, weights, force_limit, grid, coeffs, columns, x0, co
                         x0, coupling)
 
 
-__all__ = ["AXES", "TERMS", "ContinuousModel", "IntervalCost", "analogue_filter", "continuous_lyapunov",
+__all__ = ["AXES", "TERMS", "ContinuousModel", "IntervalCost", "analogue_filter", 
            "continuous_model", "initial_state", "interval_cost", "interval_inputs", "record_forces", "score", "score_forces",
            "score_record", "scorer",
            "tail_matrix", "van_loan"]

@@ -22,8 +22,10 @@ W diagonal: w·k² on the three weighted accelerations (k the seated factors), w
 deflections, 0 on the tyre forces. Stacking the m samples, Q = CᵀWC, N = CᵀWD, R = DᵀWD + R_F.
 
 The discrete algebraic Riccati equation is solved by the structure-preserving doubling algorithm
-(`solve_dare`; Chu, Fan, Lin, Wang 2004), quadratically convergent, NumPy only (SciPy is the
-independent oracle of the tests, never used here). F = −K z̃ (N) with K = (R + BᵀPB)⁻¹(BᵀPA + Nᵀ)
+(`solve_dare`; Chu, Fan, Lin, Wang 2004), quadratically convergent, in NumPy. Kept rather than
+scipy.linalg.solve_discrete_are because it wins where it runs: on the 32-state exact LQR it takes
+2.5 ms against SciPy's 7.6 ms, with a residual of 3e-15 of ‖P‖ against SciPy's 4e-14
+(benchmarks/bench_numerics.py). The tests check it against the equation's residual and closed forms. F = −K z̃ (N) with K = (R + BᵀPB)⁻¹(BᵀPA + Nᵀ)
 in scaled units, rescaled to N.
 
 Valve lag (`valve_lag` τ > 0): a first-order lag on each force, ḟ = (u − f)/τ, as three more
@@ -49,7 +51,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from activegear.models.controllers.sampled import forced_plant_system
-from activegear.models.exact import affine_terms, balanced_expm, discrete_matrices
+from activegear.models.discretise import balanced_expm
+from activegear.models.exact import affine_terms, discrete_matrices
 from activegear.models.parameters import GEARS
 
 from .bound import AXES, N_PLANT, N_RUNWAY, OUTPUT_ROWS, augmented_step, runway_feedthrough, with_filters
