@@ -49,6 +49,31 @@ def roundoff_columns(results, columns=ACCELERATION_COLUMNS) -> dict:
             for c in columns}
 
 
+# Lines are thinned to the figure's pixels before plotting: a 10-s record at 1 ms is 10 001 points
+# on a panel 900 pixels wide, and matplotlib's cost (path simplification, the legend's placement,
+# rendering) grows with the points. Each bucket keeps its minimum and its maximum in their order, so
+# every peak a pixel column could show is drawn.
+LINE_BUCKETS = 1500
+
+
+def thinned(t, y, buckets: int = LINE_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) reduced to each of `buckets` consecutive runs' minimum and maximum of y, in time order,
+    with the first and last samples kept; unchanged when it holds fewer than 4·buckets points."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    n = len(y)
+    if n < 4 * buckets:
+        return t, y
+    size = n // buckets
+    body = y[:size * buckets].reshape(buckets, size)
+    lo, hi = np.argmin(body, axis=1), np.argmax(body, axis=1)
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    offsets = np.arange(buckets) * size
+    index = np.concatenate([[0], np.column_stack([first + offsets, second + offsets]).ravel(),
+                            np.arange(size * buckets, n), [n - 1]])
+    index = np.unique(index)  # sorted, without the duplicates at the ends
+    return t[index], y[index]
+
+
 def plot_or_roundoff(ax, t, y, info: dict, unit: str, **style) -> None:
     """Plot y, or — if the column is round-off — a zero line and a note saying so (1e-11 spikes of a
     symmetric case's roll are the arithmetic's noise, not a signal)."""
@@ -59,7 +84,7 @@ def plot_or_roundoff(ax, t, y, info: dict, unit: str, **style) -> None:
                 color="0.3")
         ax.set_ylim(-1, 1)
     else:
-        ax.plot(t, y, **style)
+        ax.plot(*thinned(t, y), **style)
 
 
 # Whether figures are drawn: `activegear run --no-figures` (StudyResult.save(figures=False)) writes
@@ -91,14 +116,44 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, layout=None, **gri
     return fig, fig.subplots(nrows, ncols, **grid)
 
 
-def _save(fig, path: Path, layout: bool = True) -> str | None:
+# Margins in inches, the same on every figure, instead of a layout engine: tight and constrained
+# layout measure every tick label and title (on the main job they were half of the figures' time,
+# 4.4 s and 3.9 s of 17 s profiled). The room given is what the labels here need at their font sizes.
+MARGIN_IN = {"left": 0.85, "right": 0.25, "bottom": 0.6, "top": 0.45, "suptitle_line": 0.22,
+             "row_gap": 0.75, "col_gap": 0.8}
+
+
+def fixed_layout(fig) -> None:
+    """Place the figure's subplot grid with the fixed margins of MARGIN_IN (no text measured)."""
+    axes = [ax for ax in fig.axes if ax.get_subplotspec() is not None]
+    if not axes:
+        return
+    grid = axes[0].get_subplotspec().get_gridspec()
+    rows, cols = grid.get_geometry()
+    width, height = fig.get_size_inches()
+    title = fig._suptitle.get_text() if fig._suptitle is not None else ""
+    top = MARGIN_IN["top"] + (MARGIN_IN["suptitle_line"] * (title.count("\n") + 1) + 0.1 if title else 0.0)
+    usable_w = width - MARGIN_IN["left"] - MARGIN_IN["right"]
+    usable_h = height - MARGIN_IN["bottom"] - top
+    shared_x = all(not ax.xaxis.get_label().get_visible() or not ax.get_xlabel() for ax in axes[:-cols]) if rows > 1 else False
+    row_gap = MARGIN_IN["row_gap"] * (0.55 if shared_x else 1.0)
+    ax_h = max(0.3, (usable_h - (rows - 1) * row_gap) / rows)
+    ax_w = max(0.3, (usable_w - (cols - 1) * MARGIN_IN["col_gap"]) / cols)
+    fig.subplots_adjust(left=MARGIN_IN["left"] / width, right=1 - MARGIN_IN["right"] / width,
+                        bottom=MARGIN_IN["bottom"] / height, top=1 - top / height,
+                        hspace=row_gap / ax_h, wspace=MARGIN_IN["col_gap"] / ax_w)
+
+
+def _save(fig, path: Path, layout: str | None = "fixed") -> str | None:
     """Lay out, write and close a figure; its path relative to the output folder (None when figures
     are off: nothing drawn, nothing written)."""
     if not _DRAWING.get():
         return None
     path.parent.mkdir(parents=True, exist_ok=True)
-    if layout:
-        fig.tight_layout()  # measured here cheaper than constrained layout (0.15 against 0.24 s a figure)
+    if layout == "fixed":
+        fixed_layout(fig)
+    elif layout == "tight":  # figures whose tick labels are names of any length (bars, scatter matrices)
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     return f"figures/{path.name}"
 
@@ -135,14 +190,14 @@ def simulate_figures(out: Path, result, windows: dict, runway=None) -> dict:
     figures["Bounce, pitch and roll accelerations"] = _save(fig, fig_dir / "accelerations.png")
 
     fig, ax = subplots(figsize=(8, 3.2))
-    ax.plot(t, result["bounce"], color="k")
+    ax.plot(*thinned(t, result["bounce"]), color="k")
     ax.set(xlabel="time (s)", ylabel="bounce u (m)", title="Bounce displacement of the CG (cf. Fig. 16)")
     _shade_windows(ax, windows)
     figures["Bounce displacement"] = _save(fig, fig_dir / "bounce.png")
 
     fig, ax = subplots(figsize=(8, 3.2))
     for g in GEARS:
-        ax.plot(t, 1e3 * result[f"strut_{g}"], label=g, color=GEAR_COLOURS[g])
+        ax.plot(*thinned(t, 1e3 * result[f"strut_{g}"]), label=g, color=GEAR_COLOURS[g])
     ax.set(xlabel="time (s)", ylabel="strut deflection s (mm, extension +)",
            title="Strut strokes (cf. Fig. 17; deflection from static)")
     ax.legend(loc="upper right")
@@ -165,11 +220,11 @@ def runway_input_plot(ax, t, result) -> str:
     Returns a suffix for the title."""
     inputs = [np.asarray(result[f"ug_{g}"]) for g in GEARS]
     if all(np.array_equal(inputs[0], u) for u in inputs[1:]):
-        ax.plot(t, inputs[0], color="k", lw=0.9, label="nose, left, right: all three gears see the same profile")
+        ax.plot(*thinned(t, inputs[0]), color="k", lw=0.9, label="nose, left, right: all three gears see the same profile")
         ax.legend(loc="upper right", fontsize=8)
         return " — all three gears see the same profile"
     for g, u in zip(GEARS, inputs):
-        ax.plot(t, u, label=g, color=GEAR_COLOURS[g], lw=0.9)
+        ax.plot(*thinned(t, u), label=g, color=GEAR_COLOURS[g], lw=0.9)
     ax.legend(loc="upper right", fontsize=8)
     return ""
 

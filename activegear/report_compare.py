@@ -20,7 +20,7 @@ from .report_bound import section as bound_section
 from .parallel import ordered_map
 from .report import (
     _fmt, _save, _shade_windows, comfort_section, drawing_enabled, image, plot_or_roundoff, reproduction_section,
-    roundoff_columns, runway_input_plot, stability_section, static_and_modes, subplots, table, third_octave_figure,
+    roundoff_columns, runway_input_plot, stability_section, static_and_modes, subplots, table, thinned, third_octave_figure,
     variability_section)
 
 QUANTITY_LABELS = {"bounce_acc_p2p": "bounce acceleration p-p (m/s²)", "bounce_p2p": "bounce p-p (m)",
@@ -58,7 +58,7 @@ def overlay_figures(out: Path, scenario, results: dict, case_names: list[str]) -
             plot_or_roundoff(ax, t, None, info, unit, color="0.3", lw=0.9)
         else:
             for name, r in zip(case_names, case_results):
-                ax.plot(t, r[column], lw=0.9, label=name)
+                ax.plot(*thinned(t, r[column]), lw=0.9, label=name)
         ax.set_ylabel(label)
         _shade_windows(ax, scenario.windows)
     axes[0].legend(loc="upper right", fontsize=8)
@@ -69,8 +69,8 @@ def overlay_figures(out: Path, scenario, results: dict, case_names: list[str]) -
     fig, axes = subplots(2, 3, figsize=(10, 5.5), sharex=True, sharey="row")
     for j, g in enumerate(GEARS):
         for name, r in zip(case_names, case_results):
-            axes[0, j].plot(t, 1e3 * r[f"strut_{g}"], lw=0.8, label=name)
-            axes[1, j].plot(t, 1e-3 * r[f"force_{g}"], lw=0.8, label=name)
+            axes[0, j].plot(*thinned(t, 1e3 * r[f"strut_{g}"]), lw=0.8, label=name)
+            axes[1, j].plot(*thinned(t, 1e-3 * r[f"force_{g}"]), lw=0.8, label=name)
         axes[0, j].set_title(g)
         axes[1, j].set_xlabel("time (s)")
     peaks = {g: max(float(np.max(np.abs(r[f"force_{g}"]))) for r in case_results) for g in GEARS}
@@ -82,7 +82,7 @@ def overlay_figures(out: Path, scenario, results: dict, case_names: list[str]) -
                             ha="center", va="top", fontsize=7, color="0.3")
     axes[0, 0].set_ylabel("strut deflection (mm)")
     axes[1, 0].set_ylabel("active force (kN)")
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
     fig.suptitle(f"{prefix}: strut strokes and active forces, one scale per row (cf. Fig. 17)")
     figures[f"{prefix}: struts and forces"] = _save(fig, fig_dir / f"{prefix}_struts_forces.png")
     return figures
@@ -108,7 +108,7 @@ def sweep_figure(out: Path, sweep: dict, scenario, paper: bool = True) -> str:
     n = 1 + len(panels)
     cols = 2
     rows = (n + 1) // 2
-    fig, axes = subplots(rows, cols, figsize=(11, 1.0 + 3.4 * rows), squeeze=False, layout="constrained")
+    fig, axes = subplots(rows, cols, figsize=(11, 1.0 + 3.4 * rows), squeeze=False)
     flat = list(axes.ravel())
     for ax in flat[n:]:
         ax.set_visible(False)
@@ -133,7 +133,7 @@ def sweep_figure(out: Path, sweep: dict, scenario, paper: bool = True) -> str:
     score_ax.set_xscale("log")
     score_ax.set(xlabel="G / G_default (log)", ylabel="score (%)",
                  title="score: mean of per-window % changes" if windowed else "score: % change of RMS")
-    score_ax.legend(fontsize=7, loc="best")
+    score_ax.legend(fontsize=7, loc="lower left")
     for ax, panel in zip(flat[1:n], panels):
         for curve in curves:
             label = f"{curve['coupling']}, sign {curve['valve_sign']:+d}"
@@ -159,18 +159,23 @@ def sweep_figure(out: Path, sweep: dict, scenario, paper: bool = True) -> str:
     fig.suptitle(f"{scenario.name}: servo-gain sweep of case {sweep['case']}\n"
                  f"dots accepted, {REJECTED_MARKER} rejected (unstable, drifting, over-stroke or tyre lift-off), "
                  "triangles off scale", fontsize=10)
-    return _save(fig, out / "figures" / f"{scenario.name}_servo_gain_sweep.png", layout=False)
+    return _save(fig, out / "figures" / f"{scenario.name}_servo_gain_sweep.png")
 
 
 def _markers(ax, factors, values, accepted, colour, off=None):
+    """The points of one curve, one plot call per kind (off scale, accepted, rejected): a Line2D per
+    point would cost the figure its layout time."""
     off = off or [False] * len(factors)
+    kinds = {"up": ("^", 7, "none"), "down": ("v", 7, "none"), "ok": ("o", 4, colour), "rejected": (REJECTED_MARKER, 8, colour)}
+    groups = {k: ([], []) for k in kinds}
     for f, v, ok, o in zip(factors, values, accepted, off):
-        if o:
-            ax.plot(f, v, "^" if v > 0 else "v", color=colour, ms=7, mfc="none")
-        elif ok:
-            ax.plot(f, v, "o", color=colour, ms=4)
-        else:
-            ax.plot(f, v, REJECTED_MARKER, color=colour, ms=8)
+        key = ("up" if v > 0 else "down") if o else ("ok" if ok else "rejected")
+        groups[key][0].append(f)
+        groups[key][1].append(v)
+    for key, (xs, ys) in groups.items():
+        if xs:
+            marker, size, face = kinds[key]
+            ax.plot(xs, ys, marker, color=colour, ms=size, mfc=face, ls="none")
 
 
 def comparison_tables(entry: dict) -> list[str]:
@@ -676,7 +681,7 @@ def bound_figure(path: Path, entry: dict, scenario: str) -> str:
               title="share of the bound reached (a_v)")
     right.invert_yaxis()
     fig.suptitle(f"{scenario}: how much of the optimal-control bound each controller reaches")
-    return _save(fig, path)
+    return _save(fig, path, layout="tight")  # bars named by case: names of any length
 
 
 def _ms(record: dict, key: str) -> str:

@@ -107,7 +107,7 @@ def transmissibility_figure(path: Path, metrics: dict) -> str | None:
         ax.legend(fontsize=7)
     axes[-1].set_xlabel("frequency (Hz)")
     axes[0].set_title(f"transmissibility from runway elevation (mapping {data['mapping']})")
-    return _save(fig, path)
+    return _save(fig, path, layout="tight")
 
 
 def write_report(out: Path, result: StudyResult) -> None:

@@ -49,7 +49,7 @@ def tornado(out: Path, s: dict) -> str | None:
         ax.axvline(0, color="k", lw=0.6)
         ax.set(xlabel="elasticity (p/m)·∂m/∂p", title=metric)
         ax.grid(axis="x", alpha=0.3)
-    return _save(fig, out / "figures" / "tornado.png")
+    return _save(fig, out / "figures" / "tornado.png", layout="tight")
 
 
 def bars(out: Path, s: dict) -> dict:
@@ -75,7 +75,7 @@ def bars(out: Path, s: dict) -> dict:
         ax.set_xticks(x, names)
         ax.axhline(0, color="k", lw=0.6)
         ax.grid(axis="y", alpha=0.3)
-        figures[metric] = _save(fig, out / "figures" / f"{s['method']}_{metric}.png")
+        figures[metric] = _save(fig, out / "figures" / f"{s['method']}_{metric}.png", layout="tight")
     return figures
 
 

@@ -111,7 +111,7 @@ def line_figures(out: Path, rows: list, axes: list, metric: str) -> dict:
             axs[0].legend(fontsize=7)
         if len(groups) > MAX_LINES:
             fig.suptitle(f"first {MAX_LINES} of {len(groups)} combinations of the other axes", fontsize=9)
-        rel = _save(fig, out / "figures" / f"line_{axis['key'].replace('.', '_')}.png")
+        rel = _save(fig, out / "figures" / f"line_{axis['key'].replace('.', '_')}.png", layout="tight")
         figures[f"{metric} against {axis['key']}"] = rel
     return figures
 
@@ -183,7 +183,7 @@ def contour_figure(out: Path, rows: list, axes: list, metric: str, marks: dict |
         ax.legend(fontsize=7, loc="upper right", framealpha=0.6)
     ax.set_xlabel(ax_x["key"])
     ax.set_ylabel(ax_y["key"])
-    rel = _save(fig, out / "figures" / "contour.png")
+    rel = _save(fig, out / "figures" / "contour.png", layout="tight")
     return {f"{metric} over {ax_x['key']} × {ax_y['key']}": rel}
 
 
@@ -207,7 +207,7 @@ def scatter_matrix(out: Path, rows: list, axes: list, metric: str) -> dict:
             if j == 0:
                 ax.set_ylabel(yi.split(".")[-1] if yi != metric else NAMES.get(yi, yi), fontsize=8)
             ax.tick_params(labelsize=6)
-    rel = _save(fig, out / "figures" / "scatter_matrix.png")
+    rel = _save(fig, out / "figures" / "scatter_matrix.png", layout="tight")
     return {"scatter matrix of the sampled design": rel}
 
 
@@ -235,7 +235,7 @@ def pareto_figure(out: Path, rows: list, base_row: dict, metric: str) -> tuple[d
         ax.set_ylabel(NAMES.get(metric, metric))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    rel = _save(fig, out / "figures" / "pareto.png")
+    rel = _save(fig, out / "figures" / "pareto.png", layout="tight")
     return {f"Pareto front: {metric} against stroke used and tyre unloading": rel}, fronts
 
 
