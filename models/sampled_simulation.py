@@ -37,6 +37,13 @@ from .simulation import (CVODES_STEPS_PER_MS, CVODES_TOLERANCES, DEFAULT_MAX_STE
 RELATIVE_TOLERANCE = 1e-9  # Δt_c must be a whole number of output steps to this (relative)
 
 
+SAMPLED_BLOCK = 1
+"""Output intervals per compiled RK4 block in a sampled run: one, whatever the control interval, so
+that laws on different control intervals (the bound's 5 ms, the LQR's and MPC's 10 ms) share one
+compiled block of the plant, and the smallest one: on the main job a 1-interval block compiles in
+2.8 s against 6.0 s for the 2-interval block a 10-ms interval would pick (block_size)."""
+
+
 def control_steps(control_dt: float, grid: TimeGrid) -> int:
     """The number m of output steps in a control interval Δt_c (s). Raises ValueError unless
     Δt_c is finite, positive, a multiple of grid.output_dt to 1e-9 relative and ≤ grid.duration."""
@@ -92,7 +99,7 @@ def prepare_sampled(system: System, grid: TimeGrid, control_dt: float, integrato
     m = control_steps(control_dt, grid)
     before, start = _builds(), time.perf_counter()
     if integrator == "fixed":
-        fixed_integrator(system, interval_grid(grid, m), max_step, jit)
+        fixed_integrator(system, interval_grid(grid, m), max_step, jit, SAMPLED_BLOCK)
     else:
         for length in sorted({length for _, length in _cvodes_pieces(grid, m, _breakpoints(breakpoints))}):
             cvodes_piece(system, grid.output_dt, length)
@@ -209,7 +216,7 @@ def simulate_sampled(system: System, law, signal, parameters: np.ndarray, grid: 
 
     y_names = system.output_names
     if integrator == "fixed":
-        block = _BoundBlock(fixed_integrator(system, interval_grid(grid, m), max_step, jit), system, m, p)
+        block = _BoundBlock(fixed_integrator(system, interval_grid(grid, m), max_step, jit, SAMPLED_BLOCK), system, m, p)
         y = np.empty((len(y_names), n + 1))
     else:
         pieces = _cvodes_pieces(grid, m, breakpoints)

@@ -21,7 +21,8 @@ scenarios:
     runway: {type: paper_bumps, speed: 55.5}
   - name: random
     runway: {type: random, class: E, speed: 5.0, seed: 1, mapping: same}
-    variability: {seeds: 20, integrator: fixed}
+    # the seeds' reruns on the default integrator (auto): the exact map for the passive gear, RK4 for the PID
+    variability: {seeds: 20}
 simulation:
   duration: 10.0
   output_dt: 0.001

@@ -546,8 +546,10 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
     factor = curve["best"]["factor"]
     closed = _sweep_model(gear, gear.law.servo_gain_sweep.system("paper", gear.description), factor, curve["valve_sign"])
     result = run_case(scenario, closed, integrator=sweep["integrator"])
-    # the replays run on the fixed path; the closed loop they are checked against too, so that the
-    # only difference between the two is the replay's interpolation of the forces
+    # The closed loop they are checked against runs on the fixed path (its RK4 error, ~1e-6 of peak,
+    # is far below the interpolation error the check estimates). The replays run on the exact map
+    # (`auto`): the forced plant is linear and the linearly interpolated forces are one straight piece
+    # over each output interval, a cubic the map integrates exactly, so no RK4 block is compiled for them.
     if result.solver["integrator"] != "fixed":
         result = run_case(scenario, closed, integrator="fixed")
     forces = result.gear("force")
@@ -570,7 +572,7 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
         scores = []
         for keep in (slice(None), halved):
             replayed = CA.replay(scenario.runway, forces[keep], result.t[keep], params, scenario.grid, coupling,
-                                 integrator="fixed", max_step=sim["max_step"], jit=sim["jit"], x0=x0)
+                                 integrator="auto", max_step=sim["max_step"], jit=sim["jit"], x0=x0)
             point = {"factor": factor, **scored_quantities(scenario, replayed)}
             scores.append({"score": point_score(point, base_point),
                            "displacement_score": displacement_score(point, base_point)})
