@@ -132,6 +132,9 @@ def _run(args, received: list) -> int:
     from . import parallel
 
     progress = Progress(quiet=args.quiet)  # from the start: the closing `done in` is the whole command
+    # The command's own process runs BLAS on one thread too: its matrices are small (≤ 100 states)
+    # and its parallelism is the worker processes (parallel.one_blas_thread says why).
+    parallel.one_blas_thread()
     try:
         try:
             parallel.set_jobs(None if args.jobs is None else parallel.parse_jobs(args.jobs, "--jobs"))

@@ -10,7 +10,7 @@ same numbers as a serial run (a test checks they are bit-identical).
 Workers are forked where the platform can (Linux): they start with everything this process has
 built and JIT-compiled, and `context` (scenario, gear models: large objects holding CasADi
 Functions) reaches them without being pickled; elsewhere they are spawned and receive `context`
-once each. A worker ignores SIGINT: the interrupt is the parent's to handle, and leaving the pool
+once each. A worker runs BLAS on one thread (`one_blas_thread`). A worker ignores SIGINT: the interrupt is the parent's to handle, and leaving the pool
 stops the workers. No physics here and no file I/O.
 """
 from __future__ import annotations
@@ -74,7 +74,19 @@ def _start_worker(context) -> None:
     global _CONTEXT
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    one_blas_thread()
     _CONTEXT = context
+
+
+def one_blas_thread() -> None:
+    """Hold this process's BLAS and OpenMP pools to one thread (threadpoolctl): the parallelism is
+    the worker processes, one per core, and a BLAS pool per worker on top of them oversubscribes
+    the cores. Measured on a 100-case sweep with the machine's other core busy: 19.1 s with
+    OpenBLAS's default threads, 8.4 s with one. The environment variables would come too late:
+    NumPy has loaded OpenBLAS before a forked worker starts."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
 
 
 def _run_task(task: Callable, item):

@@ -11,7 +11,6 @@ from contextvars import ContextVar
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from activegear.models import analysis as A
 from activegear.models.comfort import EXPOSURE_HOURS, exposure_limit
@@ -112,6 +111,8 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, layout=None, **gri
     """(figure, axes) as pyplot's subplots, on a bare matplotlib Figure: no pyplot, so no backend is
     chosen or changed (a user's `matplotlib.use(...)` stays as it is) and no figure is held
     globally (nothing to close); the Figure renders itself on savefig."""
+    from matplotlib.figure import Figure  # here: `validate` and --no-figures never pay its import (0.5-1 s)
+
     fig = Figure(figsize=figsize, layout=layout)
     return fig, fig.subplots(nrows, ncols, **grid)
 

@@ -47,7 +47,6 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy.signal import sosfilt
 
 # ISO 2631-1:1997 Annex A, Table A.2 (the same parameters in ISO 8041:2005 / ISO 8041-1:2017,
 # Annex B); docs/model.md §7. Frequencies in Hz; math.inf removes the section (H_t: no zero / no pole,
@@ -215,6 +214,9 @@ def weight_signal(name: str, signal, dt: float) -> np.ndarray:
     x = np.asarray(signal, dtype=float)
     if x.ndim != 1:
         raise ValueError("weight_signal expects a 1-D signal")
+    # imported on first use: scipy.signal brings scipy.stats with it (≈ 1 s), which `validate` never needs
+    from scipy.signal import sosfilt
+
     return sosfilt(_sos(name, float(dt), "matched"), x)
 
 

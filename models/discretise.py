@@ -15,12 +15,12 @@ entries of 1e8 next to 1e-3). The exponential of the balanced matrix needs fewer
 the small entries (on the sky-hook loop with its lag: 7.8e-5 of peak against CVODES unbalanced, 2e-8
 balanced), and Bartels–Stewart's residual falls from 1e-7 to 6e-9 of ‖Q‖ on the exact-cost model.
 
-Pure functions of arrays: no CasADi, no I/O.
+Pure functions of arrays: no CasADi, no I/O. scipy.linalg is imported by each function on first
+use (0.4 s), so that `activegear validate` never loads it.
 """
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 
 
 def _square_finite(matrix, what: str) -> np.ndarray:
@@ -34,12 +34,16 @@ def _square_finite(matrix, what: str) -> np.ndarray:
 
 def expm(matrix: np.ndarray) -> np.ndarray:
     """e^M of a real square matrix M (scipy.linalg.expm: scaling and squaring, Al-Mohy & Higham 2009)."""
+    import scipy.linalg as sla
+
     return sla.expm(_square_finite(matrix, "expm"))
 
 
 def balance(matrix: np.ndarray) -> np.ndarray:
     """Diagonal d (powers of 2) such that diag(d)⁻¹ M diag(d) has rows and columns of comparable
     1-norms: LAPACK's gebal scaling without permutations (scipy.linalg.matrix_balance)."""
+    import scipy.linalg as sla
+
     a = _square_finite(matrix, "balance")
     _, (scale, _) = sla.matrix_balance(a, permute=False, separate=True)
     return np.asarray(scale, dtype=float)
@@ -48,6 +52,8 @@ def balance(matrix: np.ndarray) -> np.ndarray:
 def balanced_expm(matrix: np.ndarray) -> np.ndarray:
     """e^M as diag(d) e^{diag(d)⁻¹ M diag(d)} diag(d)⁻¹ (d: `balance`; exact in floating point,
     powers of 2)."""
+    import scipy.linalg as sla
+
     a = _square_finite(matrix, "expm")
     d = balance(a)
     return sla.expm(a * d[None, :] / d[:, None]) * d[:, None] / d[None, :]
@@ -57,6 +63,8 @@ def lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray:
     """P of A P + P Aᵀ + Q = 0 (Q symmetric; P = ∫₀^∞ e^{At} Q e^{Aᵀt} dt when A is stable: no check
     here, callers check) by Bartels–Stewart on the balanced A, symmetrised. With A = D Ã D⁻¹
     (D = diag(d)): Ã P̃ + P̃ Ãᵀ + D⁻¹ Q D⁻¹ = 0 and P = D P̃ D."""
+    import scipy.linalg as sla
+
     a = _square_finite(a, "lyapunov")
     q = np.asarray(q, dtype=float)
     d = balance(a)
@@ -68,6 +76,8 @@ def lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray:
 def sylvester(a: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
     """X of A X + X Bᵀ + Q = 0 by Bartels–Stewart (scipy.linalg.solve_sylvester) on the balanced A and
     B: with A = D_a Ã D_a⁻¹ and B = D_b B̃ D_b⁻¹, Ã X̃ + X̃ B̃ᵀ + D_a⁻¹ Q D_b⁻¹ = 0 and X = D_a X̃ D_b."""
+    import scipy.linalg as sla
+
     a, b = _square_finite(a, "sylvester"), _square_finite(b, "sylvester")
     da, db = balance(a), balance(b)
     x = sla.solve_sylvester(a * da[None, :] / da[:, None], (b * db[None, :] / db[:, None]).T,
