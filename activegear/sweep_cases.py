@@ -182,6 +182,28 @@ def _write_atomically(target: Path, name: str, text: str) -> None:
         raise
 
 
+def copy_case(source: Path | None, folder: Path, key: str) -> bool:
+    """Copy a stored case's files (its metrics.json or failure.json, then its digest, last) from
+    `source` into the store folder `folder`, byte for byte; False (nothing copied) when there is no
+    source or its files are gone, so that the caller writes the case instead."""
+    if source is None:
+        return False
+    source = Path(source)
+    digest = source / DIGEST_FILE
+    try:
+        name = json.loads(digest.read_text(encoding="utf-8"))["file"]
+        if name not in (METRICS_FILE, FAILURE_FILE):
+            return False
+        files = [(source / name).read_bytes(), digest.read_bytes()]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    target = Path(folder) / key
+    target.mkdir(parents=True, exist_ok=True)
+    for file_name, data in zip((name, DIGEST_FILE), files):
+        (target / file_name).write_bytes(data)
+    return True
+
+
 def write_case(folder: Path, key: str, outcome: dict) -> None:
     """Write one finished case into a store folder, atomically (a temporary name, then rename: a
     reader never sees half a file, an interrupt leaves the case missing rather than damaged), then
@@ -466,4 +488,4 @@ def row(index: int, key: str, parameters: dict, outcome: dict, metric_paths: lis
 
 
 __all__ = ["DESIGNS", "EXECUTORS", "axis_values", "case_key", "case_overrides", "case_parameters", "design_size",
-           "evaluate_case", "read_case", "row", "run_dask", "run_local", "write_case"]
+           "copy_case", "evaluate_case", "read_case", "row", "run_dask", "run_local", "write_case"]

@@ -394,12 +394,16 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     began = time.perf_counter()
 
     mismatched: list = []  # stored cases that did not match their digest: recomputed, and said so
+    # where each case's files already stand, verified (read back with their digest) or written by
+    # this run: `write` copies them rather than serialise the metrics again (≈ 8 ms a case)
+    sources: dict = {}
 
     def stored(key: str):
         for folder in (journal, None if previous is None else Path(previous) / "cases"):
             if folder is not None:
                 found = S.read_case(folder, key, mismatched)
                 if found is not None:
+                    sources[key] = Path(folder) / key
                     return found
         return None
 
@@ -417,6 +421,7 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
             raise StudyError([f"{study.path}: sweep.metrics[{i}]: {path!r} is not in the base case's metrics.json"])
     if journal is not None and not base_reused:
         S.write_case(journal, built["base_key"], base_outcome)
+        sources[built["base_key"]] = Path(journal) / built["base_key"]
     progress.stage(f"base case {'reused' if base_reused else 'simulated'} ({built['base_name']})")
 
     outcomes, pending, queued = {}, [], set()
@@ -452,8 +457,15 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
         record.update({"jobs": max(record.get("jobs", 0), min(jobs(), len(pending)))})
         return S.run_local(built["load"], built["base"], built["base_dir"], pending, journal, sweep["chunk"], on_case)
 
+    def computed(done: dict) -> dict:
+        """`done`, with each case's journal copy noted as its source (the executors write every
+        finished case into the journal when there is one)."""
+        if journal is not None:
+            sources.update({key: Path(journal) / key for key in done})
+        return done
+
     started = time.perf_counter()
-    done = compute(pending, "sweep cases")
+    done = computed(compute(pending, "sweep cases"))
     wall = time.perf_counter() - started
     outcomes.update(done)
     names = {a["key"]: {S.label(v): n for v, n in zip(a["values"], a["labels"])}
@@ -488,7 +500,7 @@ def run(study, progress, resume: dict | None = None) -> StudyResult:
     keys = dict.fromkeys([c["key"] for c in built["cases"]] + [r["key"] for r in extra])
     context = {"rows": rows, "extra_rows": extra, "base_row": base_row, "outcomes": {k: outcomes[k] for k in keys},
                "base_key": built["base_key"], "base_outcome": base_outcome, "axes": sweep["axes"],
-               "design": sweep["design"], "metric": metric}
+               "design": sweep["design"], "metric": metric, "sources": sources}
     return StudyResult(study.data, "sweep", code, metrics, {}, write, context=context)
 
 
@@ -567,8 +579,10 @@ def write(out: Path, result: StudyResult) -> None:
     """sweep.csv, cases/<key>/metrics.json (or failure.json) of every case and the base, report.md
     and figures/ (activegear.report_sweep)."""
     ctx = result.context
+    sources = ctx.get("sources") or {}
     for key, outcome in {**ctx["outcomes"], ctx["base_key"]: ctx["base_outcome"]}.items():
-        S.write_case(out / "cases", key, outcome)
+        if not S.copy_case(sources.get(key), out / "cases", key):
+            S.write_case(out / "cases", key, outcome)
     report_sweep.write_sweep_csv(out / "sweep.csv", ctx["rows"] + ctx.get("extra_rows", []))
     report_sweep.write_sweep_report(out, result)
 
