@@ -689,6 +689,17 @@ def _ms(record: dict, key: str) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.3g}"
 
 
+def _binding(record: dict) -> str:
+    """An MPC's binding steps: their share and the solve times of those steps; '–' for other laws."""
+    if "binding_share" not in record:
+        return "–"
+    times = record.get("binding_solve_ms") or {}
+    share = f"{record.get('binding_steps', 0)} ({100 * record['binding_share']:.0f} %)"
+    if not times.get("steps"):
+        return share
+    return share + " (" + " / ".join(f"{times[k]:.2g}" for k in ("median", "p95", "max")) + ")"
+
+
 def controllers_section(case_metrics: dict, preview_effect: list, heading: bool = True) -> list[str]:
     """Every active case's effort, limits and, for a sampled law, its solve times against its
     control interval: the force peak, the actuator power, the stroke used, the least tyre force,
@@ -711,17 +722,20 @@ def controllers_section(case_metrics: dict, preview_effect: list, heading: bool 
                      "continuous" if interval is None else f"{1e3 * interval:g}",
                      _ms(record, "median"), _ms(record, "p95"), _ms(record, "max"),
                      "–" if interval is None else str(record.get("slack_active_steps", 0)),
+                     _binding(record),
                      "–" if interval is None else str(record.get("failed_solves", 0))])
     parts = (["### Controllers: effort, limits and solve times", ""] if heading else []) + [
              "Per active case: the peak force and the RMS actuator power P = F·ṡ per gear (nose / left / right), the "
              "largest share of a strut's travel used, the least total tyre force (≤ 0: lift-off), and for a law "
              "sampled at a control interval the wall time of one call (an MPC: one QP solve) — median, 95th "
              "percentile and largest, on this machine — with the steps where a soft constraint's slack was active "
-             "and the solves that failed (the LQR force, clipped, applied instead). A call slower than its interval "
-             "could not run in real time here.", "",
+             "and, for an MPC, the steps where a stroke, tyre or rate row bound (their share, and the median / 95th "
+             "percentile / largest solve of those steps), and the solves that failed: an iteration cap hit is a "
+             "failed solve, never applied (the previous plan's next move, else the LQR move, clipped, is applied "
+             "instead). A call slower than its interval could not run in real time here.", "",
              table(["case", "law", "peak force (kN)", "RMS power (kW)", "stroke used", "least tyre force (kN)",
                     "interval (ms)", "call wall median (ms)", "p95 (ms)", "max (ms)", "slack-active steps",
-                    "failed solves"], rows), ""]
+                    "binding steps (solve median / p95 / max, ms)", "failed solves"], rows), ""]
     for effect in preview_effect:
         j = effect.get("J_change_pct")
         parts += [f"**Runway preview**: `{effect['with']}` ({effect['preview']}) against `{effect['without']}` (none), "
