@@ -220,7 +220,7 @@ def compiled(function: ca.Function, *, derivatives=(), flags=("-O2",)) -> ca.Fun
     folder = cache_dir()
     stem = f"{function.name()}-{key[:32]}"
     try:
-        path = _valid_entry(folder, stem)
+        path = _valid_entry(folder, stem) or _peer_entry(folder, stem)
         if path is not None:
             _counts["hits"] += 1
         else:
@@ -242,6 +242,34 @@ def _process_alive(pid: int) -> bool:
     except OSError:  # exists, another user's
         return True
     return True
+
+
+PEER_WAIT_S = 120.0
+"""How long `compiled` waits for another live process that is compiling the same entry (a block
+compiled ahead on the other core) before compiling it itself: the longest compile seen here is 10 s."""
+
+
+def _compiling_peers(folder: str, stem: str) -> bool:
+    """Whether another live process is compiling `stem` now (its private folder holds `stem`.c)."""
+    for path in glob.glob(os.path.join(glob.escape(folder), TEMP_PREFIX + "*")):
+        pid = os.path.basename(path)[len(TEMP_PREFIX):].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and _process_alive(int(pid)) \
+                and os.path.exists(os.path.join(path, f"{stem}.c")):
+            return True
+    return False
+
+
+def _peer_entry(folder: str, stem: str, timeout: float = PEER_WAIT_S) -> str | None:
+    """The entry of `stem` once a live peer that is compiling it has written it (polled every 50 ms),
+    so that the same code is not compiled twice at once; None when no peer is compiling it, when the
+    peer ends without an entry, or after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while _compiling_peers(folder, stem) and time.monotonic() < deadline:
+        time.sleep(0.05)
+        path = _valid_entry(folder, stem)
+        if path is not None:
+            return path
+    return _valid_entry(folder, stem)
 
 
 def remove_stale_compiles(folder: str) -> int:

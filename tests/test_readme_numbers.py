@@ -422,3 +422,17 @@ def test_sweep_numbers(shipped_run):
                      f"a_v moved by {pct(100 * (j - a_v) / a_v)}: cs × "
                      f"{opt['aircraft.overrides.cs2'] / float(best['aircraft.overrides.cs2']):.3f}, ks × "
                      f"{opt['aircraft.overrides.ks2'] / float(best['aircraft.overrides.ks2']):.2f}")
+
+
+@pytest.mark.slow
+def test_mpc_stroke_limited_numbers(shipped_run):
+    """The README's stress case of the constrained MPC step: the share of binding steps, no failed
+    solve and no cap hit, the stroke used on the 1-ms record and the verdict's rejection."""
+    code, m, _ = metrics(shipped_run, "mpc_stroke_limited")
+    case = m["cases"]["mpc_stroke"]
+    record = case["controller"]
+    used = max(v["used"] for v in case["stability"]["stroke"].values())
+    assert_in_readme(f"the\n  stroke rows bind in {100 * record['binding_share']:.0f} % of the steps",
+                     f"the MPC holds the struts to the cut travel ({100 * used:.0f} % on the 1-ms\n  record")
+    assert record["failed_solves"] == 0 and record["iteration_cap_hits"] == 0
+    assert not case["stability"]["accepted"]  # "the verdict rejects the case as it should"

@@ -593,7 +593,56 @@ def _initial_plant_state(gear, scenario):
     return np.asarray(initial_state(gear, scenario.runway), float)[:12]
 
 
+def blocks_ahead(study: Study) -> list:
+    """Builders of the compiled blocks this run needs after its first cases (activegear.compile_ahead):
+    the servo-gain sweep's closed loops under each coupling, the controllers beside the bound and the
+    bound's re-simulation on the forced plant. The first cases' own blocks are left to the run, which
+    needs them at once."""
+    from activegear.models.sampled_simulation import prepare_sampled
+    from activegear.optimize.bound import forced_plant_system
+
+    from ..progress import Progress
+
+    quiet = Progress(quiet=True)
+    scenarios = study.built["scenarios"]
+    builders = []
+    sweep = study.data["servo_gain_sweep"]
+    if sweep["enabled"]:
+        scenario = next((sc for sc in scenarios if sc.is_paper_bumps() or sc.is_paper_random()), scenarios[0])
+        _, _, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
+        for coupling in reversed(sweep["couplings"]):  # the case's own coupling last: the run builds it first
+            def build(coupling=coupling, gear=gear, scenario=scenario):
+                system = gear.law.servo_gain_sweep.system(coupling, gear.description)
+                build_stage(scenario, _sweep_model(gear, system, 1.0, sweep["valve_signs"][0]), quiet, sweep["integrator"])
+            builders.append(build)
+    section = study.data["optimal_control"]
+    if section["enabled"]:
+        scenario = next(sc for sc in scenarios if sc.name == section["scenario"])
+        if section["integrator"] in ("fixed", "auto"):
+            builders.append(lambda: prepare_sampled(forced_plant_system(section["coupling"]), scenario.grid,
+                                                    section["control_interval"], section["integrator"],
+                                                    scenario.simulation["max_step"], scenario.simulation["jit"]))
+        for _, gear in study.built.get("bound_controllers", []):
+            builders.append(lambda gear=gear: build_stage(scenario, gear, quiet))
+    return builders
+
+
 def run(study: Study, progress) -> StudyResult:
+    from ..compile_ahead import compiling_ahead
+    from ..parallel import jobs
+
+    with compiling_ahead(blocks_ahead(study), enabled=jobs() > 1 and _compiles(study)):
+        return _run(study, progress)
+
+
+def _compiles(study: Study) -> bool:
+    """Whether the run compiles blocks at all (jit on, a C compiler found)."""
+    from activegear.models.simulation import compiler_available
+
+    return compiler_available() and all(sc.simulation["jit"] for sc in study.built["scenarios"])
+
+
+def _run(study: Study, progress) -> StudyResult:
     scenarios, cases = study.built["scenarios"], study.built["cases"]
     single = len(scenarios) == 1
     top = {"study": study.name, "kind": "compare", "cases": {}, "scenarios": {}}
