@@ -379,8 +379,11 @@ def _run_dask(load, base: dict, base_dir: str, pending: list, store, chunk: int 
                              f"({type(exc).__name__}); check sweep.address") from None
     else:
         _quiet_resource_tracker()
+        # silence_logs=CRITICAL (50): on an interrupt the scheduler may close before a worker's next
+        # heartbeat, which distributed logs at ERROR with a traceback (seen once in CI, under load);
+        # a task's own failure still reaches us through its future, and a lost worker through WorkerLost
         cluster = LocalCluster(n_workers=workers or jobs(), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+                               dashboard_address=None, silence_logs=50)
         client = Client(cluster)
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))

@@ -121,7 +121,9 @@ def test_killing_the_only_worker_ends_the_sweep_and_a_rerun_resumes(tmp_path):
 def test_ctrl_c_on_a_local_cluster_sweep_is_one_line_and_exit_130(tmp_path):
     """Issue 21 item 5: Ctrl-C during a LocalCluster sweep printed 12–24 KeyError tracebacks from
     multiprocessing's resource tracker under `interrupted`."""
-    study = _study(tmp_path, n=8, executor="dask", workers=2)
+    # 60 cases, interrupted once 2 are done: the sweep is still running when the signal arrives on
+    # however fast a machine (with 8 the last cases could finish first: exit 0, not an interrupt)
+    study = _study(tmp_path, n=60, executor="dask", workers=2)
     run = subprocess.Popen([sys.executable, "-m", "activegear.cli", "run", str(study), "--out", str(tmp_path / "out")],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = tmp_path / ".out.activegear-journal"
