@@ -136,7 +136,7 @@ def fixed_layout(fig) -> None:
     top = MARGIN_IN["top"] + (MARGIN_IN["suptitle_line"] * (title.count("\n") + 1) + 0.1 if title else 0.0)
     usable_w = width - MARGIN_IN["left"] - MARGIN_IN["right"]
     usable_h = height - MARGIN_IN["bottom"] - top
-    shared_x = all(not ax.xaxis.get_label().get_visible() or not ax.get_xlabel() for ax in axes[:-cols]) if rows > 1 else False
+    shared_x = rows > 1 and not any(ax.get_xlabel() for ax in axes[:-cols])  # only the bottom row is labelled
     row_gap = MARGIN_IN["row_gap"] * (0.55 if shared_x else 1.0)
     ax_h = max(0.3, (usable_h - (rows - 1) * row_gap) / rows)
     ax_w = max(0.3, (usable_w - (cols - 1) * MARGIN_IN["col_gap"]) / cols)

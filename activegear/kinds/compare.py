@@ -34,7 +34,7 @@ from ..scenario import (Scenario, build_stage, case_settings, initial_state, cas
                         paper_aircraft_differences, paper_case, paper_reproduction, run_case, seed_spread,
                         sigma_equivalence)
 from ..schema import Choice, Flag, Free, ListOf, MapOf, Number, Pair, Section, Text
-from ..parallel import ordered_map
+from ..parallel import jobs, ordered_map
 from ..runways import RUNWAY, build_runway
 from ..study import (COMMON_FIELDS, SAFE_NAME, Study, build_parameters, check_name, check_simulation, check_variability,
                      check_windows)
@@ -464,6 +464,20 @@ def sweep_factors(sweep: dict) -> list[float]:
     return sorted({0.0, *map(float, sweep["factors"])})
 
 
+def sweeps_on(study: Study, scenario: Scenario) -> bool:
+    """Whether the servo-gain sweep runs on `scenario`: enabled, and the paper's bump or random case
+    or the study's only scenario."""
+    return bool(study.data["servo_gain_sweep"]["enabled"]) and (
+        scenario.is_paper_bumps() or scenario.is_paper_random() or len(study.built["scenarios"]) == 1)
+
+
+def sweep_system(scenario: Scenario, gear, coupling: str, sweep: dict, progress):
+    """The sweep's closed-loop System under `coupling`, its simulation built (compiled) for `scenario`."""
+    system = gear.law.servo_gain_sweep.system(coupling, gear.description)
+    build_stage(scenario, _sweep_model(gear, system, 1.0, sweep["valve_signs"][0]), progress, sweep["integrator"])
+    return system
+
+
 def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
     """The paper's metric (or the RMS change without windows) against multiples of the case's G,
     for each valve sign and coupling: one closed-loop System per (coupling, lag) structure,
@@ -474,11 +488,8 @@ def servo_gain_sweep(study: Study, scenario: Scenario, progress) -> dict:
     name, params, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
     start = time.perf_counter()
     factors = sweep_factors(sweep)
-    systems = {}
-    for coupling in sweep["couplings"]:  # built (compiled) here, before the workers start: they inherit it
-        systems[coupling] = gear.law.servo_gain_sweep.system(coupling, gear.description)
-        build_stage(scenario, _sweep_model(gear, systems[coupling], 1.0, sweep["valve_signs"][0]), progress,
-                    sweep["integrator"])
+    # built (compiled) here, before the workers start: they inherit it
+    systems = {coupling: sweep_system(scenario, gear, coupling, sweep, progress) for coupling in sweep["couplings"]}
     tasks = [(coupling, sign) for coupling in sweep["couplings"] for sign in sweep["valve_signs"]]
     bar = progress.counter(len(tasks), f"G sweep ({scenario.name}: {len(factors)} factors × {len(tasks)} curves)")
     curves = ordered_map(sweep_curve, (scenario, gear, params, sweep, factors, systems), tasks, bar)
@@ -607,14 +618,11 @@ def blocks_ahead(study: Study) -> list:
     scenarios = study.built["scenarios"]
     builders = []
     sweep = study.data["servo_gain_sweep"]
-    if sweep["enabled"]:
-        scenario = next((sc for sc in scenarios if sc.is_paper_bumps() or sc.is_paper_random()), scenarios[0])
+    scenario = next((sc for sc in scenarios if sweeps_on(study, sc)), None)
+    if scenario is not None:
         _, _, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
         for coupling in reversed(sweep["couplings"]):  # the case's own coupling last: the run builds it first
-            def build(coupling=coupling, gear=gear, scenario=scenario):
-                system = gear.law.servo_gain_sweep.system(coupling, gear.description)
-                build_stage(scenario, _sweep_model(gear, system, 1.0, sweep["valve_signs"][0]), quiet, sweep["integrator"])
-            builders.append(build)
+            builders.append(lambda coupling=coupling: sweep_system(scenario, gear, coupling, sweep, quiet))
     section = study.data["optimal_control"]
     if section["enabled"]:
         scenario = next(sc for sc in scenarios if sc.name == section["scenario"])
@@ -629,7 +637,6 @@ def blocks_ahead(study: Study) -> list:
 
 def run(study: Study, progress) -> StudyResult:
     from ..compile_ahead import compiling_ahead
-    from ..parallel import jobs
 
     with compiling_ahead(blocks_ahead(study), enabled=jobs() > 1 and _compiles(study)):
         return _run(study, progress)
@@ -679,8 +686,7 @@ def _run(study: Study, progress) -> StudyResult:
                                             {n: gears[n] for n in eligible}, study.data["reference_case"])
             if rep:
                 entry["reproduction"] = rep
-        if study.data["servo_gain_sweep"]["enabled"] and (scenario.is_paper_bumps() or scenario.is_paper_random()
-                                                          or len(scenarios) == 1):
+        if sweeps_on(study, scenario):
             entry["servo_gain_sweep"] = servo_gain_sweep(study, scenario, progress)
             audit = coupling_audit(study, scenario, entry["servo_gain_sweep"])
             if audit is not None:
