@@ -122,19 +122,27 @@ def _validate(args) -> int:
 
 
 def _run(args, received: list) -> int:
+    from . import parallel
+    from .progress import Progress
+
+    progress = Progress(quiet=args.quiet)  # from the start: the closing `done in` is the whole command
+    # The command's own process runs BLAS on one thread too: its matrices are small (≤ 100 states)
+    # and its parallelism is the worker processes (parallel.one_blas_thread says why). Held for the
+    # command only and restored after it: a caller of cli.main in its own process (the tests, a
+    # notebook) keeps its own threads.
+    with parallel.one_blas_thread():
+        return _run_study_command(args, received, progress)
+
+
+def _run_study_command(args, received: list, progress) -> int:
     from activegear.models.errors import DivergenceError, RunFailure
 
-    from .progress import Progress
     from .runner import WriteFailure, run_study
     from .schema import StudyError
     from .loader import load_study
 
     from . import parallel
 
-    progress = Progress(quiet=args.quiet)  # from the start: the closing `done in` is the whole command
-    # The command's own process runs BLAS on one thread too: its matrices are small (≤ 100 states)
-    # and its parallelism is the worker processes (parallel.one_blas_thread says why).
-    parallel.one_blas_thread()
     try:
         try:
             parallel.set_jobs(None if args.jobs is None else parallel.parse_jobs(args.jobs, "--jobs"))

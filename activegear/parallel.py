@@ -83,10 +83,11 @@ def one_blas_thread() -> None:
     the worker processes, one per core, and a BLAS pool per worker on top of them oversubscribes
     the cores. Measured on a 100-case sweep with the machine's other core busy: 19.1 s with
     OpenBLAS's default threads, 8.4 s with one. The environment variables would come too late:
-    NumPy has loaded OpenBLAS before a forked worker starts."""
+    NumPy has loaded OpenBLAS before a forked worker starts. Returns the limit, which is also a
+    context manager: `with one_blas_thread():` restores the previous threads when it ends."""
     from threadpoolctl import threadpool_limits
 
-    threadpool_limits(1)
+    return threadpool_limits(1)
 
 
 def _run_task(task: Callable, item):

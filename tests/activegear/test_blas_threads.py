@@ -1,0 +1,20 @@
+"""The CLI holds BLAS to one thread for the command only (activegear.parallel.one_blas_thread):
+a caller of cli.main in its own process keeps its threads afterwards."""
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from activegear import cli
+
+
+def _threads() -> list:
+    return sorted(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
+
+
+def test_cli_restores_the_callers_blas_threads(tmp_path):
+    with threadpool_limits(2, user_api="blas"):
+        code = cli.main(["validate", "studies/paper_bump_passive.yaml"])
+        assert code == 0
+        study = tmp_path / "s.yaml"
+        study.write_text("kind: simulate\nrunway: {type: paper_bumps, bumps: [{gear: nose, height: 0.01, start: 0.2, duration: 0.1}]}\ngear: {type: passive}\nsimulation: {duration: 1.0}\n")
+        assert cli.main(["run", str(study), "--out", str(tmp_path / "out"), "--no-figures", "--quiet"]) == 0
+        # every BLAS pool loaded by then (the run may load SciPy's own) has the caller's 2 threads
+        assert set(_threads()) == {2}
