@@ -4,6 +4,7 @@ when the scenario is the paper's, and rerun random runways over seeds for their 
 """
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +18,7 @@ from activegear.models.analysis import (sigma_equivalence, spread_summary as _su
                                         table4_comparison, table6_comparison)
 from activegear.models.parameters import PRESETS, SYMBOL_BY_NAME, SYMBOL_NAMES
 from activegear.models.plant import ground_equilibrium_state, modal_analysis
+from activegear.models import stability as S
 from activegear.models.stability import assess
 from activegear.models.runway import PAPER_BUMPS
 from activegear.models.runway_random import SHAPING_ALPHA, SHAPING_CLASSES
@@ -144,9 +146,15 @@ def comfort_summary(result) -> dict:
     """ISO 2631-1 comfort of the record, and the 1/3-octave RMS of the (unweighted) bounce
     acceleration against the older ISO 2631 exposure lines, as the paper's Figs 18 and 24
     (models.analysis.third_octave_exposure)."""
-    comfort = C.comfort_metrics(result.t, result["bounce_acc"], result["pitch_acc"], result["roll_acc"])
-    comfort["third_octave"] = A.third_octave_exposure(result["bounce_acc"], result.t[1] - result.t[0])
-    return comfort
+    return comfort_summaries(M.stack_of(result))[0]
+
+
+def comfort_summaries(stack) -> list[dict]:
+    """`comfort_summary` of each record of a models.metrics.RecordStack, one pass per axis."""
+    comforts = C.comfort_metrics_rows(stack.t, stack["bounce_acc"], stack["pitch_acc"], stack["roll_acc"])
+    for comfort, octave in zip(comforts, A.third_octave_exposure_rows(stack["bounce_acc"], stack.t[1] - stack.t[0])):
+        comfort["third_octave"] = octave
+    return comforts
 
 
 def initial_state(gear, runway) -> np.ndarray:
@@ -234,22 +242,46 @@ def build_stage(scenario, gear, progress, integrator: str | None = None, runway=
 
 def case_metrics(scenario: Scenario, result, parameters, study_name: str, kind: str, gear=None) -> dict:
     """metrics.json content for one simulated case (docs/study_format.md keys plus extras)."""
-    out = {"study": study_name, "kind": kind}
-    if scenario.windows:
-        out["windows"] = M.window_metrics(result, scenario.windows, scenario.event_starts(),
-                                          scenario.settling["signal"], scenario.settling["band"])
-    out.update(M.record_metrics(result))
-    out["comfort"] = comfort_summary(result)
-    static = parameters.static_state()
-    out["static"] = {k: dict(zip(M.GEARS, v)) for k, v in static.items()}
-    out["modes"] = modal_analysis(parameters)
-    out["runway"] = scenario.runway.describe()
-    if gear is not None:
-        out["gear"] = gear.description
-        out["stability"] = assess(gear.system, gear.parameters, result, parameters, gear.sampled)
-        if gear.sampled is not None:
-            out["controller"] = controller_record(gear, result)
-    out["solver"] = dict(result.solver)
+    return case_metrics_batch(scenario, [result], [parameters], study_name, kind, [gear])[0]
+
+
+def case_metrics_batch(scenario: Scenario, results: list, parameters: list, study_name: str, kind: str,
+                       gears: list) -> list[dict]:
+    """`case_metrics` of K cases run on this scenario's grid, windows and settling rule (each its own
+    result, AircraftParameters and GearModel — one System for all, or None for all): every
+    record-wide metric one NumPy pass for the K records (models.metrics.RecordStack), so a sweep's
+    batch costs a fraction of K single cases and gives their numbers. The runway description is
+    the scenario's (a caller batches cases on one runway)."""
+    stack = M.RecordStack(results)
+    windows = (M.window_metrics_stack(stack, scenario.windows, scenario.event_starts(), scenario.settling["signal"],
+                                      scenario.settling["band"]) if scenario.windows else [None] * len(results))
+    records = M.record_metrics_stack(stack)
+    comforts = comfort_summaries(stack)
+    verdicts = [None] * len(results)
+    if gears[0] is not None:
+        gear = gears[0]
+        if any(g is None or g.system is not gear.system or g.sampled is not None for g in gears[1:]):
+            raise ValueError("case_metrics_batch: the cases of a batch share one System and no sampled law")
+        verdicts = S.assess_stack(gear.system, [g.parameters for g in gears], stack, parameters, gear.sampled)
+    runway = scenario.runway.describe()
+    out = []
+    for k, (result, params, gear) in enumerate(zip(results, parameters, gears)):
+        case = {"study": study_name, "kind": kind}
+        if windows[k] is not None:
+            case["windows"] = windows[k]
+        case.update(records[k])
+        case["comfort"] = comforts[k]
+        static = params.static_state()
+        case["static"] = {name: dict(zip(M.GEARS, v)) for name, v in static.items()}
+        case["modes"] = modal_analysis(params)
+        case["runway"] = runway if k == 0 else copy.deepcopy(runway)
+        if gear is not None:
+            case["gear"] = gear.description
+            case["stability"] = verdicts[k]
+            if gear.sampled is not None:
+                case["controller"] = controller_record(gear, result)
+        case["solver"] = dict(result.solver)
+        out.append(case)
     return out
 
 

@@ -214,7 +214,9 @@ def write_case(folder: Path, key: str, outcome: dict) -> None:
         name, data = METRICS_FILE, outcome["metrics"]
     else:
         name, data = FAILURE_FILE, {"key": key, "status": STATUS_FAILED, "reason": outcome["reason"]}
-    text = json.dumps(_jsonable(data), indent=2) + "\n"
+    # one line, not indented: the indenting encoder is pure Python (1.8 ms a case against 0.9 ms for
+    # the C one), and a case file is read by programs (sweep.csv is the table people read)
+    text = json.dumps(_jsonable(data)) + "\n"
     _write_atomically(target, name, text)
     _write_atomically(target, DIGEST_FILE, json.dumps({"key": key, "file": name,
                                                        "sha256": _sha256(text.encode("utf-8"))}) + "\n")
@@ -230,29 +232,36 @@ def evaluate_case(load, base: dict, base_dir: str, overrides: dict) -> dict:
     failure) is a failed case with its reason, not an error of the sweep. Module-level, so that a
     worker process (local pool or Dask) calls it; the Functions it builds stay in that process's
     caches (models.simulation, the laws' Systems) for the next case."""
+    return evaluate_cases(load, base, base_dir, [overrides])[0]
+
+
+def evaluate_cases(load, base: dict, base_dir: str, overrides: list) -> list[dict]:
+    """`evaluate_case` of each overrides, in order: each case loaded (validated) and simulated on its
+    own, and the metrics of those that can share a batch computed together (kinds.simulate.run_metrics:
+    one NumPy pass per column for all of them, each case's numbers those of its own run)."""
     from activegear.models.errors import RunFailure
 
     from .kinds import simulate
     from .progress import Progress
 
-    study = load(base, overrides=overrides, base_dir=base_dir)
-    try:
-        result = simulate.run(study, Progress(quiet=True))
-    except RunFailure as exc:
-        return {"status": STATUS_FAILED, "reason": " ".join(str(exc).split()), "metrics": None}
-    return {"status": STATUS_OK, "reason": "", "metrics": result.metrics}
+    studies = [load(base, overrides=o, base_dir=base_dir) for o in overrides]
+    out = []
+    for metrics in simulate.run_metrics(studies, Progress(quiet=True)):
+        if isinstance(metrics, RunFailure):
+            out.append({"status": STATUS_FAILED, "reason": " ".join(str(metrics).split()), "metrics": None})
+        else:
+            out.append({"status": STATUS_OK, "reason": "", "metrics": metrics})
+    return out
 
 
 def evaluate_chunk(context, chunk: list) -> list:
-    """A task of activegear.parallel.ordered_map: the cases of `chunk` ([(key, overrides)]) one after
-    another, each written to the store folder (context[2], when not None) as it finishes."""
+    """A task of activegear.parallel.ordered_map: the cases of `chunk` ([(key, overrides)]) evaluated
+    together (`evaluate_cases`), each then written to the store folder (context[3], when not None)."""
     load, base, base_dir, store = context
-    out = []
-    for key, overrides in chunk:
-        outcome = evaluate_case(load, base, base_dir, overrides)
-        if store is not None:
+    out = evaluate_cases(load, base, base_dir, [overrides for _, overrides in chunk])
+    if store is not None:
+        for (key, _), outcome in zip(chunk, out):
             write_case(store, key, outcome)
-        out.append(outcome)
     return out
 
 

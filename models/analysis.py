@@ -59,9 +59,15 @@ def exposure_verdict(centres, band_rms, hours=C.EXPOSURE_HOURS) -> dict:
 def third_octave_exposure(bounce_acc, dt: float) -> dict:
     """The 1/3-octave RMS (0.5–80 Hz) of the (unweighted) bounce acceleration sampled at dt, with
     its exposure-line verdict."""
+    return third_octave_exposure_rows(np.asarray(bounce_acc, dtype=float)[None, :], dt)[0]
+
+
+def third_octave_exposure_rows(bounce_acc: np.ndarray, dt: float) -> list[dict]:
+    """`third_octave_exposure` of each row of bounce_acc (K × N), one FFT pass for all."""
     centres, nominal = C.third_octave_centres(0.5, 80.0)
-    bands = C.third_octave_rms(bounce_acc, dt, centres)
-    return {"centre_hz": centres, "nominal_hz": nominal, "bounce_acc_rms": bands, **exposure_verdict(centres, bands)}
+    bands = C.third_octave_rms_rows(bounce_acc, dt, centres)
+    return [{"centre_hz": centres, "nominal_hz": nominal, "bounce_acc_rms": row, **exposure_verdict(centres, row)}
+            for row in bands]
 
 
 # --- suspension travel and σ ---------------------------------------------------------------------

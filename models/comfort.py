@@ -8,6 +8,9 @@ NumPy and SciPy on arrays the caller passes in: no simulation, no file I/O, no p
 biquads run through scipy.signal.sosfilt (direct form II transposed, compiled): 0.2 ms for 10 001
 samples through Wk against 15 ms for the Python loop it replaced, to the same bits
 (benchmarks/bench_numerics.py). The tests check the designs against the analogue formulas.
+Each metric has a `*_rows` form over K records (K × N arrays, every filter and reduction one pass
+along the last axis) that the one-record function calls with K = 1: a sweep's batch gets a single
+run's numbers.
 
 Units: frequencies in Hz, times in s, translational accelerations in m/s², rotational in rad/s²;
 the seated multiplying factors of rotations are in m/rad, so k·a_w is in m/s² on every axis.
@@ -214,10 +217,16 @@ def weight_signal(name: str, signal, dt: float) -> np.ndarray:
     x = np.asarray(signal, dtype=float)
     if x.ndim != 1:
         raise ValueError("weight_signal expects a 1-D signal")
+    return weight_rows(name, x, dt)
+
+
+def weight_rows(name: str, signals: np.ndarray, dt: float) -> np.ndarray:
+    """Each row of `signals` (… × N, sampled every dt s) through the weighting `name`, from rest:
+    one sosfilt call along the last axis (row by row, the same arithmetic as one signal)."""
     # imported on first use: scipy.signal brings scipy.stats with it (≈ 1 s), which `validate` never needs
     from scipy.signal import sosfilt
 
-    return sosfilt(_sos(name, float(dt), "matched"), x)
+    return sosfilt(_sos(name, float(dt), "matched"), np.asarray(signals, dtype=float), axis=-1)
 
 
 def state_space(name: str, dt: float, method: str = "matched") -> tuple[np.ndarray, ...]:
@@ -311,27 +320,47 @@ def axis_metrics(axis: str, acceleration, dt: float) -> dict:
     a_w, MTVV (τ = 1 s), VDV in the axis's own units (rad/s² for rotations), k·a_w in m/s², and the
     crest factor and ratios MTVV/a_w, VDV/(a_w·T^¼), T = N·dt, with their ISO limits. Undefined
     ratios (zero signal) are None."""
+    return axis_metrics_rows(axis, np.asarray(acceleration, dtype=float)[None, :], dt)[0]
+
+
+def axis_metrics_rows(axis: str, accelerations: np.ndarray, dt: float) -> list[dict]:
+    """`axis_metrics` of each row of `accelerations` (K × N), the filter and every reduction one
+    pass along the last axis (the formulas of weighted_rms, running_rms, vdv and crest_factor)."""
     name = AXIS_WEIGHTING[axis]
-    a = weight_signal(name, acceleration, dt)
-    duration = a.size * dt
-    a_rms, a_mtvv, a_vdv = weighted_rms(a), mtvv(a, dt), vdv(a, dt)
-    positive = a_rms > 0
-    mtvv_ratio = a_mtvv / a_rms if positive else float("nan")
-    vdv_ratio = a_vdv / (a_rms * duration**0.25) if positive else float("nan")
-    crest = crest_factor(a)
-    return {
-        "weighting": name,
-        "factor": SEATED_FACTORS[axis],
-        "a_w": a_rms,
-        "k_a_w": SEATED_FACTORS[axis] * a_rms,
-        "mtvv": a_mtvv,
-        "vdv": a_vdv,
-        "crest_factor": _finite_or_none(crest),
-        "mtvv_ratio": _finite_or_none(mtvv_ratio),
-        "vdv_ratio": _finite_or_none(vdv_ratio),
-        "basic_method_sufficient": bool(positive and crest <= CREST_FACTOR_LIMIT
-                                        and mtvv_ratio <= MTVV_RATIO_LIMIT and vdv_ratio <= VDV_RATIO_LIMIT),
-    }
+    a = weight_rows(name, accelerations, dt)
+    duration = a.shape[-1] * dt
+    a_rms = np.sqrt(np.mean(np.square(a), axis=-1))
+    m = max(1, int(round(1.0 / dt)))  # MTVV's τ = 1 s (running_rms)
+    # running_rms's window sums by slices (no index arrays): sample u sums u − m + 1 … u, and the
+    # first m samples the whole record so far
+    cumulative = np.cumsum(np.square(a), axis=-1)
+    window_sum = cumulative.copy()
+    if cumulative.shape[-1] > m:  # (a record shorter than τ has only whole-record-so-far sums)
+        window_sum[:, m:] -= cumulative[:, :cumulative.shape[-1] - m]
+    a_mtvv = np.max(np.sqrt(np.maximum(window_sum, 0.0) / m), axis=-1)
+    a_vdv = (np.sum(a**4, axis=-1) * dt) ** 0.25
+    peak = np.max(np.abs(a), axis=-1)
+    out = []
+    for k in range(a.shape[0]):
+        positive = a_rms[k] > 0
+        r, mt, vd = float(a_rms[k]), float(a_mtvv[k]), float(a_vdv[k])
+        mtvv_ratio = mt / r if positive else float("nan")
+        vdv_ratio = vd / (r * duration**0.25) if positive else float("nan")
+        crest = float(peak[k]) / r if positive else float("nan")
+        out.append({
+            "weighting": name,
+            "factor": SEATED_FACTORS[axis],
+            "a_w": r,
+            "k_a_w": SEATED_FACTORS[axis] * r,
+            "mtvv": mt,
+            "vdv": vd,
+            "crest_factor": _finite_or_none(crest),
+            "mtvv_ratio": _finite_or_none(mtvv_ratio),
+            "vdv_ratio": _finite_or_none(vdv_ratio),
+            "basic_method_sufficient": bool(positive and crest <= CREST_FACTOR_LIMIT
+                                            and mtvv_ratio <= MTVV_RATIO_LIMIT and vdv_ratio <= VDV_RATIO_LIMIT),
+        })
+    return out
 
 
 def comfort_metrics(t, bounce_acc, pitch_acc, roll_acc) -> dict:
@@ -340,23 +369,35 @@ def comfort_metrics(t, bounce_acc, pitch_acc, roll_acc) -> dict:
     total value a_v = (Σ (k·a_w)²)^½ over z, pitch, roll (m/s², eq. 9 with the factors of §8.2.3)
     and its Annex C comfort reaction labels. t: uniform time grid (s). JSON-ready."""
     t = np.asarray(t, dtype=float)
-    dt = _uniform_step(t)
     signals = {"z": bounce_acc, "pitch": pitch_acc, "roll": roll_acc}
-    axes = {}
+    rows = {}
     for axis, values in signals.items():
         values = np.asarray(values, dtype=float)
         if values.shape != t.shape:
             raise ValueError(f"{axis} acceleration has shape {values.shape}, t has {t.shape}")
-        axes[axis] = axis_metrics(axis, values, dt)
-    total = math.sqrt(sum(entry["k_a_w"] ** 2 for entry in axes.values()))
-    return {
-        "dt": dt,
-        "duration": t.size * dt,
-        "axes": axes,
-        "total": {"a_v": total, "comfort_reaction": comfort_reaction(total)},
-        "limits": {"crest_factor": CREST_FACTOR_LIMIT, "mtvv_ratio": MTVV_RATIO_LIMIT,
-                   "vdv_ratio": VDV_RATIO_LIMIT},
-    }
+        rows[axis] = values[None, :]
+    return comfort_metrics_rows(t, rows["z"], rows["pitch"], rows["roll"])[0]
+
+
+def comfort_metrics_rows(t, bounce_acc: np.ndarray, pitch_acc: np.ndarray, roll_acc: np.ndarray) -> list[dict]:
+    """`comfort_metrics` of K records on one grid t (each acceleration K × len(t)), a list in order."""
+    t = np.asarray(t, dtype=float)
+    dt = _uniform_step(t)
+    axes = {axis: axis_metrics_rows(axis, np.asarray(values, dtype=float), dt)
+            for axis, values in (("z", bounce_acc), ("pitch", pitch_acc), ("roll", roll_acc))}
+    out = []
+    for k in range(np.shape(bounce_acc)[0]):
+        mine = {axis: entries[k] for axis, entries in axes.items()}
+        total = math.sqrt(sum(entry["k_a_w"] ** 2 for entry in mine.values()))
+        out.append({
+            "dt": dt,
+            "duration": t.size * dt,
+            "axes": mine,
+            "total": {"a_v": total, "comfort_reaction": comfort_reaction(total)},
+            "limits": {"crest_factor": CREST_FACTOR_LIMIT, "mtvv_ratio": MTVV_RATIO_LIMIT,
+                       "vdv_ratio": VDV_RATIO_LIMIT},
+        })
+    return out
 
 
 # --- 1/3-octave analysis -------------------------------------------------------------------------
@@ -389,19 +430,26 @@ def third_octave_rms(signal, dt: float, centres) -> np.ndarray:
     edge. So squares of band RMS add up exactly to the variance when the bands cover every bin but
     DC. Resolution 1/(N·dt): a band narrower than a few bins (e.g. 0.5 Hz band, 0.115 Hz wide, on a
     10-s record) is coarse, and a sinusoid between bins leaks into neighbouring bands."""
-    x = np.asarray(signal, dtype=float)
-    n = x.size
-    spectrum = np.fft.rfft(x)
-    power = np.abs(spectrum) ** 2 / n**2
-    power[1:] *= 2
+    return third_octave_rms_rows(np.asarray(signal, dtype=float)[None, :], dt, centres)[0]
+
+
+def third_octave_rms_rows(signals: np.ndarray, dt: float, centres) -> np.ndarray:
+    """`third_octave_rms` of each row of `signals` (K × N): (K × bands), one FFT along the last axis."""
+    x = np.asarray(signals, dtype=float)
+    n = x.shape[-1]
+    power = np.abs(np.fft.rfft(x, axis=-1)) ** 2 / n**2
+    power[:, 1:] *= 2
     if n % 2 == 0:
-        power[-1] /= 2
+        power[:, -1] /= 2
     f = np.fft.rfftfreq(n, dt)
-    out = []
-    for centre in np.atleast_1d(np.asarray(centres, dtype=float)):
-        in_band = (f >= centre / BAND_HALF_WIDTH) & (f < centre * BAND_HALF_WIDTH)
-        out.append(math.sqrt(float(np.sum(power[in_band]))))
-    return np.array(out)
+    out = np.empty((x.shape[0], np.atleast_1d(centres).size))
+    for j, centre in enumerate(np.atleast_1d(np.asarray(centres, dtype=float))):
+        # the band's bins are one run of the increasing grid f; summed row by row (NumPy sums a small
+        # contiguous block of rows in another order than one row, and a case's numbers must not
+        # depend on its batch)
+        low, high = np.searchsorted(f, centre / BAND_HALF_WIDTH, "left"), np.searchsorted(f, centre * BAND_HALF_WIDTH, "left")
+        out[:, j] = [math.sqrt(float(np.sum(row[low:high]))) for row in power]
+    return out
 
 
 # --- exposure lines of the older ISO 2631 --------------------------------------------------------

@@ -1,5 +1,12 @@
 """Figures of merit computed from a SimulationResult: peak-to-peak per window, RMS over the record,
 settling time, peaks (docs/model.md §9). Pure NumPy on the results object: no simulation, no I/O.
+
+Every metric is computed on a `RecordStack` — K records on one time grid, each column a (K, N)
+array — along the last axis, one NumPy pass per column for all K records; the one-record functions
+(`window_metrics`, `record_metrics`) are the stack of one. So a sweep that computes its cases'
+metrics in batch (activegear.kinds.sweep) gets, per case, the numbers a single run gets: each
+reduction runs row by row over contiguous memory, the same arithmetic whatever K (tested to the
+bit in tests/models/test_metric_stacks.py).
 """
 from __future__ import annotations
 
@@ -10,6 +17,52 @@ from .simulation import SimulationResult
 
 PAPER_WINDOWS = {"nose": (0.0, 2.6), "right": (2.6, 5.0), "left": (5.0, 10.0)}
 SETTLING_BAND = 0.02  # fraction of the window's peak-to-peak (docs/model.md §9)
+
+
+class RecordStack:
+    """K SimulationResults on one time grid, read column by column as (K, N) arrays (stacked once
+    per column, on first use). `t` is the shared grid (s); `results` the records, in order."""
+
+    def __init__(self, results: list):
+        if not results:
+            raise ValueError("a RecordStack needs at least one record")
+        t = results[0].t
+        for r in results[1:]:
+            if r.t.shape != t.shape or not np.array_equal(r.t, t):
+                raise ValueError("the records of a RecordStack must share one time grid")
+        self.t, self.results, self._columns = t, list(results), {}
+
+    def __len__(self) -> int:
+        return len(self.results)
+
+    def __contains__(self, name: str) -> bool:
+        return all(name in r.columns for r in self.results)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._columns:
+            self._columns[name] = np.stack([np.asarray(r[name], dtype=float) for r in self.results])
+        return self._columns[name]
+
+    def window(self, start: float, end: float, closed: bool = False) -> slice:
+        """The samples of start ≤ t < end (≤ end if closed) as a slice (a view, no copy): the grid
+        is increasing, so SimulationResult.window's mask is one contiguous run."""
+        found = np.flatnonzero(self.results[0].window(start, end, closed))
+        return slice(int(found[0]), int(found[-1]) + 1) if found.size else slice(0, 0)
+
+
+def stack_of(result_or_stack) -> RecordStack:
+    return result_or_stack if isinstance(result_or_stack, RecordStack) else RecordStack([result_or_stack])
+
+
+def peak_to_peak_rows(values: np.ndarray) -> np.ndarray:
+    """max − min along the last axis (NaN for an empty axis)."""
+    if values.shape[-1] == 0:
+        return np.full(values.shape[:-1], np.nan)
+    return np.max(values, axis=-1) - np.min(values, axis=-1)
+
+
+def rms_rows(values: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean(np.square(values), axis=-1))
 
 
 def peak_to_peak(values: np.ndarray) -> float:
@@ -37,26 +90,62 @@ def settling_time(t: np.ndarray, y: np.ndarray, start: float, band: float = SETT
     return float(t[last + 1] - start)
 
 
-def window_metrics(result: SimulationResult, windows: dict, event_starts: dict | None = None,
+
+def settling_times(t: np.ndarray, y: np.ndarray, start: float, band: float = SETTLING_BAND) -> list:
+    """`settling_time` of each row of y (K × len(t)), in one pass: the same rule, row by row."""
+    y_final = y[:, -1:]
+    tolerance = band * peak_to_peak_rows(y)
+    outside = (np.abs(y - y_final) > tolerance[:, None]) & (t >= start)[None, :]
+    any_outside = outside.any(axis=1)
+    last = t.size - 1 - np.argmax(outside[:, ::-1], axis=1)
+    out = []
+    for k in range(y.shape[0]):
+        if tolerance[k] == 0.0 or not any_outside[k]:
+            out.append(None)
+        elif last[k] + 1 >= t.size:
+            out.append(float(t[-1] - start))  # still outside at the window's end: not settled within it
+        else:
+            out.append(float(t[last[k] + 1] - start))
+    return out
+
+
+def window_metrics(result, windows: dict, event_starts: dict | None = None,
                    settling_signal: str = "bounce_acc", band: float = SETTLING_BAND) -> dict:
     """Per window: peak-to-peak of bounce, pitch/roll accelerations and strut deflections, and the
     settling time of `settling_signal` measured from the window's event (bump) start, else its start.
     The last window (by end time) is closed so that the final sample belongs to it."""
+    return window_metrics_stack(stack_of(result), windows, event_starts, settling_signal, band)[0]
+
+
+def window_metrics_stack(stack: RecordStack, windows: dict, event_starts: dict | None = None,
+                         settling_signal: str = "bounce_acc", band: float = SETTLING_BAND) -> list[dict]:
+    """`window_metrics` of each record of the stack (a list, in its order)."""
     event_starts = event_starts or {}
     last_end = max(end for _, end in windows.values())
-    out = {}
+    per_window = {}
     for name, (start, end) in windows.items():
-        mask = result.window(start, end, closed=(end == last_end))
-        t = result.t[mask]
-        entry = {"t": [float(start), float(end)]}
-        for column in ("bounce_acc", "bounce", "pitch_acc", "roll_acc", "pitch", "roll"):
-            entry[f"{column}_p2p"] = peak_to_peak(result[column][mask])
-        entry["strut_p2p"] = {g: peak_to_peak(result[f"strut_{g}"][mask]) for g in GEARS}
-        entry["wheel_p2p"] = {g: peak_to_peak(result[f"wheel_{g}"][mask]) for g in GEARS}
+        mask = stack.window(start, end, closed=(end == last_end))
+        t = stack.t[mask]
+        p2p = {column: peak_to_peak_rows(stack[column][:, mask])
+               for column in ("bounce_acc", "bounce", "pitch_acc", "roll_acc", "pitch", "roll")}
+        struts = {g: peak_to_peak_rows(stack[f"strut_{g}"][:, mask]) for g in GEARS}
+        wheels = {g: peak_to_peak_rows(stack[f"wheel_{g}"][:, mask]) for g in GEARS}
         event = event_starts.get(name, start)
-        entry["settling_time"] = settling_time(t, result[settling_signal][mask], event, band)
-        entry["settling"] = {"signal": settling_signal, "band": band, "from_s": float(event)}
-        out[name] = entry
+        settle = settling_times(t, stack[settling_signal][:, mask], event, band)
+        per_window[name] = (start, end, p2p, struts, wheels, event, settle)
+    out = []
+    for k in range(len(stack)):
+        case = {}
+        for name, (start, end, p2p, struts, wheels, event, settle) in per_window.items():
+            entry = {"t": [float(start), float(end)]}
+            for column, values in p2p.items():
+                entry[f"{column}_p2p"] = float(values[k])
+            entry["strut_p2p"] = {g: float(v[k]) for g, v in struts.items()}
+            entry["wheel_p2p"] = {g: float(v[k]) for g, v in wheels.items()}
+            entry["settling_time"] = settle[k]
+            entry["settling"] = {"signal": settling_signal, "band": band, "from_s": float(event)}
+            case[name] = entry
+        out.append(case)
     return out
 
 
@@ -72,29 +161,49 @@ def rms_about_mean(values: np.ndarray) -> float:
     return rms(np.asarray(values) - np.mean(values))
 
 
-def record_metrics(result: SimulationResult) -> dict:
+def record_metrics(result) -> dict:
     """RMS over the whole record (displacements about their mean, `mean` gives it) and the peaks
     the report and limits need."""
-    return {
-        "rms": {
-            **{c: rms(result[c]) for c in ("bounce_acc", "pitch_acc", "roll_acc")},
-            **{c: rms_about_mean(result[c]) for c in DISPLACEMENTS_ABOUT_MEAN},
-            "strut": {g: rms(result[f"strut_{g}"]) for g in GEARS},
-        },
-        "mean": {c: float(np.mean(result[c])) for c in DISPLACEMENTS_ABOUT_MEAN},
-        "peaks": {
-            "tyre_force_min": {g: float(np.min(result[f"tyre_force_{g}"])) for g in GEARS},
-            "strut_abs_max": {g: float(np.max(np.abs(result[f"strut_{g}"]))) for g in GEARS},
-            "force_abs_max": {g: float(np.max(np.abs(result[f"force_{g}"]))) for g in GEARS},
-            "bounce_acc_abs_max": float(np.max(np.abs(result["bounce_acc"]))),
-        },
-        "lift_off": {g: bool(np.min(result[f"tyre_force_{g}"]) <= 0.0) for g in GEARS},
-        "actuator_power_W": {g: power_summary(result[f"force_{g}"], result[f"strut_rate_{g}"]) for g in GEARS},
-    }
+    return record_metrics_stack(stack_of(result))[0]
+
+
+def record_metrics_stack(stack: RecordStack) -> list[dict]:
+    """`record_metrics` of each record of the stack (a list, in its order)."""
+    rms_of = {c: rms_rows(stack[c]) for c in ("bounce_acc", "pitch_acc", "roll_acc")}
+    means = {c: np.mean(stack[c], axis=-1) for c in DISPLACEMENTS_ABOUT_MEAN}
+    rms_of.update({c: rms_rows(stack[c] - means[c][:, None]) for c in DISPLACEMENTS_ABOUT_MEAN})
+    strut_rms = {g: rms_rows(stack[f"strut_{g}"]) for g in GEARS}
+    tyre_min = {g: np.min(stack[f"tyre_force_{g}"], axis=-1) for g in GEARS}
+    strut_max = {g: np.max(np.abs(stack[f"strut_{g}"]), axis=-1) for g in GEARS}
+    force_max = {g: np.max(np.abs(stack[f"force_{g}"]), axis=-1) for g in GEARS}
+    bounce_max = np.max(np.abs(stack["bounce_acc"]), axis=-1)
+    power = {g: power_summary_rows(stack[f"force_{g}"], stack[f"strut_rate_{g}"]) for g in GEARS}
+    out = []
+    for k in range(len(stack)):
+        out.append({
+            "rms": {**{c: float(v[k]) for c, v in rms_of.items()},
+                    "strut": {g: float(v[k]) for g, v in strut_rms.items()}},
+            "mean": {c: float(v[k]) for c, v in means.items()},
+            "peaks": {
+                "tyre_force_min": {g: float(v[k]) for g, v in tyre_min.items()},
+                "strut_abs_max": {g: float(v[k]) for g, v in strut_max.items()},
+                "force_abs_max": {g: float(v[k]) for g, v in force_max.items()},
+                "bounce_acc_abs_max": float(bounce_max[k]),
+            },
+            "lift_off": {g: bool(v[k] <= 0.0) for g, v in tyre_min.items()},
+            "actuator_power_W": {g: {name: float(v[k]) for name, v in p.items()} for g, p in power.items()},
+        })
+    return out
 
 
 def power_summary(force, strut_rate) -> dict:
     """The actuator's mechanical power P = F·ṡ (W; F + extends the strut, ṡ + extending: P > 0 when
     the actuator does work on the strut): RMS, peak |P| and mean (the net work per second)."""
-    power = np.asarray(force, float) * np.asarray(strut_rate, float)
-    return {"rms": rms(power), "peak": float(np.max(np.abs(power))), "mean": float(np.mean(power))}
+    return {name: float(v) for name, v in power_summary_rows(np.asarray(force, float),
+                                                             np.asarray(strut_rate, float)).items()}
+
+
+def power_summary_rows(force: np.ndarray, strut_rate: np.ndarray) -> dict:
+    """`power_summary` along the last axis: {rms, peak, mean} arrays."""
+    power = force * strut_rate
+    return {"rms": rms_rows(power), "peak": np.max(np.abs(power), axis=-1), "mean": np.mean(power, axis=-1)}

@@ -108,10 +108,14 @@ def _end_window(t: np.ndarray) -> np.ndarray:
     return mask if np.count_nonzero(mask) >= 3 else np.arange(t.size) >= t.size - 3
 
 
-def _offset_and_drift(t: np.ndarray, y: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
-    tt, yy = t[mask], y[mask]
-    slope = np.polyfit(tt - tt.mean(), yy, 1)[0] if tt.size >= 2 else 0.0
-    return float(yy.mean()), float(slope)
+def _offsets_and_drifts(t: np.ndarray, y: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and least-squares slope over the mask of each row of y (K × len(t)): the slope of the
+    straight-line fit in closed form about the window's mean time, Σ τ·y / Σ τ² (τ = t − mean t)."""
+    tt, yy = t[mask], y[:, mask]
+    if tt.size < 2:
+        return yy.mean(axis=-1), np.zeros(y.shape[0])
+    tau = tt - tt.mean()
+    return yy.mean(axis=-1), (yy @ tau) / (tau @ tau)
 
 
 def return_to_equilibrium(result, parameters) -> dict:
@@ -123,44 +127,71 @@ def return_to_equilibrium(result, parameters) -> dict:
     response to it has a least-squares slope over a short window as large as any drift (a random
     record's slope over 0.8 s is of the order of its own RMS), so there a slope says nothing and only
     the mean offset is judged (`drift_judged` false, said in the record)."""
-    t = result.t
+    from .metrics import stack_of
+
+    return return_to_equilibrium_stack(stack_of(result), [parameters])[0]
+
+
+def return_to_equilibrium_stack(stack, parameters: list) -> list[dict]:
+    """`return_to_equilibrium` of each record of a models.metrics.RecordStack, with its own
+    AircraftParameters (`parameters`, in the stack's order): one pass per signal for all records."""
+    from .metrics import peak_to_peak_rows
+
+    t = stack.t
     mask = _end_window(t)
     window = float(t[mask][-1] - t[mask][0])
-    T = numeric_matrices(parameters)["T"]
-    ground = np.column_stack([result[f"ug_{g}"] for g in GEARS])
-    bounce_rel = result["bounce"] - np.linalg.solve(T, ground.T)[0]
-    struts = {g: result[f"strut_{g}"] for g in GEARS}
-    strut_scale = max(float(np.ptp(s)) for s in struts.values())
-    ground_motion = float(np.max(np.ptp(ground[mask], axis=0)))
+    transforms = np.stack([numeric_matrices(p)["T"] for p in parameters])  # (K, 3, 3)
+    ground = np.stack([stack[f"ug_{g}"] for g in GEARS], axis=1)  # (K, 3, N)
+    bounce_rel = stack["bounce"] - np.linalg.solve(transforms, ground)[:, 0]
+    struts = {g: stack[f"strut_{g}"] for g in GEARS}
+    strut_scale = np.max(np.stack([peak_to_peak_rows(v) for v in struts.values()]), axis=0)
+    ground_motion = np.max(peak_to_peak_rows(ground[:, :, mask]), axis=1)
     drift_judged = ground_motion <= RETURN_TOLERANCE * strut_scale + ROUND_OFF
-    signals = {"bounce": (bounce_rel, float(np.ptp(bounce_rel))), **{f"strut_{g}": (s, strut_scale) for g, s in struts.items()}}
-    out, failing = {}, []
-    for name, (y, scale) in signals.items():
-        offset, drift = _offset_and_drift(t, y, mask)
-        limit = RETURN_TOLERANCE * scale + ROUND_OFF
-        ok = abs(offset) <= limit and (not drift_judged or abs(drift) * window <= limit)
-        out[name] = {"offset": offset, "drift_rate": drift, "limit": limit, "returned": bool(ok)}
-        if not ok:
-            failing.append(name)
-    return {"window_s": [float(t[mask][0]), float(t[-1])], "signals": out, "returned": not failing,
-            "failing": failing, "drift_judged": bool(drift_judged), "ground_motion_m": ground_motion}
+    signals = {"bounce": (bounce_rel, peak_to_peak_rows(bounce_rel)),
+               **{f"strut_{g}": (v, strut_scale) for g, v in struts.items()}}
+    fits = {name: (_offsets_and_drifts(t, y, mask), RETURN_TOLERANCE * scale + ROUND_OFF)
+            for name, (y, scale) in signals.items()}
+    out = []
+    for k in range(len(stack)):
+        entries, failing = {}, []
+        for name, ((offsets, drifts), limits) in fits.items():
+            offset, drift, limit = float(offsets[k]), float(drifts[k]), float(limits[k])
+            ok = abs(offset) <= limit and (not drift_judged[k] or abs(drift) * window <= limit)
+            entries[name] = {"offset": offset, "drift_rate": drift, "limit": limit, "returned": bool(ok)}
+            if not ok:
+                failing.append(name)
+        out.append({"window_s": [float(t[mask][0]), float(t[-1])], "signals": entries, "returned": not failing,
+                    "failing": failing, "drift_judged": bool(drift_judged[k]), "ground_motion_m": float(ground_motion[k])})
+    return out
 
 
 def stroke_check(result, parameters) -> dict:
     """Per gear: the largest extension and compression from static (m) against the travel the strut
-    has, and the fraction of it used (> 1: the strut would top or bottom out)."""
-    travel = parameters.strut_travel()
-    out = {}
-    for i, g in enumerate(GEARS):
-        s = result[f"strut_{g}"]
-        extension, compression = float(max(0.0, np.max(s))), float(max(0.0, -np.min(s)))
-        # A strut softer than its static load over its stroke (N/ks ≥ stroke: a strut design can
-        # ask for it) has no compression travel at all: it sits bottomed out, used = ∞.
-        used = (max(extension / travel["extension"][i], compression / travel["compression"][i])
-                if travel["compression"][i] > 0 else float("inf"))
-        out[g] = {"extension_max": extension, "compression_max": compression,
-                  "extension_travel": float(travel["extension"][i]), "compression_travel": float(travel["compression"][i]),
-                  "stroke": float(travel["stroke"][i]), "used": float(used), "within": bool(used <= 1.0)}
+    has, and the fraction of it used (> 1: the strut would top or bottom out). `result`: a
+    SimulationResult or any mapping of the strut_<gear> columns."""
+    one = {f"strut_{g}": np.asarray(result[f"strut_{g}"], dtype=float)[None, :] for g in GEARS}
+    return stroke_check_stack(one, [parameters])[0]
+
+
+def stroke_check_stack(stack, parameters: list) -> list[dict]:
+    """`stroke_check` of each record of a RecordStack (or a mapping of strut_<gear> → K × N) with its
+    own AircraftParameters."""
+    extremes = {g: (np.max(stack[f"strut_{g}"], axis=-1), np.min(stack[f"strut_{g}"], axis=-1)) for g in GEARS}
+    out = []
+    for k, p in enumerate(parameters):
+        travel = p.strut_travel()
+        entry = {}
+        for i, g in enumerate(GEARS):
+            extension, compression = float(max(0.0, extremes[g][0][k])), float(max(0.0, -extremes[g][1][k]))
+            # A strut softer than its static load over its stroke (N/ks ≥ stroke: a strut design can
+            # ask for it) has no compression travel at all: it sits bottomed out, used = ∞.
+            used = (max(extension / travel["extension"][i], compression / travel["compression"][i])
+                    if travel["compression"][i] > 0 else float("inf"))
+            entry[g] = {"extension_max": extension, "compression_max": compression,
+                        "extension_travel": float(travel["extension"][i]),
+                        "compression_travel": float(travel["compression"][i]),
+                        "stroke": float(travel["stroke"][i]), "used": float(used), "within": bool(used <= 1.0)}
+        out.append(entry)
     return out
 
 
@@ -192,6 +223,22 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
     parameter vector; `result`: its SimulationResult; `parameters`: the AircraftParameters;
     `sampled`: the sampled law that drove it, if any (a linear one is judged on its exact discrete
     loop, see sampled_loop_eigenvalues)."""
+    from .metrics import stack_of
+
+    return assess_stack(system, [vector], stack_of(result), [parameters], sampled)[0]
+
+
+def assess_stack(system, vectors: list, stack, parameters: list, sampled=None) -> list[dict]:
+    """`assess` of each record of a models.metrics.RecordStack, simulated with the same System and
+    law at its own parameter vector and AircraftParameters (lists in the stack's order): the
+    record-wide reductions in one pass for all, the eigenvalues case by case."""
+    returns = return_to_equilibrium_stack(stack, parameters)
+    strokes = stroke_check_stack(stack, parameters)
+    return [_verdict(system, vector, result, ret, stroke, sampled)
+            for vector, result, ret, stroke in zip(vectors, stack.results, returns, strokes)]
+
+
+def _verdict(system, vector, result, ret: dict, stroke: dict, sampled) -> dict:
     reasons, warnings, codes = [], [], []
     small = _eig_summary(system, vector, sampled)
     if small["spectral_abscissa"] >= 0:
@@ -217,7 +264,6 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
                 (reasons if label == "record peak" else warnings).append(text)
                 if label == "record peak":
                     codes.append("unstable")
-    ret = return_to_equilibrium(result, parameters)
     # One rule for every law, continuous or sampled, linear or not: a record that has not returned to
     # equilibrium within the limits is rejected. A stable linear loop would return given time, but
     # the record it was judged on has not: its numbers are those of a transient still under way
@@ -237,7 +283,6 @@ def assess(system, vector, result, parameters, sampled=None) -> dict:
                     " (its mean over the end window: the ground still moves there, so the drift is not judged)")
         reasons.append(f"{what}: {name} ends {1e3 * s['offset']:+.3g} mm from it{drifting} (limit "
                        f"{1e3 * s['limit']:.3g} mm over the last {ret['window_s'][1] - ret['window_s'][0]:.3g} s)")
-    stroke = stroke_check(result, parameters)
     for g, s in stroke.items():
         if not s["within"]:
             codes.append("over_stroke")

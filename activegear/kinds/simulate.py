@@ -6,13 +6,14 @@ holds the stationary RMS (activegear.report_covariance, models.covariance).
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-from .. import report, report_covariance
+from .. import formats, report, report_covariance
 from ..gear import GEAR, build_gear, is_active
 from ..results import CaseResult, StudyResult
-from ..scenario import (build_stage, case_metrics, case_settings, contact_outcome, paper_case, paper_reproduction,
-                        run_case, seed_spread, sigma_equivalence)
+from ..scenario import (build_stage, case_metrics, case_metrics_batch, case_settings, contact_outcome, paper_case,
+                        paper_reproduction, run_case, seed_spread, sigma_equivalence)
 from ..study import Study
 from .kind import Kind
 
@@ -30,12 +31,25 @@ def run(study: Study, progress) -> StudyResult:
     if report_covariance.requested(study.data):  # runway.analysis: covariance: no simulation
         return report_covariance.run(study, progress, report_covariance.write_report)
     scenario, gear = study.scenario(), study.built["gear"]
+    result = _simulated(study, scenario, gear, progress)
+    metrics = case_metrics(scenario, result, study.parameters, study.name, study.data["kind"], gear)
+    code = _finish(study, scenario, gear, result, metrics, progress)
+    case = CaseResult.of(result, metrics, case_settings(study.data, gear), folder="")
+    return StudyResult(study.data, "simulate", code, metrics, {"main": case}, write, context={"runway": study.runway})
+
+
+def _simulated(study: Study, scenario, gear, progress):
     build_s = build_stage(scenario, gear, progress)
     result = run_case(scenario, gear)
     total = f" (total {build_s + result.solver['wall_s']:.2f} s with the build)" if build_s > 0 else ""
     progress.stage(f"simulated {study.grid.duration:g} s with {result.solver['integrator']} "
                    f"in {result.solver['wall_s']:.3f} s{total}")
-    metrics = case_metrics(scenario, result, study.parameters, study.name, study.data["kind"], gear)
+    return result
+
+
+def _finish(study: Study, scenario, gear, result, metrics: dict, progress) -> int:
+    """The case metrics completed as run() writes them (the paper's case and reproduction, the
+    seeds' spread); returns the exit code of the tyre-contact rule."""
     column = "active" if is_active(gear.description) else "passive"
     check = paper_case(scenario, study.parameters)  # the paper's runway and aircraft, by value
     if check is not None:
@@ -51,9 +65,62 @@ def run(study: Study, progress) -> StudyResult:
         if reproduction and reproduction["kind"] == "table6" and not is_active(gear.description):
             reproduction["sigma_equivalent_m"] = sigma_equivalence(reproduction, metrics["variability"],
                                                                    reproduction["sigma_m"])
-    code = contact_outcome({"": metrics}, study.data["simulation"]["require_contact"], progress)
-    case = CaseResult.of(result, metrics, case_settings(study.data, gear), folder="")
-    return StudyResult(study.data, "simulate", code, metrics, {"main": case}, write, context={"runway": study.runway})
+    return contact_outcome({"": metrics}, study.data["simulation"]["require_contact"], progress)
+
+
+def batchable(study: Study) -> bool:
+    """Whether run_metrics can take this study into a batch: a simulation (not the covariance
+    analysis), no seed spread (its own parallel map), a continuous law (a sampled law's record is its own)."""
+    gear = study.built.get("gear")
+    return (gear is not None and gear.sampled is None and not report_covariance.requested(study.data)
+            and not study.scenario().variability["seeds"])
+
+
+def _batch_key(study: Study) -> str:
+    """Cases that may share a batch: one System object, one grid, windows, settling rule and runway."""
+    scenario = study.scenario()
+    return json.dumps([id(study.built["gear"].system), scenario.grid.duration, scenario.grid.output_dt,
+                       scenario.windows, scenario.event_starts(), scenario.settling,
+                       formats._jsonable(scenario.runway.describe())], sort_keys=True, default=str)
+
+
+def run_metrics(studies: list, progress) -> list:
+    """What run(study).metrics gives for each study, or the RunFailure that stopped its run, in order.
+    Studies that `batchable` admits and that share a batch key are simulated one by one and their
+    metrics computed together (scenario.case_metrics_batch: one NumPy pass per column for all of
+    them, the numbers a single run gives); the others are run() on their own. For the sweep kind,
+    whose cases differ only in overrides."""
+    from activegear.models.errors import RunFailure
+
+    out: list = [None] * len(studies)
+    groups: dict = {}
+    for i, study in enumerate(studies):
+        if batchable(study):
+            groups.setdefault(_batch_key(study), []).append(i)
+        else:
+            try:
+                out[i] = run(study, progress).metrics
+            except RunFailure as exc:
+                out[i] = exc
+    for members in groups.values():
+        done = []
+        for i in members:
+            study = studies[i]
+            try:
+                done.append((i, study.scenario(), _simulated(study, study.scenario(), study.built["gear"], progress)))
+            except RunFailure as exc:
+                out[i] = exc
+        if not done:
+            continue
+        first = studies[done[0][0]]
+        metrics = case_metrics_batch(done[0][1], [r for _, _, r in done], [studies[i].parameters for i, _, _ in done],
+                                     first.name, first.data["kind"], [studies[i].built["gear"] for i, _, _ in done])
+        for (i, scenario, result), case in zip(done, metrics):
+            study = studies[i]
+            case["study"] = study.name
+            _finish(study, scenario, study.built["gear"], result, case, progress)
+            out[i] = case
+    return out
 
 
 def write(out: Path, result: StudyResult) -> None:

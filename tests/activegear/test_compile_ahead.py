@@ -29,7 +29,9 @@ def _peer_folder(folder, pid):
 
 
 def _entry(folder):
-    path = os.path.join(folder, f"{STEM}-x{C.SUFFIX}")
+    # written under a name the entry glob does not match, then renamed, as models.compiled does: a
+    # half-written `<stem>-x.so` would be read as a damaged entry and removed by the waiting side
+    path = os.path.join(folder, f".writing-{STEM}")
     with open(path, "wb") as f:
         f.write(b"library")
     final = os.path.join(folder, f"{STEM}-{C._digest(path)}{C.SUFFIX}")

@@ -112,16 +112,18 @@ def test_interrupted_sweep_reruns_only_the_missing_cases(tmp_path, one_job, monk
     values = [3.0e5, 3.5e5, 4.0e5, 4.5e5, 5.0e5]
     study_file = write_study(tmp_path, sweep_study(values=values))
     out = tmp_path / "out"
-    real = S.evaluate_case
+    real = S.evaluate_cases
     calls = []
 
     def interrupted(load, base, base_dir, overrides):
         calls.append(overrides)
-        if len(calls) == 4:  # the base point, then cases 0 and 1 finish; the third case is interrupted
+        # the base point, then the first chunk (cases 0 and 1: one job, chunks of two) finish; the
+        # second chunk is interrupted
+        if len(calls) == 3:
             raise KeyboardInterrupt
         return real(load, base, base_dir, overrides)
 
-    monkeypatch.setattr(S, "evaluate_case", interrupted)
+    monkeypatch.setattr(S, "evaluate_cases", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run_study(activegear.load(study_file), out, Progress(quiet=True), figures=False)
     assert not out.exists()  # nothing half-written at --out ...
@@ -131,10 +133,10 @@ def test_interrupted_sweep_reruns_only_the_missing_cases(tmp_path, one_job, monk
     counted = []
 
     def counting(load, base, base_dir, overrides):
-        counted.append(overrides)
+        counted.extend(overrides)
         return real(load, base, base_dir, overrides)
 
-    monkeypatch.setattr(S, "evaluate_case", counting)
+    monkeypatch.setattr(S, "evaluate_cases", counting)
     assert run_study(activegear.load(study_file), out, Progress(quiet=True), figures=False) == 0
     assert [o["aircraft.overrides.ks2"] for o in counted] == values[2:]
     assert not journal.exists()  # committed: the cases are in out/cases now
@@ -158,14 +160,14 @@ def test_interrupted_sweep_reruns_only_the_missing_cases(tmp_path, one_job, monk
 
 
 def test_a_failed_case_is_a_row_with_its_reason(one_job, monkeypatch):
-    real = simulate.run
+    real = simulate._simulated  # the simulation step of a run, batched or not
 
-    def diverging(study, progress):
+    def diverging(study, scenario, gear, progress):
         if study.parameters["ks2"] == KS[2]:
             raise DivergenceError("the run diverged at t = 0.5 s: bounce became nan (non-finite)", 0.5)
-        return real(study, progress)
+        return real(study, scenario, gear, progress)
 
-    monkeypatch.setattr(simulate, "run", diverging)
+    monkeypatch.setattr(simulate, "_simulated", diverging)
     result = activegear.run(activegear.load(sweep_study()))
     rows = result.context["rows"]
     assert [r["status"] for r in rows] == ["ok", "ok", "failed"]

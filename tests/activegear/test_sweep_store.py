@@ -37,13 +37,13 @@ def _case_folders(out):
 
 def _rerun(study_file, out, monkeypatch):
     counted, lines = [], []
-    real = S.evaluate_case
+    real = S.evaluate_cases
 
     def counting(load, base, base_dir, overrides):
-        counted.append(overrides)
+        counted.extend(overrides)
         return real(load, base, base_dir, overrides)
 
-    monkeypatch.setattr(S, "evaluate_case", counting)
+    monkeypatch.setattr(S, "evaluate_cases", counting)
     progress = Progress(quiet=True)
     monkeypatch.setattr(progress, "stage", lambda text, *a, **k: lines.append(text))
     assert run_study(activegear.load(study_file), out, progress, figures=False) == 0
