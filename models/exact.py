@@ -20,12 +20,16 @@ servo, a force or valve limit, any saturation) has no such map: `affine_terms` r
 ValueError naming the System. No step control, no tolerance: the only errors are the expm's and the
 recursion's round-off (docs/model.md §8.8 gives the measured error against CVODES). Takes duck-typed
 Systems (name, ode, outputs, n_states, n_inputs, n_parameters) and arrays: it does not import
-models.simulation (which dispatches to it), so there is no import cycle. No file I/O.
+models.simulation (which dispatches to it), so there is no import cycle. No file I/O of its own: the
+compiled block lives in models.compiled's cache folder, which only that module touches.
 
 Caches. The symbolic affinity check and the Jacobian Function: once per System. The map M: once per
 (System, output_dt, p) in a small LRU (`map_builds` counts the builds), so repeated runs with the
 same parameters never rebuild it; the recursion's block Function: once per System size and
-structural pattern of its step matrix (the symbolic sparsity, never the numbers' zeros).
+structural pattern of its step matrix (the symbolic sparsity, never the numbers' zeros), compiled C
+(`compiled_block`, from models.compiled's disk cache: one compile, ≈ 1 s, serves every parameter
+vector and every later process) where a C compiler is found, else interpreted (`block_function`).
+`record_outputs_batch`: the recursion for K parameter vectors in one call of the mapped block.
 """
 from __future__ import annotations
 
@@ -35,6 +39,7 @@ from math import factorial
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled
 from .discretise import balanced_expm
 
 METHOD = "discrete map (matrix exponential of the augmented system)"
@@ -56,7 +61,17 @@ MAP_CACHE_SIZE = 16
 # faster again, 1.0–1.3× the C loop (which does the dense 900 multiply-adds a step). A strided
 # variant (A^q for every q-th state, the rest by block products: 20× fewer MX nodes) was no faster:
 # the arithmetic, not the virtual machine, is the cost.
+# Compiled (issue 22 item 6, `compiled_block`): the same BLOCK of steps as BLOCK calls of one SX
+# step Function (x, c_k, M's nonzeros) -> (x_{k+1}, y_k), M symbolic with the structural pattern,
+# code-generated and compiled through models.compiled (its disk cache: keyed by the generated source,
+# so by sizes and pattern, never by numbers). Measured on the same machine, same process: the
+# recursion alone 3.2–3.4 ms against the C loop's 6.2 ms (the step skips M's structural zeros: 408
+# of 900 entries are nonzero) and the interpreted block's 9.2 ms; compiling it 1.0 s (gcc -O3
+# -march=native; 99 kB of C). Rejected: `mapaccum(BLOCK)` of the same step, which needs M repeated
+# BLOCK times (repmat): 5.2 ms.
 BLOCK = 200
+# Flags of the compiled block: compiled on the machine that runs it (models.compiled keys by CPU).
+COMPILE_FLAGS = ("-O3", "-march=native")
 
 
 def _sx_callable(f: ca.Function) -> ca.Function:
@@ -222,13 +237,7 @@ def block_function(n: int, n_c: int, n_y: int, steps: int = BLOCK, pattern: byte
     end, y[n_y × steps]). The input terms of the whole block are one product, the outputs another.
     M is an input with the nonzero `pattern` of `structural_pattern` (None: dense): the products
     skip its zeros (the output rows are sparse: 75 of 600 entries for the passive aircraft)."""
-    shape = (n + n_y, n + n_c)
-    if pattern is None:
-        sparsity = ca.Sparsity.dense(*shape)
-    else:
-        bits = np.unpackbits(np.frombuffer(pattern, dtype=np.uint8), count=shape[0] * shape[1])
-        cols, rows = np.divmod(np.flatnonzero(bits), shape[0])  # column-major bits
-        sparsity = ca.Sparsity.triplet(shape[0], shape[1], rows.tolist(), cols.tolist())
+    sparsity = _sparsity((n + n_y, n + n_c), pattern)
     x0 = ca.MX.sym("x", n)
     c = ca.MX.sym("c", n_c, steps)
     m = ca.MX.sym("M", sparsity)
@@ -242,11 +251,56 @@ def block_function(n: int, n_c: int, n_y: int, steps: int = BLOCK, pattern: byte
     return ca.Function(f"exact_block_{n}_{n_c}_{n_y}_{steps}", [x0, c, m], [x, y], ["x0", "c", "M"], ["xf", "y"])
 
 
-def recursion_for(system) -> ca.Function:
+def _sparsity(shape: tuple, pattern: bytes | None) -> ca.Sparsity:
+    """The Sparsity of M from `structural_pattern`'s column-major bits (None: dense)."""
+    if pattern is None:
+        return ca.Sparsity.dense(*shape)
+    bits = np.unpackbits(np.frombuffer(pattern, dtype=np.uint8), count=shape[0] * shape[1])
+    cols, rows = np.divmod(np.flatnonzero(bits), shape[0])  # column-major bits
+    return ca.Sparsity.triplet(shape[0], shape[1], rows.tolist(), cols.tolist())
+
+
+@lru_cache(maxsize=64)
+def step_function(n: int, n_c: int, n_y: int, pattern: bytes | None = None) -> ca.Function:
+    """One step, SX: (x, c_k, M) -> (x_{k+1}, y_k) of [x_{k+1}; y_k] = M [x_k; c_k; 1], M symbolic
+    with the nonzero `pattern` (its structural zeros are skipped, its numbers are an input)."""
+    x = ca.SX.sym("x", n)
+    c = ca.SX.sym("c", n_c)
+    m = ca.SX.sym("M", _sparsity((n + n_y, n + n_c), pattern))
+    z = ca.densify(ca.mtimes(m, ca.vertcat(x, c)))
+    return ca.Function(f"exact_step_{n}_{n_c}_{n_y}", [x, c, m], [z[:n], z[n:]], ["x", "c", "M"], ["xn", "y"])
+
+
+@lru_cache(maxsize=64)
+def compiled_block(n: int, n_c: int, n_y: int, steps: int = BLOCK, pattern: bytes | None = None) -> ca.Function | None:
+    """`block_function`'s block (same inputs, outputs and sparsity) as compiled code: `steps` calls
+    of `step_function` in one MX Function, code-generated (the step once, the calls as a list) and
+    compiled through models.compiled, whose disk cache keys it by that source: by the sizes and
+    the pattern, so one build serves every parameter vector and every process. None when there is
+    no C compiler or compiling failed (models.compiled records the note): the caller runs the
+    interpreted block."""
+    step = step_function(n, n_c, n_y, pattern)
+    x0 = ca.MX.sym("x", n)
+    c = ca.MX.sym("c", n_c, steps)
+    m = ca.MX.sym("M", step.sparsity_in(2))
+    x, outputs = x0, []
+    for c_k in ca.horzsplit(c):
+        x, y_k = step(x, c_k, m)
+        outputs.append(y_k)
+    block = ca.Function(f"exact_cblock_{n}_{n_c}_{n_y}_{steps}", [x0, c, m], [x, ca.horzcat(*outputs)],
+                        ["x0", "c", "M"], ["xf", "y"])
+    built = compiled(block, flags=COMPILE_FLAGS)
+    return None if built is block else built
+
+
+def recursion_for(system, compile: bool = True) -> ca.Function:
     """The block Function of the recursion for this System: its sizes and the structural pattern of
-    its step matrix (`structural_pattern`), so one block serves every parameter vector."""
-    return block_function(system.n_states, 4 * system.n_inputs + 1, len(system.output_names), BLOCK,
-                          structural_pattern(system))
+    its step matrix (`structural_pattern`), so one block serves every parameter vector. Compiled
+    (`compiled_block`) unless `compile` is False or there is no C compiler; else interpreted
+    (`block_function`). Both take (x0, c[n_c × BLOCK], M's nonzeros) -> (xf, y)."""
+    sizes = (system.n_states, 4 * system.n_inputs + 1, len(system.output_names), BLOCK, structural_pattern(system))
+    block = compiled_block(*sizes) if compile else None
+    return block if block is not None else block_function(*sizes)
 
 
 def run_recursion(block: ca.Function, step: np.ndarray, inputs: np.ndarray, x0) -> np.ndarray:
@@ -278,29 +332,76 @@ def run_recursion(block: ca.Function, step: np.ndarray, inputs: np.ndarray, x0) 
     return y.reshape(n_cols, n_y).T
 
 
-def record_outputs(system, coeffs: np.ndarray, parameters, output_dt: float, x0) -> np.ndarray:
+def record_outputs(system, coeffs: np.ndarray, parameters, output_dt: float, x0, compile: bool = True) -> np.ndarray:
     """The outputs y (n_y × N+1) at t_0 … t_N of `system` from x0 under the per-interval cubics
-    `coeffs` (4·n_inputs × N, simulation.input_cubics), by the discrete map at these parameters."""
+    `coeffs` (4·n_inputs × N, simulation.input_cubics), by the discrete map at these parameters.
+    `compile`: the compiled block where a C compiler is found (`recursion_for`), else interpreted."""
     step = discrete_map(system, output_dt, parameters)
     n = np.shape(coeffs)[1]
-    return run_recursion(recursion_for(system), step, step_inputs(coeffs, system.n_inputs), x0)[:, :n + 1]
+    return run_recursion(recursion_for(system, compile), step, step_inputs(coeffs, system.n_inputs), x0)[:, :n + 1]
+
+
+@lru_cache(maxsize=16)
+def _mapped_block(block: ca.Function, cases: int) -> ca.Function:
+    """`block` over `cases` step matrices in one call: CasADi's serial map, the input columns shared
+    (not repeated); the compiled block is called `cases` times from CasADi, nothing is compiled anew."""
+    return block.map(f"{block.name()}_x{cases}", "serial", cases, [1], [])
+
+
+def record_outputs_batch(system, coeffs: np.ndarray, parameter_matrix, output_dt: float, x0s=None,
+                         compile: bool = True) -> np.ndarray:
+    """The outputs (K × n_y × N+1) of `record_outputs` for each row of `parameter_matrix` (K ×
+    n_parameters, K step matrices of the one structural pattern) under the same cubics `coeffs`,
+    from the rows of `x0s` (K × n_states; default rest): one call of the mapped block per BLOCK of
+    steps for every case. Equal to K calls of `record_outputs` (the same block, the same numbers)."""
+    p = np.atleast_2d(np.asarray(parameter_matrix, dtype=float))
+    cases, n = p.shape[0], system.n_states
+    x = np.zeros((cases, n)) if x0s is None else np.array(np.atleast_2d(x0s), dtype=float)
+    if x.shape != (cases, n):
+        raise ValueError(f"x0s of shape {x.shape}, need ({cases}, {n})")
+    block = recursion_for(system, compile)
+    f = _mapped_block(block, cases)
+    inputs = step_inputs(coeffs, system.n_inputs)
+    n_c, steps, n_y = block.size1_in(1), block.size2_in(1), block.size1_out(1)
+    n_cols = inputs.shape[1]
+    rows, cols = block.sparsity_in(2).get_triplet()
+    m = np.concatenate([np.asarray(discrete_map(system, output_dt, row))[rows, cols] for row in p])
+    flat_c = inputs.ravel(order="F")  # a view: step_inputs is column-major
+    y = np.empty((n_cols // steps, cases, steps, n_y))  # each block's output as the map lays it out
+    x = np.ascontiguousarray(x.ravel())  # n × K column-major: each case's state contiguous
+    x_end = np.empty_like(x)
+    buffer, evaluate = f.buffer()
+    buffer.set_arg(0, memoryview(x))
+    buffer.set_arg(2, memoryview(m))
+    buffer.set_res(0, memoryview(x_end))
+    for b in range(n_cols // steps):
+        buffer.set_arg(1, memoryview(flat_c[b * steps * n_c:(b + 1) * steps * n_c]))
+        buffer.set_res(1, memoryview(y[b].reshape(-1)))
+        evaluate()
+        if buffer.ret() != 0:
+            raise RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})")
+        x[:] = x_end
+    record = y.transpose(1, 3, 0, 2).reshape(cases, n_y, n_cols)
+    return record[:, :, :np.shape(coeffs)[1] + 1]
 
 
 def step_inputs(coeffs: np.ndarray, n_inputs: int) -> np.ndarray:
     """The recursion's input columns: each interval's cubic coefficients and a 1, then for the final
     sample the last cubic re-expanded at s = 1 (value and s-rate; what y_N needs), padded with zero
-    columns to whole blocks."""
-    c = np.asarray(coeffs, dtype=float).reshape(4, n_inputs, -1)
-    n = c.shape[2]
+    columns to whole blocks. Column-major (Fortran order): a block's columns are contiguous, so
+    `run_recursion` passes slices of it without a copy."""
+    coeffs = np.asarray(coeffs, dtype=float)
+    n = coeffs.shape[1]
     n_cols = -(-(n + 1) // BLOCK) * BLOCK
-    out = np.zeros((4 * n_inputs + 1, n_cols))
+    out = np.zeros((n_cols, 4 * n_inputs + 1)).T
     out[:4 * n_inputs, :n] = coeffs
-    out[:n_inputs, n] = c[:, :, -1].sum(axis=0)
-    out[n_inputs:2 * n_inputs, n] = c[1, :, -1] + 2 * c[2, :, -1] + 3 * c[3, :, -1]
+    last = coeffs[:, -1].reshape(4, n_inputs)  # c₀ … c₃ of the last interval
+    out[:n_inputs, n] = last.sum(axis=0)
+    out[n_inputs:2 * n_inputs, n] = last[1] + 2 * last[2] + 3 * last[3]
     out[-1, :n + 1] = 1.0
     return out
 
 
-__all__ = ["BLOCK", "METHOD", "affine_terms", "block_function", "discrete_map", "discrete_matrices", "is_affine",
-           "map_builds", "record_outputs", "recursion_for", "require_affine", "run_recursion", "step_inputs",
-           "step_matrix", "structural_pattern"]
+__all__ = ["BLOCK", "COMPILE_FLAGS", "METHOD", "affine_terms", "block_function", "compiled_block", "discrete_map",
+           "discrete_matrices", "is_affine", "map_builds", "record_outputs", "record_outputs_batch", "recursion_for",
+           "require_affine", "run_recursion", "step_function", "step_inputs", "step_matrix", "structural_pattern"]

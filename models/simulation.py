@@ -37,8 +37,8 @@ import numpy as np
 
 from .compiled import compiled, find_compiler
 from .errors import DivergenceError, SolverError
-from .exact import METHOD as EXACT_METHOD, block_function, discrete_map, is_affine, map_builds, record_outputs, \
-    recursion_for, require_affine
+from .exact import METHOD as EXACT_METHOD, block_function, compiled_block, discrete_map, is_affine, map_builds, \
+    record_outputs, recursion_for, require_affine
 from .parameters import GEARS
 from .plant import N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, plant_function, plant_output_function
 
@@ -521,7 +521,8 @@ class SimulationResult:
         return (self.t >= start - tol) & upper
 
 
-_BUILDERS = (fixed_integrator, rk4_block, rk4_chunk, rk4_interval, cvodes_piece, _mapped_outputs, block_function)
+_BUILDERS = (fixed_integrator, rk4_block, rk4_chunk, rk4_interval, cvodes_piece, _mapped_outputs, block_function,
+             compiled_block)
 
 
 def _builds() -> int:
