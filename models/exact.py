@@ -68,7 +68,9 @@ MAP_CACHE_SIZE = 16
 # recursion alone 3.2–3.4 ms against the C loop's 6.2 ms (the step skips M's structural zeros: 408
 # of 900 entries are nonzero) and the interpreted block's 9.2 ms; compiling it 1.0 s (gcc -O3
 # -march=native; 99 kB of C). Rejected: `mapaccum(BLOCK)` of the same step, which needs M repeated
-# BLOCK times (repmat): 5.2 ms.
+# BLOCK times (repmat): 5.2 ms. The compiled block's size: 50 steps 4.9 ms (≈ 12 µs a call from
+# Python), 200 steps 3.1 ms, 1000 steps 3.0 ms (after 7.7 s of compiling, and 11 000 padded
+# columns): 200 serves both.
 BLOCK = 200
 # Flags of the compiled block: compiled on the machine that runs it (models.compiled keys by CPU).
 COMPILE_FLAGS = ("-O3", "-march=native")

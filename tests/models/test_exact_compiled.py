@@ -120,3 +120,24 @@ def test_batch_equals_the_single_case_path(compile):
     for row, x0, got in zip(vectors, x0s, batch):
         np.testing.assert_array_equal(got, exact.record_outputs(system, coeffs, row, GRID.output_dt, x0,
                                                                 compile=compile))
+
+
+def test_within_bounds_agrees_with_check_divergence():
+    """simulate's one-comparison divergence check passes exactly the records check_divergence passes
+    (non-finite anywhere, a bound exceeded, a runway-relative bound) and check_divergence then names it."""
+    from activegear.models.simulation import DivergenceError, check_divergence, within_bounds
+    names = passive_system().output_names
+    t = np.arange(50) * 0.001
+    row = {name: i for i, name in enumerate(names)}
+    cases = [(None, None, True), ("pitch", 2.0, False), ("force_nose", np.inf, False), ("strut_rate_left", np.nan, False),
+             ("bounce", 10.05, True), ("bounce", 10.2, False), ("strut_left", -10.05, False)]
+    for name, value, ok in cases:
+        y = np.zeros((len(names), t.size))
+        if name is not None:
+            y[row[name], 7] = value
+        assert within_bounds(names, y, runway_peak=0.1) is ok, (name, value)
+        if ok:
+            check_divergence(t, dict(zip(names, y)), 0.1)
+        else:
+            with pytest.raises(DivergenceError, match=name):
+                check_divergence(t, dict(zip(names, y)), 0.1)
