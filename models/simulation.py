@@ -532,13 +532,15 @@ def _builds() -> int:
 
 def prepare(system: System, grid: TimeGrid, integrator: str = "cvodes", max_step: float = DEFAULT_MAX_STEP,
             jit: bool = True, breakpoints: np.ndarray | None = None) -> float:
-    """Build (for the fixed path: JIT-compile) every Function `simulate` needs for these settings,
-    ahead of the run, so that the build can be shown as a stage. Returns the seconds it took:
+    """Build (and compile: the fixed path's RK4 blocks, the exact path's recursion block) every
+    Function `simulate` needs for these settings, ahead of the run, so that the build can be shown
+    as a stage (the exact path's map needs the parameters: simulate builds it). Returns the seconds it took:
     0.0 when everything was already built in this process (the builders are cached)."""
     integrator = resolve_integrator(system, integrator)
     before, start = _builds(), time.perf_counter()
-    if integrator == "exact":  # the map and its block need the parameters: built (and cached) by simulate
+    if integrator == "exact":  # the block (compiled) by structure here; the map needs p: built by simulate
         require_affine(system)
+        recursion_for(system)
     elif integrator == "fixed":
         fixed_chunk(system, grid, max_step, jit)
     else:
@@ -581,7 +583,6 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
     if integrator == "exact":  # the discrete map at these parameters: built once per (system, Δt, p)
         builds, tic = map_builds() + _builds(), time.perf_counter()
         discrete_map(system, grid.output_dt, p)
-        recursion_for(system)
         build_s += 0.0 if map_builds() + _builds() == builds else time.perf_counter() - tic
     start = time.perf_counter()
     coeffs = input_cubics(grid, signal)
