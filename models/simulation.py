@@ -14,8 +14,8 @@ classic RK4 with n_sub steps per output interval; a block of a few intervals is 
 C compiler is available and `mapaccum`-ed over the record (docs/model.md §2 and the field notes: JIT a
 step, never the whole map), then called through a FunctionBuffer on NumPy memory. `exact` (a
 System affine in its state and inputs): the discrete map of one output interval from one matrix
-exponential (models.exact), its recursion compiled when a C compiler is available; `auto` (the study default) is exact where the System is affine, fixed
-otherwise.
+exponential (models.exact), its recursion compiled when a C compiler is available; `auto` (the
+study default) is exact where the System is affine, fixed otherwise.
 
 Functions and integrators are built once per (system, grid, options) and cached; the parameter
 vector is always a symbolic input. No file I/O here.
