@@ -144,7 +144,8 @@ def main(argv=None):
                      "compiles": after["compiles"] - before["compiles"],
                      "compile_s": after["compile_s"] - before["compile_s"], "build_or_load_s": block_s},
            "times": times,
-           "ratios": {"exact_simulate_over_c_loop_with_inputs_best": best["exact_simulate"] / best["c_loop_with_inputs"],
+           "ratios": {"exact_simulate_over_c_loop_with_inputs_best":
+                      best["exact_simulate"] / best["c_loop_with_inputs"],
                       "exact_recursion_over_c_loop_best": best["exact_recursion"] / best["c_loop"],
                       "interpreted_recursion_over_c_loop_best": best["exact_recursion_interpreted"] / best["c_loop"],
                       "batch_8_per_case_over_exact_recursion_best": best["exact_batch_8"] / 8 / best["exact_recursion"],

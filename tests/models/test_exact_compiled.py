@@ -129,8 +129,8 @@ def test_within_bounds_agrees_with_check_divergence():
     names = passive_system().output_names
     t = np.arange(50) * 0.001
     row = {name: i for i, name in enumerate(names)}
-    cases = [(None, None, True), ("pitch", 2.0, False), ("force_nose", np.inf, False), ("strut_rate_left", np.nan, False),
-             ("bounce", 10.05, True), ("bounce", 10.2, False), ("strut_left", -10.05, False)]
+    cases = [(None, None, True), ("pitch", 2.0, False), ("force_nose", np.inf, False),
+             ("strut_rate_left", np.nan, False), ("bounce", 10.05, True), ("bounce", 10.2, False), ("strut_left", -10.05, False)]
     for name, value, ok in cases:
         y = np.zeros((len(names), t.size))
         if name is not None:
