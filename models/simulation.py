@@ -14,8 +14,8 @@ classic RK4 with n_sub steps per output interval; a block of a few intervals is 
 C compiler is available and `mapaccum`-ed over the record (docs/model.md §2 and the field notes: JIT a
 step, never the whole map), then called through a FunctionBuffer on NumPy memory. `exact` (a
 System affine in its state and inputs): the discrete map of one output interval from one matrix
-exponential (models.exact); `auto` (the study default) is exact where the System is affine, fixed
-otherwise.
+exponential (models.exact), its recursion compiled when a C compiler is available; `auto` (the
+study default) is exact where the System is affine, fixed otherwise.
 
 Functions and integrators are built once per (system, grid, options) and cached; the parameter
 vector is always a symbolic input. No file I/O here.
@@ -37,8 +37,8 @@ import numpy as np
 
 from .compiled import compiled, find_compiler
 from .errors import DivergenceError, SolverError
-from .exact import METHOD as EXACT_METHOD, block_function, discrete_map, is_affine, map_builds, record_outputs, \
-    recursion_for, require_affine
+from .exact import METHOD as EXACT_METHOD, block_function, compiled_block, discrete_map, is_affine, map_builds, \
+    record_outputs, recursion_for, require_affine
 from .parameters import GEARS
 from .plant import N_STATES, PLANT_OUTPUT_NAMES, PLANT_PARAMETER_NAMES, plant_function, plant_output_function
 
@@ -521,7 +521,8 @@ class SimulationResult:
         return (self.t >= start - tol) & upper
 
 
-_BUILDERS = (fixed_integrator, rk4_block, rk4_chunk, rk4_interval, cvodes_piece, _mapped_outputs, block_function)
+_BUILDERS = (fixed_integrator, rk4_block, rk4_chunk, rk4_interval, cvodes_piece, _mapped_outputs, block_function,
+             compiled_block)
 
 
 def _builds() -> int:
@@ -531,13 +532,15 @@ def _builds() -> int:
 
 def prepare(system: System, grid: TimeGrid, integrator: str = "cvodes", max_step: float = DEFAULT_MAX_STEP,
             jit: bool = True, breakpoints: np.ndarray | None = None) -> float:
-    """Build (for the fixed path: JIT-compile) every Function `simulate` needs for these settings,
-    ahead of the run, so that the build can be shown as a stage. Returns the seconds it took:
+    """Build (and compile: the fixed path's RK4 blocks, the exact path's recursion block) every
+    Function `simulate` needs for these settings, ahead of the run, so that the build can be shown
+    as a stage (the exact path's map needs the parameters: simulate builds it). Returns the seconds it took:
     0.0 when everything was already built in this process (the builders are cached)."""
     integrator = resolve_integrator(system, integrator)
     before, start = _builds(), time.perf_counter()
-    if integrator == "exact":  # the map and its block need the parameters: built (and cached) by simulate
+    if integrator == "exact":  # the block (compiled) by structure here; the map needs p: built by simulate
         require_affine(system)
+        recursion_for(system)
     elif integrator == "fixed":
         fixed_chunk(system, grid, max_step, jit)
     else:
@@ -580,7 +583,6 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
     if integrator == "exact":  # the discrete map at these parameters: built once per (system, Δt, p)
         builds, tic = map_builds() + _builds(), time.perf_counter()
         discrete_map(system, grid.output_dt, p)
-        recursion_for(system)
         build_s += 0.0 if map_builds() + _builds() == builds else time.perf_counter() - tic
     start = time.perf_counter()
     coeffs = input_cubics(grid, signal)
@@ -634,7 +636,9 @@ def simulate(system: System, signal, parameters: np.ndarray, grid: TimeGrid, int
         n_sub = substeps(grid.output_dt, max_step)
         info = {"integrator": "fixed", "method": "rk4", "step_s": grid.output_dt / n_sub,
                 "jit": bool(jit and compiler_available())}
-    check_divergence(grid.times, dict(zip(system.output_names, y)), np.max(np.abs(w[:3])) if w.size else 0.0)
+    runway_peak = np.max(np.abs(w[:3])) if w.size else 0.0
+    if not within_bounds(system.output_names, y, runway_peak):  # check_divergence names the failure
+        check_divergence(grid.times, dict(zip(system.output_names, y)), runway_peak)
     columns = {name: w[i] for i, name in enumerate(system.input_names)}
     columns.update({name: y[i] for i, name in enumerate(system.output_names)})
     info["wall_s"] = time.perf_counter() - start
@@ -675,6 +679,25 @@ def _check_record(system: System, grid: TimeGrid, states: np.ndarray, w: np.ndar
     with np.errstate(all="ignore"):
         y = np.array(_mapped_outputs(system, n)(states, w[:, :n], w_rate[:, :n], p))
     check_divergence(grid.times[:n], dict(zip(system.output_names, y)), np.max(np.abs(w[:3])) if w.size else 0.0)
+
+
+@lru_cache(maxsize=None)
+def _bound_vectors(names: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """(bound, whether beyond the runway) per column of DIVERGENCE_BOUNDS; the largest finite float
+    for a column that must only be finite (|v| ≤ it fails for ±inf and nan alike)."""
+    bounds = [DIVERGENCE_BOUNDS.get(name, (np.finfo(float).max, "", False)) for name in names]
+    return np.array([b[0] for b in bounds]), np.array([b[2] for b in bounds])
+
+
+def within_bounds(names, y: np.ndarray, runway_peak: float = 0.0) -> bool:
+    """Whether every row of y (the columns `names`, over time) is finite and within its
+    DIVERGENCE_BOUNDS entry: what check_divergence checks, as one comparison of the whole record
+    (measured 10-s passive record, 24 columns: 0.2 ms against check_divergence's 1.0 ms), so that
+    check_divergence runs only to name a failure."""
+    bound, relative = _bound_vectors(tuple(names))
+    limit = np.where(relative, bound + runway_peak, bound)
+    with np.errstate(invalid="ignore"):
+        return bool((np.abs(y) <= limit[:, None]).all())
 
 
 def check_divergence(t: np.ndarray, columns: dict, runway_peak: float = 0.0) -> None:
@@ -776,7 +799,10 @@ def _failure(exc: RuntimeError, said) -> BaseException:
 def grid_inputs(coeffs: np.ndarray, n_inputs: int, output_dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Input values and rates at the output times (n_inputs × N+1) from the per-interval cubics:
     each sample is the start (s = 0) of its interval, the last one the end (s = 1) of the last."""
-    c = coeffs.reshape(4, n_inputs, -1)
-    w = np.column_stack([c[0], c[:, :, -1].sum(axis=0)])
-    w_rate = np.column_stack([c[1], c[1, :, -1] + 2 * c[2, :, -1] + 3 * c[3, :, -1]]) / output_dt
+    m, n = n_inputs, coeffs.shape[1]
+    last = coeffs[:, -1].reshape(4, m)  # row slices, not a reshape of the whole (Fortran-ordered) array: no copy
+    w, w_rate = np.empty((m, n + 1)), np.empty((m, n + 1))
+    w[:, :n], w[:, n] = coeffs[:m], last.sum(axis=0)
+    w_rate[:, :n], w_rate[:, n] = coeffs[m:2 * m], last[1] + 2 * last[2] + 3 * last[3]
+    w_rate /= output_dt
     return w, w_rate
