@@ -31,6 +31,10 @@ from pathlib import Path
 import yaml
 
 
+# the console script beside this interpreter (the command a user runs)
+COMMAND = str(Path(sys.executable).parent / "activegear")
+
+
 def study(n: int, gear: str, offset: float) -> dict:
     """n cases of ks2 = ks3 from 3.06e5 to 6.12e5 N/m (+ offset, so that no case repeats another run's)."""
     return {"name": f"bench_sweep_cli_{gear}_{n}", "kind": "sweep",
@@ -44,7 +48,7 @@ def run(folder: Path, n: int, gear: str, offset: float, extra: list[str]) -> dic
     path.write_text(yaml.safe_dump(study(n, gear, offset), sort_keys=False))
     out = folder / f"out_{gear}_{n}_{offset:g}"
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "activegear", "run", str(path), "--out", str(out), "--no-figures",
+    done = subprocess.run([COMMAND, "run", str(path), "--out", str(out), "--no-figures",
                            "--quiet", "--jobs", "2", *extra], capture_output=True, text=True)
     command = time.perf_counter() - start
     if done.returncode != 0:

@@ -70,7 +70,10 @@ def one_minus_cosine(t: np.ndarray, height: float, start: float, length: float) 
     t = np.asarray(t, dtype=float)
     phase = (t - start) / length
     inside = (phase >= 0.0) & (phase <= 1.0)
-    return np.where(inside, 0.5 * height * (1.0 - np.cos(2.0 * np.pi * phase)), 0.0)
+    # the cosine only where the bump is (a 0.8-s bump on a 10-s grid: a twelfth of the samples)
+    out = np.zeros(np.shape(phase))
+    out[inside] = 0.5 * height * (1.0 - np.cos(2.0 * np.pi * phase[inside]))
+    return out
 
 
 def one_minus_cosine_rate(t: np.ndarray, height: float, start: float, length: float) -> np.ndarray:
@@ -79,7 +82,9 @@ def one_minus_cosine_rate(t: np.ndarray, height: float, start: float, length: fl
     phase = (t - start) / length
     inside = (phase >= 0.0) & (phase <= 1.0)
     omega = 2.0 * np.pi / length
-    return np.where(inside, 0.5 * height * omega * np.sin(omega * (t - start)), 0.0)
+    out = np.zeros(np.shape(phase))
+    out[inside] = 0.5 * height * omega * np.sin(omega * (t[inside] - start))
+    return out
 
 
 @dataclass(frozen=True)
