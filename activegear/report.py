@@ -111,10 +111,15 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, layout=None, **gri
     """(figure, axes) as pyplot's subplots, on a bare matplotlib Figure: no pyplot, so no backend is
     chosen or changed (a user's `matplotlib.use(...)` stays as it is) and no figure is held
     globally (nothing to close); the Figure renders itself on savefig."""
+    import matplotlib
     from matplotlib.figure import Figure  # here: `validate` and --no-figures never pay its import (0.5-1 s)
 
     fig = Figure(figsize=figsize, layout=layout)
-    return fig, fig.subplots(nrows, ncols, **grid)
+    # Titles at a fixed height above their axes (rcParams axes.titley set while the axes are made):
+    # an automatic title position measures every tick label's box at each draw to clear them
+    # (0.7 s of a 1.3-s log-log figure); with no tick labels above an axes it lands at the same place.
+    with matplotlib.rc_context({"axes.titley": 1.0}):
+        return fig, fig.subplots(nrows, ncols, **grid)
 
 
 # Margins in inches, the same on every figure, instead of a layout engine: tight and constrained
