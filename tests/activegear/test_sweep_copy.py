@@ -1,4 +1,4 @@
-"""activegear.sweep_cases.copy_case: a stored case's files copied byte for byte (what `write`
+"""activegear.sweep_cases.copy_case: a stored case's files linked (or copied byte for byte) (what `write`
 uses instead of serialising the metrics again), and refused — so the caller writes the case —
 when the source is missing, damaged or names a file that is not a case's."""
 from __future__ import annotations
@@ -37,3 +37,27 @@ def test_no_source_a_missing_one_or_a_foreign_file_name_is_refused(tmp_path):
     digest.write_text("{not json")
     assert not S.copy_case(tmp_path / "journal" / "k3", tmp_path / "cases", "k3")
     assert not (tmp_path / "cases" / "k3").exists()
+
+
+def test_a_case_is_linked_where_it_can_be_and_survives_its_source(tmp_path):
+    import shutil
+
+    S.write_case(tmp_path / "journal", "k4", OUTCOME)
+    expected = S.read_case(tmp_path / "journal", "k4")
+    assert S.copy_case(tmp_path / "journal" / "k4", tmp_path / "cases", "k4")
+    source, target = tmp_path / "journal" / "k4" / S.METRICS_FILE, tmp_path / "cases" / "k4" / S.METRICS_FILE
+    assert source.stat().st_ino == target.stat().st_ino  # a hard link: no bytes copied
+    shutil.rmtree(tmp_path / "journal")  # the journal is removed once the run is committed
+    assert S.read_case(tmp_path / "cases", "k4") == expected
+
+
+def test_without_hard_links_the_files_are_copied(tmp_path, monkeypatch):
+    def no_links(*args, **kwargs):
+        raise OSError("hard links not supported")
+
+    S.write_case(tmp_path / "journal", "k5", OUTCOME)
+    monkeypatch.setattr(S.os, "link", no_links)
+    assert S.copy_case(tmp_path / "journal" / "k5", tmp_path / "cases", "k5")
+    source, target = tmp_path / "journal" / "k5" / S.METRICS_FILE, tmp_path / "cases" / "k5" / S.METRICS_FILE
+    assert source.stat().st_ino != target.stat().st_ino and source.read_bytes() == target.read_bytes()
+    assert S.read_case(tmp_path / "cases", "k5") == S.read_case(tmp_path / "journal", "k5")
