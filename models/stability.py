@@ -142,7 +142,11 @@ def return_to_equilibrium_stack(stack, parameters: list) -> list[dict]:
     window = float(t[mask][-1] - t[mask][0])
     transforms = np.stack([numeric_matrices(p)["T"] for p in parameters])  # (K, 3, 3)
     ground = np.stack([stack[f"ug_{g}"] for g in GEARS], axis=1)  # (K, 3, N)
-    bounce_rel = stack["bounce"] - np.linalg.solve(transforms, ground)[:, 0]
+    # the rigid-body bounce on the ground, (T⁻¹ u_g)₀: the first row of T⁻¹ (Tᵀ r = e₀) times u_g,
+    # three products a sample instead of a 3 × 3 solve with N right-hand sides
+    unit = np.broadcast_to(np.eye(3)[:, :1], (len(stack), 3, 1))
+    first_rows = np.linalg.solve(np.transpose(transforms, (0, 2, 1)), unit)[:, :, 0]
+    bounce_rel = stack["bounce"] - sum(first_rows[:, j, None] * ground[:, j] for j in range(3))
     struts = {g: stack[f"strut_{g}"] for g in GEARS}
     strut_scale = np.max(np.stack([peak_to_peak_rows(v) for v in struts.values()]), axis=0)
     ground_motion = np.max(peak_to_peak_rows(ground[:, :, mask]), axis=1)
