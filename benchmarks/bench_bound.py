@@ -4,9 +4,17 @@ intervals per QP stage: the partial condensing), and the solvers compared on a 1
 the stage structure; OSQP and qpOASES on the same sparse QP), each with its objective, so that the
 choice in optimize/bound.py (SOLVERS, STAGE_INTERVALS) rests on measurement.
 
-    python benchmarks/bench_bound.py [--quick]
+"reuse": the conic solver built once per structure (optimize.bound.conic_solver, `solve`) against
+the way before it (`solve_rebuilding` below: a new conic Function every round and every QP), in one
+process, on the main job's two QPs (the 10-s bump case, sampled and exact objective: one round each)
+and on a case whose constraints bind (2-s bump, least nose tyre force raised: several rounds of
+constraint generation), each solved twice in a row (the second solve of a structure finds its
+solver built); set-up and solve times, rounds, and the objectives' relative difference.
 
---quick: the 1-s comparison only. Wall times on a shared 2-core machine vary by ±50 %.
+    python benchmarks/bench_bound.py [--quick] [--reuse]
+
+--quick: the 1-s comparison and the reuse comparison only; --reuse: the reuse comparison only.
+Wall times on a shared 2-core machine vary by ±50 %: compare the columns of one run.
 """
 from __future__ import annotations
 
@@ -14,6 +22,7 @@ import json
 import sys
 import time
 
+import casadi as ca
 import numpy as np
 
 from activegear.models.parameters import load_parameters
@@ -46,7 +55,6 @@ def run(duration: float, solver: str, stage_intervals: int | None = None, option
 
 def _plain(qp, solver):
     """A conic plugin without the bound's structure options (qpOASES: dense active set)."""
-    import casadi as ca
     a, lba, uba, _ = qp.constraint_matrix(np.zeros((qp.grid.n_intervals + 1, 6), bool))
     lbx, ubx = qp.bounds()
     tic = time.perf_counter()
@@ -59,13 +67,97 @@ def _plain(qp, solver):
     return B.BoundSolution(qp.forces_of(np.array(out["x"]).ravel()), (float(out["cost"]) + qp.constant) / qp.scale, record)
 
 
-def main(quick: bool) -> dict:
+def solve_rebuilding(qp, solver: str = "hpipm", options=None, max_rounds: int = B.MAX_ROUNDS) -> dict:
+    """optimize.bound.solve as it was before the solver cache: the same constraint generation, a new
+    conic Function each round on that round's rows only (each row's own nonzeros). What it returns:
+    objective, forces and the rounds' set-up and solve times."""
+    mask = B.constraint_values(qp, np.zeros((qp.n_intervals, 3))) > -B.SCREEN_FRACTION
+    lbx, ubx = qp.bounds()
+    rounds, x = [], None
+    for _ in range(max_rounds):
+        a, lba, uba, ng = qp.constraint_matrix(mask)
+        tic = time.perf_counter()
+        f = ca.conic("bound", solver, {"h": qp.H.sparsity(), "a": a.sparsity()},
+                     B._conic_options(qp, solver, ng, options))
+        setup = time.perf_counter() - tic
+        tic = time.perf_counter()
+        args = {"h": qp.H, "g": qp.g, "a": a, "lba": lba, "uba": uba, "lbx": lbx, "ubx": ubx}
+        if x is not None:
+            args["x0"] = x
+        out = f(**args)
+        wall = time.perf_counter() - tic
+        stats = f.stats()
+        x = np.array(out["x"]).ravel()
+        forces = qp.forces_of(x)
+        beyond = B.constraint_values(qp, forces)
+        violated = beyond > B.ROW_TOLERANCE
+        rounds.append({"rows": int(mask.sum()), "setup_wall_s": setup, "solve_wall_s": wall,
+                       "iterations": stats.get("iter_count"), "success": bool(stats.get("success", False)),
+                       "violated_rows": int(violated.sum())})
+        if not violated.any() or not rounds[-1]["success"]:
+            break
+        grown = violated.copy()
+        for shift in range(1, qp.control_steps + 1):
+            grown[shift:] |= violated[:-shift]
+            grown[:-shift] |= violated[shift:]
+        mask |= grown
+    return {"objective": (float(out["cost"]) + qp.constant) / qp.scale, "forces": forces, "rounds": rounds}
+
+
+def reuse_cases():
+    """(name, QP) of the reuse comparison: the main job's two bound QPs (10-s bump case, 5-ms forces,
+    sampled and exact objective) and a 2-s bump case with the least nose tyre force 2 kN above what
+    the free bound leaves it (its constraints bind: several rounds)."""
+    params, runway, grid, limits = case(10.0)
+    coeffs = B.runway_cubics(grid, runway)
+    out = [(f"10-s bump, {cost}", B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(),
+                                                 limits, cost=cost)) for cost in ("sampled", "exact")]
+    params, runway, grid, limits = case(2.0)
+    coeffs = B.runway_cubics(grid, runway)
+    free = B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), limits)
+    least = float(np.min(B.predict(free, B.solve(free).forces)["tyre_force_nose"]))
+    tight = B.Limits(limits.force, limits.extension, limits.compression, least + 2000.0)
+    out.append(("2-s bump, tyre force bound binding",
+                B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), tight)))
+    return out
+
+
+def reuse() -> list:
+    """Every reuse case solved the old way and the new, twice each, in one process (cache cleared
+    first): set-up and solve seconds summed over the rounds, per solve."""
+    rows = []
+    for name, qp in reuse_cases():
+        B.clear_solver_cache()
+        old = [solve_rebuilding(qp) for _ in range(2)]
+        new = [B.solve(qp) for _ in range(2)]
+        ref = old[0]["objective"]
+        rows.append({
+            "case": name, "stages": qp.n_stages, "variables": qp.n_variables,
+            "before": [{"setup_s": sum(r["setup_wall_s"] for r in o["rounds"]),
+                        "solve_s": sum(r["solve_wall_s"] for r in o["rounds"]), "rounds": len(o["rounds"]),
+                        "rows": o["rounds"][-1]["rows"], "iterations": sum(r["iterations"] or 0 for r in o["rounds"]),
+                        "objective": o["objective"]} for o in old],
+            "after": [{"setup_s": sum(r["setup_wall_s"] for r in n.solver["rounds"]),
+                       "solve_s": sum(r["solve_wall_s"] for r in n.solver["rounds"]),
+                       "rounds": len(n.solver["rounds"]), "solvers_built": sum(not r["solver_reused"] for r in n.solver["rounds"]),
+                       "rows": n.solver["constraint_rows"], "capacity_rows": n.solver["rounds"][-1]["capacity_rows"],
+                       "iterations": n.solver["iterations"], "objective": n.objective,
+                       "objective_rel_diff": abs(n.objective - ref) / abs(ref),
+                       "force_max_abs_diff_N": float(np.max(np.abs(n.forces - old[0]["forces"])))} for n in new]})
+    return rows
+
+
+def main(quick: bool, only_reuse: bool) -> dict:
+    out = {"benchmark": "bench_bound", "case": "paper bump case (1-s, 2-s: one 30 mm bump), forces held 5 ms"}
+    out["reuse"] = reuse()
+    if only_reuse:
+        return out
     rows = [run(1.0, "hpipm"), run(1.0, "osqp", options={"max_iter": 20000}), run(1.0, "qpoases")]
     if not quick:
         rows += [run(10.0, "hpipm", p) for p in (10, 20, 40)]
-    return {"benchmark": "bench_bound", "case": "paper bump case (1-s: one 30 mm bump), forces held 5 ms",
-            "runs": rows}
+    out["runs"] = rows
+    return out
 
 
 if __name__ == "__main__":
-    print(json.dumps(main("--quick" in sys.argv), indent=2))
+    print(json.dumps(main("--quick" in sys.argv, "--reuse" in sys.argv), indent=2))

@@ -48,7 +48,11 @@ models builds it (never rebuilt here).
 """
 from __future__ import annotations
 
+import json
+import threading
 import time
+from collections import OrderedDict
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -367,10 +371,14 @@ class BoundQP:
         scale = np.concatenate([np.maximum(lim.extension, lim.compression), self.step["o"][6:9]])
         return lower, upper, scale
 
-    def constraint_matrix(self, mask: np.ndarray):
+    def constraint_matrix(self, mask: np.ndarray, capacity=None):
         """(A, lba, uba, ng per stage) with the dynamics and the constraint rows of the samples in
         `mask` ((N + 1) × 6 bools: strut ×3, tyre ×3 per sample), stage by stage as HPIPM wants
-        them, each row scaled to order one (`constraint_limits`)."""
+        them, each row scaled to order one (`constraint_limits`). capacity (per stage, ≥ its rows
+        in the mask): every constraint row structurally dense over its stage's [z, u] and the stage
+        filled up to `capacity` rows with zero rows of infinite bounds, so that A's sparsity depends
+        on the capacities only, not on which rows the mask holds (`solve` reuses one solver across
+        rounds of constraint generation); None: each row's own nonzeros, exactly `mask`'s rows."""
         s, n_z, S = self.stride, self.n_z, self.n_stages
         M = self.control_steps * self.stage_intervals
         p_m, q_m, drift = self.dynamics
@@ -396,7 +404,10 @@ class BoundQP:
                     continue
                 out = 3 + picked  # OUTPUT_ROWS index of strut/tyre rows
                 blk = np.hstack([self.sample_G[i][out], self.sample_H[i][out]]) / scale[picked, None]
-                bi, bj = np.nonzero(blk)
+                if capacity is None:
+                    bi, bj = np.nonzero(blk)
+                else:  # the whole stage's columns, zeros kept: any row fits any slot
+                    bi, bj = np.nonzero(np.ones_like(blk, dtype=bool))
                 rows.append(row + bi)
                 cols.append(zc + bj)
                 vals.append(blk[bi, bj])
@@ -405,6 +416,19 @@ class BoundQP:
                 uba.append((upper[picked] - h) / scale[picked])
                 row += picked.size
                 count += picked.size
+            if capacity is not None:
+                spare = int(capacity[j]) - count
+                if spare < 0:
+                    raise ValueError(f"stage {j} holds {count} constraint rows, more than its capacity {capacity[j]}")
+                if spare:
+                    bi, bj = np.divmod(np.arange(spare * s), s)
+                    rows.append(row + bi)
+                    cols.append(zc + bj)
+                    vals.append(np.zeros(spare * s))
+                    lba.append(np.full(spare, -np.inf))
+                    uba.append(np.full(spare, np.inf))
+                    row += spare
+                    count += spare
             ng.append(count)
         ng.append(0)
         a = ca.DM.triplet(np.concatenate(rows).tolist(), np.concatenate(cols).tolist(),
@@ -632,24 +656,98 @@ def constraint_values(qp: BoundQP, forces: np.ndarray) -> np.ndarray:
     return beyond / scale[None, :]
 
 
+def stage_rows(qp: BoundQP, mask: np.ndarray) -> np.ndarray:
+    """The constraint rows of `mask` ((N + 1) × 6 bools) per QP stage (the last stage also holds
+    the final sample's)."""
+    per_stage = 6 * qp.control_steps * qp.stage_intervals
+    counts = mask[:qp.grid.n_intervals].reshape(qp.n_stages, per_stage).sum(axis=1)
+    counts[-1] += mask[qp.grid.n_intervals].sum()
+    return counts
+
+
+def grown_capacity(need: np.ndarray, capacity: np.ndarray | None, candidates: np.ndarray) -> np.ndarray:
+    """Rows per stage of the next solver's structure: round 1 exactly what it needs (a solve of one
+    round — the main job's — builds what it did before); past that, each stage's need rounded up
+    to a power of two (never below its capacity, never above its candidate rows), so that the
+    rounds after a rebuild mostly fit the structure and reuse its solver."""
+    if capacity is None:
+        return need.copy()
+    want = np.where(need > 0, 2 ** np.ceil(np.log2(np.maximum(need, 1))), 0).astype(int)
+    return np.minimum(candidates, np.maximum(capacity, want))
+
+
+# CasADi's conic Functions by structure (plugin, options, H and A sparsity): the HPIPM plugin's
+# set-up is CasADi's, not the solver's — perf on the 10-s bump QP (100 stages of 98 variables,
+# 960 k Hessian nonzeros): 97 % of its 2.2–2.8 s in HpipmInterface::blocksparsity, which assigns
+# every stage's block into one growing sparse matrix (Matrix::set → Sparsity::triplet), quadratic
+# in the stage count (benchmarks/bench_bound.py); the numbers (H, g, A, bounds) are inputs of the
+# Function. Kept for every later solve of the same structure in the process: the rounds of
+# constraint generation, the same QP on other numbers (another scenario, a test). A few entries:
+# one such Function holds its sparsity patterns and HPIPM's workspace (tens of MB).
+SOLVER_CACHE_SIZE = 4
+_SOLVER_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
+_SOLVER_LOCK = threading.Lock()
+
+
+def clear_solver_cache() -> None:
+    """Forget every cached conic Function (the benchmark's cold measurement)."""
+    with _SOLVER_LOCK:
+        _SOLVER_CACHE.clear()
+
+
+def conic_solver(solver: str, h_sparsity: ca.Sparsity, a_sparsity: ca.Sparsity, opts: dict):
+    """The conic Function of this structure, built once: (Function, seconds spent here, reused).
+    Thread-safe: a second caller of a structure being built waits for it."""
+    key = (solver, json.dumps(opts, sort_keys=True, default=str), h_sparsity.hash(), a_sparsity.hash())
+    tic = time.perf_counter()
+    with _SOLVER_LOCK:
+        entry = _SOLVER_CACHE.get(key)
+        build = entry is None or not (entry[0] == h_sparsity and entry[1] == a_sparsity)
+        if build:
+            entry = (h_sparsity, a_sparsity, Future())
+            _SOLVER_CACHE[key] = entry
+            while len(_SOLVER_CACHE) > SOLVER_CACHE_SIZE:
+                _SOLVER_CACHE.popitem(last=False)
+        else:
+            _SOLVER_CACHE.move_to_end(key)
+    future = entry[2]
+    if build:
+        try:
+            future.set_result(ca.conic("bound", solver, {"h": h_sparsity, "a": a_sparsity}, opts))
+        except BaseException as exc:
+            future.set_exception(exc)
+            with _SOLVER_LOCK:
+                if _SOLVER_CACHE.get(key) is entry:
+                    del _SOLVER_CACHE[key]
+            raise
+    return future.result(), time.perf_counter() - tic, not build
+
+
 def solve(qp: BoundQP, solver: str = "hpipm", options: dict | None = None, max_rounds: int = MAX_ROUNDS) -> BoundSolution:
     """Solve the bound's QP through CasADi `conic` with `solver` (hpipm: the stage structure is
     passed; osqp and any other plugin: the same sparse QP). The stroke and tyre rows are brought in
     by constraint generation: round 1 holds the rows within SCREEN_FRACTION of their limit on the
     force-free response, each further round adds the rows the last solution violates (and their
     neighbours within a control interval), until none is violated beyond ROW_TOLERANCE — then the
-    solution of the relaxed QP is feasible for the full one, so it is its optimum. `solver` record:
-    name, status, success, iterations and wall_s (all rounds), rounds, constraint rows used."""
+    solution of the relaxed QP is feasible for the full one, so it is its optimum. The solver is
+    built per structure (`conic_solver`): each stage has a capacity of constraint rows
+    (`grown_capacity`), the rows not in use zero with infinite bounds, so a round whose rows fit
+    the capacities changes only the numbers and reuses the last round's Function. `solver` record:
+    name, status, success, iterations and wall_s (all rounds), rounds (each with its set-up time and
+    whether it reused a solver), constraint rows used."""
     began = time.perf_counter()
     zero = np.zeros((qp.n_intervals, 3))
     mask = constraint_values(qp, zero) > -SCREEN_FRACTION
     lbx, ubx = qp.bounds()
+    candidates = stage_rows(qp, np.ones_like(mask))
+    capacity = None
     rounds, x, out, stats = [], None, None, {}
     for _ in range(max_rounds):
-        a, lba, uba, ng = qp.constraint_matrix(mask)
-        tic = time.perf_counter()
-        f = ca.conic("bound", solver, {"h": qp.H.sparsity(), "a": a.sparsity()}, _conic_options(qp, solver, ng, options))
-        setup = time.perf_counter() - tic
+        need = stage_rows(qp, mask)
+        if capacity is None or np.any(need > capacity):
+            capacity = grown_capacity(need, capacity, candidates)
+        a, lba, uba, ng = qp.constraint_matrix(mask, capacity)
+        f, setup, reused = conic_solver(solver, qp.H.sparsity(), a.sparsity(), _conic_options(qp, solver, ng, options))
         tic = time.perf_counter()
         args = {"h": qp.H, "g": qp.g, "a": a, "lba": lba, "uba": uba, "lbx": lbx, "ubx": ubx}
         if x is not None:
@@ -661,7 +759,8 @@ def solve(qp: BoundQP, solver: str = "hpipm", options: dict | None = None, max_r
         forces = qp.forces_of(x)
         beyond = constraint_values(qp, forces)
         violated = beyond > ROW_TOLERANCE
-        rounds.append({"rows": int(mask.sum()), "setup_wall_s": setup, "solve_wall_s": wall,
+        rounds.append({"rows": int(mask.sum()), "capacity_rows": int(capacity.sum()), "setup_wall_s": setup,
+                       "solver_reused": reused, "solve_wall_s": wall,
                        "iterations": stats.get("iter_count"), "status": str(stats.get("return_status")),
                        "success": bool(stats.get("success", False)), "violated_rows": int(violated.sum()),
                        "largest_violation": float(np.max(beyond))})
