@@ -104,46 +104,69 @@ def solve_rebuilding(qp, solver: str = "hpipm", options=None, max_rounds: int = 
     return {"objective": (float(out["cost"]) + qp.constant) / qp.scale, "forces": forces, "rounds": rounds}
 
 
-def reuse_cases():
-    """(name, QP) of the reuse comparison: the main job's two bound QPs (10-s bump case, 5-ms forces,
-    sampled and exact objective) and a 2-s bump case with the least nose tyre force 2 kN above what
-    the free bound leaves it (its constraints bind: several rounds)."""
-    params, runway, grid, limits = case(10.0)
-    coeffs = B.runway_cubics(grid, runway)
-    out = [(f"10-s bump, {cost}", B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(),
-                                                 limits, cost=cost)) for cost in ("sampled", "exact")]
-    params, runway, grid, limits = case(2.0)
-    coeffs = B.runway_cubics(grid, runway)
-    free = B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), limits)
-    least = float(np.min(B.predict(free, B.solve(free).forces)["tyre_force_nose"]))
-    tight = B.Limits(limits.force, limits.extension, limits.compression, least + 2000.0)
-    out.append(("2-s bump, tyre force bound binding",
-                B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), tight)))
+def _summary(rounds: list, objective: float, forces, ref=None) -> dict:
+    out = {"setup_s": sum(r["setup_wall_s"] for r in rounds), "solve_s": sum(r["solve_wall_s"] for r in rounds),
+           "rounds": len(rounds), "solvers_built": sum(not r.get("solver_reused", False) for r in rounds),
+           "rows": rounds[-1]["rows"], "iterations": sum(r["iterations"] or 0 for r in rounds),
+           "success": rounds[-1]["success"], "objective": objective}
+    if ref is not None:
+        out["objective_rel_diff"] = abs(objective - ref["objective"]) / abs(ref["objective"])
+        out["force_max_abs_diff_N"] = float(np.max(np.abs(forces - ref["forces"])))
     return out
 
 
+def _old(qp, options=None) -> dict:
+    o = solve_rebuilding(qp, options=options)
+    return {**_summary(o["rounds"], o["objective"], o["forces"]), "forces": o["forces"]}
+
+
+def _new(qp, ref, options=None) -> dict:
+    n = B.solve(qp, options=options)
+    return _summary(n.solver["rounds"], n.objective, n.forces, ref) | {"capacity_rows": n.solver["rounds"][-1]["capacity_rows"]}
+
+
+def _strip(rows: list) -> list:
+    return [{k: v for k, v in r.items() if k != "forces"} for r in rows]
+
+
 def reuse() -> list:
-    """Every reuse case solved the old way and the new, twice each, in one process (cache cleared
-    first): set-up and solve seconds summed over the rounds, per solve."""
-    rows = []
-    for name, qp in reuse_cases():
-        B.clear_solver_cache()
-        old = [solve_rebuilding(qp) for _ in range(2)]
-        new = [B.solve(qp) for _ in range(2)]
-        ref = old[0]["objective"]
-        rows.append({
-            "case": name, "stages": qp.n_stages, "variables": qp.n_variables,
-            "before": [{"setup_s": sum(r["setup_wall_s"] for r in o["rounds"]),
-                        "solve_s": sum(r["solve_wall_s"] for r in o["rounds"]), "rounds": len(o["rounds"]),
-                        "rows": o["rounds"][-1]["rows"], "iterations": sum(r["iterations"] or 0 for r in o["rounds"]),
-                        "objective": o["objective"]} for o in old],
-            "after": [{"setup_s": sum(r["setup_wall_s"] for r in n.solver["rounds"]),
-                       "solve_s": sum(r["solve_wall_s"] for r in n.solver["rounds"]),
-                       "rounds": len(n.solver["rounds"]), "solvers_built": sum(not r["solver_reused"] for r in n.solver["rounds"]),
-                       "rows": n.solver["constraint_rows"], "capacity_rows": n.solver["rounds"][-1]["capacity_rows"],
-                       "iterations": n.solver["iterations"], "objective": n.objective,
-                       "objective_rel_diff": abs(n.objective - ref) / abs(ref),
-                       "force_max_abs_diff_N": float(np.max(np.abs(n.forces - old[0]["forces"])))} for n in new]})
+    """The solver built once per structure against the way before, in one process (the cache
+    cleared before each "after"): set-up and solve seconds summed over the rounds.
+
+    main job: its two bound QPs as the compare kind solves them (10-s bump, 5-ms forces; the sampled
+    QP, then the exact one — before: its own 32 states, after: padded to the sampled's 38 so that it
+    reuses the sampled's solver), then both again (a second scenario or study in the process).
+    rounds: a 2-s bump case with every strut travel 0.9 of what the free bound uses (two rounds of
+    constraint generation; HPIPM 'balance' mode, in which both old and new converge), twice."""
+    params, runway, grid, limits = case(10.0)
+    coeffs = B.runway_cubics(grid, runway)
+    sampled = B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), limits)
+    exact = B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), limits, cost="exact")
+    padded = B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), limits, cost="exact",
+                          pad_states_to=sampled.n_z)
+    before = [_old(q) for q in (sampled, exact, sampled, exact)]
+    B.clear_solver_cache()
+    after = [_new(q, ref) for q, ref in zip((sampled, padded, sampled, padded), before)]
+    rows = [{"case": "main job: 10-s bump, sampled then exact QP, twice", "stages": sampled.n_stages,
+             "variables": [sampled.n_variables, exact.n_variables, padded.n_variables],
+             "before": _strip(before), "after": after,
+             "total_before_s": sum(r["setup_s"] + r["solve_s"] for r in before[:2]),
+             "total_after_s": sum(r["setup_s"] + r["solve_s"] for r in after[:2])}]
+
+    params, runway, grid, limits = case(2.0)
+    coeffs = B.runway_cubics(grid, runway)
+    free = B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(), limits)
+    y = B.predict(free, B.solve(free).forces)
+    ext = tuple(0.9 * float(np.max(y[f"strut_{g}"])) for g in ("nose", "left", "right"))
+    comp = tuple(0.9 * float(-np.min(y[f"strut_{g}"])) for g in ("nose", "left", "right"))
+    tight = B.transcribe(params.vector(), coeffs, grid, 0.005, np.zeros(12), B.Weights(),
+                         B.Limits(limits.force, ext, comp), )
+    opts = {"mode": "balance"}
+    before = [_old(tight, opts) for _ in range(2)]
+    B.clear_solver_cache()
+    after = [_new(tight, ref, opts) for ref in before]
+    rows.append({"case": "rounds: 2-s bump, strut travel 0.9 of the free bound's, twice", "stages": tight.n_stages,
+                 "variables": tight.n_variables, "before": _strip(before), "after": after})
     return rows
 
 

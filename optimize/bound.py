@@ -467,6 +467,41 @@ def exact_step(parameters, output_dt: float, coupling: str, weights: Weights, fo
     return {"step": step, "model": model, "cost": cost, "tail": tail}
 
 
+def padded_step(step: dict, n_z: int) -> dict:
+    """`step` (augmented_step's or exact_step's keys) with its state padded by zero states to n_z:
+    no dynamics (their rows and columns of Ā zero), no input, read by no output — from a zero
+    start they stay zero."""
+    k = step["n_z"]
+    pad = n_z - k
+    a = np.zeros((n_z, n_z))
+    a[:k, :k] = step["A"]
+    out = dict(step, A=a, n_z=n_z)
+    for key in ("B_F", "B_r"):
+        out[key] = np.vstack([step[key], np.zeros((pad, step[key].shape[1]))])
+    out["e"] = np.concatenate([step["e"], np.zeros(pad)])
+    out["C"] = np.hstack([step["C"], np.zeros((step["C"].shape[0], pad))])
+    return out
+
+
+def _embed(block: np.ndarray, k: int, n_z: int, nu: int) -> np.ndarray:
+    """A stage Hessian on [z (k); u] placed in the padded stage [z (n_z); u]."""
+    idx = np.r_[0:k, n_z:n_z + nu]
+    out = np.zeros((n_z + nu, n_z + nu))
+    out[np.ix_(idx, idx)] = block
+    return out
+
+
+def _embed_g(g: np.ndarray, k: int, n_z: int, nu: int, S: int) -> np.ndarray:
+    """The gradient over [z_0 (k), u_0, …, z_S (k)] placed in the padded variables."""
+    stride_k, stride = k + nu, n_z + nu
+    out = np.zeros(S * stride + n_z)
+    idx = np.r_[0:k, n_z:n_z + nu]
+    for j in range(S):
+        out[j * stride + idx] = g[j * stride_k:(j + 1) * stride_k]
+    out[S * stride:S * stride + k] = g[S * stride_k:]
+    return out
+
+
 def _sampled_cost(weights, sample_G, sample_H, held, h_all, n_z, nu, M, S, n):
     """The "sampled" objective's (stage Hessian, last stage's, gradient, constant, scale, stride,
     n_var): the mean over the N + 1 samples of the weighted rows, as a sum (scale N + 1)."""
@@ -545,7 +580,7 @@ def _exact_cost(exact, powers, q_u, drifts, drift_end, held, r_int, r_end, n_z, 
 
 def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float, x0, weights: Weights,
                limits: Limits, coupling: str = "consistent", stage_intervals: int | None = None,
-               cost: str = "sampled") -> BoundQP:
+               cost: str = "sampled", pad_states_to: int | None = None) -> BoundQP:
     """The QP of the bound. parameters: the plant's parameter vector (AircraftParameters.vector());
     coeffs: the runway's per-interval cubics (12 × N, `runway_cubics`); control_dt (s): a whole
     number of output steps dividing the duration; x0: the plant's initial state (12; static
@@ -553,7 +588,12 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
     divisor of their number nearest below STAGE_INTERVALS). Raises ValueError on a control
     interval that does not fit the grid. cost: one of COSTS ("exact": the objective J = (∫₀ᵀ + tail)/T
     of optimize.exact_cost, the QP's state the analogue filters'; "sampled": the mean over the
-    samples, the digital filters' state)."""
+    samples, the digital filters' state). pad_states_to: where the model has fewer states, the QP's
+    stage state padded to this size with states fixed at zero (no dynamics, no cost): a QP so padded
+    has the structure of another of that state size and shares its solver (`conic_solver`) — the
+    main job's exact QP (32 states) with its sampled one (38): one HPIPM set-up of 2.2–2.6 s instead
+    of two, for a solve of ~18 iterations at stride 98 instead of ~19 at 92 (benchmarks/bench_bound.py);
+    its optimum moves within HPIPM's tolerance (J by 3.5e-10 relative on the 10-s bump case)."""
     began = time.perf_counter()
     if cost not in COSTS:
         raise ValueError(f"cost must be one of {', '.join(COSTS)}, got {cost!r}")
@@ -567,6 +607,9 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
     f_lim = np.asarray(limits.force, float)
     exact = exact_step(parameters, grid.output_dt, coupling, weights, f_lim) if cost == "exact" else None
     step = exact["step"] if exact else augmented_step(parameters, grid.output_dt, coupling)
+    n_model = step["n_z"]
+    if pad_states_to is not None and pad_states_to > n_model:
+        step = padded_step(step, int(pad_states_to))
     n_z = step["n_z"]
     r = sample_inputs(coeffs)
     f_lim = np.asarray(limits.force, float)
@@ -600,10 +643,14 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
     sample_H = [c @ q_u[i] + scaled_df @ held(min(i, M - 1)) for i in range(M + 1)]
 
     if exact:
-        stage_h, last_h, g, constant, scale = _exact_cost(exact, powers, q_u, drifts, drift, held, r_int, r[:, n],
-                                                          n_z, nu, M, S, grid)
+        k = n_model  # the cost reads the model's states; the padding's are zero and cost nothing
+        stage_h, last_h, g, constant, scale = _exact_cost(
+            exact, [q[:k, :k] for q in powers], [q[:k] for q in q_u], [d[:k] for d in drifts], drift[:k], held,
+            r_int, r[:, n], k, nu, M, S, grid)
         stride = n_z + nu
         n_var = S * stride + n_z
+        if k < n_z:
+            stage_h, last_h, g = _embed(stage_h, k, n_z, nu), _embed(last_h, k, n_z, nu), _embed_g(g, k, n_z, nu, S)
     else:
         stage_h, last_h, g, constant, scale, stride, n_var = _sampled_cost(
             weights, sample_G, sample_H, held, h_all, n_z, nu, M, S, n)
@@ -810,7 +857,8 @@ def predicted_objective(qp: BoundQP, forces: np.ndarray) -> dict:
     if qp.exact:
         e = qp.exact
         held = np.repeat(np.asarray(forces, float), qp.control_steps, axis=0)
-        scored = X.score(e["cost"], e["tail"], e["model"], qp.z0, qp.runway[:, :qp.grid.n_intervals], held)
+        scored = X.score(e["cost"], e["tail"], e["model"], qp.z0[:e["model"].n_z], qp.runway[:, :qp.grid.n_intervals],
+                         held)
         return {"total": scored["J"], "terms": scored["terms"], "J_record": scored["J_record"],
                 "tail_share": scored["tail_share"], "unit": "(m/s²)²", "cost": "exact"}
     y = predict(qp, forces)
