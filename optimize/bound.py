@@ -48,7 +48,11 @@ models builds it (never rebuilt here).
 """
 from __future__ import annotations
 
+import json
+import threading
 import time
+from collections import OrderedDict
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -367,10 +371,14 @@ class BoundQP:
         scale = np.concatenate([np.maximum(lim.extension, lim.compression), self.step["o"][6:9]])
         return lower, upper, scale
 
-    def constraint_matrix(self, mask: np.ndarray):
+    def constraint_matrix(self, mask: np.ndarray, capacity=None):
         """(A, lba, uba, ng per stage) with the dynamics and the constraint rows of the samples in
         `mask` ((N + 1) × 6 bools: strut ×3, tyre ×3 per sample), stage by stage as HPIPM wants
-        them, each row scaled to order one (`constraint_limits`)."""
+        them, each row scaled to order one (`constraint_limits`). capacity (per stage, ≥ its rows
+        in the mask): every constraint row structurally dense over its stage's [z, u] and the stage
+        filled up to `capacity` rows with zero rows of infinite bounds, so that A's sparsity depends
+        on the capacities only, not on which rows the mask holds (`solve` reuses one solver across
+        rounds of constraint generation); None: each row's own nonzeros, exactly `mask`'s rows."""
         s, n_z, S = self.stride, self.n_z, self.n_stages
         M = self.control_steps * self.stage_intervals
         p_m, q_m, drift = self.dynamics
@@ -396,7 +404,10 @@ class BoundQP:
                     continue
                 out = 3 + picked  # OUTPUT_ROWS index of strut/tyre rows
                 blk = np.hstack([self.sample_G[i][out], self.sample_H[i][out]]) / scale[picked, None]
-                bi, bj = np.nonzero(blk)
+                if capacity is None:
+                    bi, bj = np.nonzero(blk)
+                else:  # the whole stage's columns, zeros kept: any row fits any slot
+                    bi, bj = np.nonzero(np.ones_like(blk, dtype=bool))
                 rows.append(row + bi)
                 cols.append(zc + bj)
                 vals.append(blk[bi, bj])
@@ -405,6 +416,19 @@ class BoundQP:
                 uba.append((upper[picked] - h) / scale[picked])
                 row += picked.size
                 count += picked.size
+            if capacity is not None:
+                spare = int(capacity[j]) - count
+                if spare < 0:
+                    raise ValueError(f"stage {j} holds {count} constraint rows, more than its capacity {capacity[j]}")
+                if spare:
+                    bi, bj = np.divmod(np.arange(spare * s), s)
+                    rows.append(row + bi)
+                    cols.append(zc + bj)
+                    vals.append(np.zeros(spare * s))
+                    lba.append(np.full(spare, -np.inf))
+                    uba.append(np.full(spare, np.inf))
+                    row += spare
+                    count += spare
             ng.append(count)
         ng.append(0)
         a = ca.DM.triplet(np.concatenate(rows).tolist(), np.concatenate(cols).tolist(),
@@ -441,6 +465,41 @@ def exact_step(parameters, output_dt: float, coupling: str, weights: Weights, fo
             "C": np.vstack([r["C"] for r in rows]), "D_F": np.vstack([r["D_F"] for r in rows]),
             "D_r": np.vstack([r["D_r"] for r in rows]), "o": np.concatenate([r["o"] for r in rows])}
     return {"step": step, "model": model, "cost": cost, "tail": tail}
+
+
+def padded_step(step: dict, n_z: int) -> dict:
+    """`step` (augmented_step's or exact_step's keys) with its state padded by zero states to n_z:
+    no dynamics (their rows and columns of Ā zero), no input, read by no output — from a zero
+    start they stay zero."""
+    k = step["n_z"]
+    pad = n_z - k
+    a = np.zeros((n_z, n_z))
+    a[:k, :k] = step["A"]
+    out = dict(step, A=a, n_z=n_z)
+    for key in ("B_F", "B_r"):
+        out[key] = np.vstack([step[key], np.zeros((pad, step[key].shape[1]))])
+    out["e"] = np.concatenate([step["e"], np.zeros(pad)])
+    out["C"] = np.hstack([step["C"], np.zeros((step["C"].shape[0], pad))])
+    return out
+
+
+def _embed(block: np.ndarray, k: int, n_z: int, nu: int) -> np.ndarray:
+    """A stage Hessian on [z (k); u] placed in the padded stage [z (n_z); u]."""
+    idx = np.r_[0:k, n_z:n_z + nu]
+    out = np.zeros((n_z + nu, n_z + nu))
+    out[np.ix_(idx, idx)] = block
+    return out
+
+
+def _embed_g(g: np.ndarray, k: int, n_z: int, nu: int, S: int) -> np.ndarray:
+    """The gradient over [z_0 (k), u_0, …, z_S (k)] placed in the padded variables."""
+    stride_k, stride = k + nu, n_z + nu
+    out = np.zeros(S * stride + n_z)
+    idx = np.r_[0:k, n_z:n_z + nu]
+    for j in range(S):
+        out[j * stride + idx] = g[j * stride_k:(j + 1) * stride_k]
+    out[S * stride:S * stride + k] = g[S * stride_k:]
+    return out
 
 
 def _sampled_cost(weights, sample_G, sample_H, held, h_all, n_z, nu, M, S, n):
@@ -521,7 +580,7 @@ def _exact_cost(exact, powers, q_u, drifts, drift_end, held, r_int, r_end, n_z, 
 
 def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float, x0, weights: Weights,
                limits: Limits, coupling: str = "consistent", stage_intervals: int | None = None,
-               cost: str = "sampled") -> BoundQP:
+               cost: str = "sampled", pad_states_to: int | None = None) -> BoundQP:
     """The QP of the bound. parameters: the plant's parameter vector (AircraftParameters.vector());
     coeffs: the runway's per-interval cubics (12 × N, `runway_cubics`); control_dt (s): a whole
     number of output steps dividing the duration; x0: the plant's initial state (12; static
@@ -529,7 +588,12 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
     divisor of their number nearest below STAGE_INTERVALS). Raises ValueError on a control
     interval that does not fit the grid. cost: one of COSTS ("exact": the objective J = (∫₀ᵀ + tail)/T
     of optimize.exact_cost, the QP's state the analogue filters'; "sampled": the mean over the
-    samples, the digital filters' state)."""
+    samples, the digital filters' state). pad_states_to: where the model has fewer states, the QP's
+    stage state padded to this size with states fixed at zero (no dynamics, no cost): a QP so padded
+    has the structure of another of that state size and shares its solver (`conic_solver`) — the
+    main job's exact QP (32 states) with its sampled one (38): one HPIPM set-up of 2.2–2.6 s instead
+    of two, for a solve of ~18 iterations at stride 98 instead of ~19 at 92 (benchmarks/bench_bound.py);
+    its optimum moves within HPIPM's tolerance (J by 3.5e-10 relative on the 10-s bump case)."""
     began = time.perf_counter()
     if cost not in COSTS:
         raise ValueError(f"cost must be one of {', '.join(COSTS)}, got {cost!r}")
@@ -543,6 +607,9 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
     f_lim = np.asarray(limits.force, float)
     exact = exact_step(parameters, grid.output_dt, coupling, weights, f_lim) if cost == "exact" else None
     step = exact["step"] if exact else augmented_step(parameters, grid.output_dt, coupling)
+    n_model = step["n_z"]
+    if pad_states_to is not None and pad_states_to > n_model:
+        step = padded_step(step, int(pad_states_to))
     n_z = step["n_z"]
     r = sample_inputs(coeffs)
     f_lim = np.asarray(limits.force, float)
@@ -576,10 +643,14 @@ def transcribe(parameters, coeffs: np.ndarray, grid: TimeGrid, control_dt: float
     sample_H = [c @ q_u[i] + scaled_df @ held(min(i, M - 1)) for i in range(M + 1)]
 
     if exact:
-        stage_h, last_h, g, constant, scale = _exact_cost(exact, powers, q_u, drifts, drift, held, r_int, r[:, n],
-                                                          n_z, nu, M, S, grid)
+        k = n_model  # the cost reads the model's states; the padding's are zero and cost nothing
+        stage_h, last_h, g, constant, scale = _exact_cost(
+            exact, [q[:k, :k] for q in powers], [q[:k] for q in q_u], [d[:k] for d in drifts], drift[:k], held,
+            r_int, r[:, n], k, nu, M, S, grid)
         stride = n_z + nu
         n_var = S * stride + n_z
+        if k < n_z:
+            stage_h, last_h, g = _embed(stage_h, k, n_z, nu), _embed(last_h, k, n_z, nu), _embed_g(g, k, n_z, nu, S)
     else:
         stage_h, last_h, g, constant, scale, stride, n_var = _sampled_cost(
             weights, sample_G, sample_H, held, h_all, n_z, nu, M, S, n)
@@ -632,24 +703,98 @@ def constraint_values(qp: BoundQP, forces: np.ndarray) -> np.ndarray:
     return beyond / scale[None, :]
 
 
+def stage_rows(qp: BoundQP, mask: np.ndarray) -> np.ndarray:
+    """The constraint rows of `mask` ((N + 1) × 6 bools) per QP stage (the last stage also holds
+    the final sample's)."""
+    per_stage = 6 * qp.control_steps * qp.stage_intervals
+    counts = mask[:qp.grid.n_intervals].reshape(qp.n_stages, per_stage).sum(axis=1)
+    counts[-1] += mask[qp.grid.n_intervals].sum()
+    return counts
+
+
+def grown_capacity(need: np.ndarray, capacity: np.ndarray | None, candidates: np.ndarray) -> np.ndarray:
+    """Rows per stage of the next solver's structure: round 1 exactly what it needs (a solve of one
+    round — the main job's — builds what it did before); past that, each stage's need rounded up
+    to a power of two (never below its capacity, never above its candidate rows), so that the
+    rounds after a rebuild mostly fit the structure and reuse its solver."""
+    if capacity is None:
+        return need.copy()
+    want = np.where(need > 0, 2 ** np.ceil(np.log2(np.maximum(need, 1))), 0).astype(int)
+    return np.minimum(candidates, np.maximum(capacity, want))
+
+
+# CasADi's conic Functions by structure (plugin, options, H and A sparsity): the HPIPM plugin's
+# set-up is CasADi's, not the solver's — perf on the 10-s bump QP (100 stages of 98 variables,
+# 960 k Hessian nonzeros): 97 % of its 2.2–2.8 s in HpipmInterface::blocksparsity, which assigns
+# every stage's block into one growing sparse matrix (Matrix::set → Sparsity::triplet), quadratic
+# in the stage count (benchmarks/bench_bound.py); the numbers (H, g, A, bounds) are inputs of the
+# Function. Kept for every later solve of the same structure in the process: the rounds of
+# constraint generation, the same QP on other numbers (another scenario, a test). A few entries:
+# one such Function holds its sparsity patterns and HPIPM's workspace (tens of MB).
+SOLVER_CACHE_SIZE = 4
+_SOLVER_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
+_SOLVER_LOCK = threading.Lock()
+
+
+def clear_solver_cache() -> None:
+    """Forget every cached conic Function (the benchmark's cold measurement)."""
+    with _SOLVER_LOCK:
+        _SOLVER_CACHE.clear()
+
+
+def conic_solver(solver: str, h_sparsity: ca.Sparsity, a_sparsity: ca.Sparsity, opts: dict):
+    """The conic Function of this structure, built once: (Function, seconds spent here, reused).
+    Thread-safe: a second caller of a structure being built waits for it."""
+    key = (solver, json.dumps(opts, sort_keys=True, default=str), h_sparsity.hash(), a_sparsity.hash())
+    tic = time.perf_counter()
+    with _SOLVER_LOCK:
+        entry = _SOLVER_CACHE.get(key)
+        build = entry is None or not (entry[0] == h_sparsity and entry[1] == a_sparsity)
+        if build:
+            entry = (h_sparsity, a_sparsity, Future())
+            _SOLVER_CACHE[key] = entry
+            while len(_SOLVER_CACHE) > SOLVER_CACHE_SIZE:
+                _SOLVER_CACHE.popitem(last=False)
+        else:
+            _SOLVER_CACHE.move_to_end(key)
+    future = entry[2]
+    if build:
+        try:
+            future.set_result(ca.conic("bound", solver, {"h": h_sparsity, "a": a_sparsity}, opts))
+        except BaseException as exc:
+            future.set_exception(exc)
+            with _SOLVER_LOCK:
+                if _SOLVER_CACHE.get(key) is entry:
+                    del _SOLVER_CACHE[key]
+            raise
+    return future.result(), time.perf_counter() - tic, not build
+
+
 def solve(qp: BoundQP, solver: str = "hpipm", options: dict | None = None, max_rounds: int = MAX_ROUNDS) -> BoundSolution:
     """Solve the bound's QP through CasADi `conic` with `solver` (hpipm: the stage structure is
     passed; osqp and any other plugin: the same sparse QP). The stroke and tyre rows are brought in
     by constraint generation: round 1 holds the rows within SCREEN_FRACTION of their limit on the
     force-free response, each further round adds the rows the last solution violates (and their
     neighbours within a control interval), until none is violated beyond ROW_TOLERANCE — then the
-    solution of the relaxed QP is feasible for the full one, so it is its optimum. `solver` record:
-    name, status, success, iterations and wall_s (all rounds), rounds, constraint rows used."""
+    solution of the relaxed QP is feasible for the full one, so it is its optimum. The solver is
+    built per structure (`conic_solver`): each stage has a capacity of constraint rows
+    (`grown_capacity`), the rows not in use zero with infinite bounds, so a round whose rows fit
+    the capacities changes only the numbers and reuses the last round's Function. `solver` record:
+    name, status, success, iterations and wall_s (all rounds), rounds (each with its set-up time and
+    whether it reused a solver), constraint rows used."""
     began = time.perf_counter()
     zero = np.zeros((qp.n_intervals, 3))
     mask = constraint_values(qp, zero) > -SCREEN_FRACTION
     lbx, ubx = qp.bounds()
+    candidates = stage_rows(qp, np.ones_like(mask))
+    capacity = None
     rounds, x, out, stats = [], None, None, {}
     for _ in range(max_rounds):
-        a, lba, uba, ng = qp.constraint_matrix(mask)
-        tic = time.perf_counter()
-        f = ca.conic("bound", solver, {"h": qp.H.sparsity(), "a": a.sparsity()}, _conic_options(qp, solver, ng, options))
-        setup = time.perf_counter() - tic
+        need = stage_rows(qp, mask)
+        if capacity is None or np.any(need > capacity):
+            capacity = grown_capacity(need, capacity, candidates)
+        a, lba, uba, ng = qp.constraint_matrix(mask, capacity)
+        f, setup, reused = conic_solver(solver, qp.H.sparsity(), a.sparsity(), _conic_options(qp, solver, ng, options))
         tic = time.perf_counter()
         args = {"h": qp.H, "g": qp.g, "a": a, "lba": lba, "uba": uba, "lbx": lbx, "ubx": ubx}
         if x is not None:
@@ -661,7 +806,8 @@ def solve(qp: BoundQP, solver: str = "hpipm", options: dict | None = None, max_r
         forces = qp.forces_of(x)
         beyond = constraint_values(qp, forces)
         violated = beyond > ROW_TOLERANCE
-        rounds.append({"rows": int(mask.sum()), "setup_wall_s": setup, "solve_wall_s": wall,
+        rounds.append({"rows": int(mask.sum()), "capacity_rows": int(capacity.sum()), "setup_wall_s": setup,
+                       "solver_reused": reused, "solve_wall_s": wall,
                        "iterations": stats.get("iter_count"), "status": str(stats.get("return_status")),
                        "success": bool(stats.get("success", False)), "violated_rows": int(violated.sum()),
                        "largest_violation": float(np.max(beyond))})
@@ -711,7 +857,8 @@ def predicted_objective(qp: BoundQP, forces: np.ndarray) -> dict:
     if qp.exact:
         e = qp.exact
         held = np.repeat(np.asarray(forces, float), qp.control_steps, axis=0)
-        scored = X.score(e["cost"], e["tail"], e["model"], qp.z0, qp.runway[:, :qp.grid.n_intervals], held)
+        scored = X.score(e["cost"], e["tail"], e["model"], qp.z0[:e["model"].n_z], qp.runway[:, :qp.grid.n_intervals],
+                         held)
         return {"total": scored["J"], "terms": scored["terms"], "J_record": scored["J_record"],
                 "tail_share": scored["tail_share"], "unit": "(m/s²)²", "cost": "exact"}
     y = predict(qp, forces)
