@@ -320,18 +320,27 @@ def run_recursion(block: ca.Function, step: np.ndarray, inputs: np.ndarray, x0) 
     x_end = np.empty(n)
     rows, cols = block.sparsity_in(2).get_triplet()
     m = np.ascontiguousarray(np.asarray(step, dtype=float)[rows, cols])  # M's nonzeros in the block's order
-    buffer, evaluate = block.buffer()
+    _drive(block, x, x_end, m, flat_c, steps * n_c, [y[b * steps * n_y:(b + 1) * steps * n_y]
+                                                      for b in range(n_cols // steps)])
+    return y.reshape(n_cols, n_y).T
+
+
+def _drive(f: ca.Function, x: np.ndarray, x_end: np.ndarray, m: np.ndarray, flat_c: np.ndarray, width: int,
+           outputs: list) -> None:
+    """Call the block (or its map) `f` once per entry of `outputs` (flat arrays it writes in place),
+    through one FunctionBuffer bound to NumPy memory: call b reads flat_c[b·width:(b+1)·width],
+    starts from x and leaves its end state there (x_end, then copied)."""
+    buffer, evaluate = f.buffer()
     buffer.set_arg(0, memoryview(x))
     buffer.set_arg(2, memoryview(m))
     buffer.set_res(0, memoryview(x_end))
-    for b in range(n_cols // steps):
-        buffer.set_arg(1, memoryview(flat_c[b * steps * n_c:(b + 1) * steps * n_c]))
-        buffer.set_res(1, memoryview(y[b * steps * n_y:(b + 1) * steps * n_y]))
+    for b, out in enumerate(outputs):
+        buffer.set_arg(1, memoryview(flat_c[b * width:(b + 1) * width]))
+        buffer.set_res(1, memoryview(out))
         evaluate()
         if buffer.ret() != 0:
-            raise RuntimeError(f"{block.name()}: evaluation failed (return code {buffer.ret()})")
+            raise RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})")
         x[:] = x_end
-    return y.reshape(n_cols, n_y).T
 
 
 def record_outputs(system, coeffs: np.ndarray, parameters, output_dt: float, x0, compile: bool = True) -> np.ndarray:
@@ -372,17 +381,7 @@ def record_outputs_batch(system, coeffs: np.ndarray, parameter_matrix, output_dt
     y = np.empty((n_cols // steps, cases, steps, n_y))  # each block's output as the map lays it out
     x = np.ascontiguousarray(x.ravel())  # n × K column-major: each case's state contiguous
     x_end = np.empty_like(x)
-    buffer, evaluate = f.buffer()
-    buffer.set_arg(0, memoryview(x))
-    buffer.set_arg(2, memoryview(m))
-    buffer.set_res(0, memoryview(x_end))
-    for b in range(n_cols // steps):
-        buffer.set_arg(1, memoryview(flat_c[b * steps * n_c:(b + 1) * steps * n_c]))
-        buffer.set_res(1, memoryview(y[b].reshape(-1)))
-        evaluate()
-        if buffer.ret() != 0:
-            raise RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})")
-        x[:] = x_end
+    _drive(f, x, x_end, m, flat_c, steps * n_c, [y[b].reshape(-1) for b in range(n_cols // steps)])
     record = y.transpose(1, 3, 0, 2).reshape(cases, n_y, n_cols)
     return record[:, :, :np.shape(coeffs)[1] + 1]
 
