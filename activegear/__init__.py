@@ -36,7 +36,11 @@ def run(study, progress=None, jobs: int | None = None):
     """Run a loaded study in memory and return its StudyResult (nothing is written; `save` writes).
     `jobs`: worker processes for its independent runs (seeds, sweep curves; default
     ACTIVEGEAR_JOBS, else the cores available) — the numbers are the same for any value.
-    Raises activegear.RunFailure when a run diverges or its solver fails."""
+    Raises activegear.RunFailure when a run diverges or its solver fails. BLAS runs on one thread
+    for the call (restored after it), as in the command: the matrices are small, the parallelism is
+    the worker processes, and a threaded BLAS sum rounds in an order that depends on its threads, so
+    the numbers are those of `activegear run` to the bit."""
+    from .parallel import one_blas_thread
     from .runner import run_in_memory
     from .schema import StudyError
     from .study import Study
@@ -44,7 +48,8 @@ def run(study, progress=None, jobs: int | None = None):
     if not isinstance(study, Study):
         hint = " (pass it through activegear.load first)" if isinstance(study, (str, dict)) or hasattr(study, "__fspath__") else ""
         raise StudyError([f"run: study: expected a study from activegear.load, got {type(study).__name__}{hint}"])
-    return run_in_memory(study, progress, jobs)
+    with one_blas_thread():
+        return run_in_memory(study, progress, jobs)
 
 
 def __getattr__(name):  # PEP 562: the result and error classes without importing CasADi up front

@@ -115,7 +115,9 @@ def _offsets_and_drifts(t: np.ndarray, y: np.ndarray, mask: np.ndarray) -> tuple
     if tt.size < 2:
         return yy.mean(axis=-1), np.zeros(y.shape[0])
     tau = tt - tt.mean()
-    return yy.mean(axis=-1), (yy @ tau) / (tau @ tau)
+    # sums by NumPy's reductions, not a BLAS product: a threaded dgemv sums in an order that depends
+    # on the threads it has, and a verdict's numbers must not depend on who calls it
+    return yy.mean(axis=-1), np.sum(yy * tau, axis=-1) / np.sum(tau * tau)
 
 
 def return_to_equilibrium(result, parameters) -> dict:

@@ -1,5 +1,5 @@
-"""The CLI holds BLAS to one thread for the command only (activegear.parallel.one_blas_thread):
-a caller of cli.main in its own process keeps its threads afterwards."""
+"""The CLI and activegear.run hold BLAS to one thread for the call only (parallel.one_blas_thread):
+a caller in its own process keeps its threads afterwards."""
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from activegear import cli
@@ -17,4 +17,15 @@ def test_cli_restores_the_callers_blas_threads(tmp_path):
         study.write_text("kind: simulate\nrunway: {type: paper_bumps, bumps: [{gear: nose, height: 0.01, start: 0.2, duration: 0.1}]}\ngear: {type: passive}\nsimulation: {duration: 1.0}\n")
         assert cli.main(["run", str(study), "--out", str(tmp_path / "out"), "--no-figures", "--quiet"]) == 0
         # every BLAS pool loaded by then (the run may load SciPy's own) has the caller's 2 threads
+        assert set(_threads()) == {2}
+
+
+def test_run_restores_the_callers_blas_threads():
+    import activegear
+
+    study = activegear.load({"kind": "simulate", "gear": {"type": "passive"}, "simulation": {"duration": 1.0},
+                             "runway": {"type": "paper_bumps",
+                                        "bumps": [{"gear": "nose", "height": 0.01, "start": 0.2, "duration": 0.1}]}})
+    with threadpool_limits(2, user_api="blas"):
+        assert activegear.run(study).exit_code == 0
         assert set(_threads()) == {2}
