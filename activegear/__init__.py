@@ -20,16 +20,20 @@ __all__ = ["load", "run", "StudyResult", "CaseResult", "StudyError", "RunFailure
 def load(source, overrides: dict | None = None, base_dir=None):
     """A validated study from a YAML file's path or a dictionary of the same content, with
     `overrides` ({"runway.seed": 7, ...}: dotted keys, Python values). Raises activegear.StudyError
-    listing every problem (the lines `activegear validate` prints)."""
+    listing every problem (the lines `activegear validate` prints). Loading builds the laws (an
+    LQR's Riccati solution, an MPC's condensed matrices): BLAS runs on one thread for it, as in
+    `activegear.run` and the command, so that they are the same bits whoever loads the study."""
     import os
 
     from .loader import load_study  # here, not at the top: `import activegear` stays light for the CLI
+    from .parallel import one_blas_thread
     from .schema import StudyError
 
     if isinstance(source, bytes) or not isinstance(source, (str, os.PathLike, dict)):
         raise StudyError([f"load: source: expected a study file's path (str or Path) or a dictionary of its "
                           f"content, got {type(source).__name__}"])
-    return load_study(source, overrides=overrides, base_dir=base_dir)
+    with one_blas_thread():
+        return load_study(source, overrides=overrides, base_dir=base_dir)
 
 
 def run(study, progress=None, jobs: int | None = None):

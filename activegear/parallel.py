@@ -84,7 +84,12 @@ def one_blas_thread() -> None:
     the cores. Measured on a 100-case sweep with the machine's other core busy: 19.1 s with
     OpenBLAS's default threads, 8.4 s with one. The environment variables would come too late:
     NumPy has loaded OpenBLAS before a forked worker starts. Returns the limit, which is also a
-    context manager: `with one_blas_thread():` restores the previous threads when it ends."""
+    context manager: `with one_blas_thread():` restores the previous threads when it ends.
+    A limit holds for the libraries loaded when it is set: SciPy's own OpenBLAS (scipy-openblas,
+    not NumPy's) is loaded with scipy.linalg, which the run imports on first use, so it is imported
+    here first. Without it the first run in a process did its matrix exponentials on two threads and
+    later ones on one: the optimal-control bound differed by 1e-9 between them."""
+    import scipy.linalg  # noqa: F401  (loads SciPy's BLAS, so that the limit covers it)
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(1)

@@ -26,10 +26,13 @@ TINY = {"kind": "simulate", "simulation": {"duration": 0.5},
 # wall-clock records, the only numbers two runs may differ in: a key named so or ending so
 # (law_wall_s, setup_wall_s, solve_ms, cases_per_s, …)
 TIMING_KEYS = ("wall_s", "build_s", "solve_ms", "call_ms", "per_s")
+# records of the process's history, not of the result: whether the bound's QP found its solver
+# already built (optimize.bound.conic_solver) depends on what ran before it in the process
+HISTORY_KEYS = ("solver_reused",)
 
 
 def is_timing(key: str) -> bool:
-    return key in TIMING_KEYS or key.endswith(tuple(f"_{k}" for k in TIMING_KEYS))
+    return key in TIMING_KEYS + HISTORY_KEYS or key.endswith(tuple(f"_{k}" for k in TIMING_KEYS))
 RTOL = 1e-12
 
 
