@@ -3,7 +3,7 @@ case against the PID run's wall time (issue 12's speed targets: median < 2 ms an
 step at horizon 0.5 s / 10 ms control interval; closed loop within 20× the PID run; issue 22: a
 constrained step p95 ≤ 10 ms, median ≤ 2 ms, no hit iteration cap applied).
 
-    python -m benchmarks.bench_mpc [--parts stroke,steps,closed_loop] [--steps 10] [--solvers hpipm,osqp,qpoases]
+    python -m benchmarks.bench_mpc [--parts study,stroke,steps,closed_loop] [--reference REV] [--studies a,b] [--steps 10] [--solvers hpipm,osqp,qpoases]
                                    [--stroke-steps 20] [--previous-steps 5]
                                    [--budget 120] [--model exact|lifted] [--out bench.json]
 
@@ -20,6 +20,15 @@ stopped and marked `"stopped": true` (a single solve is not interrupted: run a s
 `stroke` (first): the constrained step side by side in the same run — the new path (the condensed
 QP by the dual active-set method) and the previous one (the sparse QP by HPIPM) on the same steps of
 a stroke-limited case (`stroke_steps`), median / p95 / max each.
+
+`study` (issue 22 item 2's measure): the stress study `studies/mpc_stroke_limited.yaml` run through
+`activegear run` in this process, every MPC step solved twice on the same inputs, in alternating
+order — by the current code and by the reference (`optimize/mpc.py` as of git revision
+`--reference`, loaded from git), each with its own memory (the warm working set, the box sets, the
+kept rows of G), the current answer applied. Prints the binding steps' (a soft or rate row binds)
+median / p95 / max per path, the binding share, iterations, cap hits and the largest difference of
+the two paths' solution vectors (forces in units of F_max). `--studies` runs others the same way
+(mpc_bump, mpc_random: the force differences).
 
 `closed_loop`: the paper's three bumps (10 s, 1 ms output, CVODES, restarted at every control
 instant), the MPC at horizon 0.5 s / 10 ms, force limit 25 % of the static strut load (the default
@@ -150,6 +159,91 @@ def stroke_steps(steps: int = 20, previous_steps: int = 5, travel: float = 0.003
             "max_force_difference_of_F_max": diff}
 
 
+REFERENCE = "b08b300"  # optimize/mpc.py before issue 22 item 2's speed-up (the dual active-set method as it was)
+
+
+def reference_module(rev: str = REFERENCE):
+    """optimize/mpc.py as of git revision `rev`, loaded as a module beside the current one (its
+    relative imports resolved in activegear.optimize); it is given its own GramRows (its rows of G
+    formed when first read, as it built them)."""
+    import subprocess
+    import sys
+    import types
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    src = subprocess.run(["git", "-C", str(root), "show", f"{rev}:optimize/mpc.py"], capture_output=True, text=True,
+                         check=True).stdout
+    module = types.ModuleType("activegear.optimize._mpc_reference")
+    module.__package__ = "activegear.optimize"
+    sys.modules[module.__name__] = module
+    exec(compile(src, f"optimize/mpc.py@{rev}", "exec"), module.__dict__)
+    return module
+
+
+_MEMORY = ("_active_rows", "_box_sets", "_failure", "_last_iterations")
+
+
+def study_side_by_side(study: str = "studies/mpc_stroke_limited.yaml", rev: str = REFERENCE) -> dict:
+    """The study through `activegear run` (one process), each MPC step by both paths (the `study`
+    part of the module docstring)."""
+    import tempfile
+    from activegear import cli
+    ref = reference_module(rev)
+    current = M._solve
+    memory = {}  # per law and path: its own warm state and kept rows of G
+    steps = []
+
+    def both(law, z, r):
+        rows = law.qp.parts.get("rows")
+        mine = memory.setdefault(id(law), {name: {key: getattr(law, key, None) for key in _MEMORY} for name in ("old", "new")})
+        if rows is not None:
+            mine["new"].setdefault("G", rows["G"])
+            mine["old"].setdefault("G", ref.GramRows(rows["C"], rows["M"]))
+        order = (("new", current), ("old", ref._solve)) if len(steps) % 2 else (("old", ref._solve), ("new", current))
+        out = {}
+        for name, solve in order:
+            for key in _MEMORY:
+                setattr(law, key, mine[name][key])
+            if rows is not None:
+                rows["G"] = mine[name]["G"]
+            tic = time.perf_counter()
+            x, outcome = solve(law, z, r)
+            out[name] = (time.perf_counter() - tic, x, outcome, law._last_iterations)
+            mine[name].update({key: getattr(law, key, None) for key in _MEMORY})
+        for key in _MEMORY:  # the current path's memory stays with the law (it is the one applied)
+            setattr(law, key, mine["new"][key])
+        if rows is not None:
+            rows["G"] = mine["new"]["G"]
+        x_old, x_new = out["old"][1], out["new"][1]
+        finite = np.all(np.isfinite(x_old)) and np.all(np.isfinite(x_new))
+        steps.append({"old_s": out["old"][0], "new_s": out["new"][0], "old": out["old"][2], "new": out["new"][2],
+                      "old_it": out["old"][3], "new_it": out["new"][3],
+                      "diff": float(np.max(np.abs(x_old - x_new))) if finite else float("nan"),
+                      "rel": float(np.max(np.abs(x_old - x_new)) / max(1e-300, np.max(np.abs(x_old)))) if finite else float("nan")})
+        return x_new, out["new"][2]
+
+    M._solve = both
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            code = cli.main(["run", study, "--out", f"{tmp}/run", "--no-figures", "--jobs", "1", "--quiet"])
+    finally:
+        M._solve = current
+    binding = [s for s in steps if s["new"] in ("active_set", "solved", "failed")]
+    agree = sum(s["old"] == s["new"] for s in steps)
+    diffs = [s["diff"] for s in steps if np.isfinite(s["diff"])]
+    rels = [s["rel"] for s in steps if np.isfinite(s["rel"])]
+    its = lambda key: {"median": float(np.median([s[key] for s in binding])) if binding else None,  # noqa: E731
+                       "max": int(max(s[key] for s in binding)) if binding else None}
+    return {"study": study, "exit_code": code, "reference": rev, "steps": len(steps), "binding_steps": len(binding),
+            "binding_share": len(binding) / len(steps) if steps else 0.0,
+            "binding_ms": {"old": _ms([s["old_s"] for s in binding]), "new": _ms([s["new_s"] for s in binding])},
+            "all_steps_ms": {"old": _ms([s["old_s"] for s in steps]), "new": _ms([s["new_s"] for s in steps])},
+            "iterations": {"old": its("old_it"), "new": its("new_it")},
+            "failed": {"old": sum(s["old"] == "failed" for s in steps), "new": sum(s["new"] == "failed" for s in steps)},
+            "outcomes_agree": f"{agree} of {len(steps)}",
+            "max_solution_difference": max(diffs, default=0.0), "max_relative_difference": max(rels, default=0.0)}
+
+
 def pid_wall(repeats: int = 3) -> dict:
     """The PID closed loop on the 10-s paper bumps (bench_simulate's CVODES case): median wall (s)."""
     params = load_parameters()
@@ -214,7 +308,9 @@ def zero_force_wall() -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", default="stroke,steps,closed_loop")
+    parser.add_argument("--parts", default="study,stroke,steps,closed_loop")
+    parser.add_argument("--studies", default="studies/mpc_stroke_limited.yaml", help="studies the `study` part runs")
+    parser.add_argument("--reference", default=REFERENCE, help="git revision of optimize/mpc.py the `study` part compares")
     parser.add_argument("--stroke-steps", type=int, default=20)
     parser.add_argument("--previous-steps", type=int, default=5, help="steps the previous (HPIPM) path also solves")
     parser.add_argument("--steps", type=int, default=10)
@@ -236,6 +332,9 @@ def main(argv=None):
         print(json.dumps({key: value}), flush=True)  # one line per result as it comes
 
     parts = args.parts.split(",")
+    if "study" in parts:
+        for study in args.studies.split(","):
+            emit("study", study_side_by_side(study, args.reference))
     if "stroke" in parts:
         emit("stroke_limited", stroke_steps(args.stroke_steps, args.previous_steps), append=False)
     if "steps" in parts:

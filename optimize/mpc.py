@@ -54,11 +54,13 @@ imported.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.linalg import lapack
 
 from activegear.models.controllers.sampled import PREVIEWS, forced_plant_system
 from activegear.models.exact import affine_terms
@@ -809,7 +811,10 @@ def _one_sided_rows(law: MpcLaw) -> dict:
     index = {key: i for i, key in enumerate(keys)}
     shift = np.array([index.get((key[0], key[1] - 1) + key[2:], -1) if key[1] > 0 else -1 for key in keys], int)
     M = np.ascontiguousarray(C @ c["H_inv"])
-    return {"C": C, "M": M, "G": GramRows(C, M), "lo_rows": lo_rows, "up_rows": up_rows,
+    # G whole where it is small (2541 rows at a 0.5-s horizon of 2-ms samples: 52 MB, formed in 0.1–0.2 s
+    # here): a binding step of the stress study formed ≈ 0.6 ms of its rows on first reading them
+    full = M @ C.T if C.shape[0] <= GRAM_FULL_ROWS else None
+    return {"C": C, "M": M, "G": GramRows(C, M, full), "lo_rows": lo_rows, "up_rows": up_rows,
             "n_soft": lo_rows.size + up_rows.size, "rate_g": rate_g, "n_rate": len(rate_rows), "shift": shift,
             "slack": np.array(slack, int), "n_slack": N_SOFT * N}
 
@@ -830,9 +835,10 @@ def _row_bounds(law: MpcLaw, rows: dict, offsets: np.ndarray, v_prev: np.ndarray
 class GramRows:
     """Rows of G = C H⁻¹ Cᵀ = C Mᵀ (symmetric) as `dual_active_set` reads them: each formed when
     first read (C M[p]: one product) and kept, up to GRAM_ROWS_KEPT (then the kept ones are let
-    go). A working set reads few rows, and steps that follow each other mostly the same ones; the
-    whole G (2541² at a 0.5-s horizon: 52 MB, and a second to form) is never built. `full`: a G
-    already formed (small problems)."""
+    go; the rows a call reads that are not kept are formed in one product, M[rows] Cᵀ). A working set
+    reads few rows, and steps that follow each other mostly the same ones. `full`: G already formed
+    (`_one_sided_rows` forms it up to GRAM_FULL_ROWS rows; at a 0.5-s horizon of 1-ms samples,
+    6541 rows, it would be 342 MB)."""
 
     def __init__(self, C: np.ndarray, M: np.ndarray, full: np.ndarray | None = None):
         self.C, self.M, self.full, self.kept = C, M, full, {}
@@ -848,12 +854,26 @@ class GramRows:
         return out
 
     def rows(self, W) -> np.ndarray:
+        if self.full is not None:
+            return self.full[np.asarray(W, int)]
+        # the rows not kept formed in one product: C read once for them all
+        missing = list(dict.fromkeys(int(w) for w in W if int(w) not in self.kept))
+        if missing:
+            if len(self.kept) + len(missing) > GRAM_ROWS_KEPT:
+                self.kept.clear()
+                missing = list(dict.fromkeys(int(w) for w in W))
+            self.kept.update(zip(missing, self.M[missing] @ self.C.T))
         return np.array([self.row(int(w)) for w in W]).reshape(len(W), self.C.shape[0])
 
     def block(self, W) -> np.ndarray:
-        return self.rows(W)[:, np.asarray(W, int)]
+        W = np.asarray(W, int)
+        if self.full is not None:
+            return self.full[np.ix_(W, W)]
+        return self.rows(W)[:, W]
 
 
+_dgesv, _dgetrs = lapack.dgesv, lapack.dgetrs  # LU solve and re-solve (np.linalg.solve: ≈ 20 µs a call, dgesv ≈ 7)
+GRAM_FULL_ROWS = 3000  # G formed whole up to this many rows (72 MB)
 GRAM_ROWS_KEPT = 512  # rows of G that `GramRows` keeps (512 × 2541 doubles at a 0.5-s horizon: 10 MB)
 
 
@@ -881,15 +901,16 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             return v_free.copy(), np.zeros(0)
         rows = np.asarray(rows)
         gram = G.block(rows)
-        try:  # (a NaN from a near-singular system fails every test below: the rows are dropped or the step fails)
-            lam_w = np.linalg.solve(gram, b[rows] - C[rows] @ v_free)
-            v_w = v_free + lam_w @ M[rows]
-            # one step of iterative refinement on the held rows' residual: the held system can be
-            # conditioned far beyond H_c (88 rows held of 90 forces: 1e-7 in v without it)
-            correction = np.linalg.solve(gram, b[rows] - C[rows] @ v_w)
-        except np.linalg.LinAlgError:
+        c_w, m_w, b_w = C[rows], M[rows], b[rows]
+        # (a NaN from a near-singular system fails every test below: the rows are dropped or the step fails)
+        lu, piv, lam_w, info = _dgesv(gram, b_w - c_w @ v_free)
+        if info:
             return None
-        return v_w + correction @ M[rows], lam_w + correction
+        v_w = v_free + lam_w @ m_w
+        # one step of iterative refinement on the held rows' residual: the held system can be
+        # conditioned far beyond H_c (88 rows held of 90 forces: 1e-7 in v without it); the LU reused
+        correction, info = _dgetrs(lu, piv, b_w - c_w @ v_w)
+        return v_w + correction @ m_w, lam_w + correction
 
     v, fresh = v_free.copy(), True  # fresh: v and λ as `held` gives them (no step taken since)
     if start is not None and len(start):
@@ -910,8 +931,10 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
     # its rows G[W], kept in rows_g); along a step C z = G[p] − r G[W]. v itself is not followed along
     # the steps: it is v_free + M_Wᵀλ, formed afresh from W where the steps end (`held`)
     rows_g = np.empty((len(v_free) + 1, C.shape[0]))
+    gram = np.empty((len(v_free) + 1, len(v_free) + 1))  # G[W][:, W], kept with rows_g
     if W:
         rows_g[:len(W)] = G.rows(W)
+        gram[:len(W), :len(W)] = rows_g[:len(W)][:, W]
     s = free_rows + lam @ rows_g[:len(W)] if W else free_rows.copy()
     while True:
         q = int(np.argmin(s))
@@ -929,6 +952,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                     return v, W, lam, it, "infeasible"
                 v, lam = found
                 rows_g[:len(W)] = G.rows(W)
+                gram[:len(W), :len(W)] = rows_g[:len(W)][:, W]
             lam = np.maximum(lam, 0.0)
             s = C @ v - b  # every row afresh: optimal, or go on where round-off hid a violation
             fresh = True
@@ -944,10 +968,11 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 return v, W, lam, it - 1, "cap"
             k = len(W)
             if k:
-                held_rows = np.array(W)
-                try:  # solved afresh each step (an inverse kept by rank-one updates drifted on 88 held rows of 90)
-                    rr = np.linalg.solve(rows_g[:k][:, held_rows], g_p[held_rows])
-                except np.linalg.LinAlgError:
+                # solved afresh each step (an inverse kept by rank-one updates drifted on 88 held rows of
+                # 90), by LAPACK's dgesv itself (np.linalg.solve's checks cost more than the solve here);
+                # W's block of G is kept beside rows_g, a row and column appended or deleted per step
+                rr, info = _dgesv(gram[:k, :k], g_p[W])[2:]
+                if info:
                     return v, W, lam, it, "infeasible"
                 cz = g_p - rr @ rows_g[:k]
             else:
@@ -956,26 +981,32 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             nz = float(cz[q])
             t1 = -float(s[q]) / nz if nz > 1e-14 * float(g_p[p]) else np.inf
             t2, j = np.inf, -1
-            if k and rr.max() > 1e-12 * max(1.0, -float(rr.min())):
-                blocking = np.flatnonzero(rr > 1e-12 * max(1.0, float(np.abs(rr).max())))
-                if blocking.size:
-                    ratios = lam[blocking] / rr[blocking]
-                    jj = int(np.argmin(ratios))
-                    j, t2 = int(blocking[jj]), float(ratios[jj])
-            if not np.isfinite(t1) and not np.isfinite(t2):
+            if k:
+                high, low = float(rr.max()), float(rr.min())
+                if high > 1e-12 * max(1.0, -low):
+                    blocking = np.flatnonzero(rr > 1e-12 * max(1.0, high, -low))
+                    if blocking.size:
+                        ratios = lam[blocking] / rr[blocking]
+                        jj = int(ratios.argmin())
+                        j, t2 = int(blocking[jj]), float(ratios[jj])
+            if not math.isfinite(t1) and not math.isfinite(t2):
                 return v, W, lam, it, "infeasible"
             if t2 < t1:  # a held row's multiplier reaches zero first: drop it
                 s += t2 * cz
-                keep = np.arange(k) != j
-                lam = (lam - t2 * rr)[keep]
+                lam = np.delete(lam - t2 * rr, j)
                 lam_p += t2
                 del W[j]
                 rows_g[j:k - 1] = rows_g[j + 1:k]
+                gram[j:k - 1, :k] = gram[j + 1:k, :k]
+                gram[:k - 1, j:k - 1] = gram[:k - 1, j + 1:k]
                 continue
             s += t1 * cz
             s[q] = 0.0
             lam = np.append(lam - t1 * rr, lam_p + t1)
             rows_g[k] = g_p
+            gram[k, :k] = g_p[W]
+            gram[:k, k] = rows_g[:k, p]
+            gram[k, k] = g_p[p]
             W.append(p)
             break
 
