@@ -822,14 +822,19 @@ def _one_sided_rows(law: MpcLaw) -> dict:
 def _row_bounds(law: MpcLaw, rows: dict, offsets: np.ndarray, v_prev: np.ndarray) -> np.ndarray:
     """b of the rows C v ≥ b (`_one_sided_rows`) at this call: the soft rows' offsets, the rate
     rows' limit (stage 0 about the previous force v⁻), the box."""
-    c, p = law.qp.parts["condensed"], law.qp.parts
-    rate = p["rate"][rows["rate_g"]]
-    b_rate = np.tile(np.repeat(-rate, 2), law.horizon)
-    if rate.size:  # stage 0: ±v_0 ≥ ±v⁻ − rate
-        b_rate[:2 * rate.size] += np.ravel(np.column_stack([v_prev[rows["rate_g"]], -v_prev[rows["rate_g"]]]))
-    nv = N_FORCE * law.horizon
-    return np.concatenate([c["lo"][rows["lo_rows"]] - offsets[rows["lo_rows"]],
-                           -(c["up"][rows["up_rows"]] - offsets[rows["up_rows"]]), b_rate, -np.ones(2 * nv)])
+    if "b0" not in rows:  # the constant parts, once: [lo; −up] of the soft rows, −rate, the box's −1
+        c, p = law.qp.parts["condensed"], law.qp.parts
+        rate = p["rate"][rows["rate_g"]]
+        rows["b0"] = np.concatenate([c["lo"][rows["lo_rows"]], -c["up"][rows["up_rows"]],
+                                     np.tile(np.repeat(-rate, 2), law.horizon), -np.ones(2 * N_FORCE * law.horizon)])
+        rows["soft_index"] = np.concatenate([rows["lo_rows"], rows["up_rows"]])
+        rows["soft_sign"] = np.concatenate([np.ones(rows["lo_rows"].size), -np.ones(rows["up_rows"].size)])
+    b = rows["b0"].copy()
+    n_soft, rate_g = rows["n_soft"], rows["rate_g"]
+    b[:n_soft] -= rows["soft_sign"] * offsets[rows["soft_index"]]  # lo − offset; −(up − offset)
+    if rate_g.size:  # stage 0: ±v_0 ≥ ±v⁻ − rate
+        b[n_soft:n_soft + 2 * rate_g.size] += np.ravel(np.column_stack([v_prev[rate_g], -v_prev[rate_g]]))
+    return b
 
 
 class GramRows:
@@ -954,7 +959,10 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 rows_g[:len(W)] = G.rows(W)
                 gram[:len(W), :len(W)] = rows_g[:len(W)][:, W]
             lam = np.maximum(lam, 0.0)
-            s = C @ v - b  # every row afresh: optimal, or go on where round-off hid a violation
+            # every row afresh (no round-off accumulated by the steps): optimal, or go on where round-off
+            # hid a violation. C v = C v_free + G[W]ᵀλ (v = v_free + M_Wᵀλ), W's rows of G at hand: a
+            # k × rows product in place of C v's 150 × rows (0.16 ms a step of the stress study)
+            s = free_rows + lam @ rows_g[:len(W)] if W else free_rows.copy()
             fresh = True
             if np.all(s >= -tol):
                 return v, W, lam, it, "optimal"
