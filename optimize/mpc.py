@@ -927,7 +927,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 W = []
                 break
             v, lam = found
-            if np.all(lam >= 0):
+            if (lam >= 0).all():
                 break
             W = [w for w, negative in zip(W, lam < 0) if not negative]
         if not W or lam.size != len(W):  # none held, or the cap came between a drop and its solve
@@ -942,7 +942,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
         gram[:len(W), :len(W)] = rows_g[:len(W)][:, W]
     s = free_rows + lam @ rows_g[:len(W)] if W else free_rows.copy()
     while True:
-        q = int(np.argmin(s))
+        q = int(s.argmin())
         if s[q] >= -tol:  # optimal: W's v and λ afresh (no accumulated round-off), every row checked
             found = held(W) if not fresh else (v, lam)
             if found is None:
@@ -992,7 +992,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             if k:
                 high, low = float(rr.max()), float(rr.min())
                 if high > 1e-12 * max(1.0, -low):
-                    blocking = np.flatnonzero(rr > 1e-12 * max(1.0, high, -low))
+                    blocking = (rr > 1e-12 * max(1.0, high, -low)).nonzero()[0]
                     if blocking.size:
                         ratios = lam[blocking] / rr[blocking]
                         jj = int(ratios.argmin())
@@ -1001,7 +1001,8 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 return v, W, lam, it, "infeasible"
             if t2 < t1:  # a held row's multiplier reaches zero first: drop it
                 s += t2 * cz
-                lam = np.delete(lam - t2 * rr, j)
+                lam = lam - t2 * rr
+                lam = np.concatenate((lam[:j], lam[j + 1:]))  # (np.delete, np.append: ≈ 10 µs a call more)
                 lam_p += t2
                 del W[j]
                 rows_g[j:k - 1] = rows_g[j + 1:k]
@@ -1010,7 +1011,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 continue
             s += t1 * cz
             s[q] = 0.0
-            lam = np.append(lam - t1 * rr, lam_p + t1)
+            lam = np.concatenate((lam - t1 * rr, (lam_p + t1,)))
             rows_g[k] = g_p
             gram[k, :k] = g_p[W]
             gram[:k, k] = rows_g[:k, p]
