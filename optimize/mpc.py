@@ -690,11 +690,11 @@ def _free_response(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> _Free:
         x, g_c, offsets = _free_loop(law, z, r)
         return _Free(g_c, offsets, x=x)
     zr = np.concatenate([z, r.ravel()])
-    x = (affine["x"] @ zr + affine["x0"]).reshape(affine["x_shape"])
-    groups = law.qp.parts["condensed"]["groups"]  # the soft rows' offsets from x by stage groups (as `_free_loop`)
-    offsets = (np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel() for ks, az_t, jr_t, cr in groups])
-               if groups else np.zeros(0))
-    return _Free(affine["g"] @ zr + affine["g0"], offsets, x=x)
+    # the soft rows' offsets by their own affine map on the distinct rows (a strut's two sides are one
+    # row of A_c twice): 1500 × 335 at a 0.5-s horizon of 2-ms samples, in place of the free response's
+    # 1785 × 335 and the stage groups; the free response only when read
+    offsets = (affine["o"] @ zr + affine["o0"])[affine["o_of"]]
+    return _Free(affine["g"] @ zr + affine["g0"], offsets, zr=zr, affine=affine)
 
 
 def _affine_free(law: MpcLaw) -> dict:
@@ -717,7 +717,26 @@ def _affine_free(law: MpcLaw) -> dict:
         for target, value, base in zip(maps, run(unit), (x0, g0)):
             target[:, j] = value - base
         unit[j] = 0.0
-    return {"x": maps[0], "x0": x0, "x_shape": (N + 1, nx), "g": np.ascontiguousarray(maps[1]), "g0": g0}
+    out = {"x": maps[0], "x0": x0, "x_shape": (N + 1, nx), "g": np.ascontiguousarray(maps[1]), "g0": g0}
+    # the soft rows' offsets (as `_free_loop`'s, from x by stage groups) as a map of [z; r] too, on the
+    # distinct rows only (identical rows of A_c with identical offset maps: a strut's two sides)
+    groups = law.qp.parts["condensed"]["groups"]
+
+    def offsets(zr):
+        x = (maps[0] @ zr + x0).reshape(N + 1, nx)
+        r = zr[nx:].reshape(N, 2 * N_RUNWAY)
+        return (np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel() for ks, az_t, jr_t, cr in groups])
+                if groups else np.zeros(0))
+    o0 = offsets(np.zeros(n_in))
+    o_map = np.empty((o0.size, n_in))
+    for j in range(n_in):
+        unit[j] = 1.0
+        o_map[:, j] = offsets(unit) - o0
+        unit[j] = 0.0
+    a_c = law.qp.parts["condensed"]["A_c"]
+    _, first, of = np.unique(np.hstack([a_c, o_map, o0[:, None]]), axis=0, return_index=True, return_inverse=True)
+    out.update(o=np.ascontiguousarray(o_map[first]), o0=o0[first], o_of=np.ravel(of))
+    return out
 
 
 def _full_solution(law: MpcLaw, free: _Free, v: np.ndarray) -> np.ndarray:
