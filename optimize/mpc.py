@@ -836,7 +836,25 @@ def _one_sided_rows(law: MpcLaw) -> dict:
     # G whole where it is small (2541 rows at a 0.5-s horizon of 2-ms samples: 52 MB, formed in 0.1–0.2 s
     # here): a binding step of the stress study formed ≈ 0.6 ms of its rows on first reading them
     full = M @ C.T if C.shape[0] <= GRAM_FULL_ROWS else None
-    return {"C": C, "M": M, "G": GramRows(C, M, full), "lo_rows": lo_rows, "up_rows": up_rows,
+    # C v from the distinct rows of A_c (a strut's two sides are one row twice) and the box's ±v:
+    # 1500 × 150 in place of 2541 × 150 at a 0.5-s horizon of 2-ms samples
+    a_u, first, of = np.unique(c["A_c"], axis=0, return_index=True, return_inverse=True)
+    of = np.ravel(of)
+    n_soft, n_rate = lo_rows.size + up_rows.size, len(rate_rows)
+    parts_c = {"A_u": np.ascontiguousarray(c["A_c"][first]), "lo_of": of[lo_rows], "up_of": of[up_rows],
+               "R": np.ascontiguousarray(C[n_soft:n_soft + n_rate]), "n": C.shape[0]}
+
+    def values(v):
+        y = parts_c["A_u"] @ v
+        out = np.empty(parts_c["n"])
+        n_lo = lo_rows.size
+        out[:n_lo] = y[parts_c["lo_of"]]
+        np.negative(y[parts_c["up_of"]], out=out[n_lo:n_soft])
+        out[n_soft:n_soft + n_rate] = parts_c["R"] @ v
+        out[n_soft + n_rate:n_soft + n_rate + nv] = v
+        np.negative(v, out=out[n_soft + n_rate + nv:])
+        return out
+    return {"C": C, "M": M, "G": GramRows(C, M, full), "values": values, "lo_rows": lo_rows, "up_rows": up_rows,
             "n_soft": lo_rows.size + up_rows.size, "rate_g": rate_g, "n_rate": len(rate_rows), "shift": shift,
             "slack": np.array(slack, int), "n_slack": N_SOFT * N}
 
@@ -905,7 +923,7 @@ GRAM_ROWS_KEPT = 512  # rows of G that `GramRows` keeps (512 × 2541 doubles at 
 
 
 def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndarray, start=None,
-                    max_iter: int = ACTIVE_SET_MAX_ITER, tol: float = ACTIVE_SET_TOL, G=None):
+                    max_iter: int = ACTIVE_SET_MAX_ITER, tol: float = ACTIVE_SET_TOL, G=None, values=None):
     """min ½vᵀHv + gᵀv subject to C v ≥ b (H positive definite, given by M = C H⁻¹ and the
     unconstrained minimiser v_free = −H⁻¹g) by the dual active-set method of Goldfarb & Idnani
     (1983): from a dual-feasible working set W (the minimiser with W's rows held as equalities and
@@ -916,12 +934,14 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
     iteration). Each iteration solves (C_W H⁻¹ C_Wᵀ) of W's size. Returns (v, W, λ, iterations,
     status): "optimal" (every row within tol, λ ≥ 0, v recomputed from W: Hv + g = C_Wᵀλ),
     G = C H⁻¹ Cᵀ (optional: a `GramRows` kept across calls, or the matrix; else formed row by row),
-    "infeasible" (a violated row no step can satisfy), "cap" (max_iter hit: a failed solve)."""
+    "infeasible" (a violated row no step can satisfy), "cap" (max_iter hit: a failed solve).
+    `values` (optional): v ↦ C v by the rows' structure (`_one_sided_rows`)."""
     it, W, lam = 0, [], np.zeros(0)
     if not isinstance(G, GramRows):
         G = GramRows(C, M, G)
 
-    free_rows = C @ v_free - b  # every row's value at the unconstrained minimiser
+    # every row's value at the unconstrained minimiser (`values`: C v by the rows' structure, optional)
+    free_rows = (C @ v_free if values is None else values(v_free)) - b
 
     def held(rows):  # the minimiser with `rows` held: (v, λ), or None if C_W H⁻¹ C_Wᵀ is singular
         if not rows:
@@ -1059,7 +1079,7 @@ def _active_set_step(law: MpcLaw, z: np.ndarray, r: np.ndarray, free):
         shifted = rows["shift"][law._active_rows]
         start = shifted[shifted >= 0]
     v, W, lam, iterations, status = dual_active_set(rows["C"], rows["M"], -c["H_inv"] @ free.g_c, b, start,
-                                                   law.active_set_max_iter, G=rows["G"])
+                                                   law.active_set_max_iter, G=rows["G"], values=rows["values"])
     law._active_rows = None
     if status == "cap":
         return None, "cap", iterations

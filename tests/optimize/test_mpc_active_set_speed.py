@@ -68,3 +68,18 @@ def test_row_bounds_equal_the_row_by_row_formula():
                                -np.ones(2 * 3 * law.horizon)])
     np.testing.assert_array_equal(b, expected)
     assert b.shape == (rows["C"].shape[0],)
+
+
+def test_row_values_by_structure_equal_c_v():
+    """`_one_sided_rows`' values(v): C v from A_c's distinct rows and the box's ±v."""
+    from activegear.models.parameters import load_parameters
+    from activegear.optimize.lqr import MpcWeights
+    aircraft = load_parameters("fokker_paper")
+    travel = aircraft.strut_travel()
+    load = aircraft.static_state()["strut_load"]
+    for rate in (np.inf, 2.0):
+        lim = M.MpcLimits(tuple(0.25 * load), tuple(travel["extension"]), (0.003,) * 3, force_rate=tuple(rate * load))
+        law = M.MpcLaw(aircraft.vector(), 0.01, 6, MpcWeights(), lim, sample_dt=0.002)
+        rows = law.qp.parts["rows"]
+        v = np.random.default_rng(4).uniform(-1, 1, rows["C"].shape[1])
+        np.testing.assert_allclose(rows["values"](v), rows["C"] @ v, rtol=0, atol=1e-14 * np.abs(rows["C"]).sum(1).max())
