@@ -1001,10 +1001,10 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 rows_g[:len(W)] = G.rows(W)
                 gram[:len(W), :len(W)] = rows_g[:len(W)][:, W]
             lam = np.maximum(lam, 0.0)
-            # every row afresh (no round-off accumulated by the steps): optimal, or go on where round-off
-            # hid a violation. C v = C v_free + G[W]ᵀλ (v = v_free + M_Wᵀλ), W's rows of G at hand: a
-            # k × rows product in place of C v's 150 × rows (0.16 ms a step of the stress study)
-            s = free_rows + lam @ rows_g[:len(W)] if W else free_rows.copy()
+            # every row afresh from v itself: optimal, or go on where round-off hid a violation. (From λ,
+            # C v_free + G_Wᵀλ, is cheaper but carries λ's round-off: on test_mpc's tight-stroke case
+            # with rate rows it re-added the same rows until the iteration cap, 3 steps)
+            s = (C @ v if values is None else values(v)) - b
             fresh = True
             if np.all(s >= -tol):
                 return v, W, lam, it, "optimal"
