@@ -705,7 +705,7 @@ def _affine_free(law: MpcLaw) -> dict:
     the soft rows' offsets from x by stage groups 0.14 ms (a map of all 2241 offsets: 0.65 ms). The
     offsets are now a map of their own on the 1500 distinct rows (`o`, `o_of`: A_c holds a strut's
     two sides as one row twice), so that a step forms neither x nor the groups: on the stress study
-    (studies/mpc_stroke_limited.yaml, side by side in one run) a binding step 2.2–2.5 → 1.96 ms median."""
+    (studies/mpc_stroke_limited.yaml, side by side in one run) a binding step 2.2–2.5 → 1.9–2.0 ms median."""
     N, nx = law.horizon, law.qp.nx
     n_in = nx + N * 2 * N_RUNWAY
 
