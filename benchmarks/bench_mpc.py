@@ -3,7 +3,8 @@ case against the PID run's wall time (issue 12's speed targets: median < 2 ms an
 step at horizon 0.5 s / 10 ms control interval; closed loop within 20× the PID run; issue 22: a
 constrained step p95 ≤ 10 ms, median ≤ 2 ms, no hit iteration cap applied).
 
-    python -m benchmarks.bench_mpc [--parts study,stroke,steps,closed_loop] [--reference REV] [--studies a,b] [--steps 10] [--solvers hpipm,osqp,qpoases]
+    python -m benchmarks.bench_mpc [--parts study,stroke,steps,closed_loop] [--reference REV] [--studies a,b]
+                                   [--steps 10] [--solvers hpipm,osqp,qpoases]
                                    [--stroke-steps 20] [--previous-steps 5]
                                    [--budget 120] [--model exact|lifted] [--out bench.json]
 
@@ -195,7 +196,8 @@ def study_side_by_side(study: str = "studies/mpc_stroke_limited.yaml", rev: str 
 
     def both(law, z, r):
         rows = law.qp.parts.get("rows")
-        mine = memory.setdefault(id(law), {name: {key: getattr(law, key, None) for key in _MEMORY} for name in ("old", "new")})
+        mine = memory.setdefault(id(law), {name: {key: getattr(law, key, None) for key in _MEMORY}
+                                           for name in ("old", "new")})
         if rows is not None:
             mine["new"].setdefault("G", rows["G"])
             mine["old"].setdefault("G", ref.GramRows(rows["C"], rows["M"]))
@@ -219,7 +221,8 @@ def study_side_by_side(study: str = "studies/mpc_stroke_limited.yaml", rev: str 
         steps.append({"old_s": out["old"][0], "new_s": out["new"][0], "old": out["old"][2], "new": out["new"][2],
                       "old_it": out["old"][3], "new_it": out["new"][3],
                       "diff": float(np.max(np.abs(x_old - x_new))) if finite else float("nan"),
-                      "rel": float(np.max(np.abs(x_old - x_new)) / max(1e-300, np.max(np.abs(x_old)))) if finite else float("nan")})
+                      "rel": (float(np.max(np.abs(x_old - x_new)) / max(1e-300, np.max(np.abs(x_old))))
+                              if finite else float("nan"))})
         return x_new, out["new"][2]
 
     M._solve = both
@@ -239,7 +242,7 @@ def study_side_by_side(study: str = "studies/mpc_stroke_limited.yaml", rev: str 
             "binding_ms": {"old": _ms([s["old_s"] for s in binding]), "new": _ms([s["new_s"] for s in binding])},
             "all_steps_ms": {"old": _ms([s["old_s"] for s in steps]), "new": _ms([s["new_s"] for s in steps])},
             "iterations": {"old": its("old_it"), "new": its("new_it")},
-            "failed": {"old": sum(s["old"] == "failed" for s in steps), "new": sum(s["new"] == "failed" for s in steps)},
+            "failed": {name: sum(s[name] == "failed" for s in steps) for name in ("old", "new")},
             "outcomes_agree": f"{agree} of {len(steps)}",
             "max_solution_difference": max(diffs, default=0.0), "max_relative_difference": max(rels, default=0.0)}
 

@@ -82,4 +82,5 @@ def test_row_values_by_structure_equal_c_v():
         law = M.MpcLaw(aircraft.vector(), 0.01, 6, MpcWeights(), lim, sample_dt=0.002)
         rows = law.qp.parts["rows"]
         v = np.random.default_rng(4).uniform(-1, 1, rows["C"].shape[1])
-        np.testing.assert_allclose(rows["values"](v), rows["C"] @ v, rtol=0, atol=1e-14 * np.abs(rows["C"]).sum(1).max())
+        scale = np.abs(rows["C"]).sum(1).max()
+        np.testing.assert_allclose(rows["values"](v), rows["C"] @ v, rtol=0, atol=1e-14 * scale)
