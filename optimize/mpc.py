@@ -54,11 +54,13 @@ imported.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.linalg import lapack
 
 from activegear.models.controllers.sampled import PREVIEWS, forced_plant_system
 from activegear.models.exact import affine_terms
@@ -688,11 +690,11 @@ def _free_response(law: MpcLaw, z: np.ndarray, r: np.ndarray) -> _Free:
         x, g_c, offsets = _free_loop(law, z, r)
         return _Free(g_c, offsets, x=x)
     zr = np.concatenate([z, r.ravel()])
-    x = (affine["x"] @ zr + affine["x0"]).reshape(affine["x_shape"])
-    groups = law.qp.parts["condensed"]["groups"]  # the soft rows' offsets from x by stage groups (as `_free_loop`)
-    offsets = (np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel() for ks, az_t, jr_t, cr in groups])
-               if groups else np.zeros(0))
-    return _Free(affine["g"] @ zr + affine["g0"], offsets, x=x)
+    # the soft rows' offsets by their own affine map on the distinct rows (a strut's two sides are one
+    # row of A_c twice): 1500 × 335 at a 0.5-s horizon of 2-ms samples, in place of the free response's
+    # 1785 × 335 and the stage groups; the free response only when read
+    offsets = (affine["o"] @ zr + affine["o0"])[affine["o_of"]]
+    return _Free(affine["g"] @ zr + affine["g0"], offsets, zr=zr, affine=affine)
 
 
 def _affine_free(law: MpcLaw) -> dict:
@@ -700,7 +702,10 @@ def _affine_free(law: MpcLaw) -> dict:
     runway stages, N × 6) as affine maps of [z; r]: their columns from the recursion at the unit
     vectors (nx + 6N + 1 runs at build). The same numbers up to round-off (ε·‖map‖). Measured (0.5-s
     horizon, this 2-core machine): the recursion 0.5–1.2 ms, the maps 0.35 ms (x) + 0.02 ms (g_c);
-    the soft rows' offsets from x by stage groups 0.14 ms (a map of all 2241 offsets: 0.65 ms)."""
+    the soft rows' offsets from x by stage groups 0.14 ms (a map of all 2241 offsets: 0.65 ms). The
+    offsets are now a map of their own on the 1500 distinct rows (`o`, `o_of`: A_c holds a strut's
+    two sides as one row twice), so that a step forms neither x nor the groups: on the stress study
+    (studies/mpc_stroke_limited.yaml, side by side in one run) a binding step 2.2–2.5 → 1.9–2.0 ms median."""
     N, nx = law.horizon, law.qp.nx
     n_in = nx + N * 2 * N_RUNWAY
 
@@ -715,7 +720,26 @@ def _affine_free(law: MpcLaw) -> dict:
         for target, value, base in zip(maps, run(unit), (x0, g0)):
             target[:, j] = value - base
         unit[j] = 0.0
-    return {"x": maps[0], "x0": x0, "x_shape": (N + 1, nx), "g": np.ascontiguousarray(maps[1]), "g0": g0}
+    out = {"x": maps[0], "x0": x0, "x_shape": (N + 1, nx), "g": np.ascontiguousarray(maps[1]), "g0": g0}
+    # the soft rows' offsets (as `_free_loop`'s, from x by stage groups) as a map of [z; r] too, on the
+    # distinct rows only (identical rows of A_c with identical offset maps: a strut's two sides)
+    groups = law.qp.parts["condensed"]["groups"]
+
+    def offsets(zr):
+        x = (maps[0] @ zr + x0).reshape(N + 1, nx)
+        r = zr[nx:].reshape(N, 2 * N_RUNWAY)
+        return (np.concatenate([(x[ks] @ az_t + r[ks] @ jr_t + cr).ravel() for ks, az_t, jr_t, cr in groups])
+                if groups else np.zeros(0))
+    o0 = offsets(np.zeros(n_in))
+    o_map = np.empty((o0.size, n_in))
+    for j in range(n_in):
+        unit[j] = 1.0
+        o_map[:, j] = offsets(unit) - o0
+        unit[j] = 0.0
+    a_c = law.qp.parts["condensed"]["A_c"]
+    _, first, of = np.unique(np.hstack([a_c, o_map, o0[:, None]]), axis=0, return_index=True, return_inverse=True)
+    out.update(o=np.ascontiguousarray(o_map[first]), o0=o0[first], o_of=np.ravel(of))
+    return out
 
 
 def _full_solution(law: MpcLaw, free: _Free, v: np.ndarray) -> np.ndarray:
@@ -809,7 +833,28 @@ def _one_sided_rows(law: MpcLaw) -> dict:
     index = {key: i for i, key in enumerate(keys)}
     shift = np.array([index.get((key[0], key[1] - 1) + key[2:], -1) if key[1] > 0 else -1 for key in keys], int)
     M = np.ascontiguousarray(C @ c["H_inv"])
-    return {"C": C, "M": M, "G": GramRows(C, M), "lo_rows": lo_rows, "up_rows": up_rows,
+    # G whole where it is small (2541 rows at a 0.5-s horizon of 2-ms samples: 52 MB, formed in 0.1–0.2 s
+    # here): a binding step of the stress study formed ≈ 0.6 ms of its rows on first reading them
+    full = M @ C.T if C.shape[0] <= GRAM_FULL_ROWS else None
+    # C v from the distinct rows of A_c (a strut's two sides are one row twice) and the box's ±v:
+    # 1500 × 150 in place of 2541 × 150 at a 0.5-s horizon of 2-ms samples
+    a_u, first, of = np.unique(c["A_c"], axis=0, return_index=True, return_inverse=True)
+    of = np.ravel(of)
+    n_soft, n_rate = lo_rows.size + up_rows.size, len(rate_rows)
+    parts_c = {"A_u": np.ascontiguousarray(c["A_c"][first]), "lo_of": of[lo_rows], "up_of": of[up_rows],
+               "R": np.ascontiguousarray(C[n_soft:n_soft + n_rate]), "n": C.shape[0]}
+
+    def values(v):
+        y = parts_c["A_u"] @ v
+        out = np.empty(parts_c["n"])
+        n_lo = lo_rows.size
+        out[:n_lo] = y[parts_c["lo_of"]]
+        np.negative(y[parts_c["up_of"]], out=out[n_lo:n_soft])
+        out[n_soft:n_soft + n_rate] = parts_c["R"] @ v
+        out[n_soft + n_rate:n_soft + n_rate + nv] = v
+        np.negative(v, out=out[n_soft + n_rate + nv:])
+        return out
+    return {"C": C, "M": M, "G": GramRows(C, M, full), "values": values, "lo_rows": lo_rows, "up_rows": up_rows,
             "n_soft": lo_rows.size + up_rows.size, "rate_g": rate_g, "n_rate": len(rate_rows), "shift": shift,
             "slack": np.array(slack, int), "n_slack": N_SOFT * N}
 
@@ -817,22 +862,28 @@ def _one_sided_rows(law: MpcLaw) -> dict:
 def _row_bounds(law: MpcLaw, rows: dict, offsets: np.ndarray, v_prev: np.ndarray) -> np.ndarray:
     """b of the rows C v ≥ b (`_one_sided_rows`) at this call: the soft rows' offsets, the rate
     rows' limit (stage 0 about the previous force v⁻), the box."""
-    c, p = law.qp.parts["condensed"], law.qp.parts
-    rate = p["rate"][rows["rate_g"]]
-    b_rate = np.tile(np.repeat(-rate, 2), law.horizon)
-    if rate.size:  # stage 0: ±v_0 ≥ ±v⁻ − rate
-        b_rate[:2 * rate.size] += np.ravel(np.column_stack([v_prev[rows["rate_g"]], -v_prev[rows["rate_g"]]]))
-    nv = N_FORCE * law.horizon
-    return np.concatenate([c["lo"][rows["lo_rows"]] - offsets[rows["lo_rows"]],
-                           -(c["up"][rows["up_rows"]] - offsets[rows["up_rows"]]), b_rate, -np.ones(2 * nv)])
+    if "b0" not in rows:  # the constant parts, once: [lo; −up] of the soft rows, −rate, the box's −1
+        c, p = law.qp.parts["condensed"], law.qp.parts
+        rate = p["rate"][rows["rate_g"]]
+        rows["b0"] = np.concatenate([c["lo"][rows["lo_rows"]], -c["up"][rows["up_rows"]],
+                                     np.tile(np.repeat(-rate, 2), law.horizon), -np.ones(2 * N_FORCE * law.horizon)])
+        rows["soft_index"] = np.concatenate([rows["lo_rows"], rows["up_rows"]])
+        rows["soft_sign"] = np.concatenate([np.ones(rows["lo_rows"].size), -np.ones(rows["up_rows"].size)])
+    b = rows["b0"].copy()
+    n_soft, rate_g = rows["n_soft"], rows["rate_g"]
+    b[:n_soft] -= rows["soft_sign"] * offsets[rows["soft_index"]]  # lo − offset; −(up − offset)
+    if rate_g.size:  # stage 0: ±v_0 ≥ ±v⁻ − rate
+        b[n_soft:n_soft + 2 * rate_g.size] += np.ravel(np.column_stack([v_prev[rate_g], -v_prev[rate_g]]))
+    return b
 
 
 class GramRows:
     """Rows of G = C H⁻¹ Cᵀ = C Mᵀ (symmetric) as `dual_active_set` reads them: each formed when
     first read (C M[p]: one product) and kept, up to GRAM_ROWS_KEPT (then the kept ones are let
-    go). A working set reads few rows, and steps that follow each other mostly the same ones; the
-    whole G (2541² at a 0.5-s horizon: 52 MB, and a second to form) is never built. `full`: a G
-    already formed (small problems)."""
+    go; the rows a call reads that are not kept are formed in one product, M[rows] Cᵀ). A working set
+    reads few rows, and steps that follow each other mostly the same ones. `full`: G already formed
+    (`_one_sided_rows` forms it up to GRAM_FULL_ROWS rows; at a 0.5-s horizon of 1-ms samples,
+    6541 rows, it would be 342 MB)."""
 
     def __init__(self, C: np.ndarray, M: np.ndarray, full: np.ndarray | None = None):
         self.C, self.M, self.full, self.kept = C, M, full, {}
@@ -848,17 +899,31 @@ class GramRows:
         return out
 
     def rows(self, W) -> np.ndarray:
+        if self.full is not None:
+            return self.full[np.asarray(W, int)]
+        # the rows not kept formed in one product: C read once for them all
+        missing = list(dict.fromkeys(int(w) for w in W if int(w) not in self.kept))
+        if missing:
+            if len(self.kept) + len(missing) > GRAM_ROWS_KEPT:
+                self.kept.clear()
+                missing = list(dict.fromkeys(int(w) for w in W))
+            self.kept.update(zip(missing, self.M[missing] @ self.C.T))
         return np.array([self.row(int(w)) for w in W]).reshape(len(W), self.C.shape[0])
 
     def block(self, W) -> np.ndarray:
-        return self.rows(W)[:, np.asarray(W, int)]
+        W = np.asarray(W, int)
+        if self.full is not None:
+            return self.full[np.ix_(W, W)]
+        return self.rows(W)[:, W]
 
 
+_dgesv, _dgetrs = lapack.dgesv, lapack.dgetrs  # LU solve and re-solve (np.linalg.solve: ≈ 20 µs a call, dgesv ≈ 7)
+GRAM_FULL_ROWS = 3000  # G formed whole up to this many rows (72 MB)
 GRAM_ROWS_KEPT = 512  # rows of G that `GramRows` keeps (512 × 2541 doubles at a 0.5-s horizon: 10 MB)
 
 
 def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndarray, start=None,
-                    max_iter: int = ACTIVE_SET_MAX_ITER, tol: float = ACTIVE_SET_TOL, G=None):
+                    max_iter: int = ACTIVE_SET_MAX_ITER, tol: float = ACTIVE_SET_TOL, G=None, values=None):
     """min ½vᵀHv + gᵀv subject to C v ≥ b (H positive definite, given by M = C H⁻¹ and the
     unconstrained minimiser v_free = −H⁻¹g) by the dual active-set method of Goldfarb & Idnani
     (1983): from a dual-feasible working set W (the minimiser with W's rows held as equalities and
@@ -869,27 +934,30 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
     iteration). Each iteration solves (C_W H⁻¹ C_Wᵀ) of W's size. Returns (v, W, λ, iterations,
     status): "optimal" (every row within tol, λ ≥ 0, v recomputed from W: Hv + g = C_Wᵀλ),
     G = C H⁻¹ Cᵀ (optional: a `GramRows` kept across calls, or the matrix; else formed row by row),
-    "infeasible" (a violated row no step can satisfy), "cap" (max_iter hit: a failed solve)."""
+    "infeasible" (a violated row no step can satisfy), "cap" (max_iter hit: a failed solve).
+    `values` (optional): v ↦ C v by the rows' structure (`_one_sided_rows`)."""
     it, W, lam = 0, [], np.zeros(0)
     if not isinstance(G, GramRows):
         G = GramRows(C, M, G)
 
-    free_rows = C @ v_free - b  # every row's value at the unconstrained minimiser
+    # every row's value at the unconstrained minimiser (`values`: C v by the rows' structure, optional)
+    free_rows = (C @ v_free if values is None else values(v_free)) - b
 
     def held(rows):  # the minimiser with `rows` held: (v, λ), or None if C_W H⁻¹ C_Wᵀ is singular
         if not rows:
             return v_free.copy(), np.zeros(0)
         rows = np.asarray(rows)
         gram = G.block(rows)
-        try:  # (a NaN from a near-singular system fails every test below: the rows are dropped or the step fails)
-            lam_w = np.linalg.solve(gram, b[rows] - C[rows] @ v_free)
-            v_w = v_free + lam_w @ M[rows]
-            # one step of iterative refinement on the held rows' residual: the held system can be
-            # conditioned far beyond H_c (88 rows held of 90 forces: 1e-7 in v without it)
-            correction = np.linalg.solve(gram, b[rows] - C[rows] @ v_w)
-        except np.linalg.LinAlgError:
+        c_w, m_w, b_w = C[rows], M[rows], b[rows]
+        # (a NaN from a near-singular system fails every test below: the rows are dropped or the step fails)
+        lu, piv, lam_w, info = _dgesv(gram, b_w - c_w @ v_free)
+        if info:
             return None
-        return v_w + correction @ M[rows], lam_w + correction
+        v_w = v_free + lam_w @ m_w
+        # one step of iterative refinement on the held rows' residual: the held system can be
+        # conditioned far beyond H_c (88 rows held of 90 forces: 1e-7 in v without it); the LU reused
+        correction, info = _dgetrs(lu, piv, b_w - c_w @ v_w)
+        return v_w + correction @ m_w, lam_w + correction
 
     v, fresh = v_free.copy(), True  # fresh: v and λ as `held` gives them (no step taken since)
     if start is not None and len(start):
@@ -901,7 +969,7 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 W = []
                 break
             v, lam = found
-            if np.all(lam >= 0):
+            if (lam >= 0).all():
                 break
             W = [w for w, negative in zip(W, lam < 0) if not negative]
         if not W or lam.size != len(W):  # none held, or the cap came between a drop and its solve
@@ -910,11 +978,13 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
     # its rows G[W], kept in rows_g); along a step C z = G[p] − r G[W]. v itself is not followed along
     # the steps: it is v_free + M_Wᵀλ, formed afresh from W where the steps end (`held`)
     rows_g = np.empty((len(v_free) + 1, C.shape[0]))
+    gram = np.empty((len(v_free) + 1, len(v_free) + 1))  # G[W][:, W], kept with rows_g
     if W:
         rows_g[:len(W)] = G.rows(W)
+        gram[:len(W), :len(W)] = rows_g[:len(W)][:, W]
     s = free_rows + lam @ rows_g[:len(W)] if W else free_rows.copy()
     while True:
-        q = int(np.argmin(s))
+        q = int(s.argmin())
         if s[q] >= -tol:  # optimal: W's v and λ afresh (no accumulated round-off), every row checked
             found = held(W) if not fresh else (v, lam)
             if found is None:
@@ -929,8 +999,12 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                     return v, W, lam, it, "infeasible"
                 v, lam = found
                 rows_g[:len(W)] = G.rows(W)
+                gram[:len(W), :len(W)] = rows_g[:len(W)][:, W]
             lam = np.maximum(lam, 0.0)
-            s = C @ v - b  # every row afresh: optimal, or go on where round-off hid a violation
+            # every row afresh from v itself: optimal, or go on where round-off hid a violation. (From λ,
+            # C v_free + G_Wᵀλ, is cheaper but carries λ's round-off: on test_mpc's tight-stroke case
+            # with rate rows it re-added the same rows until the iteration cap, 3 steps)
+            s = (C @ v if values is None else values(v)) - b
             fresh = True
             if np.all(s >= -tol):
                 return v, W, lam, it, "optimal"
@@ -944,10 +1018,11 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 return v, W, lam, it - 1, "cap"
             k = len(W)
             if k:
-                held_rows = np.array(W)
-                try:  # solved afresh each step (an inverse kept by rank-one updates drifted on 88 held rows of 90)
-                    rr = np.linalg.solve(rows_g[:k][:, held_rows], g_p[held_rows])
-                except np.linalg.LinAlgError:
+                # solved afresh each step (an inverse kept by rank-one updates drifted on 88 held rows of
+                # 90), by LAPACK's dgesv itself (np.linalg.solve's checks cost more than the solve here);
+                # W's block of G is kept beside rows_g, a row and column appended or deleted per step
+                rr, info = _dgesv(gram[:k, :k], g_p[W])[2:]
+                if info:
                     return v, W, lam, it, "infeasible"
                 cz = g_p - rr @ rows_g[:k]
             else:
@@ -956,26 +1031,33 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
             nz = float(cz[q])
             t1 = -float(s[q]) / nz if nz > 1e-14 * float(g_p[p]) else np.inf
             t2, j = np.inf, -1
-            if k and rr.max() > 1e-12 * max(1.0, -float(rr.min())):
-                blocking = np.flatnonzero(rr > 1e-12 * max(1.0, float(np.abs(rr).max())))
-                if blocking.size:
-                    ratios = lam[blocking] / rr[blocking]
-                    jj = int(np.argmin(ratios))
-                    j, t2 = int(blocking[jj]), float(ratios[jj])
-            if not np.isfinite(t1) and not np.isfinite(t2):
+            if k:
+                high, low = float(rr.max()), float(rr.min())
+                if high > 1e-12 * max(1.0, -low):
+                    blocking = (rr > 1e-12 * max(1.0, high, -low)).nonzero()[0]
+                    if blocking.size:
+                        ratios = lam[blocking] / rr[blocking]
+                        jj = int(ratios.argmin())
+                        j, t2 = int(blocking[jj]), float(ratios[jj])
+            if not math.isfinite(t1) and not math.isfinite(t2):
                 return v, W, lam, it, "infeasible"
             if t2 < t1:  # a held row's multiplier reaches zero first: drop it
                 s += t2 * cz
-                keep = np.arange(k) != j
-                lam = (lam - t2 * rr)[keep]
+                lam = lam - t2 * rr
+                lam = np.concatenate((lam[:j], lam[j + 1:]))  # (np.delete, np.append: ≈ 10 µs a call more)
                 lam_p += t2
                 del W[j]
                 rows_g[j:k - 1] = rows_g[j + 1:k]
+                gram[j:k - 1, :k] = gram[j + 1:k, :k]
+                gram[:k - 1, j:k - 1] = gram[:k - 1, j + 1:k]
                 continue
             s += t1 * cz
             s[q] = 0.0
-            lam = np.append(lam - t1 * rr, lam_p + t1)
+            lam = np.concatenate((lam - t1 * rr, (lam_p + t1,)))
             rows_g[k] = g_p
+            gram[k, :k] = g_p[W]
+            gram[:k, k] = rows_g[:k, p]
+            gram[k, k] = g_p[p]
             W.append(p)
             break
 
@@ -997,7 +1079,7 @@ def _active_set_step(law: MpcLaw, z: np.ndarray, r: np.ndarray, free):
         shifted = rows["shift"][law._active_rows]
         start = shifted[shifted >= 0]
     v, W, lam, iterations, status = dual_active_set(rows["C"], rows["M"], -c["H_inv"] @ free.g_c, b, start,
-                                                   law.active_set_max_iter, G=rows["G"])
+                                                   law.active_set_max_iter, G=rows["G"], values=rows["values"])
     law._active_rows = None
     if status == "cap":
         return None, "cap", iterations
