@@ -20,20 +20,17 @@ __all__ = ["load", "run", "StudyResult", "CaseResult", "StudyError", "RunFailure
 def load(source, overrides: dict | None = None, base_dir=None):
     """A validated study from a YAML file's path or a dictionary of the same content, with
     `overrides` ({"runway.seed": 7, ...}: dotted keys, Python values). Raises activegear.StudyError
-    listing every problem (the lines `activegear validate` prints). Loading builds the laws (an
-    LQR's Riccati solution, an MPC's condensed matrices): BLAS runs on one thread for it, as in
-    `activegear.run` and the command, so that they are the same bits whoever loads the study."""
+    listing every problem (the lines `activegear validate` prints). Loading builds the laws: BLAS
+    runs on one thread for it, restored after (activegear.loader.load_study says why)."""
     import os
 
     from .loader import load_study  # here, not at the top: `import activegear` stays light for the CLI
-    from .parallel import one_blas_thread
     from .schema import StudyError
 
     if isinstance(source, bytes) or not isinstance(source, (str, os.PathLike, dict)):
         raise StudyError([f"load: source: expected a study file's path (str or Path) or a dictionary of its "
                           f"content, got {type(source).__name__}"])
-    with one_blas_thread():
-        return load_study(source, overrides=overrides, base_dir=base_dir)
+    return load_study(source, overrides=overrides, base_dir=base_dir)
 
 
 def run(study, progress=None, jobs: int | None = None):
@@ -41,10 +38,7 @@ def run(study, progress=None, jobs: int | None = None):
     `jobs`: worker processes for its independent runs (seeds, sweep curves; default
     ACTIVEGEAR_JOBS, else the cores available) — the numbers are the same for any value.
     Raises activegear.RunFailure when a run diverges or its solver fails. BLAS runs on one thread
-    for the call (restored after it), as in the command: the matrices are small, the parallelism is
-    the worker processes, and a threaded BLAS sum rounds in an order that depends on its threads, so
-    the numbers are those of `activegear run` to the bit."""
-    from .parallel import one_blas_thread
+    for the call, restored after (activegear.runner.run_in_memory says why)."""
     from .runner import run_in_memory
     from .schema import StudyError
     from .study import Study
@@ -52,8 +46,7 @@ def run(study, progress=None, jobs: int | None = None):
     if not isinstance(study, Study):
         hint = " (pass it through activegear.load first)" if isinstance(study, (str, dict)) or hasattr(study, "__fspath__") else ""
         raise StudyError([f"run: study: expected a study from activegear.load, got {type(study).__name__}{hint}"])
-    with one_blas_thread():
-        return run_in_memory(study, progress, jobs)
+    return run_in_memory(study, progress, jobs)
 
 
 def __getattr__(name):  # PEP 562: the result and error classes without importing CasADi up front

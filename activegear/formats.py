@@ -40,6 +40,13 @@ def write_timeseries(path: Path, result) -> None:
 
 
 def _jsonable(value):
+    kind = type(value)  # the common cases first, by exact type (a metrics dict is mostly floats)
+    if kind is float:
+        return value if math.isfinite(value) else None
+    if kind is dict:
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if kind is str or kind is bool or kind is int or value is None:
+        return value
     if isinstance(value, dict):
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

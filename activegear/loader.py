@@ -25,6 +25,18 @@ DICT_SOURCE = "<dict>"  # how errors name a study given as a dictionary
 def load_study(source, set_args: list[str] | None = None, overrides: dict | None = None,
                base_dir=None, compare_shipped: bool = True) -> Study:
     """Read (a YAML file's path, or a dictionary of the same content), override, validate and
+    build (`_load_study`), with BLAS on one thread (activegear.parallel.one_blas_thread): building
+    computes the laws (an LQR's Riccati solution, an MPC's condensed matrices) and cached discrete
+    maps, and a threaded BLAS rounds by its threads, so the numbers would depend on the caller."""
+    from .parallel import one_blas_thread
+
+    with one_blas_thread():
+        return _load_study(source, set_args, overrides, base_dir, compare_shipped)
+
+
+def _load_study(source, set_args: list[str] | None = None, overrides: dict | None = None,
+                base_dir=None, compare_shipped: bool = True) -> Study:
+    """Read (a YAML file's path, or a dictionary of the same content), override, validate and
     build. `set_args`: 'dotted.key=VALUE' strings as on the command line (VALUE read as YAML);
     `overrides`: {dotted key: Python value}, applied after them. `base_dir`: where files the study
     names are looked for (default: the file's folder; the working directory for a dictionary).

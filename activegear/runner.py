@@ -58,10 +58,16 @@ def run_study(study: Study, out: Path | str | None = None, progress: Progress | 
 
 def run_in_memory(study: Study, progress: Progress | None = None, jobs: int | None = None) -> StudyResult:
     """Run a validated study and return its result; nothing is written. `jobs`: worker processes
-    for its independent runs (None: as set before, activegear.parallel)."""
+    for its independent runs (None: as set before, activegear.parallel). BLAS runs on one thread for
+    the run (restored after it): the matrices are small, the parallelism is the worker processes,
+    and a threaded BLAS sum rounds in an order that depends on its threads, so the numbers are the
+    same bits whoever runs the study (the command, activegear.run, a test)."""
+    from .parallel import one_blas_thread
+
     if jobs is not None:
         set_jobs(jobs)
-    result = study.kind.run(study, progress or Progress(quiet=True))
+    with one_blas_thread():
+        result = study.kind.run(study, progress or Progress(quiet=True))
     metrics = getattr(result, "metrics", None)
     if study.changes is not None and isinstance(metrics, dict):  # what this run changes (activegear.changes):
         metrics["study_changes"] = study.changes.to_json()        # metrics.json and the top of report.md
