@@ -119,7 +119,14 @@ def main(argv=None):
         c = exact.step_inputs(input_cubics(grid, runway.elevation), system.n_inputs)[:, :grid.n_intervals + 1]
         return recursion(step, c, system.n_states)
 
+    import activegear
+
+    # the same case as a user runs it from Python: validated once, then activegear.run (the
+    # simulation and every metric of metrics.json: ISO 2631, 1/3 octaves, the verdict, the modes)
+    study = activegear.load({"kind": "simulate", "gear": {"type": "passive"},
+                             "simulation": {"duration": 10.0, "output_dt": 0.001}})
     calls = {"exact_simulate": lambda: simulate(system, runway.elevation, p, grid, "exact"),
+             "activegear_run": lambda: activegear.run(study),
              "c_loop_with_inputs": c_loop_with_inputs,
              "c_loop": lambda: recursion(step, inputs[:, :grid.n_intervals + 1], system.n_states),
              "exact_recursion": lambda: exact.run_recursion(block, step, inputs, x0),
@@ -146,6 +153,7 @@ def main(argv=None):
            "times": times,
            "ratios": {"exact_simulate_over_c_loop_with_inputs_best":
                       best["exact_simulate"] / best["c_loop_with_inputs"],
+                      "activegear_run_over_c_loop_with_inputs_best": best["activegear_run"] / best["c_loop_with_inputs"],
                       "exact_recursion_over_c_loop_best": best["exact_recursion"] / best["c_loop"],
                       "interpreted_recursion_over_c_loop_best": best["exact_recursion_interpreted"] / best["c_loop"],
                       "batch_8_per_case_over_exact_recursion_best": best["exact_batch_8"] / 8 / best["exact_recursion"],
