@@ -622,16 +622,18 @@ def blocks_ahead(study: Study) -> list:
     if scenario is not None:
         _, _, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
         for coupling in reversed(sweep["couplings"]):  # the case's own coupling last: the run builds it first
-            builders.append(lambda coupling=coupling: sweep_system(scenario, gear, coupling, sweep, quiet))
+            # bound now, not at call time: `scenario` and `gear` are reassigned below
+            builders.append(lambda coupling=coupling, scenario=scenario, gear=gear:
+                            sweep_system(scenario, gear, coupling, sweep, quiet))
     section = study.data["optimal_control"]
     if section["enabled"]:
         scenario = next(sc for sc in scenarios if sc.name == section["scenario"])
         if section["integrator"] in ("fixed", "auto"):
-            builders.append(lambda: prepare_sampled(forced_plant_system(section["coupling"]), scenario.grid,
-                                                    section["control_interval"], section["integrator"],
-                                                    scenario.simulation["max_step"], scenario.simulation["jit"]))
+            builders.append(lambda scenario=scenario: prepare_sampled(
+                forced_plant_system(section["coupling"]), scenario.grid, section["control_interval"],
+                section["integrator"], scenario.simulation["max_step"], scenario.simulation["jit"]))
         for _, gear in study.built.get("bound_controllers", []):
-            builders.append(lambda gear=gear: build_stage(scenario, gear, quiet))
+            builders.append(lambda gear=gear, scenario=scenario: build_stage(scenario, gear, quiet))
     return builders
 
 

@@ -124,3 +124,33 @@ def test_the_main_job_compiles_ahead_its_sweep_bound_and_controllers():
                           overrides={"servo_gain_sweep.enabled": False, "optimal_control.enabled": False,
                                      "optimal_control.controllers": []})
     assert blocks_ahead(off) == []
+
+
+def test_the_main_jobs_builders_build_what_the_run_needs(monkeypatch):
+    """kinds.compare.blocks_ahead's builders each call their builder with the gear and scenario they
+    were made for. (They once closed over loop variables reassigned later, so the sweep's builders
+    called sweep_system with the last bound controller, which has no servo-gain sweep, failed, and —
+    failures being silent there — compiled nothing ahead: the cold main job compiled its second PID
+    block after the first.)"""
+    import activegear
+    from activegear.kinds import compare as K
+
+    study = activegear.load("studies/paper_reproduction.yaml")
+    calls = []
+    monkeypatch.setattr(K, "sweep_system", lambda scenario, gear, coupling, sweep, progress:
+                        calls.append(("sweep", scenario.name, gear, coupling)))
+    monkeypatch.setattr(K, "build_stage", lambda scenario, gear, progress: calls.append(("stage", scenario.name, gear)))
+    import activegear.models.sampled_simulation as SS
+
+    monkeypatch.setattr(SS, "prepare_sampled", lambda *args: calls.append(("forced",)))
+    for build in K.blocks_ahead(study):
+        build()
+    sweep = study.data["servo_gain_sweep"]
+    sweep_gear = next(g for name, _, g in study.built["cases"] if name == sweep["case"])
+    sweeps = [c for c in calls if c[0] == "sweep"]
+    assert [c[3] for c in sweeps] == list(reversed(sweep["couplings"]))
+    assert all(c[2] is sweep_gear and c[2].law.servo_gain_sweep is not None for c in sweeps)
+    assert all(c[1] == next(sc.name for sc in study.built["scenarios"] if K.sweeps_on(study, sc)) for c in sweeps)
+    stages = [c for c in calls if c[0] == "stage"]
+    assert [c[2] for c in stages] == [g for _, g in study.built["bound_controllers"]]
+    assert ("forced",) in calls
