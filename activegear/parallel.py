@@ -10,7 +10,7 @@ same numbers as a serial run (a test checks they are bit-identical).
 Workers are forked where the platform can (Linux): they start with everything this process has
 built and JIT-compiled, and `context` (scenario, gear models: large objects holding CasADi
 Functions) reaches them without being pickled; elsewhere they are spawned and receive `context`
-once each. A worker runs BLAS on one thread (`one_blas_thread`). A worker ignores SIGINT: the interrupt is the parent's to handle, and leaving the pool
+once each. A worker runs BLAS on one thread (`hold_one_blas_thread`). A worker ignores SIGINT: the interrupt is the parent's to handle, and leaving the pool
 stops the workers. No physics here and no file I/O.
 """
 from __future__ import annotations
@@ -19,6 +19,7 @@ import multiprocessing
 import os
 import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable
 
@@ -74,25 +75,56 @@ def _start_worker(context) -> None:
     global _CONTEXT
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    one_blas_thread()
+    hold_one_blas_thread()
     _CONTEXT = context
 
 
-def one_blas_thread() -> None:
-    """Hold this process's BLAS and OpenMP pools to one thread (threadpoolctl): the parallelism is
-    the worker processes, one per core, and a BLAS pool per worker on top of them oversubscribes
-    the cores. Measured on a 100-case sweep with the machine's other core busy: 19.1 s with
-    OpenBLAS's default threads, 8.4 s with one. The environment variables would come too late:
-    NumPy has loaded OpenBLAS before a forked worker starts. Returns the limit, which is also a
-    context manager: `with one_blas_thread():` restores the previous threads when it ends.
-    A limit holds for the libraries loaded when it is set: SciPy's own OpenBLAS (scipy-openblas,
-    not NumPy's) is loaded with scipy.linalg, which the run imports on first use, so it is imported
-    here first. Without it the first run in a process did its matrix exponentials on two threads and
-    later ones on one: the optimal-control bound differed by 1e-9 between them."""
+# Whether this process holds BLAS to one thread now: for good (a worker, `hold_one_blas_thread`) or
+# for a call under way (`one_blas_thread`). threadpoolctl finds the loaded libraries anew at each
+# limit (≈ 2.7 ms: a sweep worker loads a study per case), so a limit already held is not set again.
+_ONE_THREAD = False
+
+
+def _limit():
+    """Hold BLAS and OpenMP pools to one thread (threadpoolctl) and return the limit. A limit holds
+    for the libraries loaded when it is set: SciPy's own OpenBLAS (scipy-openblas, not NumPy's) is
+    loaded with scipy.linalg, which a run imports on first use, so it is imported here first.
+    Without it the first run in a process did its matrix exponentials on two threads and later
+    ones on one: the optimal-control bound differed by 1e-9 between them."""
     import scipy.linalg  # noqa: F401  (loads SciPy's BLAS, so that the limit covers it)
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(1)
+
+
+def hold_one_blas_thread() -> None:
+    """Hold this process's BLAS to one thread for good (a worker process): the parallelism is the
+    worker processes, one per core, and a BLAS pool per worker on top of them oversubscribes the
+    cores. Measured on a 100-case sweep with the machine's other core busy: 19.1 s with OpenBLAS's
+    default threads, 8.4 s with one. The environment variables would come too late: NumPy has
+    loaded OpenBLAS before a forked worker starts."""
+    global _ONE_THREAD
+    _limit()
+    _ONE_THREAD = True
+
+
+@contextmanager
+def one_blas_thread():
+    """`with one_blas_thread():` BLAS on one thread for the block, the caller's threads restored
+    after it (the command, loading a study, a run: the matrices are small, the parallelism is the
+    worker processes, and a threaded BLAS sum rounds by its threads, so the numbers would depend
+    on the caller). Nothing is done when this process holds one thread already."""
+    global _ONE_THREAD
+    if _ONE_THREAD:
+        yield
+        return
+    limits = _limit()
+    _ONE_THREAD = True
+    try:
+        yield
+    finally:
+        _ONE_THREAD = False
+        limits.restore_original_limits()
 
 
 def _run_task(task: Callable, item):

@@ -278,7 +278,13 @@ def evaluate_chunk(context, chunk: list) -> list:
 
 def dask_chunk(load, base: dict, base_dir: str, chunk: list) -> list:
     """A Dask task: the cases of `chunk` evaluated in the worker (nothing written there: the client
-    writes each chunk's cases as it arrives, so the workers need not share its file system)."""
+    writes each chunk's cases as it arrives, so the workers need not share its file system). The
+    worker holds BLAS to one thread for good, as a local pool's workers do (its nanny starts it
+    with OPENBLAS_NUM_THREADS=1 already; this also covers SciPy's own BLAS, and spares each case's
+    load the cost of setting a limit)."""
+    from .parallel import hold_one_blas_thread
+
+    hold_one_blas_thread()
     return evaluate_chunk((load, base, base_dir, None), chunk)
 
 

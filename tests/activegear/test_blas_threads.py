@@ -29,3 +29,21 @@ def test_run_restores_the_callers_blas_threads():
     with threadpool_limits(2, user_api="blas"):
         assert activegear.run(study).exit_code == 0
         assert set(_threads()) == {2}
+
+
+def test_a_limit_already_held_is_not_set_again(monkeypatch):
+    """Inside one limit, loading a study (which holds one too) does not look the libraries up again
+    (threadpoolctl's scan cost ≈ 2.7 ms a case in a sweep worker)."""
+    from activegear import parallel
+    from activegear.loader import load_study
+
+    calls = []
+    real = parallel._limit
+    monkeypatch.setattr(parallel, "_limit", lambda: calls.append(1) or real())
+    with parallel.one_blas_thread():
+        for _ in range(3):
+            load_study({"kind": "simulate", "simulation": {"duration": 1.0},
+                        "runway": {"type": "paper_bumps",
+                                   "bumps": [{"gear": "nose", "height": 0.01, "start": 0.2, "duration": 0.1}]}})
+        assert set(_threads()) == {1}
+    assert len(calls) == 1
