@@ -208,6 +208,11 @@ class MpcLaw:
 
     # -- memory --------------------------------------------------------------------------------
     def start(self, t0, x0, parameters) -> None:
+        if parameters is not None and "rows" in self.qp.parts:
+            # a run starts (the simulator passes its parameters; the build's own call does not):
+            # the constrained step's G formed now, outside any step's time, and not at the build,
+            # which validation runs (a study's load stays small: 52 MB at the stress study's size)
+            self.qp.parts["rows"]["G"].form()
         self._z = None  # the predicted extended state at the next call (n_z), filters included
         self._last = None  # exact model: (δ, v, r) of the last call
         self._v = np.zeros(N_FORCE)  # the applied force / F_max
@@ -737,9 +742,24 @@ def _affine_free(law: MpcLaw) -> dict:
         o_map[:, j] = offsets(unit) - o0
         unit[j] = 0.0
     a_c = law.qp.parts["condensed"]["A_c"]
-    _, first, of = np.unique(np.hstack([a_c, o_map, o0[:, None]]), axis=0, return_index=True, return_inverse=True)
-    out.update(o=np.ascontiguousarray(o_map[first]), o0=o0[first], o_of=np.ravel(of))
+    first, of = _distinct_rows(a_c, o_map, o0[:, None])
+    out.update(o=np.ascontiguousarray(o_map[first]), o0=o0[first], o_of=of)
     return out
+
+
+def _distinct_rows(*blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, of): the first index of each distinct row of the blocks side by side, in order of
+    appearance, and for every row the position of its own among them (rows[first][of] == rows). By
+    each row's bytes in a dict: np.unique(…, axis=0) on the side-by-side rows (2241 × 486 at the
+    stress study's size) sorted copies of them, 28 MB at its peak, while the study was only being
+    validated."""
+    seen: dict = {}
+    of = np.empty(blocks[0].shape[0], int)
+    for i in range(blocks[0].shape[0]):
+        of[i] = seen.setdefault(b"".join(np.ascontiguousarray(block[i]).tobytes() for block in blocks), len(seen))
+    first = np.empty(len(seen), int)
+    first[of[::-1]] = np.arange(of.size)[::-1]  # the first row of each (the last write wins: reversed)
+    return first, of
 
 
 def _full_solution(law: MpcLaw, free: _Free, v: np.ndarray) -> np.ndarray:
@@ -834,8 +854,9 @@ def _one_sided_rows(law: MpcLaw) -> dict:
     shift = np.array([index.get((key[0], key[1] - 1) + key[2:], -1) if key[1] > 0 else -1 for key in keys], int)
     M = np.ascontiguousarray(C @ c["H_inv"])
     # G whole where it is small (2541 rows at a 0.5-s horizon of 2-ms samples: 52 MB, formed in 0.1–0.2 s
-    # here): a binding step of the stress study formed ≈ 0.6 ms of its rows on first reading them
-    full = M @ C.T if C.shape[0] <= GRAM_FULL_ROWS else None
+    # here): a binding step of the stress study formed ≈ 0.6 ms of its rows on first reading them.
+    # Formed when a run starts (MpcLaw.start), not here: the build is part of a study's validation.
+    whole = C.shape[0] <= GRAM_FULL_ROWS
     # C v from the distinct rows of A_c (a strut's two sides are one row twice) and the box's ±v:
     # 1500 × 150 in place of 2541 × 150 at a 0.5-s horizon of 2-ms samples
     a_u, first, of = np.unique(c["A_c"], axis=0, return_index=True, return_inverse=True)
@@ -854,7 +875,7 @@ def _one_sided_rows(law: MpcLaw) -> dict:
         out[n_soft + n_rate:n_soft + n_rate + nv] = v
         np.negative(v, out=out[n_soft + n_rate + nv:])
         return out
-    return {"C": C, "M": M, "G": GramRows(C, M, full), "values": values, "lo_rows": lo_rows, "up_rows": up_rows,
+    return {"C": C, "M": M, "G": GramRows(C, M, whole), "values": values, "lo_rows": lo_rows, "up_rows": up_rows,
             "n_soft": lo_rows.size + up_rows.size, "rate_g": rate_g, "n_rate": len(rate_rows), "shift": shift,
             "slack": np.array(slack, int), "n_slack": N_SOFT * N}
 
@@ -881,14 +902,23 @@ class GramRows:
     """Rows of G = C H⁻¹ Cᵀ = C Mᵀ (symmetric) as `dual_active_set` reads them: each formed when
     first read (C M[p]: one product) and kept, up to GRAM_ROWS_KEPT (then the kept ones are let
     go; the rows a call reads that are not kept are formed in one product, M[rows] Cᵀ). A working set
-    reads few rows, and steps that follow each other mostly the same ones. `full`: G already formed
-    (`_one_sided_rows` forms it up to GRAM_FULL_ROWS rows; at a 0.5-s horizon of 1-ms samples,
-    6541 rows, it would be 342 MB)."""
+    reads few rows, and steps that follow each other mostly the same ones. `full`: G itself, or True
+    for G formed whole instead, by `form` or on first reading (`_one_sided_rows` asks for it up to GRAM_FULL_ROWS rows;
+    at a 0.5-s horizon of 1-ms samples, 6541 rows, it would be 342 MB)."""
 
-    def __init__(self, C: np.ndarray, M: np.ndarray, full: np.ndarray | None = None):
-        self.C, self.M, self.full, self.kept = C, M, full, {}
+    def __init__(self, C: np.ndarray, M: np.ndarray, full=None):
+        # `full`: G itself (a matrix), True (form it whole when first needed), or None/False (by rows)
+        given = full is not None and not isinstance(full, bool)
+        self.C, self.M, self.kept = C, M, {}
+        self.whole, self.full = bool(full) if not given else True, full if given else None
+
+    def form(self) -> None:
+        """Form G whole now, when it is to be whole and is not yet."""
+        if self.whole and self.full is None:
+            self.full = self.M @ self.C.T
 
     def row(self, p: int) -> np.ndarray:
+        self.form()
         if self.full is not None:
             return self.full[p]
         out = self.kept.get(p)
@@ -899,6 +929,7 @@ class GramRows:
         return out
 
     def rows(self, W) -> np.ndarray:
+        self.form()
         if self.full is not None:
             return self.full[np.asarray(W, int)]
         # the rows not kept formed in one product: C read once for them all
@@ -912,6 +943,7 @@ class GramRows:
 
     def block(self, W) -> np.ndarray:
         W = np.asarray(W, int)
+        self.form()
         if self.full is not None:
             return self.full[np.ix_(W, W)]
         return self.rows(W)[:, W]

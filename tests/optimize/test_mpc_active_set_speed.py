@@ -56,7 +56,9 @@ def test_row_bounds_equal_the_row_by_row_formula():
     lim = M.MpcLimits(tuple(0.25 * load), tuple(travel["extension"]), (0.003,) * 3, force_rate=tuple(2.0 * load))
     law = M.MpcLaw(aircraft.vector(), 0.01, 6, MpcWeights(), lim, sample_dt=0.002)
     rows, c, p = law.qp.parts["rows"], law.qp.parts["condensed"], law.qp.parts
-    assert rows["G"].full is not None  # small: G whole
+    assert rows["G"].whole and rows["G"].full is None  # small: G to be whole, formed when a run starts
+    law.start(0.0, np.zeros(12), aircraft.vector())
+    assert rows["G"].full is not None
     rng = np.random.default_rng(2)
     offsets, v_prev = rng.standard_normal(c["A_c"].shape[0]), rng.uniform(-1, 1, 3)
     b = M._row_bounds(law, rows, offsets, v_prev)
