@@ -1,7 +1,7 @@
 """Batched evaluation of many cases that share one System and one runway and differ only in its
 parameter vector (aircraft overrides, gains): the same Functions `models.simulation.simulate` uses,
 `map`-ed over the cases with CasADi's thread parallelisation, so that one call advances every case.
-The exact path maps the recursion's block (models.exact: each case its own discrete map M); the fixed
+The exact path is models.exact.record_outputs_batch (its block mapped, each case its own map M); the fixed
 path maps the JIT-compiled RK4 chunk (models.simulation.fixed_chunk). Nothing is rebuilt per case:
 the mapped Functions are cached per (Function, cases, threads).
 
@@ -16,7 +16,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from activegear.models.exact import discrete_map, recursion_for, step_inputs
+from activegear.models.exact import record_outputs_batch
 from activegear.models.simulation import DEFAULT_MAX_STEP, fixed_chunk, grid_inputs, input_cubics, resolve_integrator
 
 
@@ -59,27 +59,7 @@ def simulate_batch(system, signal, parameters: np.ndarray, grid, integrator: str
 
 
 def _exact(system, coeffs, p, grid, x0, threads) -> np.ndarray:
-    steps = [discrete_map(system, grid.output_dt, row) for row in p]
-    block = recursion_for(system)  # one block for every case: the structural pattern of the map
-    inputs = step_inputs(coeffs, system.n_inputs)
-    n_cases, n_cols = p.shape[0], inputs.shape[1]
-    n, n_c, n_steps, n_y = block.size1_in(0), block.size1_in(1), block.size2_in(1), block.size1_out(1)
-    f = mapped(block, n_cases, threads, (1,))
-    buffer, evaluate, args, res = _bind(f)
-    rows, cols = block.sparsity_in(2).get_triplet()
-    args[0][:] = x0.ravel()  # (n × cases), column-major: each case's x0 contiguous
-    args[2][:] = np.concatenate([np.asarray(step)[rows, cols] for step in steps])
-    flat_c = inputs.ravel(order="F")
-    y = np.empty((n_cols // n_steps, n_cases, n_y, n_steps))
-    for b in range(n_cols // n_steps):
-        args[1][:] = flat_c[b * n_steps * n_c:(b + 1) * n_steps * n_c]
-        evaluate()
-        if buffer.ret() != 0:
-            raise RuntimeError(f"{f.name()}: evaluation failed (return code {buffer.ret()})")
-        y[b] = res[1].reshape(n_cases, n_steps, n_y).transpose(0, 2, 1)
-        args[0][:] = res[0]
-    record = y.transpose(1, 2, 0, 3).reshape(n_cases, n_y, -1)
-    return record[:, :, :coeffs.shape[1] + 1]
+    return record_outputs_batch(system, coeffs, p, grid.output_dt, x0, threads=threads)
 
 
 def _fixed(system, coeffs, p, grid, x0, max_step, jit, threads) -> np.ndarray:

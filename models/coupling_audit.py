@@ -86,9 +86,10 @@ def replay(runway, forces: np.ndarray, t_samples: np.ndarray, params: AircraftPa
            coupling: str, integrator: str = "fixed", max_step: float | None = None, jit: bool = True,
            x0: np.ndarray | None = None):
     """Simulate the plant under `coupling` on `runway` with the actuator forces prescribed open loop
-    (`forces`: N × 3 at `t_samples`). The forces kink at every sample: on the exact path (`auto`;
-    the forced plant is linear) each output interval's straight piece is integrated exactly, where
-    CVODES would restart at every output interval. `x0`: the plant's initial state (12),
+    (`forces`: N × 3 at `t_samples`). The forces kink at every sample: on the exact path (`auto`, as
+    the compare kind passes it; the forced plant is linear) each output interval's straight piece is
+    integrated exactly, where CVODES would restart at every output interval. The default, `fixed`
+    (RK4), is kept for the tests that replay on it. `x0`: the plant's initial state (12),
     that of the record being replayed (default: static equilibrium on flat ground)."""
     kwargs = {} if max_step is None else {"max_step": max_step}
     breakpoints = runway.breakpoints() if integrator == "cvodes" else None

@@ -353,14 +353,18 @@ def record_outputs(system, coeffs: np.ndarray, parameters, output_dt: float, x0,
 
 
 @lru_cache(maxsize=16)
-def _mapped_block(block: ca.Function, cases: int) -> ca.Function:
-    """`block` over `cases` step matrices in one call: CasADi's serial map, the input columns shared
-    (not repeated); the compiled block is called `cases` times from CasADi, nothing is compiled anew."""
+def _mapped_block(block: ca.Function, cases: int, threads: int = 1) -> ca.Function:
+    """`block` over `cases` step matrices in one call: CasADi's map (serial, or on `threads` threads),
+    the input columns shared (not repeated); the compiled block is called `cases` times from
+    CasADi, nothing is compiled anew."""
+    if threads > 1:
+        return block.map(f"{block.name()}_x{cases}_t{threads}", "thread", cases, [1], [],
+                         {"max_num_threads": threads})
     return block.map(f"{block.name()}_x{cases}", "serial", cases, [1], [])
 
 
 def record_outputs_batch(system, coeffs: np.ndarray, parameter_matrix, output_dt: float, x0s=None,
-                         compile: bool = True) -> np.ndarray:
+                         compile: bool = True, threads: int = 1) -> np.ndarray:
     """The outputs (K × n_y × N+1) of `record_outputs` for each row of `parameter_matrix` (K ×
     n_parameters, K step matrices of the one structural pattern) under the same cubics `coeffs`,
     from the rows of `x0s` (K × n_states; default rest): one call of the mapped block per BLOCK of
@@ -371,7 +375,7 @@ def record_outputs_batch(system, coeffs: np.ndarray, parameter_matrix, output_dt
     if x.shape != (cases, n):
         raise ValueError(f"x0s of shape {x.shape}, need ({cases}, {n})")
     block = recursion_for(system, compile)
-    f = _mapped_block(block, cases)
+    f = _mapped_block(block, cases, threads)
     inputs = step_inputs(coeffs, system.n_inputs)
     n_c, steps, n_y = block.size1_in(1), block.size2_in(1), block.size1_out(1)
     n_cols = inputs.shape[1]

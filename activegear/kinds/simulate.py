@@ -105,9 +105,9 @@ def run_metrics(studies: list, progress) -> list:
     for members in groups.values():
         done = []
         for i in members:
-            study = studies[i]
+            study, scenario = studies[i], studies[i].scenario()
             try:
-                done.append((i, study.scenario(), _simulated(study, study.scenario(), study.built["gear"], progress)))
+                done.append((i, scenario, _simulated(study, scenario, study.built["gear"], progress)))
             except RunFailure as exc:
                 out[i] = exc
         if not done:
