@@ -14,7 +14,18 @@ the app layer (study schema, kinds, reports, CLI).
 """
 from ._version import __version__
 
-__all__ = ["load", "run", "StudyResult", "CaseResult", "StudyError", "RunFailure", "__version__"]
+__all__ = ["load", "run", "StudyResult", "CaseResult", "StudyError", "RunFailure", "__version__",
+           "linearise", "register_law", "unregister_law", "mpc", "json_schema"]
+
+# The workbench (issue 23): each public name is defined in its own module and imported when first used,
+# so `import activegear` stays light for the CLI.
+_LAZY = {
+    "linearise": ("state_space", "linearise"),        # the plant or a loop as a state space (python-control)
+    "register_law": ("user_laws", "register_law"),    # one's own controller in the loop
+    "unregister_law": ("user_laws", "unregister_law"),
+    "mpc": ("mpc_design", "mpc"),                     # an MPC one designs and steps in one's own loop
+    "json_schema": ("json_schema", "json_schema"),    # the study format as JSON Schema
+}
 
 
 def load(source, overrides: dict | None = None, base_dir=None):
@@ -58,6 +69,11 @@ def __getattr__(name):  # PEP 562: the result and error classes without importin
         from .schema import StudyError
 
         return StudyError
+    if name in _LAZY:
+        from importlib import import_module
+
+        module, attribute = _LAZY[name]
+        return getattr(import_module(f"{__name__}.{module}"), attribute)
     if name == "RunFailure":
         from .models.errors import RunFailure
 
