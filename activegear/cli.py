@@ -1,4 +1,4 @@
-"""`activegear run|validate` (docs/study_format.md): a thin wrapper over activegear.runner. Invalid input is
+"""`activegear run|validate|cache|schema` (docs/study_format.md): a thin wrapper over activegear.runner. Invalid input is
 one line per error on stderr and exit 2, never a traceback; a run that fails is exit 1 with its
 reason; Ctrl-C and SIGTERM are exit 130, leaving no half-written result."""
 from __future__ import annotations
@@ -52,6 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
                                          "user's cache folder)", epilog="exit codes: 0 success; 1 the folder "
                                                                         "cannot be read or emptied")
     cache.add_argument("action", choices=("info", "clear"), help="info: folder, entries, size; clear: delete the entries")
+    about = ("print the study format as JSON Schema (draft 2020-12) on stdout, for editors: save it and name it in a "
+             "study's first line, # yaml-language-server: $schema=<file> (docs/study_format.md §3.1)")
+    sub.add_parser("schema", help=about.split(":")[0], description=about,
+                   epilog="exit codes: 0 success; 1 stdout not writable")
     return parser
 
 
@@ -88,6 +92,12 @@ def _command(args, received: list) -> int:
             from .cache_command import run as cache_command
 
             return cache_command(args.action, _out, _err)
+        if args.command == "schema":
+            import json
+
+            from .json_schema import json_schema
+
+            return EXIT_OK if _out(json.dumps(json_schema(), indent=2)) else EXIT_FAILED
         return _validate(args) if args.command == "validate" else _run(args, received)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED

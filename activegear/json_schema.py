@@ -8,6 +8,11 @@ section (activegear.runways.RUNWAY), the gear section with the law registry as i
 symbols with their plausible ranges (models.parameters). It is never a frozen copy, and it holds no
 rule of its own: every key, type, range, default and allowed value comes from those objects.
 
+Editors: the schema declares draft 2020-12 but uses only keywords that mean the same in draft 7
+(EDITOR_KEYWORDS; yaml-language-server, behind most YAML editors, implements draft 7): no
+`unevaluatedProperties`, `prefixItems` or `dependentSchemas`. A `$ref` is a JSON pointer into
+`$defs`, which any draft resolves.
+
 What it must not do: validate a study for the tool (the loader does, and is the reference: some of
 its rules are beyond JSON Schema, docs/study_format.md §3.1 lists them), build anything, read or
 write files. A Spec class it does not know becomes an open schema (anything passes there), never a
@@ -16,8 +21,16 @@ guess; `unknown_specs()` names such classes (a test keeps the list empty).
 from __future__ import annotations
 
 import math
+import sys
+import types
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
+EDITOR_KEYWORDS = frozenset({
+    "$schema", "$comment", "$defs", "$ref", "title", "description", "default", "type", "enum", "const",
+    "properties", "required", "additionalProperties", "propertyNames", "items", "minItems", "maxItems",
+    "minimum", "maximum", "exclusiveMinimum", "pattern", "maxLength", "anyOf", "oneOf", "allOf", "if",
+    "then"})
+"""The keywords json_schema() may use: each means the same in draft 7 and draft 2020-12."""
 NULL = {"type": "null"}
 # The two ways a per-gear value is given (activegear.gear._per_gear_table): {nose, main} or
 # {nose, left, right}.
@@ -121,8 +134,8 @@ class _Builder:
         elif isinstance(spec, S.Free):
             out = self.free(spec, key)
         elif isinstance(spec, S.Pair):
-            out = {"type": "array", "prefixItems": [{"type": "number"}, {"type": "number"}], "items": False,
-                   "minItems": 2, "maxItems": 2, "description": "[start, end], start < end"}
+            out = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2,
+                   "description": "[start, end], start < end"}
         elif isinstance(spec, S.ListOf):
             out = {"type": "array", "items": self.spec(spec.item, f"{key}[]")}
             if spec.min_length:
@@ -202,7 +215,14 @@ class _Builder:
         docs = "; ".join(f"{n}: {laws[n].doc}" if n in laws and laws[n].doc else n for n in names)
         fields = {**spec.fields, "type": type(type_choice)(type_choice.default, f"the control law: {docs}",
                                                            options=tuple(names))}
-        return self.section_schema(fields, key, variant_key="type", variants=variants)
+        out = self.section_schema(fields, key, variant_key="type", variants=variants)
+        for branch in out.get("allOf", []):  # each option's doc and unit as its law declares them
+            law = laws.get(branch["if"]["properties"]["type"]["const"])
+            for parameter in law.parameters if law else ():
+                option = branch["then"]["properties"].get(parameter.name)
+                if option is not None:
+                    _add_note(option, parameter.doc, parameter.unit and f"unit: {parameter.unit}")
+        return out
 
     def section_schema(self, fields: dict, key: str, closed: bool = True, variant_key=None, variants=None) -> dict:
         """The object a Section checks: its keys, the required ones, no others; with a variant key,
@@ -303,6 +323,16 @@ def _per_gear(item: dict) -> dict:
                        "additionalProperties": False} for names in PER_GEAR_KEYS]}
 
 
+def _add_note(schema: dict, *notes: str) -> None:
+    """Add to a schema's description each note it does not hold yet."""
+    text = schema.get("description", "")
+    for note in notes:
+        if note and note not in text:
+            text = f"{note}; {text}" if text else note
+    if text:
+        schema["description"] = text
+
+
 def _allows_null(schema: dict) -> bool:
     kind = schema.get("type")
     return (kind == "null" or (isinstance(kind, list) and "null" in kind) or schema == {}
@@ -365,5 +395,17 @@ def _is_jsonable(value) -> bool:
         return all(_is_jsonable(v) for v in value.values())
     return False
 
+
+class _CallableModule(types.ModuleType):
+    """This module, callable as json_schema(). Once it is imported, `activegear.json_schema` is the
+    module, not the function: the import system sets a package's attribute to its submodule of
+    the same name, over the lazy name activegear/__init__.py gives (its first use imports this
+    module). Calling the module calls the function, so `activegear.json_schema()` works always."""
+
+    def __call__(self) -> dict:
+        return json_schema()
+
+
+sys.modules[__name__].__class__ = _CallableModule  # as in Python's docs, "Customizing module attribute access"
 
 __all__ = ["json_schema", "unknown_specs"]

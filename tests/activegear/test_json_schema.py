@@ -1,0 +1,297 @@
+"""The study format as JSON Schema (activegear/json_schema.py, `activegear schema`, docs/study_format.md
+§3.1). The oracle for what a study may hold is the loader (activegear.load, the reference every run
+goes through), and jsonschema's own validators judge the schema: a valid draft 2020-12 schema; every
+shipped study passes it; studies the loader refuses for a rule JSON Schema can express are refused
+by it too, at the same key; the rules the docs list as the loader's only are indeed passed by the
+schema (so the docs stay true); the law registry is read when the schema is made."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+import activegear
+from activegear.json_schema import EDITOR_KEYWORDS, json_schema, unknown_specs
+from activegear.schema import StudyError, load_yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDIES = sorted((ROOT / "studies").glob("*.yaml"))
+
+
+@pytest.fixture(scope="module")
+def schema():
+    return json_schema()
+
+
+@pytest.fixture(scope="module")
+def validator(schema):
+    return jsonschema.Draft202012Validator(schema)
+
+
+def _path(key: str) -> list:
+    """A dotted study key as a JSON path: 'cases[0].gear.type' -> ['cases', 0, 'gear', 'type']."""
+    out = []
+    for part in key.split("."):
+        name, _, rest = part.partition("[")
+        out.append(name)
+        out += [int(i) for i in rest.rstrip("]").split("][")] if rest else []
+    return out
+
+
+def _blames(error, path: list) -> bool:
+    """Whether a schema error is at `path`, or at its parent naming its last part (an unknown or
+    missing key is reported at the mapping that holds it)."""
+    where = list(error.absolute_path)
+    return where == path or (where == path[:-1] and repr(path[-1]) in error.message)
+
+
+def _loader_lines(study: dict) -> list[str]:
+    with pytest.raises(StudyError) as caught:
+        activegear.load(study)
+    return caught.value.lines
+
+
+# ---------------------------------------------------------------------------------------------
+# The command
+
+
+def test_activegear_schema_prints_a_valid_draft_2020_12_schema_and_writes_nothing_else(tmp_path):
+    """In a fresh process, in an empty folder, with HOME and the caches pointed at empty folders:
+    exit 0, the JSON on stdout, nothing on stderr, no file written anywhere we can see."""
+    home, cache, work = tmp_path / "home", tmp_path / "cache", tmp_path / "work"
+    for folder in (home, cache, work):
+        folder.mkdir()
+    env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(cache / "xdg"), "ACTIVEGEAR_CACHE_DIR": str(cache / "ag"),
+           "MPLCONFIGDIR": str(cache / "mpl")}
+    done = subprocess.run([sys.executable, "-c", "import sys; from activegear.cli import main; sys.exit(main())",
+                           "schema"], cwd=work, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""
+    printed = json.loads(done.stdout)
+    jsonschema.Draft202012Validator.check_schema(printed)
+    assert printed["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    assert printed == json.loads(json.dumps(json_schema()))  # the command prints the function's schema
+    assert [p for folder in (home, cache, work) for p in folder.rglob("*")] == []
+
+
+def test_activegear_schema_help(cli):
+    with pytest.raises(SystemExit) as done:
+        cli("schema", "--help")
+    assert done.value.code == 0
+
+
+def test_activegear_schema_help_text(capsys):
+    from activegear.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["schema", "--help"])
+    out = capsys.readouterr().out
+    assert "JSON Schema (draft 2020-12)" in out and "yaml-language-server" in out
+
+
+def test_activegear_schema_takes_no_argument(cli):
+    with pytest.raises(SystemExit) as done:
+        cli("schema", "studies/paper_bump_passive.yaml")
+    assert done.value.code == 2
+
+
+def test_the_public_name_calls_the_function_every_time(tmp_path):
+    """`activegear.json_schema()` in a fresh process, twice: the second time the package's attribute is
+    the submodule of the same name (the import system sets it over the lazy name), callable too."""
+    code = ("import activegear, json; a = activegear.json_schema(); b = activegear.json_schema(); "
+            "import activegear.json_schema as m; c = m(); print(a == b == c == m.json_schema(), a['title'])")
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "activegear", "study"]
+
+
+# ---------------------------------------------------------------------------------------------
+# The schema against the loader
+
+
+@pytest.mark.parametrize("path", STUDIES, ids=[p.stem for p in STUDIES])
+def test_every_shipped_study_validates(validator, path):
+    errors = [f"{e.json_path}: {e.message}" for e in validator.iter_errors(load_yaml(path.read_text()))]
+    assert errors == []
+
+
+# (study, the key the loader blames): each refused by the loader for a rule the schema expresses
+REFUSED = [
+    ({"kind": "simulate", "simulaton": {}}, "simulaton"),
+    ({"kind": "simulate", "simulation": {"durration": 1.0}}, "simulation.durration"),
+    ({"kind": "simulate", "simulation": {"duration": "ten"}}, "simulation.duration"),
+    ({"kind": "simulate", "simulation": {"duration": -1.0}}, "simulation.duration"),
+    ({"kind": "simulate", "simulation": {"jit": 1}}, "simulation.jit"),
+    ({"kind": "simulate", "runway": {"type": "random", "speed": 500.0}}, "runway.speed"),
+    ({"kind": "simulate", "runway": {"type": "random", "seed": -1}}, "runway.seed"),
+    ({"kind": "simulate", "runway": {"type": "random", "seed": "one"}}, "runway.seed"),
+    ({"kind": "simulate", "runway": {"type": "bumpy"}}, "runway.type"),
+    ({"kind": "simulate", "runway": {"spacing": 0.1}}, "runway.spacing"),  # a key of another runway type
+    ({"kind": "simulate", "gear": {"type": "hydraulic"}}, "gear.type"),
+    ({"kind": "simulate", "gear": {"type": "skyhook", "c_sky": 1.0e4, "c_skyy": 1.0}}, "gear.c_skyy"),
+    ({"kind": "simulate", "gear": {"type": "skyhook"}}, "gear.c_sky"),  # required
+    ({"kind": "simulate", "gear": {"type": "skyhook", "c_sky": -1.0}}, "gear.c_sky"),
+    ({"kind": "simulate", "gear": {"type": "passive", "tau_v": 0.01}}, "gear.tau_v"),
+    ({"kind": "simulate", "gear": {"type": "state_feedback", "gains": "zn_paper"}}, "gear.gains"),
+    ({"kind": "simulate", "gear": {"type": "state_feedback", "K": [[1.0, 2.0]]}}, "gear.K"),
+    ({"kind": "simulate", "gear": {"type": "pid", "gains": "zn_best"}}, "gear.gains"),
+    ({"kind": "simulate", "gear": {"type": "pid", "gains": {"nose": {"kp": 1.0}}}}, "gear.gains"),
+    ({"kind": "simulate", "gear": {"type": "pid", "actuator": {"valve_sign": 2}}}, "gear.actuator.valve_sign"),
+    ({"kind": "compare", "cases": [{"name": "a", "gear": {"type": "pid", "actuator": {"tau_vv": 0.01}}}]},
+     "cases[0].gear.actuator.tau_vv"),
+    ({"kind": "compare", "cases": []}, "cases"),
+    ({"kind": "simulate", "aircraft": {"overrides": {"kz": 1.0}}}, "aircraft.overrides.kz"),
+    ({"kind": "simulate", "aircraft": {"overrides": {"ks1": -1.0}}}, "aircraft.overrides.ks1"),
+    ({"kind": "simulate", "aircraft": {"preset": "boeing"}}, "aircraft.preset"),
+    ({"kind": "simulate", "windows": {"a": [1.0]}}, "windows.a"),
+    ({"kind": "simulate", "name": "a b"}, "name"),
+    ({"kind": "orbit"}, "kind"),
+    ({"name": "x"}, "kind"),
+]
+
+
+@pytest.mark.parametrize("study,key", REFUSED, ids=[k for _, k in REFUSED])
+def test_a_study_the_loader_refuses_is_refused_by_the_schema_at_the_same_key(validator, study, key):
+    lines = _loader_lines(study)
+    assert any(f": {key}: " in line for line in lines), lines  # the loader's own verdict, the oracle
+    errors = list(validator.iter_errors(study))
+    assert any(_blames(e, _path(key)) for e in errors), [(e.json_path, e.message) for e in errors]
+
+
+# (study, key): refused by the loader, passed by the schema: the rules docs/study_format.md §3.1
+# lists as the loader's only. If the schema learns one, the docs must say so (this test fails).
+LOADER_ONLY = [
+    ({"kind": "simulate", "simulation": {"duration": 1.0, "output_dt": 0.003}}, "simulation.output_dt"),  # divides
+    ({"kind": "simulate", "runway": {"type": "random", "seed": 1.0}}, "runway.seed"),  # 1.0 is an integer in JSON
+    ({"kind": "simulate", "runway": {"type": "paper_bumps", "speed": 40.0}}, "runway.speed"),  # would do nothing
+    ({"kind": "simulate", "runway": {"type": "random", "class": "D", "sigma": 0.01}}, "runway.sigma"),
+    ({"kind": "simulate", "runway": {"type": "random"}, "settling": {"band": 0.05}}, "settling.band"),  # needs windows
+    ({"kind": "simulate", "windows": {"a": [2.0, 1.0]}}, "windows.a"),  # start < end
+    ({"kind": "simulate", "simulation": {"integrator": "exact"}, "gear": {"type": "pid"}}, "simulation.integrator"),
+]
+
+
+@pytest.mark.parametrize("study,key", LOADER_ONLY, ids=[k for _, k in LOADER_ONLY])
+def test_the_rules_only_the_loader_checks(validator, study, key):
+    assert any(f": {key}: " in line for line in _loader_lines(study))
+    assert [e.message for e in validator.iter_errors(study)] == []
+
+
+def test_a_resolved_study_validates(validator, tmp_path):
+    """What the loader resolves (every default filled in, as `run` writes study.yaml) is a study too."""
+    for name, overrides in (("paper_bump_passive", None), ("paper_random_passive", {"simulation.duration": 2.0})):
+        data = activegear.load(ROOT / "studies" / f"{name}.yaml", overrides=overrides).data
+        plain = json.loads(json.dumps(data))
+        assert [f"{e.json_path}: {e.message}" for e in validator.iter_errors(plain)] == []
+
+
+# ---------------------------------------------------------------------------------------------
+# Its own consistency
+
+
+def _subschemas(node, at="#"):
+    if isinstance(node, dict):
+        yield at, node
+        for k, v in node.items():
+            yield from _subschemas(v, f"{at}/{k}")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _subschemas(v, f"{at}/{i}")
+
+
+def test_every_default_passes_its_own_schema(schema):
+    checked = 0
+    for at, node in _subschemas(schema):
+        if "default" in node and "properties" not in at.rsplit("/", 1)[-1]:
+            sub = {"$defs": schema["$defs"], **{k: v for k, v in node.items() if k != "default"}}
+            errors = [e.message for e in jsonschema.Draft202012Validator(sub).iter_errors(node["default"])]
+            assert errors == [], at
+            checked += 1
+    assert checked > 100
+
+
+def test_every_spec_class_is_translated():
+    assert unknown_specs() == []
+
+
+def test_only_keywords_that_mean_the_same_in_draft_7(schema):
+    """Editors' validator (yaml-language-server) implements draft 7: the schema keeps to keywords
+    both drafts read alike, and a draft-7 validator agrees with the 2020-12 one on the studies."""
+    used = set()
+
+    def walk(node):
+        if not isinstance(node, dict):
+            return
+        used.update(node)
+        for keyword, value in node.items():
+            if keyword in ("properties", "$defs"):
+                for child in value.values():
+                    walk(child)
+            elif keyword in ("anyOf", "oneOf", "allOf"):
+                for child in value:
+                    walk(child)
+            elif keyword in ("items", "additionalProperties", "propertyNames", "if", "then"):
+                walk(value)
+
+    walk(schema)
+    assert used <= EDITOR_KEYWORDS, sorted(used - EDITOR_KEYWORDS)
+    draft7 = jsonschema.Draft7Validator({k: v for k, v in schema.items() if k != "$schema"})
+    for path in STUDIES:
+        assert [e.message for e in draft7.iter_errors(load_yaml(path.read_text()))] == [], path.name
+    for study, key in REFUSED:
+        assert list(draft7.iter_errors(study)), key
+
+
+def test_descriptions_carry_units_and_docs(schema):
+    from activegear.gear import GEAR_LAWS
+    from activegear.models.parameters import SYMBOLS
+
+    gear = schema["$defs"]["gear"]
+    branches = {b["if"]["properties"]["type"]["const"]: b["then"]["properties"] for b in gear["allOf"]}
+    for law in GEAR_LAWS.values():
+        assert law.doc in gear["properties"]["type"]["description"]
+        for p in law.parameters:
+            text = branches[law.name][p.name].get("description", "")
+            assert p.unit in text and p.doc in text, (law.name, p.name, text)
+    simulate = schema["$defs"]["kind.simulate"]["properties"]
+    assert "unit: s" in simulate["simulation"]["properties"]["duration"]["description"]
+    assert "largest RK4 step" in simulate["simulation"]["properties"]["max_step"]["description"]
+    overrides = simulate["aircraft"]["properties"]["overrides"]["properties"]
+    for symbol in SYMBOLS:
+        assert symbol.unit in overrides[symbol.name]["description"]
+        assert symbol.description in overrides[symbol.name]["description"]
+    runway = {b["if"]["properties"]["type"]["const"]: b["then"]["properties"] for b in schema["$defs"]["runway"]["allOf"]}
+    assert "ground speed" in runway["random"]["speed"]["description"] and "m/s" in runway["random"]["speed"]["description"]
+    actuator = schema["$defs"]["actuator"]["properties"]
+    assert actuator["tau_v"]["description"] == "unit: s" and actuator["tau_v"]["default"] > 0
+
+
+# ---------------------------------------------------------------------------------------------
+# The registry as it is at the call
+
+
+def test_a_law_registered_later_appears(monkeypatch):
+    """json_schema() reads activegear.gear.GEAR_LAWS when called: a law added to it afterwards is a
+    gear.type with its options; removed again, it is gone."""
+    from activegear import gear
+    from activegear.models.controllers.law import LawParameter, LawSpec
+
+    law = LawSpec(name="extra_damper", doc="an extra strut damper (test)", linear=True, build=None,
+                  parameters=(LawParameter("c_extra", "number", unit="N·s/m", doc="extra damping", default=1.0e3, ge=0.0),))
+    before = json_schema()
+    assert "extra_damper" not in before["$defs"]["gear"]["properties"]["type"]["enum"]
+    monkeypatch.setitem(gear.GEAR_LAWS, "extra_damper", law)
+    after = json_schema()
+    assert "extra_damper" in after["$defs"]["gear"]["properties"]["type"]["enum"]
+    validator = jsonschema.Draft202012Validator(after)
+    assert list(validator.iter_errors({"kind": "simulate", "gear": {"type": "extra_damper", "c_extra": 2.0e3}})) == []
+    for wrong in ({"type": "extra_damper", "c_extra": -1.0}, {"type": "extra_damper", "c_extr": 1.0},
+                  {"type": "skyhook", "c_sky": 1.0, "c_extra": 1.0}):
+        assert list(validator.iter_errors({"kind": "simulate", "gear": wrong})), wrong
+    monkeypatch.undo()
+    assert json_schema() == before
