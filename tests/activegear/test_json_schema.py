@@ -60,7 +60,18 @@ def _loader_lines(study: dict) -> list[str]:
 # The command
 
 
-def test_activegear_schema_prints_a_valid_draft_2020_12_schema_and_writes_nothing_else(tmp_path):
+def test_activegear_schema_prints_a_valid_draft_2020_12_schema(cli, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = cli("schema")
+    assert code == 0 and err == ""
+    printed = json.loads(out)
+    jsonschema.Draft202012Validator.check_schema(printed)
+    assert printed == json.loads(json.dumps(json_schema()))  # the command prints the function's schema
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_activegear_schema_writes_nothing_but_stdout(tmp_path):
     """In a fresh process, in an empty folder, with HOME and the caches pointed at empty folders:
     exit 0, the JSON on stdout, nothing on stderr, no file written anywhere we can see."""
     home, cache, work = tmp_path / "home", tmp_path / "cache", tmp_path / "work"
@@ -100,14 +111,15 @@ def test_activegear_schema_takes_no_argument(cli):
     assert done.value.code == 2
 
 
-def test_the_public_name_calls_the_function_every_time(tmp_path):
-    """`activegear.json_schema()` in a fresh process, twice: the second time the package's attribute is
-    the submodule of the same name (the import system sets it over the lazy name), callable too."""
-    code = ("import activegear, json; a = activegear.json_schema(); b = activegear.json_schema(); "
-            "import activegear.json_schema as m; c = m(); print(a == b == c == m.json_schema(), a['title'])")
-    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["True", "activegear", "study"]
+def test_the_public_name_calls_the_function_either_way():
+    """`activegear.json_schema` is the lazy function on first use and, once the module is imported,
+    the submodule of the same name (the import system sets the package's attribute to it): that
+    module is callable, so `activegear.json_schema()` gives the schema either way."""
+    import activegear.json_schema as module
+
+    assert activegear.__getattr__("json_schema") is json_schema  # the lazy name (activegear/__init__.py)
+    assert activegear.json_schema is module  # the attribute the import system set
+    assert activegear.json_schema() == module() == json_schema()
 
 
 # ---------------------------------------------------------------------------------------------
