@@ -307,3 +307,33 @@ def test_a_law_registered_later_appears(monkeypatch):
         assert list(validator.iter_errors({"kind": "simulate", "gear": wrong})), wrong
     monkeypatch.undo()
     assert json_schema() == before
+
+
+def test_a_law_registered_with_register_law_appears():
+    """Through the public registration (activegear.user_laws, issue 23 item 2; skipped where it is not
+    merged): the schema made after register_law has the law and its option, with the loader's verdicts
+    on the same studies; after unregister_law it is gone."""
+    pytest.importorskip("activegear.user_laws")
+
+    class Zero:
+        def step(self, t, measurement, preview):
+            return [0.0, 0.0, 0.0]
+
+    name = "schema_probe"
+    activegear.register_law(name, Zero(), doc="a law of this test",
+                            parameters={"gain": {"default": 1.0, "unit": "N·s/m", "doc": "a gain of this test", "ge": 0.0}})
+    try:
+        schema = json_schema()
+        gear = schema["$defs"]["gear"]
+        assert name in gear["properties"]["type"]["enum"] and "a law of this test" in gear["properties"]["type"]["description"]
+        branch = next(b["then"]["properties"] for b in gear["allOf"] if b["if"]["properties"]["type"]["const"] == name)
+        assert "N·s/m" in branch["gain"]["description"] and "a gain of this test" in branch["gain"]["description"]
+        validator = jsonschema.Draft202012Validator(schema)
+        assert list(validator.iter_errors({"kind": "simulate", "gear": {"type": name, "gain": 2.0}})) == []
+        for gear_section, key in (({"type": name, "gain": -1.0}, "gear.gain"), ({"type": name, "gainn": 1.0}, "gear.gainn")):
+            study = {"kind": "simulate", "gear": gear_section}
+            assert any(f": {key}: " in line for line in _loader_lines(study))
+            assert any(_blames(e, _path(key)) for e in validator.iter_errors(study)), key
+    finally:
+        activegear.unregister_law(name)
+    assert name not in json_schema()["$defs"]["gear"]["properties"]["type"]["enum"]
