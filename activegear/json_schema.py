@@ -163,6 +163,11 @@ class _Builder:
                 else matrix
             if spec.unit:
                 out["description"] = f"unit: {spec.unit}"
+        elif isinstance(spec, getattr(g, "TermsSpec", ())):  # an objective's weighted output terms (issue 23)
+            out = {"type": "array", "items": {
+                "type": "object", "required": ["output", "weight"], "additionalProperties": False,
+                "properties": {"output": {"enum": list(spec.outputs)}, "weight": _number(spec.weight)}},
+                "description": "a list of {output, weight}"}
         elif isinstance(spec, sweep.BaseSpec):  # a simulate study's path, or its content
             out = {"anyOf": [{"type": "string", "description": "a simulate study file's path"},
                              {"$ref": "#/$defs/kind.simulate"}]}
