@@ -227,6 +227,22 @@ def test_every_default_passes_its_own_schema(schema):
     assert checked > 100
 
 
+@pytest.mark.parametrize("keys", [("nose", "main"), ("nose", "left", "right"), ("nose",), ("nose", "left"),
+                                  ("main",), ("nose", "main", "left"), ("nose", "main", "left", "right")])
+def test_a_per_gear_table_is_what_the_gear_section_takes(schema, keys):
+    """The schema's per-gear tables against the loader's own check of one (PerGearNumber, c_sky's form)."""
+    from activegear.gear import PerGearNumber
+    from activegear.schema import Checker
+
+    value = {k: 1.0e4 for k in keys}
+    checker = Checker("<test>")
+    PerGearNumber(ge=0.0).check(checker, "gear.c_sky", value)
+    gear = schema["$defs"]["gear"]
+    c_sky = next(b["then"]["properties"]["c_sky"] for b in gear["allOf"] if b["if"]["properties"]["type"]["const"] == "skyhook")
+    schema_ok = jsonschema.Draft202012Validator({"$defs": schema["$defs"], **c_sky}).is_valid(value)
+    assert schema_ok == (checker.errors == []) == (set(keys) in ({"nose", "main"}, {"nose", "left", "right"}))
+
+
 def test_every_spec_class_is_translated():
     assert unknown_specs() == []
 
