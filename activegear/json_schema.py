@@ -362,6 +362,7 @@ def _annotate(schema: dict, spec) -> dict:
         parts.append("required")
     if parts:
         schema["description"] = "; ".join(parts)
+        _spread_description(schema)
     if default is not REQUIRED and default is not None and _is_jsonable(default) and not _is_section(spec):
         schema["default"] = _jsonable(default)
     return schema
@@ -371,6 +372,17 @@ def _is_section(spec) -> bool:
     from .schema import Section
 
     return isinstance(spec, Section)
+
+
+def _spread_description(schema: dict, description: str | None = None) -> None:
+    """Give the anyOf/oneOf branches that carry a description of their own (a unit, "a preset") the
+    whole one: an editor shows the description of the branch the value matches, not its parent's."""
+    description = description or schema.get("description")
+    for keyword in ("anyOf", "oneOf"):
+        for branch in schema.get(keyword, []):
+            if "description" in branch:
+                branch["description"] = description
+            _spread_description(branch, description)
 
 
 def _jsonable(value):

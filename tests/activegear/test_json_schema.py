@@ -295,6 +295,10 @@ def test_descriptions_carry_units_and_docs(schema):
         assert symbol.description in overrides[symbol.name]["description"]
     runway = {b["if"]["properties"]["type"]["const"]: b["then"]["properties"] for b in schema["$defs"]["runway"]["allOf"]}
     assert "ground speed" in runway["random"]["speed"]["description"] and "m/s" in runway["random"]["speed"]["description"]
+    for at, node in _subschemas(schema):  # an editor shows the matching branch's description: the whole one
+        for branch in node.get("anyOf", []) + node.get("oneOf", []):
+            if isinstance(branch, dict) and "description" in branch and "description" in node:
+                assert branch["description"] == node["description"], at
     actuator = schema["$defs"]["actuator"]["properties"]
     assert actuator["tau_v"]["description"] == "unit: s" and actuator["tau_v"]["default"] > 0
 
