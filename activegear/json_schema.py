@@ -162,6 +162,13 @@ class _Builder:
                 "type": "object", "required": ["output", "weight"], "additionalProperties": False,
                 "properties": {"output": {"enum": list(spec.outputs)}, "weight": _number(spec.weight)}},
                 "description": "a list of {output, weight}"}
+        elif isinstance(spec, getattr(g, "BoundsSpec", ())):  # output bounds (issue 23): a min, a max or both
+            number_or_null = {"type": ["number", "null"]}
+            given = [{"required": [side], "properties": {side: {"type": "number"}}} for side in ("min", "max")]
+            out = {"type": "array", "items": {
+                "type": "object", "required": ["output"], "additionalProperties": False, "anyOf": given,
+                "properties": {"output": {"enum": list(spec.outputs)}, "min": number_or_null, "max": number_or_null}},
+                "description": "a list of {output, min, max} (min < max)"}
         elif isinstance(spec, sweep.BaseSpec):  # a simulate study's path, or its content
             out = {"anyOf": [{"type": "string", "description": "a simulate study file's path"},
                              {"$ref": "#/$defs/kind.simulate"}]}

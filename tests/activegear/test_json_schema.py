@@ -357,3 +357,31 @@ def test_a_law_registered_with_register_law_appears():
     finally:
         activegear.unregister_law(name)
     assert name not in json_schema()["$defs"]["gear"]["properties"]["type"]["enum"]
+
+
+BOUNDS = [([{"output": "strut_nose", "max": 0.1}], True), ([{"output": "strut_nose", "min": None, "max": 0.1}], True),
+          ([{"output": "bounce", "min": -0.1, "max": 0.1}], True), ([], True), ([{"output": "strut_nose"}], False),
+          ([{"output": "strut_nose", "min": None}], False), ([{"output": "nope", "max": 1.0}], False),
+          ([{"output": "strut_nose", "max": 1.0, "extra": 1}], False), ([{"max": 1.0}], False),
+          ([{"output": "strut_nose", "max": "high"}], False), ({"output": "strut_nose"}, False)]
+TERMS = [([{"output": "bounce", "weight": 1.0}], True), ([], True), ([{"output": "bounce"}], False),
+         ([{"output": "bounce", "weight": -1.0}], False), ([{"output": "nope", "weight": 1.0}], False),
+         ([{"output": "bounce", "weight": 1.0, "extra": 0}], False), ("bounce", False)]
+
+
+@pytest.mark.parametrize("form,value,accepted", [("BoundsSpec", v, ok) for v, ok in BOUNDS] +
+                         [("TermsSpec", v, ok) for v, ok in TERMS])
+def test_the_mpc_list_forms_as_the_loader_checks_them(form, value, accepted):
+    """The MPC design's list forms (issue 23, where they are merged): the schema of each against the
+    spec's own check (min < max is the loader's only: not among these values)."""
+    from activegear import gear
+    from activegear.json_schema import _Builder
+    from activegear.schema import Checker
+
+    if not hasattr(gear, form):
+        pytest.skip(f"activegear.gear.{form} is not in this tree")
+    spec = getattr(gear, form)(outputs=("bounce", "strut_nose"), **({"ge": 0.0} if form == "TermsSpec" else {}))
+    checker = Checker("<test>")
+    spec.check(checker, "gear.terms", value)
+    assert (checker.errors == []) == accepted, checker.errors  # the loader's verdict, the oracle
+    assert jsonschema.Draft202012Validator(_Builder().spec(spec, "gear.terms")).is_valid(value) == accepted
