@@ -15,6 +15,10 @@ Editors: the schema declares draft 2020-12 but uses only keywords that mean the 
 `unevaluatedProperties`, `prefixItems` or `dependentSchemas`. A `$ref` is a JSON pointer into
 `$defs`, which any draft resolves.
 
+Translating a spec: the classes of activegear.schema, activegear.gear and activegear.kinds.sweep
+are known here (a visitor, so that those modules stay as they are); a spec class of its own may
+instead define `to_json_schema() -> dict`, which is used as it is (its doc and default added).
+
 What it must not do: validate a study for the tool (the loader does, and is the reference: some of
 its rules are beyond JSON Schema, docs/study_format.md §3.1 lists them), build anything, read or
 write files. A Spec class it does not know becomes an open schema (anything passes there), never a
