@@ -385,3 +385,16 @@ def test_the_mpc_list_forms_as_the_loader_checks_them(form, value, accepted):
     spec.check(checker, "gear.terms", value)
     assert (checker.errors == []) == accepted, checker.errors  # the loader's verdict, the oracle
     assert jsonschema.Draft202012Validator(_Builder().spec(spec, "gear.terms")).is_valid(value) == accepted
+
+
+def test_a_spec_may_bring_its_own_schema():
+    from activegear.json_schema import _Builder
+    from activegear.schema import Spec
+
+    class Own(Spec):
+        def to_json_schema(self):
+            return {"type": "string", "pattern": "^x"}
+
+    assert _Builder().spec(Own("xy", "own doc"), "k") == {"type": "string", "pattern": "^x", "description": "own doc",
+                                                          "default": "xy"}
+    assert _Builder().unknown == set()
