@@ -24,7 +24,7 @@ _LAZY = {
     "register_law": ("user_laws", "register_law"),    # one's own controller in the loop
     "unregister_law": ("user_laws", "unregister_law"),
     "mpc": ("mpc_design", "mpc"),                     # an MPC one designs and steps in one's own loop
-    "json_schema": ("json_schema", "json_schema"),    # the study format as JSON Schema
+    "json_schema": ("study_schema", "json_schema"),    # the study format as JSON Schema
 }
 
 

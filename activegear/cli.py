@@ -95,7 +95,7 @@ def _command(args, received: list) -> int:
         if args.command == "schema":
             import json
 
-            from .json_schema import json_schema
+            from .study_schema import json_schema
 
             return EXIT_OK if _out(json.dumps(json_schema(), indent=2)) else EXIT_FAILED
         return _validate(args) if args.command == "validate" else _run(args, received)

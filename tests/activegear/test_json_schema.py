@@ -1,4 +1,4 @@
-"""The study format as JSON Schema (activegear/json_schema.py, `activegear schema`, docs/study_format.md
+"""The study format as JSON Schema (activegear/study_schema.py, `activegear schema`, docs/study_format.md
 §3.1). The oracle for what a study may hold is the loader (activegear.load, the reference every run
 goes through), and jsonschema's own validators judge the schema: a valid draft 2020-12 schema; every
 shipped study passes it; studies the loader refuses for a rule JSON Schema can express are refused
@@ -16,7 +16,7 @@ import jsonschema
 import pytest
 
 import activegear
-from activegear.json_schema import EDITOR_KEYWORDS, json_schema, unknown_specs
+from activegear.study_schema import EDITOR_KEYWORDS, json_schema, unknown_specs
 from activegear.schema import StudyError, load_yaml
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -111,15 +111,14 @@ def test_activegear_schema_takes_no_argument(cli):
     assert done.value.code == 2
 
 
-def test_the_public_name_calls_the_function_either_way():
-    """`activegear.json_schema` is the lazy function on first use and, once the module is imported,
-    the submodule of the same name (the import system sets the package's attribute to it): that
-    module is callable, so `activegear.json_schema()` gives the schema either way."""
-    import activegear.json_schema as module
+def test_the_public_name_is_the_function_before_and_after_its_module_is_imported():
+    """`activegear.json_schema` is the function whether or not its module (activegear.study_schema,
+    named apart so that importing it never replaces the package's attribute) was imported."""
+    first = activegear.json_schema
+    import activegear.study_schema as module
 
-    assert activegear.__getattr__("json_schema") is json_schema  # the lazy name (activegear/__init__.py)
-    assert activegear.json_schema is module  # the attribute the import system set
-    assert activegear.json_schema() == module() == json_schema()
+    assert first is module.json_schema is activegear.json_schema
+    assert activegear.json_schema() == json_schema()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -375,7 +374,7 @@ def test_the_mpc_list_forms_as_the_loader_checks_them(form, value, accepted):
     """The MPC design's list forms (issue 23, where they are merged): the schema of each against the
     spec's own check (min < max is the loader's only: not among these values)."""
     from activegear import gear
-    from activegear.json_schema import _Builder
+    from activegear.study_schema import _Builder
     from activegear.schema import Checker
 
     if not hasattr(gear, form):
@@ -388,7 +387,7 @@ def test_the_mpc_list_forms_as_the_loader_checks_them(form, value, accepted):
 
 
 def test_a_spec_may_bring_its_own_schema():
-    from activegear.json_schema import _Builder
+    from activegear.study_schema import _Builder
     from activegear.schema import Spec
 
     class Own(Spec):

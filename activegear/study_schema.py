@@ -27,8 +27,6 @@ guess; `unknown_specs()` names such classes (a test keeps the list empty).
 from __future__ import annotations
 
 import math
-import sys
-import types
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 EDITOR_KEYWORDS = frozenset({
@@ -416,18 +414,3 @@ def _is_jsonable(value) -> bool:
     if isinstance(value, dict):
         return all(_is_jsonable(v) for v in value.values())
     return False
-
-
-class _CallableModule(types.ModuleType):
-    """This module, callable as json_schema(). Once it is imported, `activegear.json_schema` is the
-    module, not the function: the import system sets a package's attribute to its submodule of
-    the same name, over the lazy name activegear/__init__.py gives (its first use imports this
-    module). Calling the module calls the function, so `activegear.json_schema()` works always."""
-
-    def __call__(self) -> dict:
-        return json_schema()
-
-
-sys.modules[__name__].__class__ = _CallableModule  # as in Python's docs, "Customizing module attribute access"
-
-__all__ = ["json_schema", "unknown_specs"]
