@@ -286,6 +286,8 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
             parts += ["**Tyre lift-off** (total tyre force ≤ 0, outside what the linear model represents): "
                       + "; ".join(f"{n}: {', '.join(g)}" for n, g in lifted.items() if g), ""]
         parts += stability_section(stabilities, level="###")
+        from .report_margins import margins_section  # issue 23: loop margins and a Bode plot per active gear
+        parts += margins_section(out, study, scenario, case_metrics)
         comforts = {n: m["comfort"] for n, m in case_metrics.items()}
         parts += comfort_section(comforts, level="###")
         parts += image(f"{scenario.name}: 1/3-octave", figures[(scenario.name, "third_octave")])

@@ -1,0 +1,163 @@
+"""The report's loop margins: per active gear of a compare study, the loop broken at that gear's
+actuator force (models.linearise, the other gears closed), its gain and phase margins with their
+crossover frequencies from python-control's `stability_margins`, and a Bode figure per gear.
+
+What it is for: a control engineer's first look at how robust each gear's loop is, beside the
+stability verdict (which says whether the loop is stable; the margins say by how much). What it
+must not do: simulate, or compute any physics (the matrices are models.linearise's); it reads the
+resolved study, the cases' metrics (the verdict's valve amplitude) and rebuilds each case's gear
+(building a law is cheap: its System is cached). Without python-control the section says so.
+
+How. L(jω) is evaluated exactly from the state space on MARGIN_OMEGA and passed to
+stability_margins as an interpolating frequency response (python-control's `poly` method converts
+the 21-state loop to a transfer function, whose near-cancelled zero poles of the integral terms gave
+a spurious gain crossover at 2e-12 rad/s on the main job's PID). A quadratic servo (the PID's
+F = G·l|l|, zero slope at l = 0) is taken through its describing function at the valve amplitude
+the record reached, per gear: the same loop the verdict judges.
+"""
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from activegear.models.linearise import LinearisationError, loop_model
+from activegear.models.parameters import GEARS
+
+# 1000 log-spaced frequencies over 1e-2 to 1e5 rad/s (below the slowest body mode, above the valve's
+# and the derivative filter's poles at 250 and 500 rad/s and the wheel-hop modes). Measured on the main
+# job's PID at full valve (left gear): the phase margin 93.549743 deg and its crossover 5.5504021 rad/s
+# at 1000 points agree with 2000 points to 1e-8 relative (500 points: 2e-9 and 5e-8).
+MARGIN_OMEGA = np.logspace(-2, 5, 1000)
+
+
+def loop_margins(model, omega=MARGIN_OMEGA) -> dict:
+    """Margins of a broken loop (a models.linearise LinearModel with loop 'open'): python-control's
+    stability_margins of L = loop_return/force_in on `omega` (rad/s). gain_margin is a ratio (inf: the
+    phase never crosses −180° on the grid), phase_margin_deg in degrees (inf: |L| never crosses 1),
+    crossovers in rad/s (nan where there is none); stability_margin is min |1 + L(jω)|. Also the
+    number of L's own poles in the right half plane (the margins alone certify nothing if > 0)."""
+    import control
+
+    gear = model.gear
+    siso = model.select([f"force_in_{gear}"], [f"loop_return_{gear}"])
+    response = siso.frequency_response(omega)[:, 0, 0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the interpolating FRD's note that frequencies lie between its points
+        gm, pm, sm, wpc, wgc, wms = control.stability_margins(control.FRD(response, omega, smooth=True))
+    eigenvalues = siso.eigenvalues()
+    scale = max(1.0, float(np.max(np.abs(eigenvalues))))
+    return {"gain_margin": float(gm), "gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) else float("inf"),
+            "phase_margin_deg": float(pm), "phase_crossover_rad_s": float(wpc), "gain_crossover_rad_s": float(wgc),
+            "stability_margin": float(sm), "stability_margin_rad_s": float(wms),
+            "open_loop_unstable_poles": int(np.sum(eigenvalues.real > 1e-9 * scale)),
+            "omega": omega, "response": response, "notes": siso.notes}
+
+
+def record_amplitude(stability: dict | None):
+    """The valve amplitude (valve units, per gear) the record reached, as the verdict's describing
+    function took it; None without one (a law with no quadratic servo, or a valve that never moved)."""
+    for entry in (stability or {}).get("describing_function", []):
+        if entry.get("at") == "record peak":
+            return np.array([entry["amplitude"][g] for g in GEARS], float)
+    return None
+
+
+def case_gear(case: dict):
+    """The GearModel of a resolved compare case (rebuilt by its law; None if it does not build)."""
+    from .gear import build_gear
+    from .schema import Checker
+    from .study import build_parameters
+
+    checker = Checker("report")
+    parameters = build_parameters(case["aircraft"], checker)
+    return None if parameters is None else build_gear(case["gear"], parameters, checker)
+
+
+def case_margins(gear, stability: dict | None) -> dict:
+    """{gear name: loop_margins} of one active continuous case, the servo at the record's amplitude."""
+    amplitude = record_amplitude(stability)
+    coupling = gear.description.get("coupling", "consistent")
+    out = {}
+    for g in GEARS:
+        try:
+            model = loop_model(gear.system, gear.parameters, coupling=coupling, loop="open", gear=g,
+                               valve_amplitude=amplitude)
+        except LinearisationError:  # a valve_amplitude for a loop without a quadratic servo
+            model = loop_model(gear.system, gear.parameters, coupling=coupling, loop="open", gear=g)
+        out[g] = loop_margins(model)
+    return out
+
+
+def _num(value, fmt="{:.3g}") -> str:
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return "–"
+    return "∞" if np.isinf(value) else fmt.format(value)
+
+
+def bode_figure(path: Path, case: str, gear: str, margins: dict) -> str | None:
+    """Magnitude and phase of L at one gear, the crossovers marked."""
+    from .report import _save, subplots
+
+    fig, (ax_mag, ax_phase) = subplots(2, 1, figsize=(7, 5), sharex=True)
+    omega, response = margins["omega"], margins["response"]
+    ax_mag.loglog(omega, np.abs(response))
+    ax_mag.axhline(1.0, color="grey", lw=0.8, ls="--")
+    ax_phase.semilogx(omega, np.degrees(np.unwrap(np.angle(response))))
+    ax_phase.axhline(-180.0, color="grey", lw=0.8, ls="--")
+    for w, ax in ((margins["gain_crossover_rad_s"], ax_mag), (margins["phase_crossover_rad_s"], ax_phase)):
+        if np.isfinite(w):
+            ax.axvline(w, color="C3", lw=0.8)
+    ax_mag.set_ylabel("|L| (N/N)")
+    ax_phase.set_ylabel("phase of L (deg)")
+    ax_phase.set_xlabel("ω (rad/s)")
+    ax_mag.set_title(f"{case}: loop broken at the {gear} gear's actuator force")
+    return _save(fig, path)
+
+
+def margins_section(out: Path, study: dict, scenario, case_metrics: dict, level: str = "###") -> list[str]:
+    """The report lines (and Bode figures) of every active continuous case of a compare study on one
+    scenario. `study`: the resolved study; `case_metrics`: case name -> its metrics.json content."""
+    from .gear import is_active
+    from .report import image, table
+
+    cases = {c["name"]: c for c in study.get("cases", [])}
+    active = [n for n, m in case_metrics.items() if n in cases and is_active(m.get("gear"))]
+    if not active:
+        return []
+    parts = [f"{level} Loop margins at each gear's actuator", ""]
+    try:
+        import control  # noqa: F401
+    except ImportError:
+        return parts + ["python-control is not installed (`pip install 'activegear[control]'`): no margins.", ""]
+    parts += ["Each active gear's loop broken at its actuator force, the other gears closed (`activegear.linearise`, "
+              "loop `open`), linearised at the static equilibrium inside the valve and force limits; L = minus the "
+              "force the gear's law returns per newton put in, so its margins are the negative-feedback ones. A "
+              "quadratic servo (F = G·l|l|, zero slope at l = 0) is taken through its describing function at the valve "
+              "amplitude this record reached (the verdict's). Margins by python-control's `stability_margins` on L(jω) "
+              "over 0.01–1e5 rad/s: ∞ where the phase never crosses −180° (gain margin) or |L| never crosses 1 "
+              "(phase margin). The verdict above says whether the loop is stable; these say by how much.", ""]
+    rows, figures = [], []
+    for name in active:
+        gear = case_gear(cases[name])
+        if gear is None or gear.sampled is not None:
+            rows.append([name, "all", "a sampled (discrete) law: not linearised here", "–", "–", "–", "–", "–"])
+            continue
+        stability = case_metrics[name].get("stability")
+        amplitude = record_amplitude(stability)
+        for g, m in case_margins(gear, stability).items():
+            servo = ("describing function at A = " + f"{amplitude[GEARS.index(g)]:.3g}" if amplitude is not None
+                     else ("small signal (servo slope 0: L = 0)" if m["notes"] else "linear"))
+            unstable = m["open_loop_unstable_poles"]
+            rows.append([name, g, servo, _num(m["gain_margin_db"], "{:.1f}"), _num(m["phase_crossover_rad_s"]),
+                         _num(m["phase_margin_deg"], "{:.1f}"), _num(m["gain_crossover_rad_s"]),
+                         _num(m["stability_margin"]) + ("" if not unstable else f" (L: {unstable} unstable poles)")])
+            rel = bode_figure(out / "figures" / f"{scenario.name}_{name}_bode_{g}.png", name, g, m)
+            if rel is not None:
+                figures.append((f"{scenario.name}: {name}, Bode plot of the loop at the {g} gear", rel))
+    parts += [table(["case", "gear", "servo", "gain margin (dB)", "phase crossover (rad/s)", "phase margin (deg)",
+                     "gain crossover (rad/s)", "min |1 + L|"], rows), ""]
+    for title, rel in figures:
+        parts += image(title, rel)
+    return parts
