@@ -1,0 +1,168 @@
+"""activegear.linearise and the report's loop margins (activegear.report_margins): a control.StateSpace
+with names (or a StateSpaceRecord without python-control), one-line errors naming what is allowed,
+the margins against python-control's stability_margins of the open loop assembled independently in
+tests/models/test_linearise.py, and (slow) the verdict's eigenvalues of a run and the main job's Bode
+plots.
+
+Margin tolerances (test_margins_are_python_controls_on_the_independent_loop): the two responses on
+the grid differ by at most δ (the first-order bound of tests/models/test_linearise.response_bound);
+the interpolating spline through them by at most Λ·δ, Λ ≤ 2 (a cubic spline's Lebesgue constant on a
+quasi-uniform grid); then the crossover moves by ≤ Λδ/|d|L|/dω| (+ brentq's 2e-12 rad/s), the phase
+margin by ≤ (Λδ/|L| + |dφ/dω|·δω) rad and min|1 + L| by ≤ Λδ; all × 10.
+"""
+import sys
+
+import numpy as np
+import pytest
+
+import activegear
+from activegear.models.linearise import loop_model
+from activegear.models.parameters import load_parameters
+from activegear.state_space import StateSpaceRecord
+from tests.models.test_linearise import OMEGA, independent_open_loop, pid_loop, response_bound
+
+control = pytest.importorskip("control")
+
+COMPARE = {"name": "linearise_compare", "kind": "compare", "aircraft": {"preset": "fokker_paper"},
+           "cases": [{"name": "passive", "gear": {"type": "passive"}},
+                     {"name": "pid_zn", "gear": {"type": "pid", "gains": "zn_paper"}},
+                     {"name": "sky", "gear": {"type": "skyhook", "c_sky": {"nose": 7.6e4, "main": 8.4e4}}}],
+           "runway": {"type": "paper_bumps", "speed": 55.5},
+           "simulation": {"duration": 6.0, "output_dt": 0.001}}
+
+
+@pytest.fixture(scope="module")
+def study():
+    return activegear.load(COMPARE)
+
+
+def test_plant_is_a_named_state_space(study):
+    ss = activegear.linearise(study, case="passive", inputs=["force_left", "ug_left"], outputs=["bounce_acc", "strut_left"])
+    assert isinstance(ss, control.StateSpace)
+    assert ss.input_labels == ["force_left", "ug_left"] and ss.output_labels == ["bounce_acc", "strut_left"]
+    assert ss.state_labels[:3] == ["bounce", "pitch", "roll"] and ss.nstates == 12
+    record = activegear.linearise(study, case="passive", as_record=True)
+    np.testing.assert_array_equal(record.to_statespace().A, ss.A)
+    assert record.input_units[:3] == ("N", "N", "N") and record.output_units[3] == "m/s²"
+
+
+def test_open_loop_has_the_broken_gears_names(study):
+    ss = activegear.linearise(study, case="pid_zn", loop="open", gear="nose", valve_amplitude=0.5)
+    assert ss.input_labels[0] == "force_in_nose" and ss.output_labels[0] == "loop_return_nose"
+    assert ss.nstates == 21 and "valve_nose" in ss.state_labels
+
+
+def test_without_python_control_a_record_whose_to_statespace_says_how_to_install(study, monkeypatch):
+    monkeypatch.setitem(sys.modules, "control", None)  # `import control` raises ImportError
+    record = activegear.linearise(study, case="sky", loop="closed")
+    assert isinstance(record, StateSpaceRecord) and record.A.shape == (15, 15)
+    assert record.state_names[12:] == ("force_nose", "force_left", "force_right")  # the lag states, by their outputs
+    with pytest.raises(ImportError, match=r"activegear\[control\]"):
+        record.to_statespace()
+
+
+@pytest.mark.parametrize("kwargs, key, allowed", [
+    ({}, "case", "passive, pid_zn, sky"),
+    ({"case": "lqr"}, "case", "passive, pid_zn, sky"),
+    ({"case": "pid_zn", "loop": "half"}, "loop", "plant, closed, open"),
+    ({"case": "pid_zn", "loop": "open"}, "gear", "nose, left, right"),
+    ({"case": "pid_zn", "loop": "open", "gear": "tail"}, "gear", "nose, left, right"),
+    ({"case": "pid_zn", "loop": "closed", "gear": "nose"}, "gear", "None"),
+    ({"case": "passive", "loop": "open", "gear": "nose"}, "loop", "plant, closed"),
+    ({"case": "pid_zn", "inputs": ["ug_tail"]}, "inputs", "force_nose"),
+    ({"case": "pid_zn", "loop": "closed", "outputs": ["lift"]}, "outputs", "valve_nose"),
+    ({"case": "pid_zn", "loop": "closed", "valve_amplitude": 0.0}, "valve_amplitude", "positive"),
+    ({"case": "sky", "loop": "closed", "valve_amplitude": 0.5}, "valve_amplitude", "None"),
+    ({"case": "pid_zn", "valve_amplitude": 0.5}, "valve_amplitude", "None"),
+])
+def test_bad_arguments_are_one_line_naming_what_is_allowed(study, kwargs, key, allowed):
+    with pytest.raises(activegear.StudyError) as info:
+        activegear.linearise(study, **kwargs)
+    text = str(info.value)
+    assert "\n" not in text and text.startswith(f"linearise: {key}: ") and allowed in text, text
+
+
+def test_a_study_must_come_from_load():
+    with pytest.raises(activegear.StudyError, match=r"^linearise: study: .*activegear.load"):
+        activegear.linearise("studies/paper_bump_passive.yaml")
+
+
+def test_sampled_laws_only_as_their_plant():
+    lqr = activegear.load({**COMPARE, "cases": [{"name": "lqr", "gear": {"type": "lqr"}}]})
+    assert activegear.linearise(lqr, as_record=True).A.shape == (12, 12)
+    with pytest.raises(activegear.StudyError, match=r"^linearise: loop: case 'lqr' is a sampled law .*allowed: plant\)$"):
+        activegear.linearise(lqr, loop="closed")
+
+
+def test_margins_are_python_controls_on_the_independent_loop():
+    from activegear.report_margins import MARGIN_OMEGA, loop_margins
+
+    params, settings, built = pid_loop()
+    amplitude = np.array([0.05, 0.85, 0.6])
+    model = loop_model(built.system, built.parameters, loop="open", gear="left", valve_amplitude=amplitude)
+    ours = loop_margins(model)
+    a, b, c, d = independent_open_loop(params, settings, _gains(), amplitude, "left")
+    reference = control.stability_margins(control.FRD(control.ss(a, b, c, d), MARGIN_OMEGA, smooth=True))
+    gm, pm, sm, wpc, wgc, wms = map(float, reference)
+    assert np.isinf(gm) and np.isinf(ours["gain_margin"]) and np.isnan(wpc) and np.isnan(ours["phase_crossover_rad_s"])
+    assert np.isfinite(pm) and 1.0 < wgc < 100.0  # the loop has a gain crossover to compare (≈ 4.7 rad/s)
+    # the error estimate (module docstring) at the crossover
+    eps_rows = 64 * np.finfo(float).eps
+    delta = float(response_bound(a, b, c, eps_rows * np.abs(a).max() * np.ones_like(a), eps_rows * np.abs(b),
+                                 eps_rows * np.abs(c), [wgc])[0]) + 1e-12
+    h = 1e-6 * wgc
+    resp = lambda w: complex(model.select(["force_in_left"], ["loop_return_left"]).frequency_response([w])[0, 0, 0])
+    slope = abs(abs(resp(wgc + h)) - abs(resp(wgc - h))) / (2 * h)
+    phase_slope = abs(np.angle(resp(wgc + h) / resp(wgc - h))) / (2 * h)
+    d_w = 2 * delta / slope + 2e-12
+    d_pm = np.degrees(2 * delta / abs(resp(wgc)) + phase_slope * d_w)
+    assert abs(ours["gain_crossover_rad_s"] - wgc) <= 10 * d_w
+    assert abs(ours["phase_margin_deg"] - pm) <= 10 * d_pm
+    # minimize_scalar stops within √ε relative in ω of the minimum: its value moves by O(ε), below 1e-9 of it
+    assert abs(ours["stability_margin"] - sm) <= 10 * 2 * delta + 1e-9 * sm
+    assert ours["open_loop_unstable_poles"] == 0
+
+
+def _gains():
+    from activegear.models.controllers import PidGains
+
+    return PidGains.preset("zn_paper")
+
+
+@pytest.mark.slow
+def test_closed_loop_eigenvalues_are_the_verdicts_of_a_run():
+    """The verdict of a simulated PID case (metrics.json `stability`): its eigenvalues at equilibrium
+    and of the describing-function loop at the record's valve peak, against linearise's closed loop."""
+    from tests.models.test_linearise import assert_same_spectrum, matched
+
+    data = {"name": "pid_verdict", "kind": "simulate", "aircraft": {"preset": "fokker_paper"},
+            "gear": {"type": "pid", "gains": "zn_paper"}, "runway": {"type": "paper_bumps", "speed": 55.5},
+            "simulation": {"duration": 6.0, "output_dt": 0.001}}
+    study = activegear.load(data)
+    verdict = activegear.run(study).metrics["stability"]
+    for entry, amplitude in [(verdict["linearised"], None)] + [
+            (d, [d["amplitude"][g] for g in ("nose", "left", "right")]) for d in verdict["describing_function"]
+            if d["at"] == "record peak"]:
+        record = activegear.linearise(study, loop="closed", valve_amplitude=amplitude, as_record=True)
+        theirs = np.array([complex(*e) for e in entry["eigenvalues"]])
+        ours, theirs = matched(np.linalg.eigvals(record.A), theirs)
+        # the verdict stores the eigenvalues as floats of the same Jacobian: equal to its conditioning
+        scale = np.abs(record.A).max()
+        zero = np.abs(theirs) <= 1e-9 * scale
+        assert np.all(np.abs(ours[zero]) <= 1e-9 * scale)
+        lam_rel = np.abs(ours - theirs)[~zero] / np.abs(theirs[~zero])
+        assert np.max(lam_rel) <= 1e-8, np.max(lam_rel)
+    assert len(verdict["describing_function"]) >= 1
+
+
+@pytest.mark.slow
+def test_main_jobs_report_has_margins_and_a_bode_plot_per_active_gear(tmp_path):
+    data = {**COMPARE, "cases": COMPARE["cases"][:2]}
+    result = activegear.run(activegear.load(data))
+    out = result.save(tmp_path / "run")
+    report = (out / "report.md").read_text()
+    assert "### Loop margins at each gear's actuator" in report
+    for g in ("nose", "left", "right"):
+        assert (out / "figures" / f"main_pid_zn_bode_{g}.png").stat().st_size > 1000
+        assert f"figures/main_pid_zn_bode_{g}.png" in report
+    assert "describing function at A = " in report
