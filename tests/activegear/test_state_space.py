@@ -132,37 +132,51 @@ def _gains():
 @pytest.mark.slow
 def test_closed_loop_eigenvalues_are_the_verdicts_of_a_run():
     """The verdict of a simulated PID case (metrics.json `stability`): its eigenvalues at equilibrium
-    and of the describing-function loop at the record's valve peak, against linearise's closed loop."""
-    from tests.models.test_linearise import assert_same_spectrum, matched
+    and of the describing-function loop at the record's valve peak, against linearise's closed loop,
+    within each eigenvalue's κ_i·(‖A − A_verdict‖ + 2nε‖A‖) × 10 (A_verdict: the verdict's own
+    Jacobian, models.stability.linearisation, at its point)."""
+    from activegear.models.controllers import describing_function_twin
+    from activegear.models.stability import linearisation
+    from tests.models.test_linearise import assert_same_spectrum
 
     data = {"name": "pid_verdict", "kind": "simulate", "aircraft": {"preset": "fokker_paper"},
             "gear": {"type": "pid", "gains": "zn_paper"}, "runway": {"type": "paper_bumps", "speed": 55.5},
             "simulation": {"duration": 6.0, "output_dt": 0.001}}
     study = activegear.load(data)
+    gear = study.built["gear"]
     verdict = activegear.run(study).metrics["stability"]
-    for entry, amplitude in [(verdict["linearised"], None)] + [
-            (d, [d["amplitude"][g] for g in ("nose", "left", "right")]) for d in verdict["describing_function"]
-            if d["at"] == "record peak"]:
+    peaks = [d for d in verdict["describing_function"] if d["at"] == "record peak"]
+    assert len(peaks) == 1
+    for entry, amplitude in ((verdict["linearised"], None),
+                             (peaks[0], np.array([peaks[0]["amplitude"][g] for g in ("nose", "left", "right")]))):
         record = activegear.linearise(study, loop="closed", valve_amplitude=amplitude, as_record=True)
-        theirs = np.array([complex(*e) for e in entry["eigenvalues"]])
-        ours, theirs = matched(np.linalg.eigvals(record.A), theirs)
-        # the verdict stores the eigenvalues as floats of the same Jacobian: equal to its conditioning
-        scale = np.abs(record.A).max()
-        zero = np.abs(theirs) <= 1e-9 * scale
-        assert np.all(np.abs(ours[zero]) <= 1e-9 * scale)
-        lam_rel = np.abs(ours - theirs)[~zero] / np.abs(theirs[~zero])
-        assert np.max(lam_rel) <= 1e-8, np.max(lam_rel)
-    assert len(verdict["describing_function"]) >= 1
+        system, vector = ((gear.system, gear.parameters) if amplitude is None
+                          else describing_function_twin(gear.system, gear.parameters, amplitude))
+        a_verdict = np.array(linearisation(system)(np.zeros(system.n_states), np.zeros(system.n_inputs), vector)[0])
+        stored = np.array([complex(*e) for e in entry["eigenvalues"]])
+        assert_same_spectrum(record.A, a_verdict, stored)
 
 
 @pytest.mark.slow
 def test_main_jobs_report_has_margins_and_a_bode_plot_per_active_gear(tmp_path):
-    data = {**COMPARE, "cases": COMPARE["cases"][:2]}
-    result = activegear.run(activegear.load(data))
+    """studies/paper_reproduction.yaml through the API, shortened (6 s, one seed, no sweep, no bound):
+    the compare report writer of the main job shows the margins and a Bode plot per active gear."""
+    import yaml
+
+
+    path = "studies/paper_reproduction.yaml"
+    with open(path) as handle:
+        data = yaml.safe_load(handle)
+    data["simulation"]["duration"] = 6.0
+    data["scenarios"][1]["variability"] = {"seeds": 1}
+    data["servo_gain_sweep"]["enabled"] = False
+    data["optimal_control"] = {"enabled": False}
+    result = activegear.run(activegear.load(data, base_dir="studies"))
     out = result.save(tmp_path / "run")
     report = (out / "report.md").read_text()
-    assert "### Loop margins at each gear's actuator" in report
-    for g in ("nose", "left", "right"):
-        assert (out / "figures" / f"main_pid_zn_bode_{g}.png").stat().st_size > 1000
-        assert f"figures/main_pid_zn_bode_{g}.png" in report
+    assert report.count("### Loop margins at each gear's actuator") == 2  # one per scenario
+    for scenario in ("bump", "random"):
+        for g in ("nose", "left", "right"):
+            assert (out / "figures" / f"{scenario}_pid_zn_bode_{g}.png").stat().st_size > 1000
+            assert f"figures/{scenario}_pid_zn_bode_{g}.png" in report
     assert "describing function at A = " in report

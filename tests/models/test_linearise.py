@@ -167,11 +167,17 @@ def matched(ours, theirs):
     return np.asarray(ours)[rows], np.asarray(theirs)[cols]
 
 
-def assert_same_spectrum(a_ours, a_theirs):
-    """Eigenvalues of A_ours equal those of A_theirs within κ_i (‖ΔA‖ + 2nε‖A‖) × 10; the exact zero
-    eigenvalues (integral terms, defective: κ unbounded) by their count and size instead."""
+def assert_same_spectrum(a_ours, a_theirs, reported=None):
+    """Eigenvalues of A_ours equal those of A_theirs (or the list `reported` computed from it) within
+    κ_i (‖ΔA‖ + 2nε‖A‖) × 10; the exact zero eigenvalues (integral terms, defective: κ unbounded) by
+    their count and size instead."""
     n = a_theirs.shape[0]
     lam, left, right = linalg.eig(a_theirs, left=True, right=True)
+    if reported is not None:  # the same spectrum as reported (each matched to its computed twin)
+        assert len(reported) == n
+        computed, reported = matched(lam, reported)
+        order = [list(lam).index(r) for r in computed]
+        lam, left, right = reported, left[:, order], right[:, order]
     kappa = np.linalg.norm(left, axis=0) * np.linalg.norm(right, axis=0) / np.abs(np.sum(left.conj() * right, axis=0))
     scale = np.linalg.norm(a_theirs, 2)
     delta = np.linalg.norm(a_ours - a_theirs, 2) + 2 * n * EPS * scale
