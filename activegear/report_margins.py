@@ -25,11 +25,12 @@ import numpy as np
 from activegear.models.linearise import LinearisationError, loop_model
 from activegear.models.parameters import GEARS
 
-# 1000 log-spaced frequencies over 1e-2 to 1e5 rad/s (below the slowest body mode, above the valve's
+# 500 log-spaced frequencies over 1e-2 to 1e5 rad/s (below the slowest body mode, above the valve's
 # and the derivative filter's poles at 250 and 500 rad/s and the wheel-hop modes). Measured on the main
-# job's PID at full valve (left gear): the phase margin 93.549743 deg and its crossover 5.5504021 rad/s
-# at 1000 points agree with 2000 points to 1e-8 relative (500 points: 2e-9 and 5e-8).
-MARGIN_OMEGA = np.logspace(-2, 5, 1000)
+# job's PID at full valve (left gear): the phase margin 93.549744 deg and its crossover 5.5504019 rad/s
+# at 500 points agree with 2000 points to 2e-9 and 5e-8 relative (1000 points: 1e-8 and 1e-9); each
+# loop's margins cost ≈ 0.1 s at 500 points, 0.2 s at 1000.
+MARGIN_OMEGA = np.logspace(-2, 5, 500)
 
 
 def loop_margins(model, omega=MARGIN_OMEGA) -> dict:
@@ -96,23 +97,38 @@ def _num(value, fmt="{:.3g}") -> str:
     return "∞" if np.isinf(value) else fmt.format(value)
 
 
-def bode_figure(path: Path, case: str, gear: str, margins: dict) -> str | None:
-    """Magnitude and phase of L at one gear, the crossovers marked."""
+def _plain_frequency(value, _position=None) -> str:
+    """Tick labels as plain text (0.01, 1, 1e+03): mathtext powers of ten cost most of a log axis's draw."""
+    return f"{value:g}"
+
+
+def bode_figure(path: Path, case: str, margins: dict) -> str | None:
+    """Magnitude (dB) and phase of L at every gear of one case (a curve per gear), the crossovers marked.
+    One figure per case: the three gears in one costs a third of three figures' drawing."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
     from .report import _save, subplots
 
     fig, (ax_mag, ax_phase) = subplots(2, 1, figsize=(7, 5), sharex=True)
-    omega, response = margins["omega"], margins["response"]
-    ax_mag.loglog(omega, np.abs(response))
-    ax_mag.axhline(1.0, color="grey", lw=0.8, ls="--")
-    ax_phase.semilogx(omega, np.degrees(np.unwrap(np.angle(response))))
+    for i, (gear, m) in enumerate(margins.items()):
+        omega, response = m["omega"], m["response"]
+        colour = f"C{i}"
+        ax_mag.semilogx(omega, 20 * np.log10(np.maximum(np.abs(response), 1e-300)), color=colour, label=gear)
+        ax_phase.semilogx(omega, np.degrees(np.unwrap(np.angle(response))), color=colour, label=gear)
+        for w, ax in ((m["gain_crossover_rad_s"], ax_mag), (m["phase_crossover_rad_s"], ax_phase)):
+            if np.isfinite(w):
+                ax.axvline(w, color=colour, lw=0.8, ls=":")
+    ax_mag.axhline(0.0, color="grey", lw=0.8, ls="--")
     ax_phase.axhline(-180.0, color="grey", lw=0.8, ls="--")
-    for w, ax in ((margins["gain_crossover_rad_s"], ax_mag), (margins["phase_crossover_rad_s"], ax_phase)):
-        if np.isfinite(w):
-            ax.axvline(w, color="C3", lw=0.8)
-    ax_mag.set_ylabel("|L| (N/N)")
+    for ax in (ax_mag, ax_phase):
+        ax.xaxis.set_major_locator(LogLocator(base=10.0, numticks=12))
+        ax.xaxis.set_major_formatter(FuncFormatter(_plain_frequency))
+        ax.minorticks_off()
+    ax_mag.set_ylabel("|L| (dB)")
     ax_phase.set_ylabel("phase of L (deg)")
     ax_phase.set_xlabel("ω (rad/s)")
-    ax_mag.set_title(f"{case}: loop broken at the {gear} gear's actuator force")
+    ax_mag.legend(loc="lower left", fontsize=8)
+    ax_mag.set_title(f"{case}: the loop broken at each gear's actuator force")
     return _save(fig, path)
 
 
@@ -120,7 +136,7 @@ def margins_section(out: Path, study: dict, scenario, case_metrics: dict, level:
     """The report lines (and Bode figures) of every active continuous case of a compare study on one
     scenario. `study`: the resolved study; `case_metrics`: case name -> its metrics.json content."""
     from .gear import is_active
-    from .report import image, table
+    from .report import drawing_enabled, image, table
 
     cases = {c["name"]: c for c in study.get("cases", [])}
     active = [n for n, m in case_metrics.items() if n in cases and is_active(m.get("gear"))]
@@ -146,16 +162,17 @@ def margins_section(out: Path, study: dict, scenario, case_metrics: dict, level:
             continue
         stability = case_metrics[name].get("stability")
         amplitude = record_amplitude(stability)
-        for g, m in case_margins(gear, stability).items():
+        margins = case_margins(gear, stability)
+        for g, m in margins.items():
             servo = ("describing function at A = " + f"{amplitude[GEARS.index(g)]:.3g}" if amplitude is not None
                      else ("small signal (servo slope 0: L = 0)" if m["notes"] else "linear"))
             unstable = m["open_loop_unstable_poles"]
             rows.append([name, g, servo, _num(m["gain_margin_db"], "{:.1f}"), _num(m["phase_crossover_rad_s"]),
                          _num(m["phase_margin_deg"], "{:.1f}"), _num(m["gain_crossover_rad_s"]),
                          _num(m["stability_margin"]) + ("" if not unstable else f" (L: {unstable} unstable poles)")])
-            rel = bode_figure(out / "figures" / f"{scenario.name}_{name}_bode_{g}.png", name, g, m)
-            if rel is not None:
-                figures.append((f"{scenario.name}: {name}, Bode plot of the loop at the {g} gear", rel))
+        rel = bode_figure(out / "figures" / f"{scenario.name}_{name}_bode.png", name, margins) if drawing_enabled() else None
+        if rel is not None:
+            figures.append((f"{scenario.name}: {name}, Bode plot of the loop at each gear", rel))
     parts += [table(["case", "gear", "servo", "gain margin (dB)", "phase crossover (rad/s)", "phase margin (deg)",
                      "gain crossover (rad/s)", "min |1 + L|"], rows), ""]
     for title, rel in figures:

@@ -175,8 +175,9 @@ def test_main_jobs_report_has_margins_and_a_bode_plot_per_active_gear(tmp_path):
     out = result.save(tmp_path / "run")
     report = (out / "report.md").read_text()
     assert report.count("### Loop margins at each gear's actuator") == 2  # one per scenario
-    for scenario in ("bump", "random"):
+    for scenario in ("bump", "random"):  # one figure per active case: a curve per gear
+        assert (out / "figures" / f"{scenario}_pid_zn_bode.png").stat().st_size > 1000
+        assert f"figures/{scenario}_pid_zn_bode.png" in report
         for g in ("nose", "left", "right"):
-            assert (out / "figures" / f"{scenario}_pid_zn_bode_{g}.png").stat().st_size > 1000
-            assert f"figures/{scenario}_pid_zn_bode_{g}.png" in report
+            assert f"| pid_zn | {g} | describing function at A = " in report
     assert "describing function at A = " in report
