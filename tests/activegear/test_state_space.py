@@ -19,7 +19,7 @@ import activegear
 from activegear.models.linearise import loop_model
 from activegear.models.parameters import load_parameters
 from activegear.state_space import StateSpaceRecord
-from tests.models.test_linearise import OMEGA, independent_open_loop, pid_loop, response_bound
+from tests.models.test_linearise import independent_open_loop, pid_loop, response_bound, rounding_bounds
 
 control = pytest.importorskip("control")
 
@@ -107,9 +107,7 @@ def test_margins_are_python_controls_on_the_independent_loop():
     assert np.isinf(gm) and np.isinf(ours["gain_margin"]) and np.isnan(wpc) and np.isnan(ours["phase_crossover_rad_s"])
     assert np.isfinite(pm) and 1.0 < wgc < 100.0  # the loop has a gain crossover to compare (≈ 4.7 rad/s)
     # the error estimate (module docstring) at the crossover
-    eps_rows = 64 * np.finfo(float).eps
-    delta = float(response_bound(a, b, c, eps_rows * np.abs(a).max() * np.ones_like(a), eps_rows * np.abs(b),
-                                 eps_rows * np.abs(c), [wgc])[0]) + 1e-12
+    delta = float(response_bound(a, b, c, *rounding_bounds(params, a, b, c), [wgc])[0])
     h = 1e-6 * wgc
     resp = lambda w: complex(model.select(["force_in_left"], ["loop_return_left"]).frequency_response([w])[0, 0, 0])
     slope = abs(abs(resp(wgc + h)) - abs(resp(wgc - h))) / (2 * h)
@@ -181,3 +179,16 @@ def test_main_jobs_report_has_margins_and_a_bode_plot_per_active_gear(tmp_path):
         for g in ("nose", "left", "right"):
             assert f"| pid_zn | {g} | describing function at A = " in report
     assert "describing function at A = " in report
+
+
+def test_report_section_without_python_control_says_how_to_install(monkeypatch, tmp_path):
+    from types import SimpleNamespace
+
+    from activegear.report_margins import margins_section
+
+    monkeypatch.setitem(sys.modules, "control", None)
+    metrics = {"pid_zn": {"gear": {"type": "pid"}}, "passive": {"gear": {"type": "passive"}}}
+    lines = margins_section(tmp_path, {"cases": COMPARE["cases"]}, SimpleNamespace(name="main"), metrics)
+    assert any("python-control is not installed" in line and "activegear[control]" in line for line in lines)
+    assert margins_section(tmp_path, {"cases": COMPARE["cases"]}, SimpleNamespace(name="main"),
+                           {"passive": metrics["passive"]}) == []  # no active case: no section

@@ -118,20 +118,30 @@ def independent_open_loop(params, settings, gains: PidGains, amplitude, gear: st
     return a, b, c, np.zeros((1, 1))
 
 
+def rounding_bounds(params, a, b, c):
+    """Entrywise rounding bounds of the open loop's A, B, C (independent_open_loop's realisation): the
+    plant rows as entry_bound, the law's rows (a few products of gains and 1/τ) 64ε of their row's
+    largest entry; B one division and C one product: 64ε of the entry."""
+    law_rows = 64 * EPS * np.maximum(1.0, np.abs(a[12:]).max(axis=1))
+    bound_a = np.concatenate([entry_bound(params.values), law_rows])[:, None] * np.ones_like(a)
+    return bound_a, 64 * EPS * np.abs(b), 64 * EPS * np.abs(c)
+
+
 def response(a, b, c, d, omega):
     return np.array([(c @ np.linalg.solve(1j * w * np.eye(a.shape[0]) - a, b) + d)[0, 0] for w in omega])
 
 
 def response_bound(a, b, c, da, db, dc, omega):
-    """10 × the first-order bound of |Δ(C(jωI − A)⁻¹B)| for entrywise perturbation bounds ΔA, ΔB, ΔC
-    (their Frobenius norms bound the 2-norms) plus each solve's backward error n·ε·‖jωI − A‖."""
+    """10 × the first-order bound of |Δ(C(jωI − A)⁻¹B)| for entrywise perturbation bounds ΔA, ΔB, ΔC,
+    componentwise (|CR|·ΔA·|RB| + ΔC·|RB| + |CR|·ΔB, R = (jωI − A)⁻¹), plus each solve's normwise
+    backward error 2n·ε·‖jωI − A‖ times ‖CR‖·‖RB‖."""
     out = []
     for w in omega:
         m = 1j * w * np.eye(a.shape[0]) - a
         r = np.linalg.inv(m)
-        na = np.linalg.norm(da) + 2 * a.shape[0] * EPS * np.linalg.norm(m, 2)
-        cr, rb = np.linalg.norm(c @ r, 2), np.linalg.norm(r @ b, 2)
-        out.append(10 * (cr * na * rb + np.linalg.norm(dc) * rb + cr * np.linalg.norm(db)))
+        cr, rb = np.abs(c @ r), np.abs(r @ b)
+        solve = 2 * a.shape[0] * EPS * np.linalg.norm(m, 2) * np.linalg.norm(cr, 2) * np.linalg.norm(rb, 2)
+        out.append(10 * float((cr @ da @ rb + dc @ rb + cr @ db).max() + solve))
     return np.array(out)
 
 
@@ -147,10 +157,7 @@ def test_broken_pid_loop_is_the_independent_open_loop(coupling, gear):
                        valve_amplitude=amplitude).select([f"force_in_{gear}"], [f"loop_return_{gear}"])
     a, b, c, d = independent_open_loop(params, settings, PidGains.preset("zn_paper"), amplitude, gear)
     # the same realisation (state order plant, I, v, l): entries within their rounding bound
-    rows = np.concatenate([entry_bound(params.values), np.full(9, 64 * EPS)])[:, None]
-    bound_a = rows * np.maximum(1.0, np.abs(a).max(axis=1, keepdims=True)) * np.ones_like(a)
-    bound_b = 64 * EPS * np.abs(b)  # B: the force column over a mass, a few operations as the oracle's
-    bound_c = 64 * EPS * np.abs(c)  # C: one product N(A)·l, as the oracle's
+    bound_a, bound_b, bound_c = rounding_bounds(params, a, b, c)
     assert np.all(np.abs(model.A - a) <= bound_a)
     assert np.all(np.abs(model.B - b) <= bound_b) and np.all(np.abs(model.C - c) <= bound_c)
     assert np.all(model.D == 0)
