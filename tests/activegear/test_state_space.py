@@ -179,6 +179,11 @@ def test_main_jobs_report_has_margins_and_a_bode_plot_per_active_gear(tmp_path):
         for g in ("nose", "left", "right"):
             assert f"| pid_zn | {g} | describing function at A = " in report
     assert "describing function at A = " in report
+    from tests.markdown_tables import check_report, gfm_tables
+
+    check_report(report)  # every table well formed, the margins' among them
+    margins = [t for t in gfm_tables(report) if "phase margin (deg)" in t["header"]]
+    assert len(margins) == 2 and all(len(t["rows"]) == 3 for t in margins)
 
 
 def test_report_section_without_python_control_says_how_to_install(monkeypatch, tmp_path):
