@@ -197,3 +197,13 @@ def test_report_section_without_python_control_says_how_to_install(monkeypatch, 
     assert any("python-control is not installed" in line and "activegear[control]" in line for line in lines)
     assert margins_section(tmp_path, {"cases": COMPARE["cases"]}, SimpleNamespace(name="main"),
                            {"passive": metrics["passive"]}) == []  # no active case: no section
+
+
+def test_a_one_gear_study_takes_no_case_and_a_sweep_has_no_gear():
+    simulate = activegear.load("studies/paper_bump_passive.yaml")
+    assert activegear.linearise(simulate, as_record=True).A.shape == (12, 12)
+    with pytest.raises(activegear.StudyError, match=r"^linearise: case: a simulate study has one gear, no cases \(allowed: None\)$"):
+        activegear.linearise(simulate, case="passive")
+    sweep = activegear.load("studies/sweep_speed.yaml")
+    with pytest.raises(activegear.StudyError, match=r"^linearise: study: a sweep study has no single gear .*allowed: a compare"):
+        activegear.linearise(sweep)
