@@ -207,3 +207,57 @@ def test_a_one_gear_study_takes_no_case_and_a_sweep_has_no_gear():
     sweep = activegear.load("studies/sweep_speed.yaml")
     with pytest.raises(activegear.StudyError, match=r"^linearise: study: a sweep study has no single gear .*allowed: a compare"):
         activegear.linearise(sweep)
+
+
+def test_the_gain_margin_puts_the_closed_loop_on_the_imaginary_axis_at_the_phase_crossover():
+    """What a gain margin means: the left gear's servo gain times the margin gives a closed loop with a
+    pole at ±j·ω_pc. An integral-only PID (kp = kd = 0: relative degree 3, so the phase crosses −180°).
+    Tolerance: the margin's interpolation error (500 against 2000 frequencies) times the pole's
+    sensitivity to ln G (central difference), plus the crossover's own interpolation error and the
+    pole's rounding (κ·2nε‖A‖), × 10. And the phase margin against the exact L(jω_gc)."""
+    from scipy import linalg
+
+    from activegear.models.actuator import ActuatorSettings, default_servo_gain
+    from activegear.models.controllers import DEFAULT_DERIVATIVE_FILTER, DEFAULT_TRACKING_TIME, PidGains
+    from activegear.models.controllers import pid as P
+    from activegear.report_margins import loop_margins
+
+    params = load_parameters()
+    settings = ActuatorSettings(servo_gain=tuple(default_servo_gain(params.static_state()["strut_load"])))
+    built = P.build(params, {"gains": PidGains(kp=(0.0,) * 3, ki=(190.0,) * 3, kd=(0.0,) * 3), "actuator": settings,
+                             "derivative_filter": DEFAULT_DERIVATIVE_FILTER, "tracking_time": DEFAULT_TRACKING_TIME})
+    system = built.system
+    model = loop_model(system, built.parameters, loop="open", gear="left", valve_amplitude=1.0)
+    coarse, fine = loop_margins(model), loop_margins(model, omega=np.logspace(-2, 5, 2000))
+    gm, w_pc = coarse["gain_margin"], coarse["phase_crossover_rad_s"]
+    assert 10.0 < gm < 1e4 and 100.0 < w_pc < 1e4  # a finite margin (≈ 520 at ≈ 812 rad/s)
+    gain = system.parameter_value(built.parameters, "servo_gain_left")
+
+    def closed(factor):
+        vector = system.parameter_vector(built.parameters, servo_gain_left=gain * factor)
+        return loop_model(system, vector, loop="closed", valve_amplitude=1.0).A
+
+    def pole(factor):
+        eigenvalues = np.linalg.eigvals(closed(factor))
+        return eigenvalues[np.argmin(np.abs(eigenvalues - 1j * w_pc))]
+
+    h = 1e-6
+    sensitivity = abs(pole(gm * (1 + h)) - pole(gm * (1 - h))) / (2 * h)
+    a = closed(gm)
+    lam, left, right = linalg.eig(a, left=True, right=True)
+    k = np.argmin(np.abs(lam - 1j * w_pc))
+    kappa = np.linalg.norm(left[:, k]) * np.linalg.norm(right[:, k]) / abs(left[:, k].conj() @ right[:, k])
+    rounding = kappa * 2 * a.shape[0] * np.finfo(float).eps * np.linalg.norm(a, 2)
+    interpolation = sensitivity * abs(gm - fine["gain_margin"]) / gm + abs(w_pc - fine["phase_crossover_rad_s"])
+    assert abs(pole(gm) - 1j * w_pc) <= 10 * (interpolation + rounding), (pole(gm), w_pc, interpolation, rounding)
+    # the phase margin: the exact L at the gain crossover has |L| = 1 and phase −180° + PM
+    siso = model.select(["force_in_left"], ["loop_return_left"])
+    w_gc = coarse["gain_crossover_rad_s"]
+    value = complex(siso.frequency_response([w_gc])[0, 0, 0])
+    shift = abs(w_gc - fine["gain_crossover_rad_s"])  # the coarse crossover's interpolation error (rad/s)
+    step = 1e-6 * w_gc
+    slope = abs(abs(complex(siso.frequency_response([w_gc + step])[0, 0, 0]))
+                - abs(complex(siso.frequency_response([w_gc - step])[0, 0, 0]))) / (2 * step)
+    spread = abs(coarse["phase_margin_deg"] - fine["phase_margin_deg"])  # the margin's interpolation error (deg)
+    assert abs(abs(value) - 1.0) <= 10 * slope * shift + 1e-12  # + round-off of |L| ≈ 1
+    assert abs(np.degrees(np.angle(value)) + 180.0 - coarse["phase_margin_deg"]) <= 10 * spread + 1e-9
