@@ -37,6 +37,9 @@ def study():
 
 
 def test_plant_is_a_named_state_space(study):
+    import activegear.state_space as module  # importing the module leaves the public name the function
+
+    assert activegear.linearise is module.linearise
     ss = activegear.linearise(study, case="passive", inputs=["force_left", "ug_left"], outputs=["bounce_acc", "strut_left"])
     assert isinstance(ss, control.StateSpace)
     assert ss.input_labels == ["force_left", "ug_left"] and ss.output_labels == ["bounce_acc", "strut_left"]
