@@ -277,6 +277,10 @@ def loop_model(system, vector, ground0=(0.0, 0.0, 0.0), coupling: str = "consist
     states, state_units = _state_names(system, c, d, output_names)
     point = {"x": x0, "w": w0, "y": y0, "residual": float(np.max(np.abs(xdot)))}
     if loop == "open":
+        missing = [f"force_{g}" for g in GEARS if f"force_{g}" not in output_names]
+        if missing:
+            raise LinearisationError(f"loop: System {system.name!r} has no outputs {', '.join(missing)} (the forces its "
+                                     "plant sees): the loop cannot be broken at the actuator (allowed: closed)")
         force_rows = [output_names.index(f"force_{g}") for g in GEARS]
         p_plant = vector[system.parameter_indices(PLANT_PARAMETER_NAMES)]
         pa, _, _, paf, _, _, _, pcf = _numbers(force_jacobian_function(coupling)(x0[:N_STATES], w0[:3], np.zeros(3),
