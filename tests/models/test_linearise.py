@@ -281,3 +281,18 @@ def test_valve_amplitude_refused_without_a_quadratic_servo():
     vector = S.skyhook_parameter_vector(params, S.design_damping(params), None, 0.004)
     with pytest.raises(LinearisationError, match="valve_amplitude"):
         loop_model(system, vector, loop="closed", valve_amplitude=0.5)
+
+
+def test_a_system_without_force_outputs_cannot_be_broken():
+    import casadi as ca
+
+    from activegear.models.simulation import System, passive_system
+
+    passive = passive_system("consistent")
+    x, w, wr = ca.SX.sym("x", 12), ca.SX.sym("w", 3), ca.SX.sym("wr", 3)
+    p = ca.SX.sym("p", passive.n_parameters)
+    bare = System("bare", passive.ode, ca.Function("bare_outputs", [x, w, wr, p], [x[:3]]), 12, 3, passive.n_parameters,
+                  passive.input_names, ("bounce", "pitch", "roll"), passive.parameter_names)
+    with pytest.raises(LinearisationError, match=r"^loop: System 'bare' has no outputs force_nose, .*\(allowed: closed\)$"):
+        loop_model(bare, load_parameters().vector(), loop="open", gear="nose")
+    assert loop_model(bare, load_parameters().vector(), loop="closed").C.shape == (3, 12)
