@@ -505,16 +505,22 @@ def derived(metrics: dict | None) -> dict:
 
 def row(index: int, key: str, parameters: dict, outcome: dict, metric_paths: list) -> dict:
     """One line of sweep.csv: case number, key, the axis values, status and reason, the chosen
-    metrics (each mapping flattened to its leaves) and the derived columns."""
-    out = {"case": index, "key": key}
-    out.update({k: v for k, v in parameters.items()})
-    out["status"], out["reason"] = outcome["status"], outcome["reason"]
+    metrics (each mapping flattened to its leaves) and the derived columns — `row_record`'s
+    `to_dict()`."""
+    return row_record(index, key, parameters, outcome, metric_paths).to_dict()
+
+
+def row_record(index: int, key: str, parameters: dict, outcome: dict, metric_paths: list) -> "SweepRow":  # noqa: F821
+    """The typed row (models.records.SweepRow: `units()` names each column's unit)."""
+    from activegear.models.records import SweepRow
+
     metrics = outcome["metrics"]
+    values = {}
     for path in metric_paths:
-        out.update(flatten(path, metric_value(metrics, path)))
-    out.update(derived(metrics))
-    return out
+        values.update(flatten(path, metric_value(metrics, path)))
+    return SweepRow(case=index, key=key, parameters=dict(parameters), status=outcome["status"],
+                    reason=outcome["reason"], metrics=values, **derived(metrics))
 
 
 __all__ = ["DESIGNS", "EXECUTORS", "axis_values", "case_key", "case_overrides", "case_parameters", "design_size",
-           "copy_case", "evaluate_case", "read_case", "row", "run_dask", "run_local", "write_case"]
+           "copy_case", "evaluate_case", "read_case", "row", "row_record", "run_dask", "run_local", "write_case"]

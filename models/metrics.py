@@ -6,13 +6,17 @@ array — along the last axis, one NumPy pass per column for all K records; the 
 (`window_metrics`, `record_metrics`) are the stack of one. So a sweep that computes its cases'
 metrics in batch (activegear.kinds.sweep) gets, per case, the numbers a single run gets: each
 reduction runs row by row over contiguous memory, the same arithmetic whatever K (tested to the
-bit in tests/models/test_metric_stacks.py).
+bit in tests/models/test_metric_stacks.py). The numbers are built as the typed records of
+models.records (`window_records_stack`, `record_records_stack`: each field with its unit); the
+dict functions give their `to_dict()`, what metrics.json holds.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .parameters import GEARS  # noqa: F401  (re-exported: per-gear metrics are keyed by it)
+from .records import (GearPower, MeanMetrics, PeakMetrics, PerGear, PowerSummary, RecordMetrics, RmsMetrics,
+                      SettlingRule, WindowMetrics)
 from .simulation import SimulationResult
 
 PAPER_WINDOWS = {"nose": (0.0, 2.6), "right": (2.6, 5.0), "left": (5.0, 10.0)}
@@ -119,7 +123,16 @@ def window_metrics(result, windows: dict, event_starts: dict | None = None,
 
 def window_metrics_stack(stack: RecordStack, windows: dict, event_starts: dict | None = None,
                          settling_signal: str = "bounce_acc", band: float = SETTLING_BAND) -> list[dict]:
-    """`window_metrics` of each record of the stack (a list, in its order)."""
+    """`window_metrics` of each record of the stack (a list, in its order): `window_records_stack`
+    as metrics.json holds it."""
+    return [{name: w.to_dict() for name, w in case.items()}
+            for case in window_records_stack(stack, windows, event_starts, settling_signal, band)]
+
+
+def window_records_stack(stack: RecordStack, windows: dict, event_starts: dict | None = None,
+                         settling_signal: str = "bounce_acc", band: float = SETTLING_BAND) -> list[dict]:
+    """Per record of the stack, {window name: models.records.WindowMetrics} (the typed window
+    metrics, each field with its unit)."""
     event_starts = event_starts or {}
     last_end = max(end for _, end in windows.values())
     per_window = {}
@@ -128,8 +141,8 @@ def window_metrics_stack(stack: RecordStack, windows: dict, event_starts: dict |
         t = stack.t[mask]
         p2p = {column: peak_to_peak_rows(stack[column][:, mask])
                for column in ("bounce_acc", "bounce", "pitch_acc", "roll_acc", "pitch", "roll")}
-        struts = {g: peak_to_peak_rows(stack[f"strut_{g}"][:, mask]) for g in GEARS}
-        wheels = {g: peak_to_peak_rows(stack[f"wheel_{g}"][:, mask]) for g in GEARS}
+        struts = [peak_to_peak_rows(stack[f"strut_{g}"][:, mask]) for g in GEARS]
+        wheels = [peak_to_peak_rows(stack[f"wheel_{g}"][:, mask]) for g in GEARS]
         event = event_starts.get(name, start)
         settle = settling_times(t, stack[settling_signal][:, mask], event, band)
         per_window[name] = (start, end, p2p, struts, wheels, event, settle)
@@ -137,14 +150,10 @@ def window_metrics_stack(stack: RecordStack, windows: dict, event_starts: dict |
     for k in range(len(stack)):
         case = {}
         for name, (start, end, p2p, struts, wheels, event, settle) in per_window.items():
-            entry = {"t": [float(start), float(end)]}
-            for column, values in p2p.items():
-                entry[f"{column}_p2p"] = float(values[k])
-            entry["strut_p2p"] = {g: float(v[k]) for g, v in struts.items()}
-            entry["wheel_p2p"] = {g: float(v[k]) for g, v in wheels.items()}
-            entry["settling_time"] = settle[k]
-            entry["settling"] = {"signal": settling_signal, "band": band, "from_s": float(event)}
-            case[name] = entry
+            case[name] = WindowMetrics(
+                t=[float(start), float(end)], **{f"{column}_p2p": float(v[k]) for column, v in p2p.items()},
+                strut_p2p=PerGear(*(float(v[k]) for v in struts)), wheel_p2p=PerGear(*(float(v[k]) for v in wheels)),
+                settling_time=settle[k], settling=SettlingRule(settling_signal, band, float(event)))
         out.append(case)
     return out
 
@@ -168,31 +177,37 @@ def record_metrics(result) -> dict:
 
 
 def record_metrics_stack(stack: RecordStack) -> list[dict]:
-    """`record_metrics` of each record of the stack (a list, in its order)."""
+    """`record_metrics` of each record of the stack (a list, in its order): `record_records_stack`
+    as metrics.json holds it."""
+    return [r.to_dict() for r in record_records_stack(stack)]
+
+
+def record_records_stack(stack: RecordStack) -> list[RecordMetrics]:
+    """Per record of the stack, its models.records.RecordMetrics (RMS, means, peaks, lift-off,
+    actuator power; each field with its unit)."""
     rms_of = {c: rms_rows(stack[c]) for c in ("bounce_acc", "pitch_acc", "roll_acc")}
     means = {c: np.mean(stack[c], axis=-1) for c in DISPLACEMENTS_ABOUT_MEAN}
     rms_of.update({c: rms_rows(stack[c] - means[c][:, None]) for c in DISPLACEMENTS_ABOUT_MEAN})
-    strut_rms = {g: rms_rows(stack[f"strut_{g}"]) for g in GEARS}
-    tyre_min = {g: np.min(stack[f"tyre_force_{g}"], axis=-1) for g in GEARS}
-    strut_max = {g: np.max(np.abs(stack[f"strut_{g}"]), axis=-1) for g in GEARS}
-    force_max = {g: np.max(np.abs(stack[f"force_{g}"]), axis=-1) for g in GEARS}
+    strut_rms = [rms_rows(stack[f"strut_{g}"]) for g in GEARS]
+    tyre_min = [np.min(stack[f"tyre_force_{g}"], axis=-1) for g in GEARS]
+    strut_max = [np.max(np.abs(stack[f"strut_{g}"]), axis=-1) for g in GEARS]
+    force_max = [np.max(np.abs(stack[f"force_{g}"]), axis=-1) for g in GEARS]
     bounce_max = np.max(np.abs(stack["bounce_acc"]), axis=-1)
-    power = {g: power_summary_rows(stack[f"force_{g}"], stack[f"strut_rate_{g}"]) for g in GEARS}
+    power = [power_summary_rows(stack[f"force_{g}"], stack[f"strut_rate_{g}"]) for g in GEARS]
+
+    def gears(vectors, k, kind=float):
+        return PerGear(*(kind(v[k]) for v in vectors))
+
     out = []
     for k in range(len(stack)):
-        out.append({
-            "rms": {**{c: float(v[k]) for c, v in rms_of.items()},
-                    "strut": {g: float(v[k]) for g, v in strut_rms.items()}},
-            "mean": {c: float(v[k]) for c, v in means.items()},
-            "peaks": {
-                "tyre_force_min": {g: float(v[k]) for g, v in tyre_min.items()},
-                "strut_abs_max": {g: float(v[k]) for g, v in strut_max.items()},
-                "force_abs_max": {g: float(v[k]) for g, v in force_max.items()},
-                "bounce_acc_abs_max": float(bounce_max[k]),
-            },
-            "lift_off": {g: bool(v[k] <= 0.0) for g, v in tyre_min.items()},
-            "actuator_power_W": {g: {name: float(v[k]) for name, v in p.items()} for g, p in power.items()},
-        })
+        out.append(RecordMetrics(
+            rms=RmsMetrics(**{c: float(v[k]) for c, v in rms_of.items()}, strut=gears(strut_rms, k)),
+            mean=MeanMetrics(**{c: float(v[k]) for c, v in means.items()}),
+            peaks=PeakMetrics(tyre_force_min=gears(tyre_min, k), strut_abs_max=gears(strut_max, k),
+                              force_abs_max=gears(force_max, k), bounce_acc_abs_max=float(bounce_max[k])),
+            lift_off=PerGear(*(bool(v[k] <= 0.0) for v in tyre_min)),
+            actuator_power_W=GearPower(*(PowerSummary(**{name: float(v[k]) for name, v in p.items()})
+                                         for p in power))))
     return out
 
 

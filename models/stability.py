@@ -18,7 +18,8 @@ stroke than the strut has, and still give a small acceleration number. Every res
 
 `stable` is true only if the linearised loops are stable, the record returns to equilibrium and no
 strut exceeds its travel; `reasons` says why not, in words, and `reason_codes` (REASON_CODES) what
-kind. The rule is the same for every law: a record that has not returned is rejected even when its
+kind (the verdict is built as a models.records.Verdict, each field with its unit; `assess` gives
+its `to_dict()`). The rule is the same for every law: a record that has not returned is rejected even when its
 loop is linear and stable (then the reason says the record ended while it was still moving). Pure
 NumPy/CasADi on a result: no I/O.
 """
@@ -33,6 +34,7 @@ from .controllers import describing_function_twin, integral_mode_count, valve_st
 from .discretise import zero_order_hold
 from .parameters import GEARS
 from .plant import numeric_matrices
+from .records import BounceAndStrutRates, BounceAndStruts, GearStroke, PerGear, StrokeUse, Verdict
 
 END_FRACTION = 0.2  # last fifth of the record judges the return to equilibrium
 MIN_END_S = 0.2  # s, at least this long
@@ -238,13 +240,19 @@ def assess_stack(system, vectors: list, stack, parameters: list, sampled=None) -
     """`assess` of each record of a models.metrics.RecordStack, simulated with the same System and
     law at its own parameter vector and AircraftParameters (lists in the stack's order): the
     record-wide reductions in one pass for all, the eigenvalues case by case."""
+    return [v.to_dict() for v in assess_records(system, vectors, stack, parameters, sampled)]
+
+
+def assess_records(system, vectors: list, stack, parameters: list, sampled=None) -> list[Verdict]:
+    """`assess_stack` as typed records (models.records.Verdict, each field with its unit); `to_dict()`
+    of each is what assess_stack returns and metrics.json `stability` holds."""
     returns = return_to_equilibrium_stack(stack, parameters)
     strokes = stroke_check_stack(stack, parameters)
     return [_verdict(system, vector, result, ret, stroke, sampled)
             for vector, result, ret, stroke in zip(vectors, stack.results, returns, strokes)]
 
 
-def _verdict(system, vector, result, ret: dict, stroke: dict, sampled) -> dict:
+def _verdict(system, vector, result, ret: dict, stroke: dict, sampled) -> Verdict:
     reasons, warnings, codes = [], [], []
     small = _eig_summary(system, vector, sampled)
     if small["spectral_abscissa"] >= 0:
@@ -296,21 +304,22 @@ def _verdict(system, vector, result, ret: dict, stroke: dict, sampled) -> dict:
                            f"(extension {1e3 * s['extension_max']:.1f} of {1e3 * s['extension_travel']:.1f} mm, "
                            f"compression {1e3 * s['compression_max']:.1f} of {1e3 * s['compression_travel']:.1f} mm)")
     stable = not reasons
-    return {
-        "stable": stable,
-        "accepted": stable,  # the same verdict, under the name rankings read
-        "reasons": reasons,
-        "reason_codes": list(dict.fromkeys(codes)),  # what to branch on: REASON_CODES, never the sentences
-        "warnings": warnings,
-        "spectral_abscissa": small["spectral_abscissa"],
-        "linearised": small,
-        "describing_function": describing,
-        "end_offset": {"bounce": ret["signals"]["bounce"]["offset"],
-                       "strut": {g: ret["signals"][f"strut_{g}"]["offset"] for g in GEARS}},
-        "drift_rate": {"bounce": ret["signals"]["bounce"]["drift_rate"],
-                       "strut": {g: ret["signals"][f"strut_{g}"]["drift_rate"] for g in GEARS}},
-        "return_to_equilibrium": ret,
-        "valve_at_limit_fraction": valve_at_limit_fraction(system, vector, result),
-        "stroke_used": {g: s["used"] for g, s in stroke.items()},
-        "stroke": stroke,
-    }
+    valve = valve_at_limit_fraction(system, vector, result)
+    return Verdict(
+        stable=stable,
+        accepted=stable,  # the same verdict, under the name rankings read
+        reasons=reasons,
+        reason_codes=list(dict.fromkeys(codes)),  # what to branch on: REASON_CODES, never the sentences
+        warnings=warnings,
+        spectral_abscissa=small["spectral_abscissa"],
+        linearised=small,
+        describing_function=describing,
+        end_offset=BounceAndStruts(ret["signals"]["bounce"]["offset"],
+                                   PerGear(*(ret["signals"][f"strut_{g}"]["offset"] for g in GEARS))),
+        drift_rate=BounceAndStrutRates(ret["signals"]["bounce"]["drift_rate"],
+                                       PerGear(*(ret["signals"][f"strut_{g}"]["drift_rate"] for g in GEARS))),
+        return_to_equilibrium=ret,
+        valve_at_limit_fraction=None if valve is None else PerGear.of(valve),
+        stroke_used=PerGear(*(stroke[g]["used"] for g in GEARS)),
+        stroke=GearStroke(*(StrokeUse(**stroke[g]) for g in GEARS)),
+    )

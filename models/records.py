@@ -1,0 +1,396 @@
+"""Typed records of the numbers a run computes, each field with its unit.
+
+What it is for: the metrics of a case (per window, over the record, the static state), the stability
+verdict and a sweep's row are built here as dataclasses whose fields carry their unit
+(`field(metadata={"unit": ...})`, read by `units_of`), at the place the numbers are computed
+(models.metrics, models.stability, activegear.sweep_cases). `to_dict()` gives the plain dict the
+output files hold, key for key and in the same order (the JSON written is unchanged), and
+`unit_of(path)` the unit of any dotted path of a case's metrics.json, so the tables built from them
+(activegear.results) and the timeseries.csv sidecar (activegear.formats) name their units from one
+source (docs/results.md).
+
+Units are written as text: SI symbols ("m", "m/s²", "rad/s²", "N", "W", "s", "1/s"), "1" for a
+dimensionless number (a ratio, a fraction, a count), "" for a value that is not a quantity (a
+flag, a name, a sentence). A path this module does not know has unit None: unknown, never guessed.
+
+What it must not do: compute anything (the numbers come from their modules), read or write files,
+or import the app (activegear.*): it is the data model the app reads.
+"""
+from __future__ import annotations
+
+import fnmatch
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any
+
+from .parameters import GEARS, SYMBOL_BY_NAME
+
+DIMENSIONLESS = "1"
+NOT_A_QUANTITY = ""
+
+
+def quantity(unit: str, doc: str = "", **kwargs):
+    """A dataclass field with its unit (and a short description) in its metadata."""
+    return field(metadata={"unit": unit, "doc": doc}, **kwargs)
+
+
+def _plain(value):
+    if is_dataclass(value) and hasattr(value, "to_dict"):
+        return value.to_dict()
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
+class Record:
+    """Base of the records: `to_dict()` by field order (nested records become dicts)."""
+
+    def to_dict(self) -> dict:
+        return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+
+
+def units_of(cls, prefix: str = "") -> dict:
+    """{dotted path: unit} of a record class's fields; a PerGear field gives one path per gear, a
+    nested record its own paths (a field typed as a plain dict or list gives its own path only)."""
+    out = {}
+    for f in fields(cls):
+        path = f"{prefix}{f.name}"
+        kind = f.type if isinstance(f.type, type) else _TYPES.get(str(f.type).split(" ")[0].strip("'\""))
+        unit = f.metadata.get("unit")
+        if kind is PerGear:
+            out.update({f"{path}.{g}": unit for g in GEARS})
+        elif kind is not None and is_dataclass(kind):
+            out.update(units_of(kind, path + "."))
+        else:
+            out[path] = unit
+    return out
+
+
+@dataclass(frozen=True)
+class PerGear(Record):
+    """One value per gear (models.parameters.GEARS: nose, left main, right main); the unit is the
+    containing field's."""
+
+    nose: Any
+    left: Any
+    right: Any
+
+    @classmethod
+    def of(cls, values) -> "PerGear":
+        """From a mapping by gear name or a sequence in GEARS order."""
+        if isinstance(values, dict):
+            return cls(*(values[g] for g in GEARS))
+        return cls(*values)
+
+    def values(self) -> tuple:
+        return (self.nose, self.left, self.right)
+
+
+# ------------------------------------------------------------------------------------------------
+# Case metrics (models.metrics)
+
+@dataclass(frozen=True)
+class SettlingRule(Record):
+    signal: str = quantity(NOT_A_QUANTITY, "the column whose settling is timed")
+    band: float = quantity(DIMENSIONLESS, "fraction of the window's peak-to-peak")
+    from_s: float = quantity("s", "the time settling is measured from")
+
+
+@dataclass(frozen=True)
+class WindowMetrics(Record):
+    """One window of metrics.json `windows` (docs/model.md §9)."""
+
+    t: list = quantity("s", "[start, end] of the window")
+    bounce_acc_p2p: float = quantity("m/s²", "peak-to-peak bounce acceleration")
+    bounce_p2p: float = quantity("m", "peak-to-peak bounce")
+    pitch_acc_p2p: float = quantity("rad/s²", "peak-to-peak pitch acceleration")
+    roll_acc_p2p: float = quantity("rad/s²", "peak-to-peak roll acceleration")
+    pitch_p2p: float = quantity("rad", "peak-to-peak pitch")
+    roll_p2p: float = quantity("rad", "peak-to-peak roll")
+    strut_p2p: PerGear = quantity("m", "peak-to-peak strut deflection")
+    wheel_p2p: PerGear = quantity("m", "peak-to-peak unsprung displacement")
+    settling_time: float | None = quantity("s", "settling time from the window's event (None: nothing to settle)")
+    settling: SettlingRule = quantity(NOT_A_QUANTITY, "the settling rule")
+
+
+@dataclass(frozen=True)
+class RmsMetrics(Record):
+    bounce_acc: float = quantity("m/s²", "RMS bounce acceleration over the record")
+    pitch_acc: float = quantity("rad/s²", "RMS pitch acceleration")
+    roll_acc: float = quantity("rad/s²", "RMS roll acceleration")
+    bounce: float = quantity("m", "RMS bounce about its mean")
+    pitch: float = quantity("rad", "RMS pitch about its mean")
+    roll: float = quantity("rad", "RMS roll about its mean")
+    strut: PerGear = quantity("m", "RMS strut deflection")
+
+
+@dataclass(frozen=True)
+class MeanMetrics(Record):
+    bounce: float = quantity("m", "mean bounce over the record")
+    pitch: float = quantity("rad", "mean pitch")
+    roll: float = quantity("rad", "mean roll")
+
+
+@dataclass(frozen=True)
+class PeakMetrics(Record):
+    tyre_force_min: PerGear = quantity("N", "smallest total tyre force (≤ 0: lift-off)")
+    strut_abs_max: PerGear = quantity("m", "largest |strut deflection|")
+    force_abs_max: PerGear = quantity("N", "largest |active force|")
+    bounce_acc_abs_max: float = quantity("m/s²", "largest |bounce acceleration|")
+
+
+@dataclass(frozen=True)
+class PowerSummary(Record):
+    """The actuator's mechanical power P = F·ṡ (W)."""
+
+    rms: float = quantity("W", "RMS of P")
+    peak: float = quantity("W", "largest |P|")
+    mean: float = quantity("W", "mean of P (net work per second)")
+
+
+@dataclass(frozen=True)
+class GearPower(Record):
+    nose: PowerSummary = quantity("W")
+    left: PowerSummary = quantity("W")
+    right: PowerSummary = quantity("W")
+
+
+@dataclass(frozen=True)
+class RecordMetrics(Record):
+    """The record-wide part of metrics.json (models.metrics.record_metrics)."""
+
+    rms: RmsMetrics = quantity(NOT_A_QUANTITY)
+    mean: MeanMetrics = quantity(NOT_A_QUANTITY)
+    peaks: PeakMetrics = quantity(NOT_A_QUANTITY)
+    lift_off: PerGear = quantity(NOT_A_QUANTITY, "the tyre lost contact (total force ≤ 0)")
+    actuator_power_W: GearPower = quantity("W")
+
+
+@dataclass(frozen=True)
+class StaticState(Record):
+    """metrics.json `static`: the static equilibrium (docs/model.md §2.4)."""
+
+    strut_load: PerGear = quantity("N", "static strut load")
+    strut_compression: PerGear = quantity("m", "static strut compression")
+    tyre_load: PerGear = quantity("N", "static tyre load")
+    tyre_deflection: PerGear = quantity("m", "static tyre deflection")
+
+    @classmethod
+    def of(cls, static: dict) -> "StaticState":
+        """From AircraftParameters.static_state() ({name: per-gear vector}), keeping its key order."""
+        return cls(**{name: PerGear.of(v) for name, v in static.items()})
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name).to_dict() for f in fields(self)}
+
+
+# ------------------------------------------------------------------------------------------------
+# The stability verdict (models.stability)
+
+@dataclass(frozen=True)
+class BounceAndStruts(Record):
+    bounce: float = quantity("m", "bounce relative to the ground's rigid-body equilibrium")
+    strut: PerGear = quantity("m", "strut deflection")
+
+
+@dataclass(frozen=True)
+class BounceAndStrutRates(Record):
+    bounce: float = quantity("m/s")
+    strut: PerGear = quantity("m/s")
+
+
+@dataclass(frozen=True)
+class StrokeUse(Record):
+    """One strut's travel against the travel it has."""
+
+    extension_max: float = quantity("m")
+    compression_max: float = quantity("m")
+    extension_travel: float = quantity("m")
+    compression_travel: float = quantity("m")
+    stroke: float = quantity("m")
+    used: float = quantity(DIMENSIONLESS, "fraction of the travel used (> 1: tops or bottoms out)")
+    within: bool = quantity(NOT_A_QUANTITY)
+
+
+@dataclass(frozen=True)
+class GearStroke(Record):
+    nose: StrokeUse = quantity(NOT_A_QUANTITY)
+    left: StrokeUse = quantity(NOT_A_QUANTITY)
+    right: StrokeUse = quantity(NOT_A_QUANTITY)
+
+
+@dataclass(frozen=True)
+class Verdict(Record):
+    """metrics.json `stability` (models.stability): whether a result is a result at all."""
+
+    stable: bool = quantity(NOT_A_QUANTITY)
+    accepted: bool = quantity(NOT_A_QUANTITY, "the same verdict, under the name rankings read")
+    reasons: list = quantity(NOT_A_QUANTITY, "why not, in words")
+    reason_codes: list = quantity(NOT_A_QUANTITY, "models.stability.REASON_CODES present")
+    warnings: list = quantity(NOT_A_QUANTITY)
+    spectral_abscissa: float = quantity("1/s", "largest real part of the linearised loop's eigenvalues")
+    linearised: dict = quantity(NOT_A_QUANTITY, "eigenvalues (1/s) of the loop at equilibrium")
+    describing_function: list = quantity(NOT_A_QUANTITY, "the loop at the record-peak and full valve amplitudes")
+    end_offset: BounceAndStruts = quantity("m")
+    drift_rate: BounceAndStrutRates = quantity("m/s")
+    return_to_equilibrium: dict = quantity(NOT_A_QUANTITY, "offsets (m), drift rates (m/s), limits (m)")
+    valve_at_limit_fraction: PerGear | None = quantity(DIMENSIONLESS, "fraction of samples at the valve limit")
+    stroke_used: PerGear = quantity(DIMENSIONLESS, "fraction of the strut's travel used")
+    stroke: GearStroke = quantity(NOT_A_QUANTITY)
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        if self.valve_at_limit_fraction is None:
+            out["valve_at_limit_fraction"] = None
+        return out
+
+
+# ------------------------------------------------------------------------------------------------
+# A sweep's row (activegear.sweep_cases.row)
+
+@dataclass
+class SweepRow(Record):
+    """One line of sweep.csv: the case number (-1 the base), its key, the axis values (by study
+    key), status and reason, the chosen metrics flattened to their leaves (by dotted metrics path)
+    and the derived columns. Units: `units()` (parameters by `parameter_unit`, metrics by
+    `unit_of`)."""
+
+    case: int = quantity(NOT_A_QUANTITY)
+    key: str = quantity(NOT_A_QUANTITY)
+    parameters: dict = quantity(NOT_A_QUANTITY, "study key -> value; unit by parameter_unit")
+    status: str = quantity(NOT_A_QUANTITY)
+    reason: str = quantity(NOT_A_QUANTITY)
+    metrics: dict = quantity(NOT_A_QUANTITY, "metrics path -> value; unit by unit_of")
+    stroke_used_max: float | None = quantity(DIMENSIONLESS, "largest share of a strut's stroke used")
+    tyre_unloading_max: float | None = quantity(DIMENSIONLESS, "largest tyre-force drop over its static load")
+    accepted: bool = quantity(NOT_A_QUANTITY, "stable, returned, within stroke and in contact")
+    verdict: str = quantity(NOT_A_QUANTITY, "the reasons when not accepted")
+
+    DERIVED = ("stroke_used_max", "tyre_unloading_max", "accepted", "verdict")
+
+    def to_dict(self) -> dict:
+        """The row as sweep.csv and result.context["rows"] hold it (one flat dict, in column order)."""
+        return {"case": self.case, "key": self.key, **self.parameters, "status": self.status,
+                "reason": self.reason, **self.metrics, **{name: getattr(self, name) for name in self.DERIVED}}
+
+    def units(self) -> dict:
+        """{column: unit} of to_dict()'s columns (None where not known)."""
+        out = {"case": NOT_A_QUANTITY, "key": NOT_A_QUANTITY}
+        out.update({k: parameter_unit(k) for k in self.parameters})
+        out.update({"status": NOT_A_QUANTITY, "reason": NOT_A_QUANTITY})
+        out.update({k: unit_of(k) for k in self.metrics})
+        units = units_of(SweepRow)
+        out.update({name: units[name] for name in self.DERIVED})
+        return out
+
+
+_TYPES = {cls.__name__: cls for cls in (PerGear, SettlingRule, WindowMetrics, RmsMetrics, MeanMetrics, PeakMetrics,
+                                        PowerSummary, GearPower, RecordMetrics, StaticState, BounceAndStruts,
+                                        BounceAndStrutRates, StrokeUse, GearStroke, Verdict)}
+_TYPES["PerGear | None"] = PerGear
+
+
+# ------------------------------------------------------------------------------------------------
+# Units by path
+
+def _per_axis_comfort() -> dict:
+    out = {}
+    for axis, own in (("z", "m/s²"), ("pitch", "rad/s²"), ("roll", "rad/s²")):
+        vdv = "m/s^1.75" if axis == "z" else "rad/s^1.75"
+        out.update({f"comfort.axes.{axis}.a_w": own, f"comfort.axes.{axis}.mtvv": own,
+                    f"comfort.axes.{axis}.vdv": vdv,
+                    # ISO 2631-1 §8.2.3: a rotation's multiplying factor is in m/rad, so k·a_w is in m/s²
+                    f"comfort.axes.{axis}.factor": DIMENSIONLESS if axis == "z" else "m/rad"})
+    return out
+
+
+# Paths outside the typed records (the comfort summary, the modes, the solver record), by pattern
+# (fnmatch: * matches any text, dots included).
+PATTERN_UNITS = {
+    **_per_axis_comfort(),
+    "comfort.dt": "s", "comfort.duration": "s",
+    "comfort.axes.*.k_a_w": "m/s²", "comfort.axes.*.crest_factor": DIMENSIONLESS,
+    "comfort.axes.*.mtvv_ratio": DIMENSIONLESS, "comfort.axes.*.vdv_ratio": DIMENSIONLESS,
+    "comfort.axes.*.weighting": NOT_A_QUANTITY, "comfort.axes.*.basic_method_sufficient": NOT_A_QUANTITY,
+    "comfort.total.a_v": "m/s²", "comfort.total.comfort_reaction": NOT_A_QUANTITY,
+    "comfort.limits.*": DIMENSIONLESS,
+    "comfort.third_octave.centre_hz": "Hz", "comfort.third_octave.nominal_hz": "Hz",
+    "comfort.third_octave.bounce_acc_rms": "m/s²", "comfort.third_octave.longest_exposure_met_h": "h",
+    "comfort.third_octave.below_fatigue_line.*": NOT_A_QUANTITY,
+    "modes.*.frequency_hz": "Hz", "modes.*.damped_frequency_hz": "Hz", "modes.*.damping_ratio": DIMENSIONLESS,
+    "modes.*.eigenvalue": "1/s", "modes.*.shape.*": DIMENSIONLESS, "modes.*.kind": NOT_A_QUANTITY,
+    "solver.wall_s": "s", "solver.build_s": "s", "solver.reltol": DIMENSIONLESS, "solver.abstol": DIMENSIONLESS,
+    "solver.restarts": DIMENSIONLESS, "solver.integrator": NOT_A_QUANTITY, "solver.max_step": "s",
+    "study": NOT_A_QUANTITY, "kind": NOT_A_QUANTITY,
+    "stability.linearised.spectral_abscissa": "1/s", "stability.linearised.eigenvalues": "1/s",
+    "stability.linearised.neutral_integral_modes": DIMENSIONLESS,
+    "stability.return_to_equilibrium.signals.*.offset": "m",
+    "stability.return_to_equilibrium.signals.*.drift_rate": "m/s",
+    "stability.return_to_equilibrium.signals.*.limit": "m",
+    "stability.return_to_equilibrium.window_s": "s", "stability.return_to_equilibrium.ground_motion_m": "m",
+}
+
+
+def _typed_units() -> dict:
+    out = {"windows.*." + k: u for k, u in units_of(WindowMetrics).items()}
+    out.update(units_of(RecordMetrics))
+    out.update(units_of(StaticState, "static."))
+    out.update(units_of(Verdict, "stability."))
+    return out
+
+
+METRIC_UNITS = _typed_units()
+"""{dotted metrics.json path (a window's name as *): unit} from the typed records."""
+
+
+def unit_of(path: str) -> str | None:
+    """The unit of a dotted metrics.json path (`rms.bounce_acc` → "m/s²", `windows.nose.strut_p2p.left`
+    → "m"), from the records' field metadata, else PATTERN_UNITS; None when it is not known. A
+    list index in the path (`modes.0.frequency_hz`) matches *."""
+    for table in (METRIC_UNITS, PATTERN_UNITS):
+        if path in table:
+            return table[path]
+        for pattern, unit in table.items():
+            if "*" in pattern and fnmatch.fnmatchcase(path, pattern):
+                return unit
+    return None
+
+
+# The timeseries.csv columns (docs/study_format.md; CONTRACT.md's units for the required ones), by
+# prefix before the gear name.
+COLUMN_UNITS = {
+    "t": "s", "bounce": "m", "pitch": "rad", "roll": "rad", "bounce_acc": "m/s²", "pitch_acc": "rad/s²",
+    "roll_acc": "rad/s²", "ug": "m", "wheel": "m", "strut": "m", "force": "N", "strut_rate": "m/s",
+    "tyre_compression": "m", "tyre_force": "N", "force_cmd": "N", "attachment_velocity": "m/s",
+    "ref": "m", "valve": "valve unit", "valve_cmd": "valve unit", "pid_integral": "valve unit",
+}
+
+
+def column_unit(name: str) -> str | None:
+    """The unit of a timeseries column (`strut_rate_left` → "m/s"); None for a column not listed."""
+    if name in COLUMN_UNITS:
+        return COLUMN_UNITS[name]
+    for gear in GEARS:
+        if name.endswith("_" + gear) and name[: -len(gear) - 1] in COLUMN_UNITS:
+            return COLUMN_UNITS[name[: -len(gear) - 1]]
+    return None
+
+
+# Study keys a sweep or a sensitivity study varies, beyond the Table 1 symbols.
+PARAMETER_UNITS = {
+    "runway.speed": "m/s", "runway.seed": NOT_A_QUANTITY, "runway.sigma": "m", "runway.alpha": "1/m",
+    "gear.c_sky": "N·s/m", "gear.F_max": "N", "gear.tau": "s", "gear.actuator.G": "N/(valve unit)²",
+    "gear.actuator.F_max": "N", "gear.actuator.l_max": "valve unit", "gear.actuator.tau_v": "s",
+    "gear.actuator.valve_sign": DIMENSIONLESS, "simulation.duration": "s", "simulation.output_dt": "s",
+    "speed": "m/s",
+}
+
+
+def parameter_unit(key: str) -> str | None:
+    """The unit of a study key a sweep varies (`aircraft.overrides.ks2` → "N/m", the Table 1
+    symbol's, models.parameters); None where not known."""
+    name = key.rsplit(".", 1)[-1]
+    if (key.startswith("aircraft.overrides.") or "." not in key) and name in SYMBOL_BY_NAME:
+        return SYMBOL_BY_NAME[name].unit
+    return PARAMETER_UNITS.get(key)
