@@ -3,6 +3,12 @@ case. Plain data — NumPy arrays, dictionaries, the resolved study and the smal
 report needs (scenarios, parameters) — so a result pickles, compares with `==`, and travels to
 another process. Files are made only by `StudyResult.save`, which writes exactly the files
 `activegear run` writes (docs/study_format.md §7); no physics here.
+
+Tables with units (docs/results.md): `StudyResult.to_dataframe()` (case × metric, a unit column),
+`StudyResult.table` (a sweep's or a sensitivity study's rows, units in `DataFrame.attrs["units"]`),
+`CaseResult.to_dataframe()` / `to_xarray()` (time × signal, units as attributes). The units come
+from the typed records of models.records; pandas and xarray are optional (`pip install
+activegear[tables]`) and imported only by these methods.
 """
 from __future__ import annotations
 
@@ -12,10 +18,36 @@ from typing import Callable
 
 import numpy as np
 
+from activegear.models import records as units
 from activegear.models.simulation import SimulationResult
 
 from .formats import write_json, write_study, write_timeseries
 from .report import drawing, insert_changes
+
+
+TABLES_EXTRA = "pip install 'activegear[tables]'"
+
+
+def _optional(module: str, what: str):
+    """Import pandas or xarray for `what`, or one line naming the extra that installs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ModuleNotFoundError(f"{what} needs {module}, which activegear itself does not: {TABLES_EXTRA}") from None
+
+
+def metric_leaves(metrics: dict, prefix: str = ""):
+    """(dotted path, value) of every number in a metrics.json mapping, in its order: list items by
+    index (`modes.0.frequency_hz`); flags (bool), text and null are not numbers and are left out."""
+    items = metrics.items() if isinstance(metrics, dict) else enumerate(metrics)
+    for key, value in items:
+        path = f"{prefix}{key}"
+        if isinstance(value, (dict, list, tuple)):
+            yield from metric_leaves(value, path + ".")
+        elif isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
+            yield path, float(value)
 
 
 def _same(a, b) -> bool:
@@ -64,15 +96,31 @@ class CaseResult(SimulationResult):
         except KeyError:
             raise KeyError(f"no column {name!r} (columns: {', '.join(self.columns)})") from None
 
+    @property
+    def units(self) -> dict:
+        """{column: unit} of `names` (models.records.column_unit; None for a column it does not know)."""
+        return {name: units.column_unit(name) for name in self.names}
+
     def to_dataframe(self):
-        """The time series as a pandas DataFrame indexed by t (s); needs pandas, which activegear
-        itself does not."""
-        try:
-            import pandas as pd  # optional: only this method needs it
-        except ModuleNotFoundError:
-            raise ModuleNotFoundError("to_dataframe needs pandas (pip install pandas); the columns are "
-                                      "NumPy arrays in case.columns") from None
-        return pd.DataFrame(self.columns, index=pd.Index(self.t, name="t"))
+        """The time series as a pandas DataFrame indexed by t (s), the units in `.attrs["units"]`
+        ({column: unit}, t included); needs pandas (pip install 'activegear[tables]')."""
+        pd = _optional("pandas", "to_dataframe")
+        frame = pd.DataFrame(self.columns, index=pd.Index(self.t, name="t"))
+        frame.attrs["units"] = self.units
+        return frame
+
+    def to_xarray(self):
+        """The time series as an xarray Dataset over the dimension t, one variable per signal, each
+        with `attrs["units"]` (and t's, "s"); a column of unknown unit has no units attribute.
+        Needs xarray (pip install 'activegear[tables]')."""
+        xr = _optional("xarray", "to_xarray")
+        known = self.units
+
+        def attrs(name):
+            return {"units": known[name]} if known[name] is not None else {}
+
+        return xr.Dataset({name: ("t", np.asarray(values), attrs(name)) for name, values in self.columns.items()},
+                          coords={"t": ("t", np.asarray(self.t), attrs("t"))})
 
     def __eq__(self, other) -> bool:
         if not isinstance(other, CaseResult):
@@ -119,6 +167,48 @@ class StudyResult:
         """A column of the single case (`result["bounce_acc"]`); with several cases use result.cases."""
         return self.case[name]
 
+    def case_metrics(self) -> dict:
+        """{case: its metrics.json mapping}: a sweep's cases by their key (cases/<key>/metrics.json;
+        failed cases have none), a compare's by name, a single-case study's one case (its name in
+        `cases`, e.g. "main")."""
+        if self.kind == "sweep":
+            outcomes = {**self.context.get("outcomes", {}), self.context.get("base_key"): self.context.get("base_outcome")}
+            return {key: o["metrics"] for key, o in outcomes.items() if key is not None and o and o.get("metrics")}
+        found = {name: case.metrics for name, case in self.cases.items() if case.metrics}
+        return found or {"": self.metrics}
+
+    def to_dataframe(self):
+        """One tidy table, one row per case and metric: columns `case`, `metric` (the dotted path of
+        metrics.json, list items by index), `value` (float) and `unit` (models.records.unit_of; None
+        where not known). Every number of each case's metrics.json (`case_metrics`); flags and
+        text are not numbers and are left out. Needs pandas (pip install 'activegear[tables]')."""
+        pd = _optional("pandas", "to_dataframe")
+        rows = [(case, path, value, units.unit_of(path))
+                for case, metrics in self.case_metrics().items() for path, value in metric_leaves(metrics)]
+        return pd.DataFrame(rows, columns=["case", "metric", "value", "unit"])
+
+    @property
+    def table(self):
+        """A sweep's or a sensitivity study's table as a pandas DataFrame (docs/results.md).
+
+        sweep: one row per case, the columns of sweep.csv (case, key, the swept study keys, status,
+        reason, the chosen metrics by dotted path, the derived columns; `stage` after a refine), a
+        failed case's metrics empty (NaN). sensitivity: one row per metric and parameter, as
+        sensitivity.csv. `.attrs["units"]`: {column: unit} (None: not known); where a column's unit
+        differs by row (a sensitivity's `value` is in its parameter's unit), `.attrs["unit_columns"]`
+        names the column that holds it ({"value": "parameter_unit", ...}). Needs pandas."""
+        pd = _optional("pandas", "result.table")
+        if self.kind == "sweep":
+            rows = self.context["rows"] + self.context.get("extra_rows", [])
+            names = list(dict.fromkeys(k for r in rows for k in r))
+            frame = pd.DataFrame([[r.get(n) for n in names] for r in rows], columns=names)
+            frame.attrs["units"] = units.sweep_column_units(names, [a["key"] for a in self.context["axes"]])
+            return frame
+        if self.kind == "sensitivity":
+            return _sensitivity_table(pd, self.metrics["sensitivity"])
+        raise ValueError(f"result.table is for sweep and sensitivity studies; this is a {self.kind} study "
+                         "(use result.to_dataframe())")
+
     def save(self, out, figures: bool = True, force: bool = False) -> Path:
         """Write the output folder into `out` under the same rules as `activegear run --out`
         (activegear.runner.save_result, one implementation for both): written into a temporary
@@ -159,3 +249,29 @@ class StudyResult:
                 and all(self.cases[k] == other.cases[k] for k in self.cases)
                 and all(_same(getattr(self, k), getattr(other, k))
                         for k in ("study", "kind", "exit_code", "metrics", "documents")))
+
+
+def _sensitivity_table(pd, sensitivity: dict):
+    """sensitivity.csv's rows with the units of each: a metric's (optimize.objectives.METRICS) and a
+    parameter's (models.records.parameter_unit) as columns, since they change from row to row."""
+    from activegear.optimize.objectives import METRICS  # when used: it imports CasADi
+
+    frame = pd.DataFrame(sensitivity["rows"])
+    metric_unit = {m: (METRICS[m].unit if m in METRICS else None) for m in sensitivity["metrics"]}
+    frame["metric_unit"] = [metric_unit.get(m) for m in frame["metric"]] if len(frame) else []
+    frame["parameter_unit"] = [units.parameter_unit(p) for p in frame["parameter"]] if len(frame) else []
+    if "derivative" in frame.columns:
+        frame["derivative_unit"] = [None if m is None or p is None else f"{m}/{p if p.isalnum() else f'({p})'}"
+                                    for m, p in zip(frame["metric_unit"], frame["parameter_unit"])]
+    # SALib's Morris effects are differences of the metric over steps of the unit hypercube: metric units
+    by_row = {"value": "parameter_unit", "lower": "parameter_unit", "upper": "parameter_unit",
+              "metric_value": "metric_unit", "derivative": "derivative_unit", "mu": "metric_unit",
+              "mu_star": "metric_unit", "mu_star_conf": "metric_unit", "sigma": "metric_unit"}
+    fixed = {"metric": units.NOT_A_QUANTITY, "parameter": units.NOT_A_QUANTITY, "how": units.NOT_A_QUANTITY,
+             "elasticity": units.DIMENSIONLESS, "metric_unit": units.NOT_A_QUANTITY,
+             "parameter_unit": units.NOT_A_QUANTITY, "derivative_unit": units.NOT_A_QUANTITY}
+    if sensitivity["method"] == "sobol":
+        fixed.update({c: units.DIMENSIONLESS for c in frame.columns if c not in fixed and c not in by_row})
+    frame.attrs["units"] = {c: fixed.get(c) for c in frame.columns}
+    frame.attrs["unit_columns"] = {c: u for c, u in by_row.items() if c in frame.columns}
+    return frame

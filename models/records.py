@@ -285,6 +285,23 @@ class SweepRow(Record):
         return out
 
 
+def sweep_column_units(columns: list, axis_keys: list) -> dict:
+    """{column: unit} of sweep.csv's columns (SweepRow.to_dict()'s, plus `stage` where a refine ran):
+    the axes by parameter_unit, the derived columns by SweepRow's fields, the metrics by unit_of."""
+    own = units_of(SweepRow)
+    out = {}
+    for name in columns:
+        if name in axis_keys:
+            out[name] = parameter_unit(name)
+        elif name in ("case", "key", "status", "reason", "stage"):
+            out[name] = NOT_A_QUANTITY
+        elif name in SweepRow.DERIVED:
+            out[name] = own[name]
+        else:
+            out[name] = unit_of(name)
+    return out
+
+
 _TYPES = {cls.__name__: cls for cls in (PerGear, SettlingRule, WindowMetrics, RmsMetrics, MeanMetrics, PeakMetrics,
                                         PowerSummary, GearPower, RecordMetrics, StaticState, BounceAndStruts,
                                         BounceAndStrutRates, StrokeUse, GearStroke, Verdict)}
@@ -328,6 +345,25 @@ PATTERN_UNITS = {
     "stability.return_to_equilibrium.signals.*.offset": "m",
     "stability.return_to_equilibrium.signals.*.drift_rate": "m/s",
     "stability.return_to_equilibrium.signals.*.limit": "m",
+    "stability.describing_function.*.amplitude.*": "valve unit",
+    "stability.describing_function.*.spectral_abscissa": "1/s", "stability.describing_function.*.eigenvalues": "1/s",
+    "stability.describing_function.*.neutral_integral_modes": DIMENSIONLESS,
+    "stability.describing_function.*.control_interval": "s", "stability.linearised.control_interval": "s",
+    # the gear as built (docs/study_format.md, metrics.json `gear`); the PID acts on the strut velocity
+    # error e (m/s): u = kp·e + ki·∫e + kd·ė in valve units
+    "gear.gains.*.kp": "valve unit·s/m", "gear.gains.*.ki": "valve unit/m", "gear.gains.*.kd": "valve unit·s²/m",
+    "gear.servo_gain.*": "N/(valve unit)²", "gear.valve_stroke_limit.*": "valve unit", "gear.force_limit.*": "N",
+    "gear.valve_sign": DIMENSIONLESS, "gear.peak_force_at_limit.*": "N",
+    "gear.peak_force_over_static_load.*": DIMENSIONLESS, "gear.c_sky.*": "N·s/m", "gear.control_interval": "s",
+    "controller.control_interval": "s", "controller.solve_ms.*": "ms",
+    # the paper's Table 4 / Table 6 beside the model (models.analysis)
+    **{f"reproduction.rows.bounce_acc_p2p.*.{k}": "m/s²" for k in ("paper", "model", "tolerance")},
+    **{f"reproduction.rows.bounce_p2p.*.{k}": "m" for k in ("paper", "model", "tolerance")},
+    **{f"reproduction.rows.{q}.{k}": u for q, u in (("bounce_acc", "m/s²"), ("bounce", "m"), ("suspension_travel", "m"))
+       for k in ("paper", "model")},
+    **{f"reproduction.strut_travel.*.{k}": "m"
+       for k in ("paper", "strut_deflection_p2p", "wheel_p2p", "attachment_p2p", "bounce_p2p")},
+    "reproduction.strut_travel.*.paper_over_*": DIMENSIONLESS,
     "stability.return_to_equilibrium.window_s": "s", "stability.return_to_equilibrium.ground_motion_m": "m",
 }
 
@@ -347,13 +383,33 @@ METRIC_UNITS = _typed_units()
 def unit_of(path: str) -> str | None:
     """The unit of a dotted metrics.json path (`rms.bounce_acc` → "m/s²", `windows.nose.strut_p2p.left`
     → "m"), from the records' field metadata, else PATTERN_UNITS; None when it is not known. A
-    list index in the path (`modes.0.frequency_hz`) matches *."""
-    for table in (METRIC_UNITS, PATTERN_UNITS):
-        if path in table:
-            return table[path]
-        for pattern, unit in table.items():
-            if "*" in pattern and fnmatch.fnmatchcase(path, pattern):
-                return unit
+    list index in the path (`modes.0.frequency_hz`) matches *, and the elements of a list have the
+    list's unit (`windows.nose.t.1` → "s")."""
+    parts = path.split(".")
+    while parts:
+        candidate = ".".join(parts)
+        for table in (METRIC_UNITS, PATTERN_UNITS):
+            if candidate in table:
+                return table[candidate]
+            for pattern, unit in table.items():
+                if "*" in pattern and fnmatch.fnmatchcase(candidate, pattern):
+                    return unit
+        if not parts[-1].isdigit():
+            break
+        parts.pop()
+    return _by_suffix(parts[-1]) if parts else None
+
+
+# A key named with its unit (`height_m`, `valve_lag_s`, `wall_s`, `sigma_m`, `frequency_hz`): the
+# project's rule for keys outside the records ("Units in names").
+SUFFIX_UNITS = {"_m": "m", "_s": "s", "_hz": "Hz", "_pct": "%", "_ms": "ms", "_W": "W", "_N": "N", "_h": "h",
+                "_rad": "rad", "_m_s": "m/s"}
+
+
+def _by_suffix(name: str) -> str | None:
+    for suffix in sorted(SUFFIX_UNITS, key=len, reverse=True):
+        if name.endswith(suffix) and len(name) > len(suffix):
+            return SUFFIX_UNITS[suffix]
     return None
 
 
@@ -389,8 +445,14 @@ PARAMETER_UNITS = {
 
 def parameter_unit(key: str) -> str | None:
     """The unit of a study key a sweep varies (`aircraft.overrides.ks2` → "N/m", the Table 1
-    symbol's, models.parameters); None where not known."""
-    name = key.rsplit(".", 1)[-1]
-    if (key.startswith("aircraft.overrides.") or "." not in key) and name in SYMBOL_BY_NAME:
-        return SYMBOL_BY_NAME[name].unit
+    symbol's, models.parameters) or of a sensitivity study's parameter (a symbol, a tied group such
+    as `ks_main` → its members' "N/m", `speed`); None where not known (a law's gains: their unit
+    depends on the law)."""
+    name = key.rsplit(".", 1)[-1].split(" ")[0]  # "M (wheelbase)": the wheelbase term of M
+    if key.startswith("aircraft.overrides.") or "." not in key:
+        if name in SYMBOL_BY_NAME:
+            return SYMBOL_BY_NAME[name].unit
+        family, _, members = name.partition("_")
+        if members in ("nose", "main", "all") and f"{family}1" in SYMBOL_BY_NAME:
+            return SYMBOL_BY_NAME[f"{family}1"].unit
     return PARAMETER_UNITS.get(key)
