@@ -28,15 +28,43 @@ class ProfileFileError(ValueError):
     """A runway profile file that is missing or malformed."""
 
 
-def write_timeseries(path: Path, result) -> None:
-    """One row per output sample: the docs/study_format.md columns, then the extras the result has."""
+UNITS_SUFFIX = ".units.json"
+"""The units sidecar of a CSV: timeseries.csv's is timeseries.units.json beside it."""
+
+
+def units_path(csv_path: Path) -> Path:
+    """Where the units of a CSV file are written: `<stem>.units.json` in its folder."""
+    csv_path = Path(csv_path)
+    return csv_path.with_name(csv_path.stem + UNITS_SUFFIX)
+
+
+def timeseries_names(result) -> list[str]:
+    """timeseries.csv's columns, in order: the docs/study_format.md columns, then the extras the result has."""
     names = list(TIMESERIES_COLUMNS) + [c for c in EXTRA_COLUMNS if c in result.columns]
-    names += [c for c in result.columns if c not in names and c != "t"]
+    return names + [c for c in result.columns if c not in names and c != "t"]
+
+
+def write_timeseries(path: Path, result) -> None:
+    """One row per output sample: the docs/study_format.md columns, then the extras the result has.
+    The header holds the bare column names the contract fixes; their units go beside it, in
+    timeseries.units.json (`write_units`)."""
+    names = timeseries_names(result)
     data = np.column_stack([result.t] + [result.columns[c] for c in names[1:]])
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as f:
         f.write(",".join(names) + "\n")
         np.savetxt(f, data, delimiter=",", fmt="%.10g")
+    write_units(path, names)
+
+
+def write_units(csv_path: Path, names: list[str]) -> None:
+    """The units sidecar of a CSV (docs/results.md): {"file": its name, "columns": {column: unit}}
+    in the CSV's column order, a unit as models.records writes them ("m/s²", "1" dimensionless, ""
+    not a quantity), null for a column whose unit is not known."""
+    from activegear.models.records import column_unit
+
+    write_json(units_path(csv_path), {"file": Path(csv_path).name,
+                                      "columns": {name: column_unit(name) for name in names}})
 
 
 def _jsonable(value):

@@ -30,10 +30,18 @@ def columns(rows: list[dict]) -> list[str]:
     return list(dict.fromkeys(k for r in rows for k in r))
 
 
-def write_sweep_csv(path: Path, rows: list[dict]) -> None:
+def write_sweep_csv(path: Path, rows: list[dict], axis_keys: list | None = None) -> None:
     """One line per case: case, key, the axis values, status, reason, the metrics, the derived columns.
-    Numbers in full precision (repr), an empty cell where a failed case has no value."""
+    Numbers in full precision (repr), an empty cell where a failed case has no value. With
+    `axis_keys` (the swept study keys), the columns' units beside it in sweep.units.json
+    (formats.write_units's layout, models.records.sweep_column_units)."""
     names = columns(rows)
+    if axis_keys is not None:
+        from activegear.models.records import sweep_column_units
+
+        from .formats import units_path, write_json
+
+        write_json(units_path(path), {"file": path.name, "columns": sweep_column_units(names, list(axis_keys))})
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f)

@@ -583,7 +583,8 @@ def write(out: Path, result: StudyResult) -> None:
     for key, outcome in {**ctx["outcomes"], ctx["base_key"]: ctx["base_outcome"]}.items():
         if not S.copy_case(sources.get(key), out / "cases", key):
             S.write_case(out / "cases", key, outcome)
-    report_sweep.write_sweep_csv(out / "sweep.csv", ctx["rows"] + ctx.get("extra_rows", []))
+    report_sweep.write_sweep_csv(out / "sweep.csv", ctx["rows"] + ctx.get("extra_rows", []),
+                                 [a["key"] for a in ctx["axes"]])
     report_sweep.write_sweep_report(out, result)
 
 
