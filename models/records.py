@@ -19,6 +19,7 @@ or import the app (activegear.*): it is the data model the app reads.
 from __future__ import annotations
 
 import fnmatch
+from functools import lru_cache
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
@@ -380,6 +381,7 @@ METRIC_UNITS = _typed_units()
 """{dotted metrics.json path (a window's name as *): unit} from the typed records."""
 
 
+@lru_cache(maxsize=8192)  # a sweep asks the same paths for every case
 def unit_of(path: str) -> str | None:
     """The unit of a dotted metrics.json path (`rms.bounce_acc` → "m/s²", `windows.nose.strut_p2p.left`
     → "m"), from the records' field metadata, else PATTERN_UNITS; None when it is not known. A
