@@ -16,6 +16,7 @@ from activegear.models import analysis as A
 from activegear.models.comfort import EXPOSURE_HOURS, exposure_limit
 from activegear.models.controllers import GAIN_PRESETS
 from activegear.models.parameters import GEARS
+from activegear.models.records import PeakMetrics, RecordMetrics, RmsMetrics, StaticState, WindowMetrics
 from activegear.models.reference import SOURCE
 from activegear.models.tuning import ZN_RULES
 
@@ -307,10 +308,12 @@ def table(header: list[str], rows: list[list]) -> str:
 
 
 def static_and_modes(metrics: dict) -> list[str]:
-    s = metrics["static"]
+    s, heading = StaticState.from_dict(metrics["static"]), StaticState.label
     parts = ["## Static state (docs/model.md §2.4)", "",
-             table(["gear", "strut load N_i (N)", "strut compression (m)", "tyre load (N)", "tyre deflection (m)"],
-                   [[g, s["strut_load"][g], s["strut_compression"][g], s["tyre_load"][g], s["tyre_deflection"][g]]
+             table(["gear", heading("strut_load", "strut load N_i"), heading("strut_compression", "strut compression"),
+                    heading("tyre_load", "tyre load"), heading("tyre_deflection", "tyre deflection")],
+                   [[g, *(getattr(s, q).to_dict()[g] for q in ("strut_load", "strut_compression", "tyre_load",
+                                                               "tyre_deflection"))]
                     for g in GEARS]), "",
              "## Modes of the passive aircraft", "",
              "Eigenvalues of A = [0 I; −M⁻¹K −M⁻¹C]. Frequency is |λ|/2π; a real pole has damping ratio 1. "
@@ -512,33 +515,40 @@ def variability_section(metrics: dict) -> list[str]:
 def windows_section(metrics: dict) -> list[str]:
     if not metrics.get("windows"):
         return []
+    windows = {name: WindowMetrics.from_dict(w) for name, w in metrics["windows"].items()}
     rows = []
-    acc = roundoff.scale_of(w[q] for w in metrics["windows"].values() for q in ("bounce_acc_p2p", "pitch_acc_p2p", "roll_acc_p2p"))
-    disp = roundoff.scale_of([w["bounce_p2p"] for w in metrics["windows"].values()]
-                             + [v for w in metrics["windows"].values() for v in w["strut_p2p"].values()])
-    for name, w in metrics["windows"].items():
-        rows.append([name, f"{w['t'][0]:g}–{w['t'][1]:g}", roundoff.clean(w["bounce_acc_p2p"], acc),
-                     roundoff.clean(w["bounce_p2p"], disp), roundoff.clean(w["pitch_acc_p2p"], acc),
-                     roundoff.clean(w["roll_acc_p2p"], acc)]
-                    + [roundoff.clean(w["strut_p2p"][g], disp) for g in GEARS] + [w["settling_time"]])
-    w0 = next(iter(metrics["windows"].values()))
+    acc = roundoff.scale_of(v for w in windows.values() for v in (w.bounce_acc_p2p, w.pitch_acc_p2p, w.roll_acc_p2p))
+    disp = roundoff.scale_of([w.bounce_p2p for w in windows.values()]
+                             + [v for w in windows.values() for v in w.strut_p2p.values()])
+    for name, w in windows.items():
+        rows.append([name, f"{w.t[0]:g}–{w.t[1]:g}", roundoff.clean(w.bounce_acc_p2p, acc),
+                     roundoff.clean(w.bounce_p2p, disp), roundoff.clean(w.pitch_acc_p2p, acc),
+                     roundoff.clean(w.roll_acc_p2p, acc)]
+                    + [roundoff.clean(v, disp) for v in w.strut_p2p.values()] + [w.settling_time])
+    w0, heading = next(iter(windows.values())), WindowMetrics.label
     return ["## Windows (peak-to-peak)", "",
-            table(["window", "t (s)", "bounce acc (m/s²)", "bounce (m)", "pitch acc (rad/s²)", "roll acc (rad/s²)",
-                   "strut nose (m)", "strut left (m)", "strut right (m)", "settling (s)"], rows), "",
-            f"Settling time: from the bump's start until |{w0['settling']['signal']} − final| stays within "
-            f"{100 * w0['settling']['band']:g} % of the window's peak-to-peak (docs/model.md §9).", ""]
+            table(["window", heading("t", "t"), heading("bounce_acc_p2p", "bounce acc"), heading("bounce_p2p", "bounce"),
+                   heading("pitch_acc_p2p", "pitch acc"), heading("roll_acc_p2p", "roll acc"),
+                   *(heading("strut_p2p", f"strut {g}") for g in GEARS), heading("settling_time", "settling")], rows), "",
+            f"Settling time: from the bump's start until |{w0.settling.signal} − final| stays within "
+            f"{100 * w0.settling.band:g} % of the window's peak-to-peak (docs/model.md §9).", ""]
 
 
 def record_section(metrics: dict) -> list[str]:
-    r, p = metrics["rms"], metrics["peaks"]
-    acc = roundoff.scale_of([r["bounce_acc"], r["pitch_acc"], r["roll_acc"]])
-    rows = [[g, r["strut"][g], p["strut_abs_max"][g], p["tyre_force_min"][g],
-             "**LIFT-OFF**" if metrics["lift_off"][g] else "none"] for g in GEARS]
+    record = RecordMetrics.from_dict(metrics)
+    r, p = record.rms, record.peaks
+    acc = roundoff.scale_of([r.bounce_acc, r.pitch_acc, r.roll_acc])
+    unit = RmsMetrics.unit
+    rows = [[g, strut, peak, tyre, "**LIFT-OFF**" if lifted else "none"]
+            for g, strut, peak, tyre, lifted in zip(GEARS, r.strut.values(), p.strut_abs_max.values(),
+                                                    p.tyre_force_min.values(), record.lift_off.values())]
     return ["## Whole record", "",
-            f"RMS bounce acceleration {_fmt(r['bounce_acc'])} m/s², bounce {_fmt(r['bounce'])} m, pitch acceleration "
-            f"{_fmt(roundoff.clean(r['pitch_acc'], acc))} rad/s², roll acceleration "
-            f"{_fmt(roundoff.clean(r['roll_acc'], acc))} rad/s² (values ≤ 1e-9 × the largest are round-off: 0).", "",
-            table(["gear", "strut RMS (m)", "strut max |s| (m)", "min total tyre force (N)", "lift-off"], rows), ""]
+            f"RMS bounce acceleration {_fmt(r.bounce_acc)} {unit('bounce_acc')}, bounce {_fmt(r.bounce)} "
+            f"{unit('bounce')}, pitch acceleration {_fmt(roundoff.clean(r.pitch_acc, acc))} {unit('pitch_acc')}, "
+            f"roll acceleration {_fmt(roundoff.clean(r.roll_acc, acc))} {unit('roll_acc')} (values ≤ 1e-9 × the "
+            "largest are round-off: 0).", "",
+            table(["gear", RmsMetrics.label("strut", "strut RMS"), PeakMetrics.label("strut_abs_max", "strut max |s|"),
+                   PeakMetrics.label("tyre_force_min", "min total tyre force"), "lift-off"], rows), ""]
 
 
 def _valve_fraction(stab: dict) -> dict | None:

@@ -45,10 +45,39 @@ def _plain(value):
 
 
 class Record:
-    """Base of the records: `to_dict()` by field order (nested records become dicts)."""
+    """Base of the records: `to_dict()` by field order (nested records become dicts), and
+    `from_dict()` back from that dict (a metrics.json read from a file, or a mapping holding the
+    record's keys among others: only the record's own are read)."""
 
     def to_dict(self) -> dict:
         return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict):
+        """The record of `data` (its fields' keys; nested records and per-gear mappings rebuilt)."""
+        values = {}
+        for f in fields(cls):
+            value = data[f.name]
+            kind = _field_type(f)
+            if value is not None and kind is not None and is_dataclass(kind):
+                value = kind.of(value) if kind is PerGear else kind.from_dict(value)
+            values[f.name] = value
+        return cls(**values)
+
+    @classmethod
+    def unit(cls, name: str) -> str | None:
+        """The unit of one field (`WindowMetrics.unit("bounce_acc_p2p")` → "m/s²")."""
+        return next(f.metadata.get("unit") for f in fields(cls) if f.name == name)
+
+    @classmethod
+    def label(cls, name: str, text: str) -> str:
+        """`text (unit)` for a table heading, the unit from the field (just `text` when it has none)."""
+        unit = cls.unit(name)
+        return f"{text} ({unit})" if unit not in (None, NOT_A_QUANTITY, DIMENSIONLESS) else text
+
+
+def _field_type(f):
+    return f.type if isinstance(f.type, type) else _TYPES.get(str(f.type).split(" ")[0].strip("'\""))
 
 
 def units_of(cls, prefix: str = "") -> dict:
@@ -57,7 +86,7 @@ def units_of(cls, prefix: str = "") -> dict:
     out = {}
     for f in fields(cls):
         path = f"{prefix}{f.name}"
-        kind = f.type if isinstance(f.type, type) else _TYPES.get(str(f.type).split(" ")[0].strip("'\""))
+        kind = _field_type(f)
         unit = f.metadata.get("unit")
         if kind is PerGear:
             out.update({f"{path}.{g}": unit for g in GEARS})
