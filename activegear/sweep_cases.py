@@ -481,26 +481,12 @@ def flatten(prefix: str, value) -> dict:
 
 
 def derived(metrics: dict | None) -> dict:
-    """Columns every row gets: the largest share of a strut's stroke used (stability.stroke_used,
-    1 = the stroke limit), the largest drop of a tyre's force below its static load, as a fraction
-    of it (1 = the tyre unloads fully: lift-off), and whether the case is admissible (`accepted`:
-    the stability verdict's — stable, returns to equilibrium, within the stroke — and every tyre
-    keeps contact; `verdict`: the reasons when it is not). A
-    case without a verdict (failed) is not accepted: a rejected or failed case is never a best."""
-    if not metrics:
-        return {"stroke_used_max": None, "tyre_unloading_max": None, "accepted": False, "verdict": ""}
-    used = metric_value(metrics, "stability.stroke_used") or {}
-    static = metric_value(metrics, "static.tyre_load") or {}
-    minimum = metric_value(metrics, "peaks.tyre_force_min") or {}
-    drops = [1.0 - minimum[g] / static[g] for g in static if g in minimum and static[g]]
-    verdict = metric_value(metrics, "stability") or {}
-    reasons = list(verdict.get("reasons") or [])
-    lifted = [g for g, v in (metric_value(metrics, "lift_off") or {}).items() if v]
-    if lifted:
-        reasons.append(f"lift-off: the {', '.join(lifted)} tyre(s) lose contact")
-    return {"stroke_used_max": max(used.values()) if used else None,
-            "tyre_unloading_max": max(drops) if drops else None,
-            "accepted": bool(verdict.get("accepted", False)) and not lifted, "verdict": "; ".join(reasons)}
+    """Columns every row gets (models.records.admissibility): the largest share of a strut's stroke
+    used, the largest tyre unloading, whether the case is admissible and, if not, why. A case
+    without a verdict (failed) is not accepted: a rejected or failed case is never a best."""
+    from activegear.models.records import admissibility
+
+    return admissibility(metrics)
 
 
 def row(index: int, key: str, parameters: dict, outcome: dict, metric_paths: list) -> dict:

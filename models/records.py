@@ -315,6 +315,29 @@ class SweepRow(Record):
         return out
 
 
+def admissibility(metrics: dict | None) -> dict:
+    """SweepRow's derived columns of one case's metrics.json: `stroke_used_max` (the largest share
+    of a strut's stroke used, stability.stroke_used: 1 = the stroke limit), `tyre_unloading_max`
+    (the largest drop of a tyre's force below its static load, as a fraction of it: 1 = the tyre
+    unloads fully, lift-off), `accepted` (the stability verdict's — stable, returns to
+    equilibrium, within the stroke — and every tyre keeps contact) and `verdict` (the reasons when it
+    is not). No metrics (a failed case): not accepted."""
+    if not metrics:
+        return {"stroke_used_max": None, "tyre_unloading_max": None, "accepted": False, "verdict": ""}
+    verdict = metrics.get("stability") or {}
+    used = verdict.get("stroke_used") or {}
+    static = (metrics.get("static") or {}).get("tyre_load") or {}
+    minimum = (metrics.get("peaks") or {}).get("tyre_force_min") or {}
+    drops = [1.0 - minimum[g] / static[g] for g in static if g in minimum and static[g]]
+    reasons = list(verdict.get("reasons") or [])
+    lifted = [g for g, v in (metrics.get("lift_off") or {}).items() if v]
+    if lifted:
+        reasons.append(f"lift-off: the {', '.join(lifted)} tyre(s) lose contact")
+    return {"stroke_used_max": max(used.values()) if used else None,
+            "tyre_unloading_max": max(drops) if drops else None,
+            "accepted": bool(verdict.get("accepted", False)) and not lifted, "verdict": "; ".join(reasons)}
+
+
 def sweep_column_units(columns: list, axis_keys: list) -> dict:
     """{column: unit} of sweep.csv's columns (SweepRow.to_dict()'s, plus `stage` where a refine ran):
     the axes by parameter_unit, the derived columns by SweepRow's fields, the metrics by unit_of."""

@@ -82,6 +82,25 @@ def _old_record_metrics_stack(stack):
     return out
 
 
+def _old_derived(metrics):
+    from activegear.sweep_cases import metric_value
+
+    if not metrics:
+        return {"stroke_used_max": None, "tyre_unloading_max": None, "accepted": False, "verdict": ""}
+    used = metric_value(metrics, "stability.stroke_used") or {}
+    static = metric_value(metrics, "static.tyre_load") or {}
+    minimum = metric_value(metrics, "peaks.tyre_force_min") or {}
+    drops = [1.0 - minimum[g] / static[g] for g in static if g in minimum and static[g]]
+    verdict = metric_value(metrics, "stability") or {}
+    reasons = list(verdict.get("reasons") or [])
+    lifted = [g for g, v in (metric_value(metrics, "lift_off") or {}).items() if v]
+    if lifted:
+        reasons.append(f"lift-off: the {', '.join(lifted)} tyre(s) lose contact")
+    return {"stroke_used_max": max(used.values()) if used else None,
+            "tyre_unloading_max": max(drops) if drops else None,
+            "accepted": bool(verdict.get("accepted", False)) and not lifted, "verdict": "; ".join(reasons)}
+
+
 def _old_row(index, key, parameters, outcome, metric_paths):
     from activegear import sweep_cases as S
 
@@ -91,7 +110,7 @@ def _old_row(index, key, parameters, outcome, metric_paths):
     metrics = outcome["metrics"]
     for path in metric_paths:
         out.update(S.flatten(path, S.metric_value(metrics, path)))
-    out.update(S.derived(metrics))
+    out.update(_old_derived(metrics))
     return out
 
 
@@ -142,7 +161,11 @@ def test_sweep_row_to_dict_is_the_row_of_before():
                "peaks": {"tyre_force_min": {"nose": 3e4, "left": 6e4, "right": 7e4}},
                "lift_off": {"nose": False, "left": False, "right": False}}
     paths = ["rms.bounce_acc", "rms.strut", "stability.stroke_used"]
+    rejected = {**metrics, "lift_off": {"nose": False, "left": True, "right": False},
+                "stability": {"accepted": False, "reasons": ["over-stroke: the nose strut uses 120 % of its travel"],
+                              "stroke_used": {"nose": 1.2, "left": 0.2, "right": 0.3}}}
     for outcome in ({"status": "ok", "reason": "", "metrics": metrics},
+                    {"status": "ok", "reason": "", "metrics": rejected},
                     {"status": "failed", "reason": "diverged at 1.2 s", "metrics": None}):
         params = {"aircraft.overrides.ks2": 4.0e5, "runway.speed": 30.0}
         old, new = _old_row(3, "abc", params, outcome, paths), S.row(3, "abc", params, outcome, paths)
