@@ -34,23 +34,19 @@ def quantity(unit: str, doc: str = "", **kwargs):
     return field(metadata={"unit": unit, "doc": doc}, **kwargs)
 
 
-def _plain(value):
-    if is_dataclass(value) and hasattr(value, "to_dict"):
-        return value.to_dict()
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    return value
-
-
 class Record:
     """Base of the records: `to_dict()` by field order (nested records become dicts), and
     `from_dict()` back from that dict (a metrics.json read from a file, or a mapping holding the
     record's keys among others: only the record's own are read)."""
 
     def to_dict(self) -> dict:
-        return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+        # a sweep makes this call per case and record: the field names are looked up once per class,
+        # nested records recurse, every other value (numbers, text, plain lists and dicts) is given as it is
+        out = {}
+        for name in _names(type(self)):
+            value = getattr(self, name)
+            out[name] = value.to_dict() if isinstance(value, Record) else value
+        return out
 
     @classmethod
     def from_dict(cls, data: dict):
@@ -76,6 +72,16 @@ class Record:
         return f"{text} ({unit})" if unit not in (None, NOT_A_QUANTITY, DIMENSIONLESS) else text
 
 
+_FIELD_NAMES: dict = {}
+
+
+def _names(cls) -> tuple:
+    names = _FIELD_NAMES.get(cls)
+    if names is None:
+        names = _FIELD_NAMES[cls] = tuple(f.name for f in fields(cls))
+    return names
+
+
 def _field_type(f):
     return f.type if isinstance(f.type, type) else _TYPES.get(str(f.type).split(" ")[0].strip("'\""))
 
@@ -97,7 +103,7 @@ def units_of(cls, prefix: str = "") -> dict:
     return out
 
 
-@dataclass(frozen=True)
+@dataclass
 class PerGear(Record):
     """One value per gear (models.parameters.GEARS: nose, left main, right main); the unit is the
     containing field's."""
@@ -116,18 +122,21 @@ class PerGear(Record):
     def values(self) -> tuple:
         return (self.nose, self.left, self.right)
 
+    def to_dict(self) -> dict:
+        return {"nose": self.nose, "left": self.left, "right": self.right}
+
 
 # ------------------------------------------------------------------------------------------------
 # Case metrics (models.metrics)
 
-@dataclass(frozen=True)
+@dataclass
 class SettlingRule(Record):
     signal: str = quantity(NOT_A_QUANTITY, "the column whose settling is timed")
     band: float = quantity(DIMENSIONLESS, "fraction of the window's peak-to-peak")
     from_s: float = quantity("s", "the time settling is measured from")
 
 
-@dataclass(frozen=True)
+@dataclass
 class WindowMetrics(Record):
     """One window of metrics.json `windows` (docs/model.md §9)."""
 
@@ -144,7 +153,7 @@ class WindowMetrics(Record):
     settling: SettlingRule = quantity(NOT_A_QUANTITY, "the settling rule")
 
 
-@dataclass(frozen=True)
+@dataclass
 class RmsMetrics(Record):
     bounce_acc: float = quantity("m/s²", "RMS bounce acceleration over the record")
     pitch_acc: float = quantity("rad/s²", "RMS pitch acceleration")
@@ -155,14 +164,14 @@ class RmsMetrics(Record):
     strut: PerGear = quantity("m", "RMS strut deflection")
 
 
-@dataclass(frozen=True)
+@dataclass
 class MeanMetrics(Record):
     bounce: float = quantity("m", "mean bounce over the record")
     pitch: float = quantity("rad", "mean pitch")
     roll: float = quantity("rad", "mean roll")
 
 
-@dataclass(frozen=True)
+@dataclass
 class PeakMetrics(Record):
     tyre_force_min: PerGear = quantity("N", "smallest total tyre force (≤ 0: lift-off)")
     strut_abs_max: PerGear = quantity("m", "largest |strut deflection|")
@@ -170,7 +179,7 @@ class PeakMetrics(Record):
     bounce_acc_abs_max: float = quantity("m/s²", "largest |bounce acceleration|")
 
 
-@dataclass(frozen=True)
+@dataclass
 class PowerSummary(Record):
     """The actuator's mechanical power P = F·ṡ (W)."""
 
@@ -179,14 +188,14 @@ class PowerSummary(Record):
     mean: float = quantity("W", "mean of P (net work per second)")
 
 
-@dataclass(frozen=True)
+@dataclass
 class GearPower(Record):
     nose: PowerSummary = quantity("W")
     left: PowerSummary = quantity("W")
     right: PowerSummary = quantity("W")
 
 
-@dataclass(frozen=True)
+@dataclass
 class RecordMetrics(Record):
     """The record-wide part of metrics.json (models.metrics.record_metrics)."""
 
@@ -197,7 +206,7 @@ class RecordMetrics(Record):
     actuator_power_W: GearPower = quantity("W")
 
 
-@dataclass(frozen=True)
+@dataclass
 class StaticState(Record):
     """metrics.json `static`: the static equilibrium (docs/model.md §2.4)."""
 
@@ -218,19 +227,19 @@ class StaticState(Record):
 # ------------------------------------------------------------------------------------------------
 # The stability verdict (models.stability)
 
-@dataclass(frozen=True)
+@dataclass
 class BounceAndStruts(Record):
     bounce: float = quantity("m", "bounce relative to the ground's rigid-body equilibrium")
     strut: PerGear = quantity("m", "strut deflection")
 
 
-@dataclass(frozen=True)
+@dataclass
 class BounceAndStrutRates(Record):
     bounce: float = quantity("m/s")
     strut: PerGear = quantity("m/s")
 
 
-@dataclass(frozen=True)
+@dataclass
 class StrokeUse(Record):
     """One strut's travel against the travel it has."""
 
@@ -243,14 +252,14 @@ class StrokeUse(Record):
     within: bool = quantity(NOT_A_QUANTITY)
 
 
-@dataclass(frozen=True)
+@dataclass
 class GearStroke(Record):
     nose: StrokeUse = quantity(NOT_A_QUANTITY)
     left: StrokeUse = quantity(NOT_A_QUANTITY)
     right: StrokeUse = quantity(NOT_A_QUANTITY)
 
 
-@dataclass(frozen=True)
+@dataclass
 class Verdict(Record):
     """metrics.json `stability` (models.stability): whether a result is a result at all."""
 
