@@ -35,6 +35,21 @@ def write_csv(path: Path, method: str, rows: list) -> None:
             writer.writerow([row[c] if isinstance(row[c], str) else repr(float(row[c])) for c in columns])
 
 
+def write_units(path: Path, s: dict) -> None:
+    """sensitivity.units.json beside sensitivity.csv (docs/results.md §4): the units of the columns
+    that keep one unit, and those of each metric and parameter for the columns whose unit is the
+    row's (`unit_columns`: value, lower, upper in the parameter's; metric_value in the metric's;
+    derivative in the metric's over the parameter's)."""
+    from activegear.models.records import sensitivity_units
+    from activegear.optimize.objectives import METRICS
+
+    from .formats import units_path, write_json
+
+    known = sensitivity_units(s, {m: METRICS[m].unit for m in METRICS}, CSV_COLUMNS[s["method"]])
+    write_json(units_path(path), {"file": path.name, "columns": known["columns"], "unit_columns": known["unit_columns"],
+                                  "metrics": known["metrics"], "parameters": known["parameters"]})
+
+
 def tornado(out: Path, s: dict) -> str | None:
     """One horizontal bar chart of elasticities per metric, largest |elasticity| on top."""
     metrics = s["metrics"]
@@ -83,6 +98,7 @@ def write(out: Path, study: dict, metrics: dict, case) -> None:
     s = metrics["sensitivity"]
     method = s["method"]
     write_csv(out / "sensitivity.csv", method, s["rows"])
+    write_units(out / "sensitivity.csv", s)
     nominal = s["nominal"]
     parts = [f"# {study['name']}", "", study.get("description") or "", ""]
     rows = [[m, _g(nominal["fixed_path_metrics"][m], 6), _g(nominal["metrics"][m], 6),

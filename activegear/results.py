@@ -252,26 +252,18 @@ class StudyResult:
 
 
 def _sensitivity_table(pd, sensitivity: dict):
-    """sensitivity.csv's rows with the units of each: a metric's (optimize.objectives.METRICS) and a
-    parameter's (models.records.parameter_unit) as columns, since they change from row to row."""
+    """sensitivity.csv's rows with the units of each (models.records.sensitivity_units): a metric's
+    (optimize.objectives.METRICS) and a parameter's as columns, since they change from row to row."""
     from activegear.optimize.objectives import METRICS  # when used: it imports CasADi
 
+    known = units.sensitivity_units(sensitivity, {m: METRICS[m].unit for m in METRICS})
     frame = pd.DataFrame(sensitivity["rows"])
-    metric_unit = {m: (METRICS[m].unit if m in METRICS else None) for m in sensitivity["metrics"]}
-    frame["metric_unit"] = [metric_unit.get(m) for m in frame["metric"]] if len(frame) else []
-    frame["parameter_unit"] = [units.parameter_unit(p) for p in frame["parameter"]] if len(frame) else []
-    if "derivative" in frame.columns:
-        frame["derivative_unit"] = [None if m is None or p is None else f"{m}/{p if p.isalnum() else f'({p})'}"
-                                    for m, p in zip(frame["metric_unit"], frame["parameter_unit"])]
-    # SALib's Morris effects are differences of the metric over steps of the unit hypercube: metric units
-    by_row = {"value": "parameter_unit", "lower": "parameter_unit", "upper": "parameter_unit",
-              "metric_value": "metric_unit", "derivative": "derivative_unit", "mu": "metric_unit",
-              "mu_star": "metric_unit", "mu_star_conf": "metric_unit", "sigma": "metric_unit"}
-    fixed = {"metric": units.NOT_A_QUANTITY, "parameter": units.NOT_A_QUANTITY, "how": units.NOT_A_QUANTITY,
-             "elasticity": units.DIMENSIONLESS, "metric_unit": units.NOT_A_QUANTITY,
-             "parameter_unit": units.NOT_A_QUANTITY, "derivative_unit": units.NOT_A_QUANTITY}
-    if sensitivity["method"] == "sobol":
-        fixed.update({c: units.DIMENSIONLESS for c in frame.columns if c not in fixed and c not in by_row})
-    frame.attrs["units"] = {c: fixed.get(c) for c in frame.columns}
-    frame.attrs["unit_columns"] = {c: u for c, u in by_row.items() if c in frame.columns}
+    if len(frame):
+        frame["metric_unit"] = [known["metrics"].get(m) for m in frame["metric"]]
+        frame["parameter_unit"] = [units.parameter_unit(p) for p in frame["parameter"]]
+        if "derivative" in frame.columns:
+            frame["derivative_unit"] = [units.quotient(m, p) for m, p in zip(frame["metric_unit"], frame["parameter_unit"])]
+    frame.attrs["units"] = {c: known["columns"].get(c, units.NOT_A_QUANTITY if c.endswith("_unit") else None)
+                            for c in frame.columns}
+    frame.attrs["unit_columns"] = {c: u for c, u in known["unit_columns"].items() if c in frame.columns}
     return frame

@@ -364,6 +364,39 @@ def sweep_column_units(columns: list, axis_keys: list) -> dict:
     return out
 
 
+# sensitivity.csv's columns whose unit changes from row to row, and the column that holds it. SALib's
+# Morris effects are differences of the metric over steps of the unit hypercube: the metric's unit.
+SENSITIVITY_UNIT_COLUMNS = {"value": "parameter_unit", "lower": "parameter_unit", "upper": "parameter_unit",
+                            "metric_value": "metric_unit", "derivative": "derivative_unit", "mu": "metric_unit",
+                            "mu_star": "metric_unit", "mu_star_conf": "metric_unit", "sigma": "metric_unit"}
+
+
+def quotient(numerator: str | None, denominator: str | None) -> str | None:
+    """The unit numerator/denominator as text ("m/s²/(N/m)"), None if either is unknown."""
+    if numerator is None or denominator is None:
+        return None
+    return f"{numerator}/{denominator if denominator.isalnum() else f'({denominator})'}"
+
+
+def sensitivity_units(sensitivity: dict, metric_units: dict, columns: list | None = None) -> dict:
+    """The units of a sensitivity study's table (metrics.json `sensitivity`, sensitivity.csv):
+    `metrics` {metric: unit} (from `metric_units`, optimize.objectives.METRICS'), `parameters`
+    {parameter: unit} (parameter_unit), `columns` {column: unit} of the columns whose unit is the
+    same on every row, and `unit_columns` {column: the column holding its unit row by row}
+    (SENSITIVITY_UNIT_COLUMNS). Sobol indices are dimensionless. `columns`: the table's, default the
+    rows' keys."""
+    rows = sensitivity.get("rows") or []
+    names = list(columns) if columns is not None else list(dict.fromkeys(k for r in rows for k in r))
+    fixed = {"metric": NOT_A_QUANTITY, "parameter": NOT_A_QUANTITY, "how": NOT_A_QUANTITY,
+             "elasticity": DIMENSIONLESS}
+    if sensitivity.get("method") == "sobol":
+        fixed.update({c: DIMENSIONLESS for c in names if c not in fixed and c not in SENSITIVITY_UNIT_COLUMNS})
+    return {"metrics": {m: metric_units.get(m) for m in sensitivity.get("metrics", [])},
+            "parameters": {p: parameter_unit(p) for p in sensitivity.get("parameters", [])},
+            "columns": {c: fixed.get(c) for c in names if c not in SENSITIVITY_UNIT_COLUMNS},
+            "unit_columns": {c: u for c, u in SENSITIVITY_UNIT_COLUMNS.items() if c in names}}
+
+
 _TYPES = {cls.__name__: cls for cls in (PerGear, SettlingRule, WindowMetrics, RmsMetrics, MeanMetrics, PeakMetrics,
                                         PowerSummary, GearPower, RecordMetrics, StaticState, BounceAndStruts,
                                         BounceAndStrutRates, StrokeUse, GearStroke, Verdict)}

@@ -144,3 +144,22 @@ def test_without_the_tables_extra_one_line_names_it(simulate, monkeypatch, modul
         call(simulate)
     message = str(info.value)
     assert "\n" not in message and "pip install 'activegear[tables]'" in message and module in message
+
+
+def test_sensitivity_sidecar_names_the_units_of_each_row(tmp_path):
+    from activegear import report_sensitivity
+
+    s = {"method": "local", "metrics": ["a_w_z", "strut_travel_rms"], "parameters": ["ks_main", "speed"], "rows": []}
+    report_sensitivity.write_units(tmp_path / "sensitivity.csv", s)
+    sidecar = json.loads((tmp_path / "sensitivity.units.json").read_text())
+    assert sidecar["file"] == "sensitivity.csv"
+    assert sidecar["metrics"] == {"a_w_z": "m/s²", "strut_travel_rms": "m"}
+    assert sidecar["parameters"] == {"ks_main": "N/m", "speed": "m/s"}
+    # every column of sensitivity.csv is either of one unit or has its unit's column named
+    columns = report_sensitivity.CSV_COLUMNS["local"]
+    assert set(sidecar["columns"]) | set(sidecar["unit_columns"]) == set(columns)
+    assert sidecar["columns"]["elasticity"] == "1" and sidecar["unit_columns"]["value"] == "parameter_unit"
+    sobol = {"method": "sobol", "metrics": ["a_w_z"], "parameters": ["M"], "rows": []}
+    report_sensitivity.write_units(tmp_path / "sensitivity.csv", sobol)
+    sidecar = json.loads((tmp_path / "sensitivity.units.json").read_text())
+    assert {sidecar["columns"][c] for c in ("S1", "S1_conf", "ST", "ST_conf")} == {"1"}
