@@ -16,7 +16,8 @@ from activegear.models import analysis as A
 from activegear.models.comfort import EXPOSURE_HOURS, exposure_limit
 from activegear.models.controllers import GAIN_PRESETS
 from activegear.models.parameters import GEARS
-from activegear.models.records import PeakMetrics, RecordMetrics, RmsMetrics, StaticState, WindowMetrics
+from activegear.models.records import (ComfortAxes, ComfortAxis, ComfortTotal, PeakMetrics, RecordMetrics, RmsMetrics,
+                                      StaticState, WindowMetrics)
 from activegear.models.reference import SOURCE
 from activegear.models.tuning import ZN_RULES
 
@@ -256,23 +257,23 @@ def third_octave_figure(path: Path, comforts: dict, title: str) -> str:
 def comfort_section(comforts: dict, level: str = "##") -> list[str]:
     """ISO 2631-1 figures per case (weighted RMS, MTVV, VDV, crest factor, point total). Weighted
     values at round-off against the largest of the table (a symmetric case's roll) print as 0."""
-    scale = roundoff.scale_of(v for c in comforts.values()
-                              for v in (c["axes"]["z"]["a_w"], c["axes"]["pitch"]["k_a_w"], c["axes"]["roll"]["k_a_w"]))
+    typed = {label: (ComfortAxes.from_dict(c["axes"]), ComfortTotal.from_dict(c["total"]),
+                     c["third_octave"]["longest_exposure_met_h"]) for label, c in comforts.items()}
+    scale = roundoff.scale_of(v for axes, _, _ in typed.values() for v in (axes.z.a_w, axes.pitch.k_a_w, axes.roll.k_a_w))
     rows = []
-    for label, c in comforts.items():
-        z, pitch, roll = c["axes"]["z"], c["axes"]["pitch"], c["axes"]["roll"]
-        rows.append([label, roundoff.clean(z["a_w"], scale), z["mtvv"], z["vdv"], z["crest_factor"],
-                     roundoff.clean(pitch["k_a_w"], scale), roundoff.clean(roll["k_a_w"], scale),
-                     c["total"]["a_v"], ", ".join(c["total"]["comfort_reaction"]),
-                     f"{c['third_octave']['longest_exposure_met_h']} h" if c["third_octave"]["longest_exposure_met_h"]
-                     else "none"])
+    for label, (axes, total, longest) in typed.items():
+        z = axes.z
+        rows.append([label, roundoff.clean(z.a_w, scale), z.mtvv, z.vdv, z.crest_factor,
+                     roundoff.clean(axes.pitch.k_a_w, scale), roundoff.clean(axes.roll.k_a_w, scale),
+                     total.a_v, ", ".join(total.comfort_reaction), f"{longest} h" if longest else "none"])
     return [f"{level} Comfort (ISO 2631-1)", "",
             "Bounce through Wk, pitch and roll through We with the seated factors 0.40 and 0.63 m/rad; a_v is the "
             "point vibration total value. The last column: the longest exposure whose fatigue-decreased-"
             "proficiency line (older ISO 2631, vertical) every 1/3-octave band of the bounce acceleration stays "
             "below (the paper's Figs 18 and 24 criterion).", "",
-            table(["case", "a_w z (m/s²)", "MTVV z", "VDV z (m/s^1.75)", "crest z", "pitch k·a_w", "roll k·a_w",
-                   "a_v (m/s²)", "comfort reaction", "below the line of"], rows), ""]
+            table(["case", ComfortAxis.label("a_w", "a_w z"), "MTVV z", ComfortAxis.label("vdv", "VDV z"), "crest z",
+                   "pitch k·a_w", "roll k·a_w", ComfortTotal.label("a_v", "a_v"), "comfort reaction", "below the line of"],
+                  rows), ""]
 
 
 def _fmt(value, digits=4):

@@ -225,6 +225,77 @@ class StaticState(Record):
 
 
 # ------------------------------------------------------------------------------------------------
+# Comfort (models.comfort, ISO 2631-1; metrics.json `comfort`)
+
+@dataclass
+class ComfortAxis(Record):
+    """One translational axis (z) of the comfort summary: values in the axis's own units."""
+
+    weighting: str = quantity(NOT_A_QUANTITY, "ISO 2631-1 frequency weighting (Wk, We)")
+    factor: float = quantity(DIMENSIONLESS, "the seated multiplying factor k")
+    a_w: float = quantity("m/s²", "frequency-weighted RMS")
+    k_a_w: float = quantity("m/s²", "k·a_w")
+    mtvv: float = quantity("m/s²", "maximum transient vibration value (τ = 1 s)")
+    vdv: float = quantity("m/s^1.75", "vibration dose value")
+    crest_factor: float = quantity(DIMENSIONLESS)
+    mtvv_ratio: float = quantity(DIMENSIONLESS, "MTVV / a_w")
+    vdv_ratio: float = quantity(DIMENSIONLESS, "VDV / (a_w T^¼)")
+    basic_method_sufficient: bool = quantity(NOT_A_QUANTITY)
+
+
+@dataclass
+class RotationalComfortAxis(ComfortAxis):
+    """A rotational axis (pitch, roll): the weighted values in rad/s², the factor in m/rad, so
+    k·a_w is in m/s² on every axis (ISO 2631-1 §8.2.3)."""
+
+    factor: float = quantity("m/rad", "the seated multiplying factor k")
+    a_w: float = quantity("rad/s²", "frequency-weighted RMS")
+    mtvv: float = quantity("rad/s²", "maximum transient vibration value (τ = 1 s)")
+    vdv: float = quantity("rad/s^1.75", "vibration dose value")
+
+
+@dataclass
+class ComfortAxes(Record):
+    z: ComfortAxis = quantity(NOT_A_QUANTITY)
+    pitch: RotationalComfortAxis = quantity(NOT_A_QUANTITY)
+    roll: RotationalComfortAxis = quantity(NOT_A_QUANTITY)
+
+
+@dataclass
+class ComfortTotal(Record):
+    a_v: float = quantity("m/s²", "point vibration total value (Σ (k·a_w)²)^½")
+    comfort_reaction: list = quantity(NOT_A_QUANTITY, "ISO 2631-1 Annex C likely reactions")
+
+
+@dataclass
+class ComfortLimits(Record):
+    crest_factor: float = quantity(DIMENSIONLESS)
+    mtvv_ratio: float = quantity(DIMENSIONLESS)
+    vdv_ratio: float = quantity(DIMENSIONLESS)
+
+
+@dataclass
+class ThirdOctave(Record):
+    centre_hz: list = quantity("Hz")
+    nominal_hz: list = quantity("Hz")
+    bounce_acc_rms: list = quantity("m/s²", "RMS of the bounce acceleration in each band")
+    below_fatigue_line: dict = quantity(NOT_A_QUANTITY, "per exposure (1h, 4h, 8h, 24h)")
+    longest_exposure_met_h: float | None = quantity("h")
+
+
+@dataclass
+class ComfortSummary(Record):
+    """metrics.json `comfort`."""
+
+    dt: float = quantity("s")
+    duration: float = quantity("s")
+    axes: ComfortAxes = quantity(NOT_A_QUANTITY)
+    total: ComfortTotal = quantity(NOT_A_QUANTITY)
+    limits: ComfortLimits = quantity(DIMENSIONLESS)
+    third_octave: ThirdOctave = quantity(NOT_A_QUANTITY)
+
+
+# ------------------------------------------------------------------------------------------------
 # The stability verdict (models.stability)
 
 @dataclass
@@ -277,12 +348,6 @@ class Verdict(Record):
     valve_at_limit_fraction: PerGear | None = quantity(DIMENSIONLESS, "fraction of samples at the valve limit")
     stroke_used: PerGear = quantity(DIMENSIONLESS, "fraction of the strut's travel used")
     stroke: GearStroke = quantity(NOT_A_QUANTITY)
-
-    def to_dict(self) -> dict:
-        out = super().to_dict()
-        if self.valve_at_limit_fraction is None:
-            out["valve_at_limit_fraction"] = None
-        return out
 
 
 # ------------------------------------------------------------------------------------------------
@@ -399,6 +464,8 @@ def sensitivity_units(sensitivity: dict, metric_units: dict, columns: list | Non
 
 _TYPES = {cls.__name__: cls for cls in (PerGear, SettlingRule, WindowMetrics, RmsMetrics, MeanMetrics, PeakMetrics,
                                         PowerSummary, GearPower, RecordMetrics, StaticState, BounceAndStruts,
+                                        ComfortAxis, RotationalComfortAxis, ComfortAxes, ComfortTotal, ComfortLimits,
+                                        ThirdOctave, ComfortSummary,
                                         BounceAndStrutRates, StrokeUse, GearStroke, Verdict)}
 _TYPES["PerGear | None"] = PerGear
 
@@ -406,29 +473,9 @@ _TYPES["PerGear | None"] = PerGear
 # ------------------------------------------------------------------------------------------------
 # Units by path
 
-def _per_axis_comfort() -> dict:
-    out = {}
-    for axis, own in (("z", "m/s²"), ("pitch", "rad/s²"), ("roll", "rad/s²")):
-        vdv = "m/s^1.75" if axis == "z" else "rad/s^1.75"
-        out.update({f"comfort.axes.{axis}.a_w": own, f"comfort.axes.{axis}.mtvv": own,
-                    f"comfort.axes.{axis}.vdv": vdv,
-                    # ISO 2631-1 §8.2.3: a rotation's multiplying factor is in m/rad, so k·a_w is in m/s²
-                    f"comfort.axes.{axis}.factor": DIMENSIONLESS if axis == "z" else "m/rad"})
-    return out
-
-
-# Paths outside the typed records (the comfort summary, the modes, the solver record), by pattern
+# Paths outside the typed records (the modes, the solver record, the gear as built, …), by pattern
 # (fnmatch: * matches any text, dots included).
 PATTERN_UNITS = {
-    **_per_axis_comfort(),
-    "comfort.dt": "s", "comfort.duration": "s",
-    "comfort.axes.*.k_a_w": "m/s²", "comfort.axes.*.crest_factor": DIMENSIONLESS,
-    "comfort.axes.*.mtvv_ratio": DIMENSIONLESS, "comfort.axes.*.vdv_ratio": DIMENSIONLESS,
-    "comfort.axes.*.weighting": NOT_A_QUANTITY, "comfort.axes.*.basic_method_sufficient": NOT_A_QUANTITY,
-    "comfort.total.a_v": "m/s²", "comfort.total.comfort_reaction": NOT_A_QUANTITY,
-    "comfort.limits.*": DIMENSIONLESS,
-    "comfort.third_octave.centre_hz": "Hz", "comfort.third_octave.nominal_hz": "Hz",
-    "comfort.third_octave.bounce_acc_rms": "m/s²", "comfort.third_octave.longest_exposure_met_h": "h",
     "comfort.third_octave.below_fatigue_line.*": NOT_A_QUANTITY,
     "modes.*.frequency_hz": "Hz", "modes.*.damped_frequency_hz": "Hz", "modes.*.damping_ratio": DIMENSIONLESS,
     "modes.*.eigenvalue": "1/s", "modes.*.shape.*": DIMENSIONLESS, "modes.*.kind": NOT_A_QUANTITY,
@@ -467,6 +514,7 @@ def _typed_units() -> dict:
     out = {"windows.*." + k: u for k, u in units_of(WindowMetrics).items()}
     out.update(units_of(RecordMetrics))
     out.update(units_of(StaticState, "static."))
+    out.update(units_of(ComfortSummary, "comfort."))
     out.update(units_of(Verdict, "stability."))
     return out
 

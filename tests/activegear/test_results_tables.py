@@ -56,6 +56,10 @@ def test_the_records_to_dict_is_what_the_kind_writes(simulate, tmp_path):
     assert isinstance(verdict, R.Verdict) and verdict.to_dict() == metrics["stability"]
     simulate.save(tmp_path / "out", figures=False)
     written = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    # records read back from the metrics.json written give it again, key order included
+    for cls, key in ((R.ComfortSummary, "comfort"), (R.StaticState, "static"), (R.Verdict, "stability")):
+        assert json.dumps(cls.from_dict(written[key]).to_dict()) == json.dumps(written[key]), key
+    assert R.RecordMetrics.from_dict(written).rms.bounce_acc == metrics["rms"]["bounce_acc"]
     assert written["stability"] == json.loads(json.dumps(verdict.to_dict()))
     assert written["windows"] == metrics["windows"]
 

@@ -177,7 +177,8 @@ def test_sweep_row_to_dict_is_the_row_of_before():
 
 RECORDS = (R.WindowMetrics, R.RecordMetrics, R.RmsMetrics, R.MeanMetrics, R.PeakMetrics, R.PowerSummary,
            R.GearPower, R.StaticState, R.Verdict, R.BounceAndStruts, R.BounceAndStrutRates, R.StrokeUse,
-           R.GearStroke, R.SettlingRule, R.SweepRow)
+           R.GearStroke, R.SettlingRule, R.SweepRow, R.ComfortAxis, R.RotationalComfortAxis, R.ComfortAxes,
+           R.ComfortTotal, R.ComfortLimits, R.ThirdOctave, R.ComfortSummary)
 
 
 @pytest.mark.parametrize("cls", RECORDS, ids=lambda c: c.__name__)
