@@ -21,7 +21,7 @@ from activegear.models import records as R
 from activegear.models import stability as S
 from activegear.results import StudyResult, metric_leaves
 
-BASE = {"name": "tables", "kind": "simulate", "gear": {"type": "skyhook", "c_sky": 2.0e5},
+BASE = {"name": "tables", "kind": "simulate", "gear": {"type": "passive"},
         "runway": {"type": "paper_bumps", "bumps": [{"gear": "nose", "height": 0.04, "start": 0.1, "duration": 0.4}]},
         "simulation": {"duration": 1.5, "output_dt": 0.002, "integrator": "exact"},
         "windows": {"first": [0.0, 0.75], "second": [0.75, 1.5]}}
@@ -93,7 +93,28 @@ def test_case_frames_carry_units_and_the_sidecar_says_the_same(simulate, tmp_pat
     assert sidecar["file"] == "timeseries.csv" and list(sidecar["columns"]) == header  # the header stays bare
     assert sidecar["columns"] == {n: frame.attrs["units"][n] for n in header}
     assert all(data[n].attrs.get("units") == u for n, u in sidecar["columns"].items())
-    assert sidecar["columns"]["attachment_velocity_left"] == "m/s" and sidecar["columns"]["force_cmd_nose"] == "N"
+
+
+def test_the_sidecar_of_a_law_with_its_own_columns(tmp_path):
+    """A sky-hook's and a PID's extra columns (docs/study_format.md §7.3) have their units; a column
+    the tool does not know is written with null, never guessed."""
+    from activegear.formats import write_timeseries
+    from activegear.models.simulation import SimulationResult
+
+    t = np.linspace(0.0, 0.01, 3)
+    names = ["ug", "bounce", "pitch", "roll", "bounce_acc", "pitch_acc", "roll_acc", "wheel", "strut", "force",
+             "attachment_velocity", "force_cmd", "valve", "pid_integral", "mystery"]
+    columns = {}
+    for n in names:
+        if n in ("bounce", "pitch", "roll", "bounce_acc", "pitch_acc", "roll_acc", "mystery"):
+            columns[n] = t * 0
+        else:
+            columns.update({f"{n}_{g}": t * 0 for g in ("nose", "left", "right")})
+    write_timeseries(tmp_path / "timeseries.csv", SimulationResult(t, columns))
+    units = json.loads((tmp_path / "timeseries.units.json").read_text())["columns"]
+    assert units["attachment_velocity_left"] == "m/s" and units["force_cmd_nose"] == "N"
+    assert units["valve_right"] == "valve unit" and units["pid_integral_nose"] == "valve unit"
+    assert units["mystery"] is None
 
 
 def test_sweep_table_is_sweep_csv_with_units(sweep, tmp_path):
@@ -167,3 +188,27 @@ def test_sensitivity_sidecar_names_the_units_of_each_row(tmp_path):
     report_sensitivity.write_units(tmp_path / "sensitivity.csv", sobol)
     sidecar = json.loads((tmp_path / "sensitivity.units.json").read_text())
     assert {sidecar["columns"][c] for c in ("S1", "S1_conf", "ST", "ST_conf")} == {"1"}
+
+
+def test_a_failed_sweep_case_is_a_row_without_metrics_and_no_case_of_the_tidy_table(monkeypatch):
+    from activegear.kinds import simulate as simulate_kind
+    from activegear.models.errors import DivergenceError
+
+    real = simulate_kind._simulated
+
+    def diverging(study, scenario, gear, progress):
+        if study.parameters["ks1"] == 4.0e5:
+            raise DivergenceError("the run diverged at t = 0.5 s: bounce became nan (non-finite)", 0.5)
+        return real(study, scenario, gear, progress)
+
+    monkeypatch.setattr(simulate_kind, "_simulated", diverging)
+    study = {"name": "tables_failed", "kind": "sweep", "base": copy.deepcopy(BASE),
+             "sweep": {"axes": [{"key": "aircraft.overrides.ks1", "values": [3.0e5, 4.0e5]}],
+                       "metrics": ["rms.bounce_acc"]}}
+    result = activegear.run(activegear.load(study))
+    table = result.table
+    assert list(table["status"]) == ["ok", "failed"] and "diverged" in table["reason"][1]
+    assert table["rms.bounce_acc"].isna().tolist() == [False, True] and not table["accepted"][1]
+    assert table.attrs["units"]["rms.bounce_acc"] == "m/s²"
+    frame = result.to_dataframe()
+    assert table["key"][1] not in set(frame["case"]) and table["key"][0] in set(frame["case"])
