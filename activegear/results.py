@@ -183,9 +183,26 @@ class StudyResult:
         where not known). Every number of each case's metrics.json (`case_metrics`); flags and
         text are not numbers and are left out. Needs pandas (pip install 'activegear[tables]')."""
         pd = _optional("pandas", "to_dataframe")
-        rows = [(case, path, value, units.unit_of(path))
+        rows = [(case, path, value, self._unit_of(metrics, path))
                 for case, metrics in self.case_metrics().items() for path, value in metric_leaves(metrics)]
         return pd.DataFrame(rows, columns=["case", "metric", "value", "unit"])
+
+    def _unit_of(self, metrics: dict, path: str) -> str | None:
+        """unit_of, and inside a sensitivity study's `sensitivity` the units of its metrics and
+        parameters (models.records.sensitivity_path_unit)."""
+        if path.startswith("sensitivity.") and isinstance(metrics.get("sensitivity"), dict):
+            from activegear.optimize.objectives import METRICS  # when used: it imports CasADi
+
+            return units.sensitivity_path_unit(path[len("sensitivity."):], metrics["sensitivity"],
+                                               {m: METRICS[m].unit for m in METRICS})
+        parts = path.split(".")
+        if parts[0] == "study_changes" and len(parts) >= 4 and parts[2].isdigit() and parts[3] in ("reference", "value"):
+            entries = (metrics.get("study_changes") or {}).get(parts[1]) or []
+            entry = entries[int(parts[2])] if int(parts[2]) < len(entries) else {}
+            key = entry.get("key", "")
+            # the study key's unit (a Table 1 symbol's, a time's); else the change's own, if it names one
+            return units.parameter_unit(key) or entry.get("unit") or None
+        return units.unit_of(path)
 
     @property
     def table(self):

@@ -462,6 +462,36 @@ def sensitivity_units(sensitivity: dict, metric_units: dict, columns: list | Non
             "unit_columns": {c: u for c, u in SENSITIVITY_UNIT_COLUMNS.items() if c in names}}
 
 
+def sensitivity_path_unit(path: str, sensitivity: dict, metric_units: dict) -> str | None:
+    """The unit of a path inside metrics.json `sensitivity` (`values.ks2` → "N/m",
+    `metric_values.a_w_z` → its metric's, `elasticities.*.*` → "1", `rows.3.derivative` → the row's
+    metric over its parameter); None where not known. `metric_units`: {metric: unit}."""
+    parts = path.split(".")
+    head, last = parts[0], parts[-1]
+    if head == "rows" and len(parts) == 3 and parts[1].isdigit() and int(parts[1]) < len(sensitivity.get("rows", [])):
+        row = sensitivity["rows"][int(parts[1])]
+        per_row = {"parameter_unit": parameter_unit(row.get("parameter", "")),
+                   "metric_unit": metric_units.get(row.get("metric"))}
+        per_row["derivative_unit"] = quotient(per_row["metric_unit"], per_row["parameter_unit"])
+        if last in SENSITIVITY_UNIT_COLUMNS:
+            return per_row[SENSITIVITY_UNIT_COLUMNS[last]]
+        return sensitivity_units({**sensitivity, "rows": [row]}, metric_units)["columns"].get(last)
+    if head in ("elasticities", "rejected") or path.startswith("nominal.relative_gap."):
+        return DIMENSIONLESS
+    if head in ("values", "bounds") and len(parts) >= 2:
+        return parameter_unit(parts[1])
+    if head == "metric_values" or path.startswith(("nominal.metrics.", "nominal.fixed_path_metrics.")) \
+            or (head == "metric_range" and len(parts) >= 2):
+        return metric_units.get(parts[1] if head in ("metric_values", "metric_range") else last)
+    if last in ("spectral_abscissa", "largest_spectral_abscissa"):
+        return "1/s"
+    if last in ("cases", "samples", "seed", "levels", "confidence"):
+        return DIMENSIONLESS
+    if last == "cases_per_s":
+        return "1/s"
+    return _by_suffix(last)
+
+
 _TYPES = {cls.__name__: cls for cls in (PerGear, SettlingRule, WindowMetrics, RmsMetrics, MeanMetrics, PeakMetrics,
                                         PowerSummary, GearPower, RecordMetrics, StaticState, BounceAndStruts,
                                         ComfortAxis, RotationalComfortAxis, ComfortAxes, ComfortTotal, ComfortLimits,
@@ -583,7 +613,7 @@ PARAMETER_UNITS = {
     "gear.c_sky": "N·s/m", "gear.F_max": "N", "gear.tau": "s", "gear.actuator.G": "N/(valve unit)²",
     "gear.actuator.F_max": "N", "gear.actuator.l_max": "valve unit", "gear.actuator.tau_v": "s",
     "gear.actuator.valve_sign": DIMENSIONLESS, "simulation.duration": "s", "simulation.output_dt": "s",
-    "speed": "m/s",
+    "speed": "m/s", "windows": "s", "settling.band": DIMENSIONLESS,
 }
 
 

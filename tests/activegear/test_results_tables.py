@@ -212,3 +212,29 @@ def test_a_failed_sweep_case_is_a_row_without_metrics_and_no_case_of_the_tidy_ta
     assert table.attrs["units"]["rms.bounce_acc"] == "m/s²"
     frame = result.to_dataframe()
     assert table["key"][1] not in set(frame["case"]) and table["key"][0] in set(frame["case"])
+
+
+def test_units_inside_a_sensitivity_and_the_study_changes():
+    """Paths whose unit is another entry's: a sensitivity's values by their parameter, its metric
+    values by their metric, a study change by its key."""
+    metrics = {"sensitivity": {"method": "local", "metrics": ["a_w_z"], "parameters": ["ks_main", "speed"],
+                               "values": {"ks_main": 4e5, "speed": 55.5}, "metric_values": {"a_w_z": 0.3},
+                               "elasticities": {"a_w_z": {"ks_main": 0.1, "speed": 0.2}},
+                               "rows": [{"metric": "a_w_z", "parameter": "speed", "value": 55.5, "metric_value": 0.3,
+                                         "derivative": 1e-3, "elasticity": 0.19, "how": "AD"}],
+                               "spectral_abscissa": -0.6, "gradient_wall_s": 0.1},
+               "study_changes": {"changes": [{"key": "aircraft.overrides.ks2", "reference": 4.08e5, "value": 4e5,
+                                              "unit": "N/m"},
+                                             {"key": "simulation.duration", "reference": 10.0, "value": 6.0, "unit": ""},
+                                             {"key": "gear.gains.nose.kp", "reference": 0.1, "value": 0.2, "unit": ""}],
+                                 "overrides": [{"key": "runway.speed", "value": 30.0}]}}
+    frame = StudyResult({"name": "s"}, "sensitivity", 0, metrics, {}, print).to_dataframe()
+    unit = dict(zip(frame["metric"], frame["unit"]))
+    assert unit["sensitivity.values.ks_main"] == "N/m" and unit["sensitivity.values.speed"] == "m/s"
+    assert unit["sensitivity.metric_values.a_w_z"] == "m/s²" and unit["sensitivity.elasticities.a_w_z.speed"] == "1"
+    assert unit["sensitivity.rows.0.value"] == "m/s" and unit["sensitivity.rows.0.derivative"] == "m/s²/(m/s)"
+    assert unit["sensitivity.spectral_abscissa"] == "1/s" and unit["sensitivity.gradient_wall_s"] == "s"
+    assert unit["study_changes.changes.0.value"] == "N/m" and unit["study_changes.changes.1.reference"] == "s"
+    assert unit["study_changes.overrides.0.value"] == "m/s"
+    # a gain's unit depends on the law: not guessed (missing: None, which pandas may hold as NaN)
+    assert frame.set_index("metric")["unit"].isna()["study_changes.changes.2.value"]
