@@ -481,40 +481,32 @@ def flatten(prefix: str, value) -> dict:
 
 
 def derived(metrics: dict | None) -> dict:
-    """Columns every row gets: the largest share of a strut's stroke used (stability.stroke_used,
-    1 = the stroke limit), the largest drop of a tyre's force below its static load, as a fraction
-    of it (1 = the tyre unloads fully: lift-off), and whether the case is admissible (`accepted`:
-    the stability verdict's — stable, returns to equilibrium, within the stroke — and every tyre
-    keeps contact; `verdict`: the reasons when it is not). A
-    case without a verdict (failed) is not accepted: a rejected or failed case is never a best."""
-    if not metrics:
-        return {"stroke_used_max": None, "tyre_unloading_max": None, "accepted": False, "verdict": ""}
-    used = metric_value(metrics, "stability.stroke_used") or {}
-    static = metric_value(metrics, "static.tyre_load") or {}
-    minimum = metric_value(metrics, "peaks.tyre_force_min") or {}
-    drops = [1.0 - minimum[g] / static[g] for g in static if g in minimum and static[g]]
-    verdict = metric_value(metrics, "stability") or {}
-    reasons = list(verdict.get("reasons") or [])
-    lifted = [g for g, v in (metric_value(metrics, "lift_off") or {}).items() if v]
-    if lifted:
-        reasons.append(f"lift-off: the {', '.join(lifted)} tyre(s) lose contact")
-    return {"stroke_used_max": max(used.values()) if used else None,
-            "tyre_unloading_max": max(drops) if drops else None,
-            "accepted": bool(verdict.get("accepted", False)) and not lifted, "verdict": "; ".join(reasons)}
+    """Columns every row gets (models.records.admissibility): the largest share of a strut's stroke
+    used, the largest tyre unloading, whether the case is admissible and, if not, why. A case
+    without a verdict (failed) is not accepted: a rejected or failed case is never a best."""
+    from activegear.models.records import admissibility
+
+    return admissibility(metrics)
 
 
 def row(index: int, key: str, parameters: dict, outcome: dict, metric_paths: list) -> dict:
     """One line of sweep.csv: case number, key, the axis values, status and reason, the chosen
-    metrics (each mapping flattened to its leaves) and the derived columns."""
-    out = {"case": index, "key": key}
-    out.update({k: v for k, v in parameters.items()})
-    out["status"], out["reason"] = outcome["status"], outcome["reason"]
+    metrics (each mapping flattened to its leaves) and the derived columns — `row_record`'s
+    `to_dict()`."""
+    return row_record(index, key, parameters, outcome, metric_paths).to_dict()
+
+
+def row_record(index: int, key: str, parameters: dict, outcome: dict, metric_paths: list) -> "SweepRow":  # noqa: F821
+    """The typed row (models.records.SweepRow: `units()` names each column's unit)."""
+    from activegear.models.records import SweepRow
+
     metrics = outcome["metrics"]
+    values = {}
     for path in metric_paths:
-        out.update(flatten(path, metric_value(metrics, path)))
-    out.update(derived(metrics))
-    return out
+        values.update(flatten(path, metric_value(metrics, path)))
+    return SweepRow(case=index, key=key, parameters=dict(parameters), status=outcome["status"],
+                    reason=outcome["reason"], metrics=values, **derived(metrics))
 
 
 __all__ = ["DESIGNS", "EXECUTORS", "axis_values", "case_key", "case_overrides", "case_parameters", "design_size",
-           "copy_case", "evaluate_case", "read_case", "row", "run_dask", "run_local", "write_case"]
+           "copy_case", "evaluate_case", "read_case", "row", "row_record", "run_dask", "run_local", "write_case"]
