@@ -5,7 +5,8 @@ or waits for the compile already under way (models.compiled waits for a live pee
 same entry rather than compiling it twice). Nothing here changes a number: the code compiled is
 keyed by its source, whichever process compiles it.
 
-What it must not do: print, write anything but cache entries, or outlive the run (`stop` ends it;
+What it must not do: print (nor report progress: the run's listeners are dropped in the forked
+process, which announces nothing; the run announces a wait for it), write anything but cache entries, or outlive the run (`stop` ends it;
 a run that ends first, or is interrupted, takes it down). Where processes cannot be forked (macOS's
 and Windows' default start method), or with one job, nothing is compiled ahead.
 """
@@ -20,6 +21,9 @@ from typing import Callable, Iterable
 
 def _build_all(builders: list) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops this process
+    from activegear.models import compiled
+
+    compiled.listeners.clear()  # the parent's Progress (a notebook's widgets) is not this process's
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.dup2(devnull, 2)

@@ -2,7 +2,9 @@
 shared with StudyResult.save): the kind runs in memory, its result is written into a temporary
 folder beside `--out`, which replaces `--out` only when the run ends (exit 0 or 1); a run that raises
 or is interrupted leaves no trace and the previous folder as it was. The library entry point behind
-`activegear run` (no argument parsing here).
+`activegear run` (no argument parsing here). Progress (activegear.progress): the command's
+Progress as given; from Python, `activegear.run(study)` shows it by default in a terminal or a
+notebook (`progress=None`: Progress.auto()), `progress=False` is silent.
 """
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ def run_study(study: Study, out: Path | str | None = None, progress: Progress | 
         study.built["resume"] = {"journal": folder.journal, "previous": target if folder.had_run else None}
         try:
             result = run_in_memory(study, progress)
+            progress.begin("writing report.md and the figures" if figures else "writing the results (no figures)")
             result.write_files(folder.tmp, figures)
         except RunFailure as exc:
             exc.output_note = folder.kept_note()
@@ -50,24 +53,53 @@ def run_study(study: Study, out: Path | str | None = None, progress: Progress | 
             raise
         finally:
             study.built.pop("resume", None)
-        progress.stage(f"wrote {folder.tmp}")
+        drawn = _figure_count(folder.tmp) if figures else 0
+        progress.stage(f"wrote {folder.tmp}" + (f" ({drawn} figure{'s' * (drawn != 1)})" if drawn else ""))
         folder.commit(result.exit_code)
     progress.finish()
     return result.exit_code
 
 
-def run_in_memory(study: Study, progress: Progress | None = None, jobs: int | None = None) -> StudyResult:
-    """Run a validated study and return its result; nothing is written. `jobs`: worker processes
+def _figure_count(folder: Path) -> int:
+    """The figures written under `folder`/figures."""
+    figures = Path(folder) / "figures"
+    return sum(1 for p in figures.rglob("*") if p.is_file()) if figures.is_dir() else 0
+
+
+def as_progress(progress) -> Progress:
+    """The Progress a run reports to: None -> Progress.auto() (a notebook's widgets, a terminal's
+    lines, else nothing), False -> silent, True -> shown (on stderr, or widgets in a notebook), a
+    Progress as it is; anything else is a StudyError naming what is allowed."""
+    if progress is None:
+        return Progress.auto()
+    if isinstance(progress, Progress):
+        return progress
+    if progress is False:
+        return Progress(quiet=True)
+    if progress is True:
+        from .progress import in_notebook
+
+        return Progress(notebook=in_notebook())
+    from .schema import StudyError
+
+    raise StudyError([f"run: progress: expected True, False, None (shown in a terminal or a notebook) or an "
+                      f"activegear.progress.Progress, got {type(progress).__name__}"])
+
+
+def run_in_memory(study: Study, progress: Progress | bool | None = None, jobs: int | None = None) -> StudyResult:
+    """Run a validated study and return its result; nothing is written. `progress`: as_progress
+    (default: shown in a terminal or a notebook, False: silent). `jobs`: worker processes
     for its independent runs (None: as set before, activegear.parallel). BLAS runs on one thread for
     the run (restored after it): the matrices are small, the parallelism is the worker processes,
     and a threaded BLAS sum rounds in an order that depends on its threads, so the numbers are the
     same bits whoever runs the study (the command, activegear.run, a test)."""
     from .parallel import one_blas_thread
 
+    progress = as_progress(progress)
     if jobs is not None:
         set_jobs(jobs)
-    with one_blas_thread():
-        result = study.kind.run(study, progress or Progress(quiet=True))
+    with one_blas_thread(), progress.listening(f"running {study.name} ({study.data['kind']})"):
+        result = study.kind.run(study, progress)
     metrics = getattr(result, "metrics", None)
     if study.changes is not None and isinstance(metrics, dict):  # what this run changes (activegear.changes):
         metrics["study_changes"] = study.changes.to_json()        # metrics.json and the top of report.md

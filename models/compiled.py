@@ -18,6 +18,12 @@ is in the library too.
 
 The one module of models/ that touches files, and only its own cache folder.
 
+Announcing a compile. `listeners` is a list of callables `listener(event, info)` the app layer
+registers (activegear.progress): "compile" just before the compiler runs on a cache miss (info: `name`,
+the Function's name, and `source_bytes`, the C source's size), "compiled" after it (`name`,
+`source_bytes`, `seconds`, `ok`), and "wait" when another live process is compiling the same entry
+and this one waits for it (`name`). A listener that raises is ignored: it never stops a compile.
+
 What it must not do: print or log (the app layer shows `compiled_note()` once), load a file whose
 digest does not match, leave temporary files behind on success or failure, or change a Function's
 numbers: without a C compiler, or when compiling fails, `compiled` returns the Function as given
@@ -52,6 +58,16 @@ STALE_S = 24 * 3600.0
 _note: list[str] = []
 _note_taken: list[bool] = []
 _loaded: dict[str, ca.Function] = {}
+listeners: list = []  # callables listener(event: str, info: dict), see the module docstring
+
+
+def _tell(event: str, **info) -> None:
+    """Call every listener with (event, info); a listener's error is ignored (it only reports)."""
+    for listener in list(listeners):
+        try:
+            listener(event, info)
+        except Exception:  # noqa: BLE001 - reporting never changes what is compiled
+            pass
 
 
 def cache_dir() -> str:
@@ -184,11 +200,15 @@ def _compile(code: str, compiler: str, flags, folder: str, stem: str) -> str:
     try:
         with open(c_file, "w", encoding="utf-8") as f:
             f.write(code)
+        name = stem.rsplit("-", 1)[0]
+        _tell("compile", name=name, source_bytes=len(code))
         start = time.perf_counter()
         _counts["compiles"] += 1
         done = subprocess.run([compiler, *flags, "-shared", "-fPIC", c_file, "-o", so_file, "-lm"],
                               capture_output=True, text=True)
-        _counts["compile_s"] += time.perf_counter() - start
+        seconds = time.perf_counter() - start
+        _counts["compile_s"] += seconds
+        _tell("compiled", name=name, source_bytes=len(code), seconds=seconds, ok=done.returncode == 0)
         if done.returncode != 0:
             lines = (done.stderr or done.stdout).strip().splitlines()
             raise RuntimeError(lines[-1] if lines else f"{os.path.basename(compiler)} exited with {done.returncode}")
@@ -264,7 +284,11 @@ def _peer_entry(folder: str, stem: str, timeout: float = PEER_WAIT_S) -> str | N
     so that the same code is not compiled twice at once; None when no peer is compiling it, when the
     peer ends without an entry, or after `timeout` s."""
     deadline = time.monotonic() + timeout
+    told = False
     while _compiling_peers(folder, stem) and time.monotonic() < deadline:
+        if not told:
+            _tell("wait", name=stem.rsplit("-", 1)[0])
+            told = True
         time.sleep(0.05)
         path = _valid_entry(folder, stem)
         if path is not None:

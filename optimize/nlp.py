@@ -23,6 +23,12 @@ solver; a constraint far from its limit is left out until a solve violates it (c
 generation, NEAR); a failed start is recorded, not raised. Every solve records what holds its point
 (`holding`: optimize.holding.Holding, the active bounds and constraints with IPOPT's multipliers and
 ∂J/∂value in physical units). No file I/O.
+
+Progress (to report only, never to steer): `iteration_listeners` is a list of callables
+`listener(info)` the app layer registers (activegear.progress); every IPOPT iteration of `solve`
+calls them with {"iteration": IPOPT's iteration number (0 the start point), "objective": the
+unscaled objective at the iterate}, through nlpsol's `iteration_callback`, which reads the iterate
+and returns "go on" (a listener's error is ignored), so the iterates are the same with or without it.
 """
 from __future__ import annotations
 
@@ -52,6 +58,52 @@ DEFAULT_IPOPT = {"max_iter": 100, "tol": 1e-6, "acceptable_tol": 1e-3, "acceptab
                  "acceptable_obj_change_tol": 1e-6,
                  "hessian_approximation": "limited-memory", "limited_memory_initialization": "constant",
                  "limited_memory_init_val": 1e-3, "print_level": 0, "sb": "yes"}
+
+
+iteration_listeners: list = []  # callables listener({"iteration", "objective"}), see the module docstring
+
+
+class _IterationCallback(ca.Callback):
+    """nlpsol's iteration_callback: tells `iteration_listeners` of each IPOPT iteration; returns 0
+    (go on) whatever they do."""
+
+    def __init__(self, name: str, n_x: int, n_g: int):
+        ca.Callback.__init__(self)
+        self.n_x, self.n_g, self.count = n_x, n_g, 0
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.n_x)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.n_g)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        iteration, self.count = self.count, self.count + 1
+        if iteration_listeners:
+            info = {"iteration": iteration, "objective": float(arg[1])}
+            for listener in list(iteration_listeners):
+                try:
+                    listener(info)
+                except Exception:  # noqa: BLE001 - reporting never stops a solve
+                    pass
+        return [0]
 
 
 @dataclass(frozen=True)
@@ -176,6 +228,7 @@ class Problem:
     solvers: dict = field(default_factory=dict)  # active constraints (tuple of indices) -> nlpsol
     ipopt: dict = field(default_factory=dict)  # the IPOPT options used (tol, obj_scaling_factor, …)
     derivatives: dict = field(default_factory=dict)  # lazily built ∂J/∂z, ∂g/∂z Functions
+    callbacks: dict = field(default_factory=dict)  # active constraints -> its solver's _IterationCallback
 
     def objective_gradient(self, z) -> np.ndarray:
         """∂J/∂z at z by reverse AD of the same `objective` Function IPOPT minimises (J's unit per z)."""
@@ -203,7 +256,11 @@ class Problem:
             # through it measured 8.5 s a Jacobian against 0.6 s reverse on a 3-s record).
             oracle = ca.Function(f"nlp_{name}", [z, ca.MX.sym("p", 0)], [objective, g], ["x", "p"], ["f", "g"],
                                  {"ad_weight": 1.0, "ad_weight_sp": 1.0})
-            self.solvers[active] = ca.nlpsol(f"nlp_{name}", "ipopt", oracle, options)
+            callback = _IterationCallback(f"nlp_{name}_iterations_{len(self.solvers)}", z.numel(), g.numel())
+            self.callbacks[active] = callback  # outlives its solver (Problem.keep's reason)
+            self.solvers[active] = ca.nlpsol(f"nlp_{name}", "ipopt", oracle,
+                                             {**options, "iteration_callback": callback,
+                                              "iteration_callback_ignore_errors": True})
         return self.solvers[active]
 
     def to_z(self, values) -> np.ndarray:
@@ -313,6 +370,7 @@ def solve(problem: Problem, start: dict | np.ndarray, label: str = "", generatio
     for _ in range(MAX_ROUNDS):
         solver = problem.solver_for(tuple(active))
         chosen = sorted(active)
+        problem.callbacks[tuple(chosen)].count = 0  # IPOPT's iteration numbers for the listeners
         try:
             result = solver(x0=z, lbx=problem.lower, ubx=problem.upper, ubg=limits[chosen],
                             lbg=-np.inf * np.ones(len(chosen)))

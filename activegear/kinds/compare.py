@@ -661,6 +661,7 @@ def _run(study: Study, progress) -> StudyResult:
         per_case = {}
         for name, params, gear in cases:
             build_stage(scenario, gear, progress)
+            progress.begin(f"{scenario.name}: simulating {name}")
             result = run_case(scenario, gear)
             metrics = case_metrics(scenario, result, params, study.name, "simulate", gear)
             metrics.update({"case": name, "scenario": scenario.name, "part_of": "compare"})

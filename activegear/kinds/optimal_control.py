@@ -139,6 +139,7 @@ def compute_bound(section: dict, params, scenario, progress, integrator: str = "
                       weights, limits, section["coupling"])
     progress.stage(f"QP built in {qp.build_s:.2f} s ({qp.n_variables} variables, {qp.n_stages} stages of "
                    f"{qp.stage_intervals} control intervals)")
+    progress.begin(f"solving the bound's QP ({section['solver']})")
     solution = B.solve(qp, section["solver"])
     s = solution.solver
     progress.stage(f"bound: {s['name']} {s['status']} after {s['iterations']} iterations in {s['wall_s']:.2f} s, "
@@ -158,6 +159,7 @@ def exact_objective(section: dict, params, scenario, computed: dict, records: di
     {definition, unit, bound: {J, J_record, tail_share, solver status}, cases: {name: {J, J_record,
     tail_share, J_sampled}}, bound_not_above}."""
     grid, weights, f_max, x0, coeffs = scenario.grid, computed["weights"], computed["f_max"], computed["x0"], computed["coeffs"]
+    progress.begin(f"solving the bound with the exact objective ({section['solver']})")
     # padded to the sampled QP's state: the same structure, so the same HPIPM solver (built once,
     # optimize.bound.conic_solver; 2.2–2.6 s of set-up saved on the main job's 10-s bump case)
     qp = B.transcribe(params.vector(), coeffs, grid, section["control_interval"], x0, weights, computed["limits"],

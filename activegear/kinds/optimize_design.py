@@ -124,6 +124,7 @@ def run(study: Study, progress) -> StudyResult:
     starts += O.random_starts({d.name: (d.lower, d.upper) for d in decisions}, {d.name: d.scale for d in decisions},
                               settings["random_starts"], settings["seed"])
     aircraft = aircraft_with(study, decisions)
+    progress.begin(f"building the NLP ({len(decisions)} decisions, {len(starts)} start(s))")
     outcome = O.multistart(study, gear, decisions, starts, progress, aircraft)
     best, limits = outcome["best"], outcome["limits"]
     evaluated = {}

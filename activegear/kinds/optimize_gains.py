@@ -121,6 +121,7 @@ def run(study: Study, progress) -> StudyResult:
     scales = {d.name: d.scale for d in decisions}
     starts += O.random_starts({d.name: (d.lower, d.upper) for d in decisions}, scales, settings["random_starts"],
                               settings["seed"])
+    progress.begin(f"building the NLP ({len(decisions)} decisions, {len(starts)} start(s))")
     outcome = O.multistart(study, gear, decisions, starts, progress)
     best, limits = outcome["best"], outcome["limits"]
 

@@ -110,6 +110,7 @@ def run(study: Study, progress) -> StudyResult:
     # The NLP integrates through its own compiled block with the block's adjoint (optimize.pid); the
     # plain simulation block is not needed here (the candidates are re-simulated with CVODES).
     built = time.perf_counter()
+    progress.begin(f"building the NLP (6 gains, {len(starts)} start(s))")
     coeffs = input_cubics(study.grid, gear.signal(scenario.runway))
     problem = build_problem(gear.system, gear.parameters, coeffs, study.grid, scale, upper,
                             study.data["simulation"]["max_step"], {"max_iter": settings["max_iter"]},

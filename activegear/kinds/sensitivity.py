@@ -232,6 +232,7 @@ def run(study: Study, progress) -> StudyResult:
     gear, groups = built["gear"], built["groups"]
     scenario, sim = study.scenario(), study.data["simulation"]
     metrics_names = list(dict.fromkeys(settings["metrics"]))
+    progress.begin(f"building the sensitivity Function ({len(groups)} parameters, fixed-path RK4 with its adjoint)")
     problem = S.build(gear.system, gear.parameters, groups, study.grid, metrics_names, sim["max_step"], sim["jit"])
     progress.stage(f"built the sensitivity Function ({len(groups)} parameters, {len(metrics_names)} metrics, "
                    f"fixed-path RK4 with its adjoint) in {problem.build_s:.1f} s")
