@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from contextlib import contextmanager
 
@@ -71,6 +72,8 @@ class Progress:
         self._bar = None  # the bar of the counted stage under way (iterate), which shows `update`
         self._item: str | None = None  # "IPOPT start 2 of 3 (zn_paper)" while iterate is on an item
         self._compiled = [0, 0.0]  # bytes and seconds compiled in this run: the rate of an estimate
+        self._lock = threading.RLock()  # a deferred start line is written from a timer's thread
+        self._pending = None  # the timer of a deferred start line (begin(..., after=s))
 
     @classmethod
     def auto(cls) -> "Progress":
@@ -100,30 +103,54 @@ class Progress:
         return not self._broken and _isatty(self.stream)
 
     def _write(self, line: str) -> None:
-        if self._broken:
-            return
-        try:
-            if self._live:
-                self.stream.write("\r\x1b[K")
-                self._live = False
-            print(line, file=self.stream, flush=True)
-        except (OSError, ValueError):  # closed or full stream: stop writing to it, keep running
-            self._broken = True
+        with self._lock:
+            self._cancel_pending()
+            if self._broken:
+                return
+            try:
+                if self._live:
+                    self.stream.write("\r\x1b[K")
+                    self._live = False
+                print(line, file=self.stream, flush=True)
+            except (OSError, ValueError):  # closed or full stream: stop writing to it, keep running
+                self._broken = True
+
+    def _cancel_pending(self) -> None:
+        if self._pending is not None:
+            self._pending.cancel()
+            self._pending = None
 
     def stage(self, message: str) -> None:
         """One finished stage."""
         if not self.quiet:
             self._write(f"[{self.elapsed():7.2f} s] {self._text(message)}")
 
-    def begin(self, message: str, estimate: str | None = None) -> None:
-        """A long stage starts: `[  t s] <message> (<estimate>) …` (the notebook's status bar shows it)."""
+    def begin(self, message: str, estimate: str | None = None, after: float | None = None) -> None:
+        """A long stage starts: `[  t s] <message> (<estimate>) …` (the notebook's status bar shows it).
+        `after` (s): a stage that is often short — the line is written only if nothing else has been
+        written `after` s later (the time it is shown with is then the stage's start)."""
         if self.quiet:
             return
         text = self._text(message) + (f" ({estimate})" if estimate else "")
         if self.notebook:
             self._show_status(text)
             return
-        self._write(f"[{self.elapsed():7.2f} s] {text} …")
+        line = f"[{self.elapsed():7.2f} s] {text} …"
+        if after is None:
+            self._write(line)
+            return
+        with self._lock:
+            self._cancel_pending()
+            timer = threading.Timer(after, self._write_pending, args=(line,))
+            timer.daemon = True
+            self._pending = timer
+            timer.start()
+
+    def _write_pending(self, line: str) -> None:
+        with self._lock:
+            if self._pending is not None and self._pending is threading.current_thread():
+                self._pending = None
+                self._write(line)
 
     def update(self, message: str) -> None:
         """The live state of the stage under way (e.g. IPOPT's iteration): the counted stage's bar,
@@ -140,12 +167,14 @@ class Progress:
         if self.notebook:
             self._show_status(text)
         elif self._terminal():
-            try:
-                self.stream.write(f"\r\x1b[K[{self.elapsed():7.2f} s] {text}")
-                self.stream.flush()
-                self._live = True
-            except (OSError, ValueError):
-                self._broken = True
+            with self._lock:
+                self._cancel_pending()
+                try:
+                    self.stream.write(f"\r\x1b[K[{self.elapsed():7.2f} s] {text}")
+                    self.stream.flush()
+                    self._live = True
+                except (OSError, ValueError):
+                    self._broken = True
         elif time.perf_counter() - self._last_update >= UPDATE_EVERY_S:
             self._last_update = time.perf_counter()
             self._write(f"[{self.elapsed():7.2f} s] {text}")
@@ -250,7 +279,10 @@ class Progress:
             pass
 
     def close(self) -> None:
-        """End the live line and close the notebook's status bar (left showing the last stage)."""
+        """End the live line, drop a deferred start line and close the notebook's status bar (left
+        showing the last stage)."""
+        with self._lock:
+            self._cancel_pending()
         if self._live and not self._broken:
             try:
                 self.stream.write("\n")

@@ -660,8 +660,9 @@ def _run(study: Study, progress) -> StudyResult:
     for scenario in scenarios:
         per_case = {}
         for name, params, gear in cases:
+            progress.begin(f"{scenario.name}: building {name}'s integrator", after=1.0)
             build_stage(scenario, gear, progress)
-            progress.begin(f"{scenario.name}: simulating {name}")
+            progress.begin(f"{scenario.name}: simulating {name} and judging it", after=1.0)
             result = run_case(scenario, gear)
             metrics = case_metrics(scenario, result, params, study.name, "simulate", gear)
             metrics.update({"case": name, "scenario": scenario.name, "part_of": "compare"})

@@ -32,6 +32,7 @@ def run(study: Study, progress) -> StudyResult:
         return report_covariance.run(study, progress, report_covariance.write_report)
     scenario, gear = study.scenario(), study.built["gear"]
     result = _simulated(study, scenario, gear, progress)
+    progress.begin("metrics, comfort and the stability verdict", after=1.0)
     metrics = case_metrics(scenario, result, study.parameters, study.name, study.data["kind"], gear)
     code = _finish(study, scenario, gear, result, metrics, progress)
     case = CaseResult.of(result, metrics, case_settings(study.data, gear), folder="")
@@ -39,7 +40,9 @@ def run(study: Study, progress) -> StudyResult:
 
 
 def _simulated(study: Study, scenario, gear, progress):
+    progress.begin("building the integrator", after=1.0)
     build_s = build_stage(scenario, gear, progress)
+    progress.begin(f"simulating {study.grid.duration:g} s", after=1.0)
     result = run_case(scenario, gear)
     total = f" (total {build_s + result.solver['wall_s']:.2f} s with the build)" if build_s > 0 else ""
     progress.stage(f"simulated {study.grid.duration:g} s with {result.solver['integrator']} "
