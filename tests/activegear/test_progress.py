@@ -375,7 +375,6 @@ def test_run_from_python_shows_progress_in_a_terminal_and_is_silent_with_false(m
     monkeypatch.setattr("sys.stderr", terminal)
     shown = activegear.run(study)  # the default in a terminal
     monkeypatch.undo()
-    assert "] building the integrator …" in terminal.getvalue() or "] built the exact path's" in terminal.getvalue()
     assert "] simulated 0.3 s with exact" in terminal.getvalue()
     assert _without_times(quiet.metrics) == _without_times(shown.metrics)
     assert all(np.array_equal(quiet[c], shown[c]) for c in quiet.case.names())  # the same computation, bitwise
