@@ -474,6 +474,7 @@ def sweeps_on(study: Study, scenario: Scenario) -> bool:
 def sweep_system(scenario: Scenario, gear, coupling: str, sweep: dict, progress):
     """The sweep's closed-loop System under `coupling`, its simulation built (compiled) for `scenario`."""
     system = gear.law.servo_gain_sweep.system(coupling, gear.description)
+    progress.begin(f"{scenario.name}: building the G sweep's loop ({coupling} coupling)", after=1.0)
     build_stage(scenario, _sweep_model(gear, system, 1.0, sweep["valve_signs"][0]), progress, sweep["integrator"])
     return system
 

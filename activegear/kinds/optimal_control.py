@@ -135,6 +135,7 @@ def compute_bound(section: dict, params, scenario, progress, integrator: str = "
     f_max = force_limits(section, params)
     limits = B.Limits.of(f_max, params, section["tyre_force_min"])
     x0 = _x0(params, scenario.runway)
+    progress.begin("building the bound's QP", after=1.0)
     qp = B.transcribe(params.vector(), B.runway_cubics(grid, scenario.runway), grid, section["control_interval"], x0,
                       weights, limits, section["coupling"])
     progress.stage(f"QP built in {qp.build_s:.2f} s ({qp.n_variables} variables, {qp.n_stages} stages of "
@@ -168,6 +169,7 @@ def exact_objective(section: dict, params, scenario, computed: dict, records: di
     detail = solution.detail
     progress.stage(f"exact bound: {solution.solver['status']}, J = {solution.objective:.6g} (m/s²)², "
                    f"tail {100 * detail['tail_share']:.2g} % of it")
+    progress.begin("scoring every record by the exact objective", after=1.0)
     cases = {}
     for name, (columns, j_sampled) in records.items():
         scored = X.score_record(params.vector(), weights, f_max, grid, coeffs, columns, x0, section["coupling"])
