@@ -349,8 +349,9 @@ class Progress:
             self.begin(f"waiting for {name}, being compiled ahead by another process")
 
     def _on_iteration(self, info: dict) -> None:
-        where = self._item or "IPOPT"
-        self.update(f"{where}: iteration {info['iteration']}, objective {info['objective']:.6g}")
+        state = f"iteration {info['iteration']}, objective {info['objective']:.6g}"
+        # a start's bar already names the start: only the state beside it
+        self.update(state if self._bar is not None else f"{self._item or 'IPOPT'}: {state}")
 
 
 def _seconds(value: float) -> str:
