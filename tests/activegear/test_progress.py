@@ -358,11 +358,14 @@ def test_auto_is_shown_in_a_terminal_and_silent_elsewhere(monkeypatch):
 
 
 def _without_times(value):
+    """`value` (metrics, JSON documents) without its wall-clock times, arrays as lists."""
     if isinstance(value, dict):
         return {k: _without_times(v) for k, v in value.items() if k not in ("wall_s", "build_s")}
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):
         return [_without_times(v) for v in value]
-    return value
+    if isinstance(value, np.ndarray):
+        return _without_times(value.tolist())
+    return value.item() if isinstance(value, np.generic) else value
 
 
 @pytest.mark.slow
@@ -377,7 +380,7 @@ def test_run_from_python_shows_progress_in_a_terminal_and_is_silent_with_false(m
     monkeypatch.undo()
     assert "] simulated 0.3 s with exact" in terminal.getvalue()
     assert _without_times(quiet.metrics) == _without_times(shown.metrics)
-    assert all(np.array_equal(quiet[c], shown[c]) for c in quiet.case.names())  # the same computation, bitwise
+    assert all(np.array_equal(quiet[c], shown[c]) for c in quiet.case.names)  # the same computation, bitwise
 
 
 OPTIMIZE = {
