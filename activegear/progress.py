@@ -59,8 +59,9 @@ def describe_block(name: str) -> str:
 
 
 class Progress:
-    def __init__(self, quiet: bool = False, stream=None, notebook: bool = False):
+    def __init__(self, quiet: bool = False, stream=None, notebook: bool = False, always: bool = True):
         self.quiet = quiet
+        self.shows_always = always  # False: not even `always` (activegear.run(..., progress=False))
         self.stream = stream or sys.stderr
         self.notebook = bool(notebook) and not quiet
         self.start = time.perf_counter()
@@ -78,12 +79,13 @@ class Progress:
     @classmethod
     def auto(cls) -> "Progress":
         """What `activegear.run(study)` shows by default: widgets in a Jupyter notebook, lines and
-        bars on stderr when it is a terminal, nothing otherwise (a script's log, a test)."""
+        bars on stderr when it is a terminal, otherwise (a script's log, a test) only the lines of
+        `always`, as the command's --quiet."""
         if in_notebook():
             return cls(notebook=True)
         if _isatty(sys.stderr):
             return cls()
-        return cls(quiet=True)
+        return cls(quiet=True)  # as the command's --quiet: only why a run did not succeed
 
     def elapsed(self) -> float:
         """Seconds since this Progress was made (the start of the command)."""
@@ -180,8 +182,10 @@ class Progress:
             self._write(f"[{self.elapsed():7.2f} s] {text}")
 
     def always(self, message: str) -> None:
-        """A line that must reach the user even with --quiet (why a run did not succeed)."""
-        self._write(self._text(message))
+        """A line that must reach the user even with --quiet (why a run did not succeed); not with
+        `always=False` (`activegear.run(study, progress=False)`: the result's exit_code says it)."""
+        if self.shows_always:
+            self._write(self._text(message))
 
     def finish(self, message: str = "done") -> None:
         """The last stage: `done in 12.3 s`, the wall time of the whole command."""

@@ -68,14 +68,14 @@ def _figure_count(folder: Path) -> int:
 
 def as_progress(progress) -> Progress:
     """The Progress a run reports to: None -> Progress.auto() (a notebook's widgets, a terminal's
-    lines, else nothing), False -> silent, True -> shown (on stderr, or widgets in a notebook), a
+    lines, else only why a run did not succeed), False -> silent, True -> shown (on stderr, or widgets in a notebook), a
     Progress as it is; anything else is a StudyError naming what is allowed."""
     if progress is None:
         return Progress.auto()
     if isinstance(progress, Progress):
         return progress
-    if progress is False:
-        return Progress(quiet=True)
+    if progress is False:  # silent: not even why a run did not succeed (its exit_code and documents say it)
+        return Progress(quiet=True, always=False)
     if progress is True:
         from .progress import in_notebook
 

@@ -349,11 +349,19 @@ def test_progress_must_be_a_progress_or_a_bool():
                                  "or an activegear.progress.Progress, got str"]
 
 
-def test_auto_is_shown_in_a_terminal_and_silent_elsewhere(monkeypatch):
+def test_silent_drops_even_the_lines_of_always():
+    stream = io.StringIO()
+    progress = Progress(quiet=True, stream=stream, always=False)
+    progress.always("error: no start gave an accepted optimum")
+    progress.stage("one")
+    assert stream.getvalue() == ""
+
+
+def test_auto_is_shown_in_a_terminal_and_quiet_elsewhere(monkeypatch):
     monkeypatch.setattr("sys.stderr", Terminal())
     assert not Progress.auto().quiet and not Progress.auto().notebook
     monkeypatch.setattr("sys.stderr", io.StringIO())
-    assert Progress.auto().quiet  # a script's log, a test: nothing unasked for
+    assert Progress.auto().quiet and Progress.auto().shows_always  # a script's log, a test: as --quiet
     assert not P.in_notebook()
 
 
@@ -426,7 +434,7 @@ def test_the_command_announces_the_nlp_and_each_ipopt_start_and_the_numbers_do_n
 
 
 @pytest.mark.slow
-def test_the_numbers_are_those_of_ipopt_without_the_callback(monkeypatch):
+def test_the_numbers_are_those_of_ipopt_without_the_callback(monkeypatch, capsys):
     """optimize.nlp's solvers with the iteration callback against the same solvers built without it
     (nlpsol's options stripped of it): every start's iterates and optimum the same to the bit."""
     study = activegear.load(copy.deepcopy(OPTIMIZE))
@@ -438,7 +446,9 @@ def test_the_numbers_are_those_of_ipopt_without_the_callback(monkeypatch):
         return real(name, plugin, oracle, options)
 
     monkeypatch.setattr(nlp.ca, "nlpsol", without_callback)
+    capsys.readouterr()
     plain = activegear.run(activegear.load(copy.deepcopy(OPTIMIZE)), progress=False)
+    assert capsys.readouterr() == ("", "") and plain.exit_code == shown.exit_code  # silent, even for exit 1
     a, b = (r.documents["optimization.json"]["solver"]["starts"] for r in (shown, plain))
     assert _without_times(a) == _without_times(b)
     assert [s["iterations"] for s in a] == [s["iterations"] for s in b] and all(s["iterations"] > 0 for s in a)
