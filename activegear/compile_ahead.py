@@ -5,10 +5,11 @@ or waits for the compile already under way (models.compiled waits for a live pee
 same entry rather than compiling it twice). Nothing here changes a number: the code compiled is
 keyed by its source, whichever process compiles it.
 
-What it must not do: print (nor report progress: the run's listeners are dropped in the forked
-process, which announces nothing; the run announces a wait for it), write anything but cache entries, or outlive the run (`stop` ends it;
-a run that ends first, or is interrupted, takes it down). Where processes cannot be forked (macOS's
-and Windows' default start method), or with one job, nothing is compiled ahead.
+What it must not do: print or report progress (the forked process drops the run's compile listeners;
+the run itself announces when it waits for a block compiled here), write anything but cache entries,
+or outlive the run (`stop` ends it; a run that ends first, or is interrupted, takes it down).
+Where processes cannot be forked (macOS's and Windows' default start method), or with one job,
+nothing is compiled ahead.
 """
 from __future__ import annotations
 

@@ -452,3 +452,20 @@ def test_the_numbers_are_those_of_ipopt_without_the_callback(monkeypatch, capsys
     a, b = (r.documents["optimization.json"]["solver"]["starts"] for r in (shown, plain))
     assert _without_times(a) == _without_times(b)
     assert [s["iterations"] for s in a] == [s["iterations"] for s in b] and all(s["iterations"] > 0 for s in a)
+
+
+def test_the_process_compiling_ahead_reports_nothing(tmp_path):
+    """activegear.compile_ahead's forked process drops the run's compile listeners (a notebook's
+    widgets belong to the run's process); the run's own listener stays."""
+    from activegear.compile_ahead import compiling_ahead
+
+    seen = tmp_path / "listeners"
+    with Progress(stream=io.StringIO()).listening():
+        with compiling_ahead([lambda: seen.write_text(str(len(C.listeners)))]) as process:
+            if process is None:
+                pytest.skip("no fork here: nothing is compiled ahead")
+            deadline = time.monotonic() + 30
+            while not seen.exists() and time.monotonic() < deadline:
+                time.sleep(0.02)
+        assert len(C.listeners) == 1
+    assert seen.read_text() == "0"
