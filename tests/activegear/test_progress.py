@@ -465,7 +465,7 @@ def test_the_process_compiling_ahead_reports_nothing(tmp_path):
             if process is None:
                 pytest.skip("no fork here: nothing is compiled ahead")
             deadline = time.monotonic() + 30
-            while not seen.exists() and time.monotonic() < deadline:
+            while not (seen.exists() and seen.read_text()) and time.monotonic() < deadline:
                 time.sleep(0.02)
         assert len(C.listeners) == 1
     assert seen.read_text() == "0"
