@@ -474,6 +474,7 @@ def sweeps_on(study: Study, scenario: Scenario) -> bool:
 def sweep_system(scenario: Scenario, gear, coupling: str, sweep: dict, progress):
     """The sweep's closed-loop System under `coupling`, its simulation built (compiled) for `scenario`."""
     system = gear.law.servo_gain_sweep.system(coupling, gear.description)
+    progress.begin(f"{scenario.name}: building the G sweep's loop ({coupling} coupling)", after=1.0)
     build_stage(scenario, _sweep_model(gear, system, 1.0, sweep["valve_signs"][0]), progress, sweep["integrator"])
     return system
 
@@ -660,7 +661,9 @@ def _run(study: Study, progress) -> StudyResult:
     for scenario in scenarios:
         per_case = {}
         for name, params, gear in cases:
+            progress.begin(f"{scenario.name}: building {name}'s integrator", after=1.0)
             build_stage(scenario, gear, progress)
+            progress.begin(f"{scenario.name}: simulating {name} and judging it", after=1.0)
             result = run_case(scenario, gear)
             metrics = case_metrics(scenario, result, params, study.name, "simulate", gear)
             metrics.update({"case": name, "scenario": scenario.name, "part_of": "compare"})

@@ -135,10 +135,12 @@ def compute_bound(section: dict, params, scenario, progress, integrator: str = "
     f_max = force_limits(section, params)
     limits = B.Limits.of(f_max, params, section["tyre_force_min"])
     x0 = _x0(params, scenario.runway)
+    progress.begin("building the bound's QP", after=1.0)
     qp = B.transcribe(params.vector(), B.runway_cubics(grid, scenario.runway), grid, section["control_interval"], x0,
                       weights, limits, section["coupling"])
     progress.stage(f"QP built in {qp.build_s:.2f} s ({qp.n_variables} variables, {qp.n_stages} stages of "
                    f"{qp.stage_intervals} control intervals)")
+    progress.begin(f"solving the bound's QP ({section['solver']})")
     solution = B.solve(qp, section["solver"])
     s = solution.solver
     progress.stage(f"bound: {s['name']} {s['status']} after {s['iterations']} iterations in {s['wall_s']:.2f} s, "
@@ -158,6 +160,7 @@ def exact_objective(section: dict, params, scenario, computed: dict, records: di
     {definition, unit, bound: {J, J_record, tail_share, solver status}, cases: {name: {J, J_record,
     tail_share, J_sampled}}, bound_not_above}."""
     grid, weights, f_max, x0, coeffs = scenario.grid, computed["weights"], computed["f_max"], computed["x0"], computed["coeffs"]
+    progress.begin(f"solving the bound with the exact objective ({section['solver']})")
     # padded to the sampled QP's state: the same structure, so the same HPIPM solver (built once,
     # optimize.bound.conic_solver; 2.2–2.6 s of set-up saved on the main job's 10-s bump case)
     qp = B.transcribe(params.vector(), coeffs, grid, section["control_interval"], x0, weights, computed["limits"],
@@ -166,6 +169,7 @@ def exact_objective(section: dict, params, scenario, computed: dict, records: di
     detail = solution.detail
     progress.stage(f"exact bound: {solution.solver['status']}, J = {solution.objective:.6g} (m/s²)², "
                    f"tail {100 * detail['tail_share']:.2g} % of it")
+    progress.begin("scoring every record by the exact objective", after=1.0)
     cases = {}
     for name, (columns, j_sampled) in records.items():
         scored = X.score_record(params.vector(), weights, f_max, grid, coeffs, columns, x0, section["coupling"])
