@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .iterations import IterationCallback as _IterationCallback, iteration_listeners  # noqa: F401 (re-exported)
+
 from activegear.models.controllers import describing_function_twin, integral_mode_count, valve_stroke_limit
 from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid
 from activegear.models.stability import linearised_eigenvalues, spectral_abscissa
@@ -58,52 +60,6 @@ DEFAULT_IPOPT = {"max_iter": 100, "tol": 1e-6, "acceptable_tol": 1e-3, "acceptab
                  "acceptable_obj_change_tol": 1e-6,
                  "hessian_approximation": "limited-memory", "limited_memory_initialization": "constant",
                  "limited_memory_init_val": 1e-3, "print_level": 0, "sb": "yes"}
-
-
-iteration_listeners: list = []  # callables listener({"iteration", "objective"}), see the module docstring
-
-
-class _IterationCallback(ca.Callback):
-    """nlpsol's iteration_callback: tells `iteration_listeners` of each IPOPT iteration; returns 0
-    (go on) whatever they do."""
-
-    def __init__(self, name: str, n_x: int, n_g: int):
-        ca.Callback.__init__(self)
-        self.n_x, self.n_g, self.count = n_x, n_g, 0
-        self.construct(name, {})
-
-    def get_n_in(self):
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i):
-        return "ret"
-
-    def get_sparsity_in(self, i):
-        name = ca.nlpsol_out(i)
-        if name == "f":
-            return ca.Sparsity.scalar()
-        if name in ("x", "lam_x"):
-            return ca.Sparsity.dense(self.n_x)
-        if name in ("g", "lam_g"):
-            return ca.Sparsity.dense(self.n_g)
-        return ca.Sparsity(0, 0)
-
-    def eval(self, arg):
-        iteration, self.count = self.count, self.count + 1
-        if iteration_listeners:
-            info = {"iteration": iteration, "objective": float(arg[1])}
-            for listener in list(iteration_listeners):
-                try:
-                    listener(info)
-                except Exception:  # noqa: BLE001 - reporting never stops a solve
-                    pass
-        return [0]
 
 
 @dataclass(frozen=True)

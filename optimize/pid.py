@@ -19,6 +19,7 @@ import numpy as np
 from activegear.models.controllers import GEARS, pid_system
 from activegear.models.simulation import DEFAULT_MAX_STEP, System, TimeGrid, fixed_integrator
 
+from .iterations import IterationCallback
 from .holding import active_set, flat_threshold, stationarity_tolerance
 from .objectives import end_window_weights
 
@@ -120,6 +121,7 @@ class PidProblem:
     parameters: ca.Function | None = None  # z -> the closed loop's parameter vector the NLP integrates
     penalised_gradient: ca.Function | None = None  # z -> ∂(what IPOPT minimises)/∂z, (m/s²)² per unit of z
     ipopt: dict | None = None  # the IPOPT options used
+    iterations: object = None  # the solver's iteration callback (optimize.nlp: progress only); must outlive it
 
 
 # The NLP's gradient (issue 10, item 5): reverse mode through the RK4 map, the block's adjoint
@@ -177,13 +179,17 @@ def build_problem(system: System, base: np.ndarray, coeffs: np.ndarray, grid: Ti
     excess = ca.fmax(0, ca.fabs(end) - END_LIMIT)
     penalised = mean_square + END_WEIGHT * ca.sumsqr(excess)
     options = {"ipopt": {**DEFAULT_IPOPT, **(ipopt or {})}, "print_time": False}
-    nlp = ca.nlpsol("pid_gains", "ipopt", {"x": z, "f": penalised}, options) if solver else None
+    # The iteration callback reports progress (optimize.nlp.iteration_listeners) and never steers.
+    callback = IterationCallback("pid_gains_iterations", z.numel(), 0) if solver else None
+    nlp = ca.nlpsol("pid_gains", "ipopt", {"x": z, "f": penalised},
+                    {**options, "iteration_callback": callback, "iteration_callback_ignore_errors": True}) \
+        if solver else None
     objective = ca.Function("pid_objective", [z], [mean_square])
     end_values = ca.Function("pid_end_offsets", [z], [end])
     vector = ca.Function("pid_parameters", [z], [parameters])
     gradient = ca.Function("pid_penalised_gradient", [z], [ca.gradient(penalised, z)])
     return PidProblem(nlp, objective, scale, np.asarray(upper, dtype=float), end_values, vector, gradient,
-                      options["ipopt"])
+                      options["ipopt"], callback)
 
 
 # The units of GAIN_ORDER's gains (models.controllers.pid's tunables).
@@ -196,6 +202,8 @@ def solve(problem: PidProblem, start: np.ndarray, reasons: dict | None = None) -
     (m/s²)² per unit of the gain), optimize.holding; `reasons` {gain: {lower, upper}} names the
     bounds that are physical limits."""
     began = time.perf_counter()
+    if problem.iterations is not None:
+        problem.iterations.count = 0  # IPOPT's iteration numbers for the progress listeners
     result = problem.solver(x0=np.asarray(start) / problem.scale, lbx=np.zeros(len(GAIN_ORDER)),
                             ubx=problem.upper / problem.scale)
     stats = problem.solver.stats()

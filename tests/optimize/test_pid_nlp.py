@@ -132,3 +132,29 @@ def test_optimize_pid_study(tmp_path):
     assert o["bound_limited"] == any(r["classification"] == "limiting" for r in o["holding"])
     report = (out / "report.md").read_text()
     assert ("## What holds the bound-limited point" if o["bound_limited"] else "## What holds the optimum") in report
+
+
+@pytest.mark.slow
+def test_pid_iterations_reach_the_progress_listeners_and_change_nothing():
+    """The PID NLP tells optimize.iterations' listeners of each IPOPT iteration (progress only): the
+    listener sees iterations 0, 1, … with finite objectives, and a solve with a listener gives the
+    same gains, bit for bit, as one without (the callback reads the iterate and always says go on)."""
+    from activegear.optimize import iterations
+    from activegear.optimize.pid import solve
+
+    study = load_study(STUDY, overrides={"simulation.duration": 1.0, "windows.right": [0.0, 1.0]})
+    gear = study.built["gear"]
+    coeffs = input_cubics(study.grid, gear.signal(study.runway))
+    start = np.array([0.1, 1.0, 0.0025, 0.6, 190.0, 1e-4])
+    built = build_problem(gear.system, gear.parameters, coeffs, study.grid, start, np.array([20, 300, 1] * 2),
+                          ipopt={"max_iter": 4})
+    quiet = solve(built, start)
+    seen = []
+    iterations.iteration_listeners.append(seen.append)
+    try:
+        heard = solve(built, start)
+    finally:
+        iterations.iteration_listeners.remove(seen.append)
+    assert [s["iteration"] for s in seen] == list(range(len(seen))) and len(seen) >= 2
+    assert all(np.isfinite(s["objective"]) for s in seen)
+    assert np.array_equal(np.asarray(quiet["gains"]), np.asarray(heard["gains"]))
