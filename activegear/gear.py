@@ -161,6 +161,51 @@ class MatrixSpec(Spec):
         return out
 
 
+def _families(names) -> str:
+    """Names with the per-gear ones grouped: 'strut_{nose,left,right}' for strut_nose, strut_left, strut_right."""
+    out, seen = [], set()
+    for name in names:
+        stem = next((name[:-len(g) - 1] for g in GEARS if name.endswith("_" + g)), None)
+        if stem is None:
+            out.append(name)
+        elif all(f"{stem}_{g}" in names for g in GEARS):
+            if stem not in seen:
+                seen.add(stem)
+                out.append(f"{stem}_{{{','.join(GEARS)}}}")
+        else:
+            out.append(name)
+    return ", ".join(out)
+
+
+class TermsSpec(Spec):
+    """A list of {output, weight}: `output` one of `outputs`, `weight` a Number of the given range."""
+
+    def __init__(self, default=(), outputs=(), doc="", ge=None, gt=None, le=None, unit=""):
+        super().__init__(list(default), doc)
+        self.outputs, self.weight = tuple(outputs), Number(ge=ge, gt=gt, le=le, unit=unit)
+
+    def check(self, checker, key, value):
+        if not isinstance(value, (list, tuple)):
+            checker.error(key, f"expected a list of {{output, weight}}, got {_describe_type(value)} {short_repr(value)}")
+            return None
+        out, failed = [], False
+        for i, term in enumerate(value):
+            sub = f"{key}[{i}]"
+            if not isinstance(term, dict) or set(term) != {"output", "weight"}:
+                got = ", ".join(map(str, term)) if isinstance(term, dict) else short_repr(term)
+                checker.error(sub, f"expected a mapping with the keys output and weight, got {got}")
+                failed = True
+                continue
+            if term["output"] not in self.outputs:
+                checker.error(f"{sub}.output", f"unknown output {short_repr(term['output'])} (allowed: "
+                                               f"{_families(self.outputs)})")
+                failed = True
+            weight = self.weight.check(checker, f"{sub}.weight", term["weight"])
+            failed |= weight is None or checker.failed(f"{sub}.weight")
+            out.append({"output": term["output"], "weight": weight})
+        return None if failed else out
+
+
 def _study_spec(parameter: LawParameter) -> Spec:
     """The study-key spec of a law's option, by its form (models.controllers.law.PARAMETER_FORMS)."""
     default = REQUIRED if parameter.default is LAW_REQUIRED else parameter.default
@@ -177,6 +222,8 @@ def _study_spec(parameter: LawParameter) -> Spec:
         return GainsSpec(default, p.doc)
     if p.form == "servo_actuator":
         return ACTUATOR
+    if p.form == "terms":
+        return TermsSpec(default, p.options, p.doc, ge=p.ge, gt=p.gt, le=p.le, unit=p.unit)
     raise ValueError(f"no study-key spec for the form {p.form!r} of {p.name!r}")
 
 

@@ -35,6 +35,7 @@ from activegear.models.plant import COUPLINGS
 from .bound import N_RUNWAY
 from .lqr import N_FORCE, N_PLANT, MpcWeights, exact_lqr
 from .mpc import DEFAULT_SLACK_PENALTY, MODELS, QP_SOLVERS, TERMINALS, MpcLaw, MpcLimits
+from .mpc_terms import OUTPUT_TERM_NAMES, as_terms, terms_description
 
 DEFAULT_CONTROL_INTERVAL = 0.01  # s: 100 Hz, the issue's real-time target
 DEFAULT_HORIZON = 0.1  # s
@@ -202,15 +203,24 @@ def build_mpc(aircraft, options: dict) -> ClosedLoop:
         options = {**options, "weight_strut": bryson_strut_weight(aircraft)}
     rate = options.get("force_rate_limit")
     limits = MpcLimits.of(aircraft, force_limit, np.inf if rate is None else rate, float(options["tyre_force_min"]))
+    try:
+        terms = as_terms(options.get("objective") or ())
+    except ValueError as exc:
+        raise LawOptionError("objective", str(exc).split(": ", 1)[-1]) from None
+    if terms and options.get("model", "exact") != "exact":
+        raise LawOptionError("objective", "output terms need model: exact (the lifted model's sampled cost has no "
+                                          "row for most outputs)")
     law = GearMpc(aircraft.vector(), control_dt, horizon, _weights(options), limits, sample_dt=float(options["sample_dt"]),
                   preview=options["preview"], solver=options["solver"], terminal=options["terminal"],
                   slack_penalty=float(options["slack_penalty"]), coupling=options["coupling"],
-                  model=options.get("model", "exact"))
+                  model=options.get("model", "exact"), terms=terms)
     description = {"type": "mpc", **_common_description(options, force_limit), "horizon_s": horizon * control_dt,
                    "horizon_steps": horizon, "preview": options["preview"], "solver": options["solver"],
                    "terminal": options["terminal"], "model": options.get("model", "exact"), "slack_penalty": float(options["slack_penalty"]),
                    "force_rate_limit": None if rate is None else dict(zip(GEARS, map(float, rate))),
                    "tyre_force_min": float(options["tyre_force_min"]), "linear": False}
+    if terms:  # only when given: the shipped studies' descriptions (and files) stay as they were
+        description["objective"] = terms_description(terms)
     return ClosedLoop(forced_plant_system(options["coupling"]), aircraft.vector(), description, linear=False, sampled=law)
 
 
@@ -234,8 +244,11 @@ def _weights_text(d: dict) -> str:
 
 
 def summary_mpc(d: dict) -> dict:
+    weights = _weights_text(d)
+    if d.get("objective"):
+        weights = ", ".join([weights] * bool(weights) + [f"{t['output']} {t['weight']:g}" for t in d["objective"]])
     return {"horizon, interval": f"{d['horizon_s']:g} s, {1e3 * d['control_interval']:g} ms",
-            "preview": d["preview"], "weights": _weights_text(d),
+            "preview": d["preview"], "weights": weights,
             "force limit nose / main (N)": per_gear_text(d["force_limit"])}
 
 
@@ -304,6 +317,11 @@ def size_problems(options: dict) -> list:
             out.append((f"weight_{name}", f"must be <= {WEIGHT_MAX:g}, got {value:g} (relative to a weighted "
                                           "acceleration of order 1: the Riccati equation is conditioned past "
                                           "double precision beyond it)"))
+    for i, term in enumerate(options.get("objective") or ()):
+        value = term.get("weight") if isinstance(term, dict) else None
+        if isinstance(value, (int, float)) and value > WEIGHT_MAX:
+            out.append((f"objective[{i}].weight", f"must be <= {WEIGHT_MAX:g}, got {value:g} (the Riccati equation "
+                                                  "is conditioned past double precision beyond it)"))
     force = options.get("weight_force")
     if isinstance(force, (int, float)) and 0 < force < FORCE_WEIGHT_MIN:
         out.append(("weight_force", f"must be >= {FORCE_WEIGHT_MIN:g}, got {force:g} (a force nearly free makes "
@@ -335,6 +353,10 @@ LAW_MPC = LawSpec(
         LawParameter("tyre_force_min", "number", "N", "least total tyre force (soft); 0: contact", default=0.0, ge=0),
         LawParameter("slack_penalty", "number", "", "exact L1 penalty on the soft constraints' slacks",
                      default=DEFAULT_SLACK_PENALTY, gt=0),
+        LawParameter("objective", "terms", "(m/s²)² per unit²", "output terms added to the weights' cost: a list of "
+                     "{output, weight}, weight·(output − its value at the runway-following equilibrium)², "
+                     "integrated exactly (optimize.mpc_terms; exact model)", default=(), ge=0,
+                     options=OUTPUT_TERM_NAMES),
     ),
     build=build_mpc,
     linear=False,

@@ -68,8 +68,9 @@ from activegear.models.parameters import GEARS
 from activegear.models.simulation import TimeGrid, input_cubics
 
 from .bound import HPIPM_INF, N_PLANT, N_RUNWAY
-from .exact_cost import tail_matrix
-from .lqr import N_FORCE, LqrSolution, MpcWeights, exact_lqr, exact_step_model, lifted_step, lqr
+from .exact_cost import TERMS, tail_matrix
+from .lqr import N_FORCE, LqrSolution, MpcWeights, lifted_step, lqr
+from .mpc_terms import as_terms, exact_lqr_with_terms, exact_step_with_terms, terms_description
 
 QP_SOLVERS = ("hpipm", "osqp", "qpoases")
 TERMINALS = ("lqr", "none", "sample", "tail")
@@ -154,8 +155,9 @@ class MpcLaw:
                  slack_penalty: float = DEFAULT_SLACK_PENALTY, coupling: str = "consistent",
                  solver_options: dict | None = None, constraint_stride: int = 1, shortcut: bool = True,
                  valve_lag: float = 0.0, model: str | None = None, active_set: bool = True,
-                 active_set_max_iter: int = ACTIVE_SET_MAX_ITER):
+                 active_set_max_iter: int = ACTIVE_SET_MAX_ITER, terms=()):
         began = time.perf_counter()
+        self.terms = as_terms(terms)  # the objective's own output terms (optimize.mpc_terms), exact model only
         if preview not in PREVIEWS:
             raise ValueError(f"preview must be one of {PREVIEWS}, got {preview!r}")
         if solver not in QP_SOLVERS:
@@ -171,6 +173,9 @@ class MpcLaw:
                              "terminal and no lag states)")
         if model == "lifted" and terminal == "tail":
             raise ValueError("terminal 'tail' needs model='exact'")
+        if model == "lifted" and self.terms:
+            raise ValueError("objective terms need model='exact' (the lifted model's sampled cost has rows for "
+                             "OUTPUT_ROWS only)")
         if int(horizon) != horizon or horizon < 1:
             raise ValueError(f"the horizon must be a whole number ≥ 1 of control intervals, got {horizon!r}")
         if not np.isfinite(slack_penalty) or slack_penalty <= 0:
@@ -196,8 +201,8 @@ class MpcLaw:
         self.formulation = model
         self.runway_equilibrium = runway_equilibrium(parameters, coupling)
         if model == "exact":
-            self.model = exact_step_model(parameters, sample_dt, m, weights, limits.force, coupling)
-            self.exact = exact_lqr(parameters, self.control_dt, weights, limits.force, coupling)
+            self.model = exact_step_with_terms(parameters, sample_dt, m, weights, limits.force, coupling, self.terms)
+            self.exact = exact_lqr_with_terms(parameters, self.control_dt, weights, limits.force, coupling, self.terms)
             self.anchor = _padded_anchor(self.exact, self.model)
         else:
             self.model = lifted_step(parameters, sample_dt, m, limits.force, coupling, valve_lag=self.valve_lag)
@@ -364,7 +369,7 @@ class MpcLaw:
     def describe(self) -> dict:
         return {"type": "mpc", "control_dt_s": self.control_dt, "horizon": self.horizon, "preview": self.preview,
                 "solver": self.solver_name, "terminal": self.terminal, "valve_lag_s": self.valve_lag,
-                "model": self.formulation}
+                "model": self.formulation, "objective": terms_description(self.terms)}
 
 
 def _padded_anchor(exact, model) -> LqrSolution:
@@ -411,7 +416,8 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     if law.terminal == "lqr":
         terminal = 2 * law.anchor.P
     elif law.terminal == "tail":  # the free response's cost after the horizon (optimize.exact_cost.tail_matrix)
-        terminal[:n_z, :n_z] = 2 * tail_matrix(model.continuous)
+        rows = tuple(model.continuous.rows) if law.terms else TERMS  # the built-in terms, and the law's own
+        terminal[:n_z, :n_z] = 2 * tail_matrix(model.continuous, rows)
     elif law.terminal == "sample":  # the horizon's final sample as one more stage sample (optimize.bound)
         t_out = np.hstack([model.G[0], model.H[0]])  # o_N = [C̄, D̄_F] z̃_N + (runway): v⁻ held
         terminal = 2 * t_out.T @ (w[:, None] * t_out)

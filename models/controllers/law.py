@@ -24,7 +24,7 @@ class _Required:
 REQUIRED = _Required()
 """The default of a LawParameter that has none: the study must give it."""
 
-PARAMETER_FORMS = ("number", "per_gear", "choice", "matrix", "pid_gains", "servo_actuator")
+PARAMETER_FORMS = ("number", "per_gear", "choice", "matrix", "pid_gains", "servo_actuator", "terms")
 """How a LawParameter's value is given (the app layer has one study-key spec per form):
 `number` a scalar; `per_gear` a number for every gear (one, or {nose, main}, or {nose, left,
 right}), passed to the builder as an array (3,) in gear order; `choice` one of `options`;
@@ -32,7 +32,9 @@ right}), passed to the builder as an array (3,) in gear order; `choice` one of `
 function of the AircraftParameters giving the matrix; passed as the name, the builder resolves
 it); `pid_gains` a preset name of models.controllers.pid or a per-gear {kp, ki, kd} table, passed
 as a PidGains; `servo_actuator` the servo-valve actuator of
-models.actuator, passed as an ActuatorSettings (its valve lag is a time constant of the law).
+models.actuator, passed as an ActuatorSettings (its valve lag is a time constant of the law);
+`terms` a list of {output, weight}, `output` one of `options`, `weight` a number within ge/gt/le
+(an objective's weighted output terms), passed as that list of mappings.
 The builder gets every option with its default filled in; a `per_gear` option whose default is
 None is passed as None when not given."""
 
