@@ -206,6 +206,44 @@ class TermsSpec(Spec):
         return None if failed else out
 
 
+class BoundsSpec(Spec):
+    """A list of {output, min, max}: `output` one of `outputs`, min and max numbers (either may be
+    left out or null, not both; min < max)."""
+
+    def __init__(self, default=(), outputs=(), doc=""):
+        super().__init__(list(default), doc)
+        self.outputs = tuple(outputs)
+
+    def check(self, checker, key, value):
+        if not isinstance(value, (list, tuple)):
+            checker.error(key, f"expected a list of {{output, min, max}}, got {_describe_type(value)} {short_repr(value)}")
+            return None
+        out, failed = [], False
+        for i, bound in enumerate(value):
+            sub = f"{key}[{i}]"
+            if not isinstance(bound, dict) or "output" not in bound or not set(bound) <= {"output", "min", "max"}:
+                got = ", ".join(map(str, bound)) if isinstance(bound, dict) else short_repr(bound)
+                checker.error(sub, f"expected a mapping with the keys output, min, max, got {got}")
+                failed = True
+                continue
+            if bound["output"] not in self.outputs:
+                checker.error(f"{sub}.output", f"unknown output {short_repr(bound['output'])} (allowed: "
+                                               f"{_families(self.outputs)})")
+                failed = True
+            sides = {s: Number().check(checker, f"{sub}.{s}", bound[s]) for s in ("min", "max")
+                     if bound.get(s) is not None}
+            if any(v is None for v in sides.values()) or checker.failed(sub):
+                failed = True
+            elif not sides:
+                checker.error(sub, "needs a min or a max")
+                failed = True
+            elif len(sides) == 2 and not sides["min"] < sides["max"]:
+                checker.error(f"{sub}.min", f"must be below max ({sides['max']:g}), got {sides['min']:g}")
+                failed = True
+            out.append({"output": bound["output"], "min": sides.get("min"), "max": sides.get("max")})
+        return None if failed else out
+
+
 def _study_spec(parameter: LawParameter) -> Spec:
     """The study-key spec of a law's option, by its form (models.controllers.law.PARAMETER_FORMS)."""
     default = REQUIRED if parameter.default is LAW_REQUIRED else parameter.default
@@ -224,6 +262,8 @@ def _study_spec(parameter: LawParameter) -> Spec:
         return ACTUATOR
     if p.form == "terms":
         return TermsSpec(default, p.options, p.doc, ge=p.ge, gt=p.gt, le=p.le, unit=p.unit)
+    if p.form == "bounds":
+        return BoundsSpec(default, p.options, p.doc)
     raise ValueError(f"no study-key spec for the form {p.form!r} of {p.name!r}")
 
 

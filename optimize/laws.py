@@ -35,7 +35,7 @@ from activegear.models.plant import COUPLINGS
 from .bound import N_RUNWAY
 from .lqr import N_FORCE, N_PLANT, MpcWeights, exact_lqr
 from .mpc import DEFAULT_SLACK_PENALTY, MODELS, QP_SOLVERS, TERMINALS, MpcLaw, MpcLimits
-from .mpc_terms import OUTPUT_TERM_NAMES, as_terms, terms_description
+from .mpc_terms import BOUND_OUTPUT_NAMES, OUTPUT_TERM_NAMES, as_bounds, as_terms, bounds_description, terms_description
 
 DEFAULT_CONTROL_INTERVAL = 0.01  # s: 100 Hz, the issue's real-time target
 DEFAULT_HORIZON = 0.1  # s
@@ -202,7 +202,15 @@ def build_mpc(aircraft, options: dict) -> ClosedLoop:
     if options.get("weight_strut") is None:
         options = {**options, "weight_strut": bryson_strut_weight(aircraft)}
     rate = options.get("force_rate_limit")
-    limits = MpcLimits.of(aircraft, force_limit, np.inf if rate is None else rate, float(options["tyre_force_min"]))
+    try:
+        bounds = as_bounds(options.get("output_bounds") or ())
+    except ValueError as exc:
+        raise LawOptionError("output_bounds", str(exc).split(": ", 1)[-1]) from None
+    if bounds and options.get("model", "exact") != "exact":
+        raise LawOptionError("output_bounds", "need model: exact (the lifted model has rows for the strut and tyre "
+                                              "outputs only)")
+    limits = MpcLimits.of(aircraft, force_limit, np.inf if rate is None else rate, float(options["tyre_force_min"]),
+                          bounds)
     try:
         terms = as_terms(options.get("objective") or ())
     except ValueError as exc:
@@ -221,6 +229,8 @@ def build_mpc(aircraft, options: dict) -> ClosedLoop:
                    "tyre_force_min": float(options["tyre_force_min"]), "linear": False}
     if terms:  # only when given: the shipped studies' descriptions (and files) stay as they were
         description["objective"] = terms_description(terms)
+    if bounds:
+        description["output_bounds"] = bounds_description(bounds)
     return ClosedLoop(forced_plant_system(options["coupling"]), aircraft.vector(), description, linear=False, sampled=law)
 
 
@@ -357,6 +367,10 @@ LAW_MPC = LawSpec(
                      "{output, weight}, weight·(output − its value at the runway-following equilibrium)², "
                      "integrated exactly (optimize.mpc_terms; exact model)", default=(), ge=0,
                      options=OUTPUT_TERM_NAMES),
+        LawParameter("output_bounds", "bounds", "the output's", "soft bounds on plant outputs: a list of {output, "
+                     "min, max} (either may be left out), held at the constraint samples with one slack per bound "
+                     "and stage, the slack penalty per unit of the larger bound's magnitude (exact model)",
+                     default=(), options=BOUND_OUTPUT_NAMES),
     ),
     build=build_mpc,
     linear=False,

@@ -70,7 +70,8 @@ from activegear.models.simulation import TimeGrid, input_cubics
 from .bound import HPIPM_INF, N_PLANT, N_RUNWAY
 from .exact_cost import TERMS, tail_matrix
 from .lqr import N_FORCE, LqrSolution, MpcWeights, lifted_step, lqr
-from .mpc_terms import as_terms, exact_lqr_with_terms, exact_step_with_terms, terms_description
+from .mpc_terms import (as_bounds, as_terms, bounds_description, exact_lqr_with_terms, exact_step_with_terms,
+                        terms_description, with_output_rows)
 
 QP_SOLVERS = ("hpipm", "osqp", "qpoases")
 TERMINALS = ("lqr", "none", "sample", "tail")
@@ -99,15 +100,18 @@ QPOASES_MPC_OPTIONS = {"printLevel": "none", "sparse": True}
 class MpcLimits:
     """Per gear (nose, left, right): force limit F_max (N, > 0; the valve limit as a force bound),
     force rate limit (N/s, > 0; inf: none), strut extension and compression travel from static
-    (m, > 0), the least total tyre force (N; 0: contact)."""
+    (m, > 0), the least total tyre force (N; 0: contact); `outputs`: further soft bounds
+    min ≤ y ≤ max on named plant outputs (optimize.mpc_terms.OutputBound; exact model)."""
 
     force: tuple
     extension: tuple
     compression: tuple
     force_rate: tuple = (np.inf, np.inf, np.inf)
     tyre_force_min: float = 0.0
+    outputs: tuple = ()  # optimize.mpc_terms.OutputBound: soft bounds on any plant output (exact model)
 
     def __post_init__(self):
+        object.__setattr__(self, "outputs", as_bounds(self.outputs))
         for name in ("force", "extension", "compression", "force_rate"):
             value = np.broadcast_to(np.asarray(getattr(self, name), float), (3,))
             if np.any(np.isnan(value)) or np.any(value <= 0):
@@ -117,15 +121,16 @@ class MpcLimits:
             object.__setattr__(self, name, tuple(map(float, value)))
 
     @classmethod
-    def of(cls, parameters, force, force_rate=np.inf, tyre_force_min: float = 0.0) -> "MpcLimits":
+    def of(cls, parameters, force, force_rate=np.inf, tyre_force_min: float = 0.0, outputs=()) -> "MpcLimits":
         """The limits of an aircraft (AircraftParameters: its strut travel) and force limits (N)."""
         travel = parameters.strut_travel()
-        return cls(force, tuple(travel["extension"]), tuple(travel["compression"]), force_rate, tyre_force_min)
+        return cls(force, tuple(travel["extension"]), tuple(travel["compression"]), force_rate, tyre_force_min,
+                   outputs)
 
 
 @dataclass
 class MpcQP:
-    """The built QP and its per-call data (see the module docstring); `stride` = nx + 3 + N_SOFT
+    """The built QP and its per-call data (see the module docstring); `stride` = nx + 3 + n_soft (law.n_soft: N_SOFT + one per output bound)
     variables per stage, nx = n_z + 3."""
 
     solver: ca.Function
@@ -173,6 +178,8 @@ class MpcLaw:
                              "terminal and no lag states)")
         if model == "lifted" and terminal == "tail":
             raise ValueError("terminal 'tail' needs model='exact'")
+        if model == "lifted" and limits.outputs:
+            raise ValueError("output bounds need model='exact' (the lifted model has rows for OUTPUT_ROWS only)")
         if model == "lifted" and self.terms:
             raise ValueError("objective terms need model='exact' (the lifted model's sampled cost has rows for "
                              "OUTPUT_ROWS only)")
@@ -203,10 +210,15 @@ class MpcLaw:
         if model == "exact":
             self.model = exact_step_with_terms(parameters, sample_dt, m, weights, limits.force, coupling, self.terms)
             self.exact = exact_lqr_with_terms(parameters, self.control_dt, weights, limits.force, coupling, self.terms)
+            self.model = with_output_rows(self.model, parameters, limits.outputs, coupling)
             self.anchor = _padded_anchor(self.exact, self.model)
         else:
             self.model = lifted_step(parameters, sample_dt, m, limits.force, coupling, valve_lag=self.valve_lag)
             self.anchor = lqr(self.model, weights)
+        # the soft rows' slacks per stage: strut and tyre per gear, then one per output bound
+        self.n_soft = N_SOFT + len(limits.outputs)
+        self.soft_names = _SOFT_NAMES + tuple(f"{b.output}" for b in limits.outputs)
+        self.rows_per_sample = 9 + sum(int(np.isfinite(b.lower)) + int(np.isfinite(b.upper)) for b in limits.outputs)
         self.qp = _build(self, solver, solver_options)
         self.build_s = time.perf_counter() - began
         self.start(0.0, np.zeros(N_PLANT), None)
@@ -306,14 +318,14 @@ class MpcLaw:
                 self._warm = _shifted(qp, self._warm)
             else:
                 v = -self.anchor.K_scaled @ z
-            slack = np.zeros(N_SOFT)
+            slack = np.zeros(self.n_soft)
             self._active_rows = None
         # the hard limits hold exactly on the applied force (the solver's tolerance, an inaccurate
         # iterate or the fallback aside): the box, then the rate about the previous force
         rate = self.qp.parts["rate"]
         v = np.clip(np.clip(v, -1.0, 1.0), self._v - rate, self._v + rate)
         if np.max(slack) > SLACK_ACTIVE:
-            self.slack_steps.append({"t": float(t), "slack": dict(zip(_SOFT_NAMES, map(float, slack)))})
+            self.slack_steps.append({"t": float(t), "slack": dict(zip(self.soft_names, map(float, slack)))})
         model = self.model
         if self.formulation == "exact":
             self._last = (z[:model.n_z].copy(), v.copy(), np.zeros(N_RUNWAY) if measured is None else measured)
@@ -369,7 +381,8 @@ class MpcLaw:
     def describe(self) -> dict:
         return {"type": "mpc", "control_dt_s": self.control_dt, "horizon": self.horizon, "preview": self.preview,
                 "solver": self.solver_name, "terminal": self.terminal, "valve_lag_s": self.valve_lag,
-                "model": self.formulation, "objective": terms_description(self.terms)}
+                "model": self.formulation, "objective": terms_description(self.terms),
+                "output_bounds": bounds_description(self.limits.outputs)}
 
 
 def _padded_anchor(exact, model) -> LqrSolution:
@@ -400,7 +413,7 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     cost = law.anchor.cost
     n_z, m = model.n_z, model.m
     nx = n_z + N_FORCE
-    nu = N_FORCE + N_SOFT
+    nu = N_FORCE + law.n_soft
     stride = nx + nu
     n_var = N * stride + nx
     w = weights.output_weights()
@@ -411,7 +424,7 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     hs[:nx, nx:nx + N_FORCE] = 2 * cost["N"]
     hs[nx:nx + N_FORCE, :nx] = 2 * cost["N"].T
     hs[nx:nx + N_FORCE, nx:nx + N_FORCE] = 2 * cost["R"]
-    hs[nx + N_FORCE:, nx + N_FORCE:] = 2 * SLACK_QUADRATIC * np.eye(N_SOFT)
+    hs[nx + N_FORCE:, nx + N_FORCE:] = 2 * SLACK_QUADRATIC * np.eye(law.n_soft)
     terminal = np.zeros((nx, nx))
     if law.terminal == "lqr":
         terminal = 2 * law.anchor.P
@@ -453,7 +466,7 @@ def _build(law: MpcLaw, solver: str, options: dict | None) -> MpcQP:
     has_rate = np.isfinite(rate)
     positions = law.qp_positions = constrained_positions(N, m, law.constraint_stride)
     specs = [_soft_rows(model, p, travel, tyre_scale, limits) for p in positions]
-    dyn = np.hstack([cost["A"], cost["B"], np.zeros((nx, N_SOFT))])
+    dyn = np.hstack([cost["A"], cost["B"], np.zeros((nx, law.n_soft))])
     di, dj = np.nonzero(dyn)
     rate_g = np.flatnonzero(has_rate)
     a_rows, a_cols, a_vals, ng, row_start = [], [], [], [], []
@@ -518,7 +531,7 @@ def constrained_positions(horizon: int, m: int, stride: int) -> list:
 
 def _soft_rows(model, positions, travel, tyre_scale, limits) -> dict:
     """The soft rows of one stage at sample positions `positions`, in the order: per position,
-    strut lower/upper per gear, then the tyre rows. Row r: Gz z + Hv v + sign·σ_slack against
+    strut lower/upper per gear, then the tyre rows, then each output bound's finite sides. Row r: Gz z + Hv v + sign·σ_slack against
     lo − (Jr r + cr) … up − (Jr r + cr) (scaled units)."""
     out, pos, scale, slack, sign, lo, up = [], [], [], [], [], [], []
     for i in positions:
@@ -529,6 +542,11 @@ def _soft_rows(model, positions, travel, tyre_scale, limits) -> dict:
         for g in range(3):
             out.append(6 + g), pos.append(i), scale.append(tyre_scale[g]), slack.append(3 + g), sign.append(1.0)
             lo.append(limits.tyre_force_min / tyre_scale[g]), up.append(np.inf)
+        for j, b in enumerate(limits.outputs):  # the model's rows 9 + j (optimize.mpc_terms.with_output_rows)
+            for s, side in ((+1.0, b.lower), (-1.0, b.upper)):
+                if np.isfinite(side):
+                    out.append(9 + j), pos.append(i), scale.append(b.scale), slack.append(N_SOFT + j), sign.append(s)
+                    lo.append(side / b.scale if s > 0 else -np.inf), up.append(side / b.scale if s < 0 else np.inf)
     out, pos, scale = np.array(out, int), np.array(pos, int), np.array(scale, float)
     return {"n": out.size, "Gz": model.G[pos, out] / scale[:, None], "Hv": model.H[pos, out] / scale[:, None],
             "Jr": model.J[pos, out] / scale[:, None], "cr": model.c[pos, out] / scale,
@@ -825,13 +843,13 @@ def _one_sided_rows(law: MpcLaw) -> dict:
     p = qp.parts
     N, nv = qp.horizon, N_FORCE * qp.horizon
     stage_of, slack_of, local_of = [], [], []
-    per_sample = 3 * 2 + 3  # `_soft_rows`' order: per sample position, strut lower/upper per gear, the tyre rows
+    per_sample = law.rows_per_sample  # `_soft_rows`' order per sample position: strut lower/upper per gear, tyre, bounds
     for ks, *_ in c["groups"]:
         spec = p["specs"][ks[0]]
         for k in ks:
             positions = law.qp_positions[k]
             stage_of += [k] * spec["n"]
-            slack_of += list(N_SOFT * k + spec["slack"])
+            slack_of += list(law.n_soft * k + spec["slack"])
             # a row's key: its sample position and kind, so that the shift maps it to the same instant
             local_of += [positions[i // per_sample] * per_sample + i % per_sample for i in range(spec["n"])]
     stage_of, slack_of, local_of = (np.array(a, int) for a in (stage_of, slack_of, local_of))
@@ -883,7 +901,7 @@ def _one_sided_rows(law: MpcLaw) -> dict:
         return out
     return {"C": C, "M": M, "G": GramRows(C, M, whole), "values": values, "lo_rows": lo_rows, "up_rows": up_rows,
             "n_soft": lo_rows.size + up_rows.size, "rate_g": rate_g, "n_rate": len(rate_rows), "shift": shift,
-            "slack": np.array(slack, int), "n_slack": N_SOFT * N}
+            "slack": np.array(slack, int), "n_slack": law.n_soft * N}
 
 
 def _row_bounds(law: MpcLaw, rows: dict, offsets: np.ndarray, v_prev: np.ndarray) -> np.ndarray:

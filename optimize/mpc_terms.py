@@ -164,3 +164,101 @@ def terms_description(terms) -> list:
 
 __all__ = ["OUTPUT_TERM_NAMES", "WEIGHTED_OUTPUTS", "OutputTerm", "as_terms", "exact_lqr_with_terms",
            "exact_step_with_terms", "output_term_names", "term_rows", "terms_description", "with_terms"]
+
+
+# -- output bounds: soft constraints on any output of the forced plant (the exact model's rows) ----------------
+BOUND_OUTPUT_NAMES = tuple(forced_plant_system("consistent").output_names)
+
+
+@dataclass(frozen=True)
+class OutputBound:
+    """lower ≤ y ≤ upper on the plant output `output` (BOUND_OUTPUT_NAMES, its own unit; the absolute
+    value, as the strut and tyre rows: a strut deflection from static, a total tyre force), soft at
+    the MPC's constraint samples with one slack per bound and stage, in units of `scale` (the
+    larger finite side's magnitude, 1 if both are 0), so the slack penalty ρ is per unit of it."""
+
+    output: str
+    lower: float = -np.inf
+    upper: float = np.inf
+
+    def __post_init__(self):
+        if self.output not in BOUND_OUTPUT_NAMES:
+            raise ValueError(f"output_bounds: unknown output {self.output!r} (allowed: {', '.join(BOUND_OUTPUT_NAMES)})")
+        lo, up = (float(v) for v in (self.lower, self.upper))
+        if np.isnan(lo) or np.isnan(up) or lo == np.inf or up == -np.inf:
+            raise ValueError(f"output_bounds: the bounds of {self.output} must be numbers, got {self.lower!r}, {self.upper!r}")
+        if not (np.isfinite(lo) or np.isfinite(up)):
+            raise ValueError(f"output_bounds: {self.output} needs a finite min or max")
+        if lo >= up:
+            raise ValueError(f"output_bounds: the min of {self.output} must be below its max, got {lo:g} >= {up:g}")
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", up)
+
+    @property
+    def scale(self) -> float:
+        sides = [abs(v) for v in (self.lower, self.upper) if np.isfinite(v) and v != 0]
+        return max(sides) if sides else 1.0
+
+
+def as_bounds(bounds) -> tuple:
+    """A tuple of OutputBound from OutputBounds, {output, min, max} mappings (min or max may be
+    missing or None) or (output, min, max) triples."""
+    out = []
+    for i, b in enumerate(bounds or ()):
+        if isinstance(b, OutputBound):
+            out.append(b)
+        elif isinstance(b, dict):
+            unknown = set(b) - {"output", "min", "max"}
+            if unknown or "output" not in b:
+                raise ValueError(f"output_bounds[{i}]: expected the keys output, min, max, got {', '.join(map(str, b))}")
+            lo, up = b.get("min"), b.get("max")
+            out.append(OutputBound(b["output"], -np.inf if lo is None else lo, np.inf if up is None else up))
+        elif isinstance(b, (tuple, list)) and len(b) == 3:
+            out.append(OutputBound(b[0], -np.inf if b[1] is None else b[1], np.inf if b[2] is None else b[2]))
+        else:
+            raise ValueError(f"output_bounds[{i}]: expected {{output, min, max}}, got {b!r}")
+    return tuple(out)
+
+
+def with_output_rows(step, parameters, bounds, coupling: str = "consistent"):
+    """The ExactStep with the bounded outputs' rows appended to its G, H, J, c (after OUTPUT_ROWS, in
+    the order of `bounds`), built as its strut and tyre rows are: y = C x + D_r r + D_ṙ ṙ + D_F F + y0 at
+    the interval's samples i·output_dt with x = δ(i·output_dt) + X (r + i·output_dt·ṙ), δ from the
+    interval's generator's exponential over i·output_dt (optimize.lqr.deviation_generator): exact."""
+    from activegear.models.discretise import balanced_expm
+
+    from .lqr import deviation_generator
+
+    bounds = as_bounds(bounds)
+    if not bounds:
+        return step
+    system = forced_plant_system(coupling)
+    t = affine_terms(system, parameters)
+    names = list(system.output_names)
+    idx = [names.index(b.output) for b in bounds]
+    c_y, d_r = t["C"][idx], t["D"][idx][:, :N_RUNWAY]
+    d_rdot, d_f, y0 = t["D_wdot"][idx][:, :N_RUNWAY], t["D"][idx][:, N_RUNWAY:], t["y0"][idx]
+    at_r = c_y @ step.X + d_r
+    m, n, dt = step.m, step.n_z, step.output_dt
+    g = deviation_generator(step.continuous, m * dt)
+    nb = len(bounds)
+    G, H = np.zeros((m, nb, n)), np.zeros((m, nb, N_FORCE))
+    J, c = np.zeros((m, nb, step.J.shape[2])), np.zeros((m, nb))
+    for i in range(m):
+        e_i = balanced_expm(g * (i / m)) if i else np.eye(g.shape[0])
+        G[i] = c_y @ e_i[:N_PLANT, :n]
+        H[i] = c_y @ e_i[:N_PLANT, n:n + N_FORCE] + d_f * step.force_limit[None, :]
+        J[i, :, :N_RUNWAY] = at_r
+        J[i, :, N_RUNWAY:] = c_y @ e_i[:N_PLANT, n + N_FORCE:] + i * dt * at_r + d_rdot
+        c[i] = y0
+    return replace(step, G=np.concatenate([step.G, G], axis=1), H=np.concatenate([step.H, H], axis=1),
+                   J=np.concatenate([step.J, J], axis=1), c=np.concatenate([step.c, c], axis=1))
+
+
+def bounds_description(bounds) -> list:
+    """The bounds as JSON-able [{output, min, max}] (None: no bound on that side)."""
+    return [{"output": b.output, "min": b.lower if np.isfinite(b.lower) else None,
+             "max": b.upper if np.isfinite(b.upper) else None} for b in as_bounds(bounds)]
+
+
+__all__ += ["BOUND_OUTPUT_NAMES", "OutputBound", "as_bounds", "bounds_description", "with_output_rows"]

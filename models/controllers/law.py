@@ -24,7 +24,7 @@ class _Required:
 REQUIRED = _Required()
 """The default of a LawParameter that has none: the study must give it."""
 
-PARAMETER_FORMS = ("number", "per_gear", "choice", "matrix", "pid_gains", "servo_actuator", "terms")
+PARAMETER_FORMS = ("number", "per_gear", "choice", "matrix", "pid_gains", "servo_actuator", "terms", "bounds")
 """How a LawParameter's value is given (the app layer has one study-key spec per form):
 `number` a scalar; `per_gear` a number for every gear (one, or {nose, main}, or {nose, left,
 right}), passed to the builder as an array (3,) in gear order; `choice` one of `options`;
@@ -34,7 +34,9 @@ it); `pid_gains` a preset name of models.controllers.pid or a per-gear {kp, ki, 
 as a PidGains; `servo_actuator` the servo-valve actuator of
 models.actuator, passed as an ActuatorSettings (its valve lag is a time constant of the law);
 `terms` a list of {output, weight}, `output` one of `options`, `weight` a number within ge/gt/le
-(an objective's weighted output terms), passed as that list of mappings.
+(an objective's weighted output terms), passed as that list of mappings; `bounds` a list of
+{output, min, max}, `output` one of `options`, min and max numbers (either may be left out, not
+both; min < max), passed as that list of mappings.
 The builder gets every option with its default filled in; a `per_gear` option whose default is
 None is passed as None when not given."""
 
