@@ -171,3 +171,32 @@ def test_bad_design_calls_are_one_line():
     assert ctl.horizon == 20 and ctl.description["horizon_s"] == pytest.approx(0.2)
     with pytest.raises(ValueError, match="mpc.step: preview must be None, the 3 runway heights"):
         ctl.step(np.zeros(12), [0.0, 0.0])
+
+
+@pytest.mark.slow  # ~5 s: the slack steps build and run the sparse QP solver
+def test_output_bounds_run_from_yaml_and_python_alike_and_are_recorded():
+    """A soft bound on the pitch acceleration (|pitch_acc| ≤ 0.8 rad/s², below what the force can
+    hold on this bump: its slack-active steps are listed, never hidden) from a study dict and from
+    activegear.mpc: the same forces bit for bit, the bound in the gear's metrics."""
+    bounds = [{"output": "pitch_acc", "min": -0.8, "max": 0.8}]
+    from_yaml = activegear.run(activegear.load(study(output_bounds=bounds)))
+    from_python = activegear.mpc(activegear.load(study()), output_bounds=bounds).run()
+    assert from_yaml.metrics["gear"]["output_bounds"] == bounds
+    assert np.array_equal(forces(from_yaml), forces(from_python))
+    record = from_yaml.metrics["controller"]
+    assert record["slack_active_steps"] > 0
+    assert all("pitch_acc" in step["slack"] for step in record["slack_steps"])
+
+
+@pytest.mark.parametrize("bounds, key, message", [
+    ([{"output": "pich_acc", "max": 1.0}], "gear.output_bounds[0].output", "unknown output 'pich_acc' (allowed: bounce,"),
+    ([{"output": "pitch_acc"}], "gear.output_bounds[0]", "needs a min or a max"),
+    ([{"output": "pitch_acc", "min": 2.0, "max": 1.0}], "gear.output_bounds[0].min", "must be below max (1), got 2"),
+    ([{"output": "pitch_acc", "top": 1.0}], "gear.output_bounds[0]", "expected a mapping with the keys output, min, max"),
+    ([{"output": "pitch_acc", "max": "a"}], "gear.output_bounds[0].max", "expected a number"),
+])
+def test_bad_output_bounds_are_one_line_naming_the_key(bounds, key, message):
+    with pytest.raises(activegear.StudyError) as err:
+        activegear.load(study(output_bounds=bounds))
+    assert len(err.value.lines) == 1, err.value.lines
+    assert f"{key}: {message}" in err.value.lines[0]

@@ -187,3 +187,89 @@ def test_terms_on_the_lifted_model_are_refused(aircraft):
     with pytest.raises(ValueError, match="objective terms need model='exact'"):
         M.MpcLaw(aircraft.vector(), CONTROL_DT, 3, MpcWeights(), limits(aircraft), sample_dt=SAMPLE_DT,
                  model="lifted", terms=[("pitch_acc", 1.0)])
+
+
+# -- output bounds (optimize.mpc_terms.OutputBound, MpcLimits.outputs) -------------------------------------------------
+BOUNDED = ("pitch_acc", "bounce", "tyre_compression_nose", "strut_rate_left")
+
+
+def test_the_output_bounds_rows_are_the_plant(aircraft):
+    """The rows appended for bounded outputs (with_output_rows: G, H, J, c after OUTPUT_ROWS) at every
+    2-ms sample, a random force held over 10-ms intervals and a runway ramping between 10-ms knots,
+    equal CVODES on the forced plant within 1e-6 of each column's peak (as the strut and tyre rows'
+    test in test_mpc.py; CVODES at reltol 1e-10)."""
+    from activegear.models.sampled_simulation import simulate_sampled
+    from activegear.models.simulation import TimeGrid
+    from activegear.optimize import bound as B
+    from tests.optimize.test_mpc import ramp_runway
+
+    lim0 = limits(aircraft)
+    lim = M.MpcLimits(lim0.force, lim0.extension, lim0.compression, outputs=[(name, None, 1e3) for name in BOUNDED])
+    law = M.MpcLaw(aircraft.vector(), CONTROL_DT, 3, MpcWeights(), lim, sample_dt=SAMPLE_DT)
+    model, steps = law.model, 30
+    assert model.G.shape[1] == 9 + len(BOUNDED)
+    rng = np.random.default_rng(7)
+    v = rng.uniform(-0.8, 0.8, (steps, 3))
+    knots_t = CONTROL_DT * np.arange(steps + 1)
+    knots_r = np.vstack([np.zeros(3), np.cumsum(rng.uniform(-2e-3, 2e-3, (steps, 3)), axis=0)])
+    runway = ramp_runway(knots_t, knots_r)
+    grid = TimeGrid(steps * CONTROL_DT, SAMPLE_DT)
+    result = simulate_sampled(forced_plant_system(), B.ForceHistory(v * model.force_limit[None, :], CONTROL_DT),
+                              runway.elevation, aircraft.vector(), grid, "cvodes", breakpoints=runway.breakpoints())
+    z, rows = np.zeros(model.n_z), []
+    for k in range(steps):
+        rho = np.concatenate([knots_r[k], (knots_r[k + 1] - knots_r[k]) / CONTROL_DT])
+        for i in range(model.m):
+            rows.append(model.G[i] @ z + model.H[i] @ v[k] + model.J[i] @ rho + model.c[i])
+        z = model.A @ z + model.B @ v[k] + model.Br @ rho
+    predicted = np.array(rows)
+    for j, name in enumerate(BOUNDED):
+        series = np.asarray(result.columns[name], float)[:predicted.shape[0]]
+        peak = np.max(np.abs(series - series[0])) or 1.0
+        assert np.max(np.abs(predicted[:, 9 + j] - series)) <= 1e-6 * peak, name
+
+
+def test_strut_bounds_given_as_output_bounds_are_the_builtin_stroke_limit(aircraft):
+    """10 mm of travel as the built-in stroke limit (extension = compression = 10 mm) against the
+    aircraft's own travel (64–336 mm: never reached here) with ±10 mm as output bounds on the three
+    struts: the same rows (to 1e3·ε), the same scale (the larger side) and penalty, one more slack
+    that stays 0; over the 40-mm bump with full preview (the stroke rows binding: the dual
+    active-set path in most steps) the forces agree within 1e3·cond(H_c)·ε of the force limit
+    (measured: 0, the same rows solved alike)."""
+    lim0 = limits(aircraft)
+    travel = 0.01
+    builtin = M.MpcLimits(lim0.force, (travel,) * 3, (travel,) * 3)
+    bounded = M.MpcLimits(lim0.force, lim0.extension, lim0.compression,
+                          outputs=[(f"strut_{g}", -travel, travel) for g in ("nose", "left", "right")])
+    w = MpcWeights(strut=24.1, force=0.315 ** 2)
+    a = M.MpcLaw(aircraft.vector(), CONTROL_DT, 10, w, builtin, sample_dt=SAMPLE_DT, preview="full")
+    b = M.MpcLaw(aircraft.vector(), CONTROL_DT, 10, w, bounded, sample_dt=SAMPLE_DT, preview="full")
+    for block in ("G", "H", "J"):
+        x, y = getattr(a.model, block)[:, 3:6], getattr(b.model, block)[:, 9:12]
+        assert np.max(np.abs(x - y)) <= 1e3 * EPS * np.max(np.abs(x)), block
+    f_a, f_b = runway_loop(a, bump(0.04), 40), runway_loop(b, bump(0.04), 40)
+    assert a.outcomes == b.outcomes and a.outcomes.count("active_set") > 20
+    assert a.record()["slack_active_steps"] == b.record()["slack_active_steps"] == 0
+    tol = 1e3 * np.linalg.cond(a.qp.parts["condensed"]["H_inv"]) * EPS * a.model.force_limit
+    assert np.all(np.abs(f_a - f_b) <= tol[None, :])
+    assert b.describe()["output_bounds"][0] == {"output": "strut_nose", "min": -travel, "max": travel}
+
+
+@pytest.mark.parametrize("bound, message", [
+    (("pich_acc", None, 1.0), "output_bounds: unknown output 'pich_acc' (allowed: bounce, "),
+    (("pitch_acc", None, None), "output_bounds: pitch_acc needs a finite min or max"),
+    (("pitch_acc", 2.0, 1.0), "output_bounds: the min of pitch_acc must be below its max, got 2 >= 1"),
+    ({"output": "pitch_acc", "top": 1.0}, "output_bounds[0]: expected the keys output, min, max"),
+])
+def test_bad_output_bounds_are_refused_by_name(aircraft, bound, message):
+    lim0 = limits(aircraft)
+    with pytest.raises(ValueError) as err:
+        M.MpcLimits(lim0.force, lim0.extension, lim0.compression, outputs=[bound])
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_output_bounds_on_the_lifted_model_are_refused(aircraft):
+    lim0 = limits(aircraft)
+    lim = M.MpcLimits(lim0.force, lim0.extension, lim0.compression, outputs=[("pitch_acc", None, 1.0)])
+    with pytest.raises(ValueError, match="output bounds need model='exact'"):
+        M.MpcLaw(aircraft.vector(), CONTROL_DT, 3, MpcWeights(), lim, sample_dt=SAMPLE_DT, model="lifted")
