@@ -18,14 +18,17 @@ valve lag (`valve_lag` τ s > 0). Both extend the state by the previous force; d
 v_k = F_k/F_max per gear over the horizon k = 0 … N−1, and one slack per soft constraint and stage.
 
 Cost: the stage cost, the terminal cost, and the exact L1 penalty ρ·Σσ (+ a tiny quadratic
-SLACK_QUADRATIC·σ², for strict convexity) on the slacks.
+SLACK_QUADRATIC·σ², for strict convexity) on the slacks. On the exact model the stage cost may carry
+the law's own output terms (`terms`: w·(y − y_eq)² on any plant output or ISO-weighted acceleration,
+optimize.mpc_terms), integrated exactly with the built-in ones; the anchor LQR and the tail include them.
 
 Constraints: |F_g| ≤ F_max,g (box on v, hard); |F_k − F_{k−1}| ≤ Ḟ_max·Δt_c (hard; optional);
 soft at every `constraint_stride`-th sample (step Δt_s = `sample_dt`) of the horizon after the
 current one (default 1: all): −compression ≤ strut_g ≤ extension (− σ_g / + σ_g), total tyre
-force_g ≥ tyre_force_min − σ_{3+g} — on the exact model the plant's outputs at x = δ + X r(t), the
+force_g ≥ tyre_force_min − σ_{3+g}, and per output bound j (MpcLimits.outputs, exact model) min_j − σ_{6+j}
+≤ y_j ≤ max_j + σ_{6+j} on the model's appended rows (optimize.mpc_terms.with_output_rows) — on the exact model the plant's outputs at x = δ + X r(t), the
 deviation plus the known runway. The rows are scaled by the travel and the static tyre load, so ρ
-is per unit of that scale. Soft constraints keep the QP feasible whatever the state; a step whose
+is per unit of that scale (an output bound's: the larger side's magnitude). Soft constraints keep the QP feasible whatever the state; a step whose
 applied stage has a slack above SLACK_ACTIVE is reported.
 
 The QP is built once (its Hessian and constraint matrix do not change) through CasADi `conic`,
