@@ -273,3 +273,23 @@ def test_output_bounds_on_the_lifted_model_are_refused(aircraft):
     lim = M.MpcLimits(lim0.force, lim0.extension, lim0.compression, outputs=[("pitch_acc", None, 1.0)])
     with pytest.raises(ValueError, match="output bounds need model='exact'"):
         M.MpcLaw(aircraft.vector(), CONTROL_DT, 3, MpcWeights(), lim, sample_dt=SAMPLE_DT, model="lifted")
+
+
+@pytest.mark.slow  # ~40 s: qpOASES on the full QP at every step
+@pytest.mark.parametrize("travel", [0.005, 0.003])
+def test_a_working_set_as_large_as_the_forces_takes_a_dual_step_not_an_index_error(aircraft, travel):
+    """Found with the 5-mm stroke on the 40-mm full-preview bump: the dual active-set method's working
+    set reached as many rows as forces and round-off left a primal step, one row beyond its storage
+    (IndexError). Now such a step is dual only. Against qpOASES solving every step's full QP
+    (shortcut off): the forces within 1e-6 of F_max (the slack steps go to HPIPM at its ρ-scaled
+    tolerances, 1e-10·ρ = 1e-6; measured 1.9e-8 and 7.7e-9), no failed solve on either."""
+    lim0 = limits(aircraft)
+    lim = M.MpcLimits(lim0.force, (travel,) * 3, (travel,) * 3)
+    w = MpcWeights(strut=24.1, force=0.315 ** 2)
+    a = M.MpcLaw(aircraft.vector(), CONTROL_DT, 10, w, lim, sample_dt=SAMPLE_DT, preview="full")
+    b = M.MpcLaw(aircraft.vector(), CONTROL_DT, 10, w, lim, sample_dt=SAMPLE_DT, preview="full", solver="qpoases",
+                 shortcut=False)
+    f_a, f_b = runway_loop(a, bump(0.04), 40), runway_loop(b, bump(0.04), 40)
+    assert a.record()["failed_solves"] == b.record()["failed_solves"] == 0
+    assert "active_set" in a.outcomes
+    assert np.max(np.abs(f_a - f_b) / a.model.force_limit) <= 1e-6
