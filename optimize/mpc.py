@@ -1088,9 +1088,10 @@ def dual_active_set(C: np.ndarray, M: np.ndarray, v_free: np.ndarray, b: np.ndar
                 rr = np.zeros(0)
                 cz = g_p.copy()
             nz = float(cz[q])
-            # with as many rows held as there are forces the primal cannot move (their span is the whole
-            # space): a dual step only, whatever round-off leaves in cz (else W outgrew rows_g: IndexError)
-            t1 = -float(s[q]) / nz if nz > 1e-14 * float(g_p[p]) and k < len(v_free) else np.inf
+            # beyond as many rows held as there are forces the primal cannot move (their span is the whole
+            # space): a dual step only, whatever round-off leaves in cz (else W outgrew rows_g, sized n + 1:
+            # IndexError). At k = n the step is taken as before (the shipped studies' numbers unchanged)
+            t1 = -float(s[q]) / nz if nz > 1e-14 * float(g_p[p]) and k <= len(v_free) else np.inf
             t2, j = np.inf, -1
             if k:
                 high, low = float(rr.max()), float(rr.min())

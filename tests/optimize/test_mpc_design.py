@@ -279,8 +279,8 @@ def test_output_bounds_on_the_lifted_model_are_refused(aircraft):
 @pytest.mark.parametrize("travel", [0.005, 0.003])
 def test_a_working_set_as_large_as_the_forces_takes_a_dual_step_not_an_index_error(aircraft, travel):
     """Found with the 5-mm stroke on the 40-mm full-preview bump: the dual active-set method's working
-    set reached as many rows as forces and round-off left a primal step, one row beyond its storage
-    (IndexError). Now such a step is dual only. Against qpOASES solving every step's full QP
+    set had grown past the forces (3N + 1 rows) and round-off left a primal step, one row beyond its
+    storage (IndexError). Now such a step is dual only. Against qpOASES solving every step's full QP
     (shortcut off): the forces within 1e-6 of F_max (the slack steps go to HPIPM at its ρ-scaled
     tolerances, 1e-10·ρ = 1e-6; measured 1.9e-8 and 7.7e-9), no failed solve on either."""
     lim0 = limits(aircraft)
