@@ -180,13 +180,69 @@ def _study_spec(parameter: LawParameter) -> Spec:
     raise ValueError(f"no study-key spec for the form {p.form!r} of {p.name!r}")
 
 
+def _in_worker() -> bool:
+    """Whether this process is a worker another process started (a pool's, or a Dask worker's)."""
+    import multiprocessing
+    import sys
+
+    if multiprocessing.parent_process() is not None:
+        return True
+    if "distributed" in sys.modules:
+        try:
+            sys.modules["distributed"].get_worker()
+            return True
+        except (ValueError, AttributeError):
+            return False
+    return False
+
+
+class GearType(Choice):
+    """gear.type: a registered law. A law registered at run time (activegear.register_law) lives in
+    the process that registered it and in the local workers forked from it, not in a spawned or
+    remote worker (a Dask cluster's): there an unknown type says so."""
+
+    def check(self, checker, key, value):
+        if isinstance(value, str) and value not in self.options and _in_worker():
+            checker.error(key, f"unknown value {short_repr(value)} in this worker process: a law registered with "
+                               "activegear.register_law exists only in the process that registered it and in local "
+                               "workers forked from it (use sweep.executor: local on Linux, not dask)")
+            return None
+        return super().check(checker, key, value)
+
+
 GEAR = Section(
-    fields={"type": Choice("passive", options=GEAR_TYPES)},
+    fields={"type": GearType("passive", options=GEAR_TYPES)},
     variant_key="type",
     variants={name: {p.name: _study_spec(p) for p in law.parameters} for name, law in GEAR_LAWS.items() if law.parameters},
 )
 
 PHYSICAL_KEYS = ("ka", "Cd", "w", "p_accum", "p_res", "rho")
+BUILT_IN_TYPES = GEAR_TYPES  # the registry as imported: the laws a run-time law may not replace
+
+
+def add_law(law: LawSpec) -> None:
+    """Register `law` as a gear type at run time (activegear.user_laws): in GEAR_LAWS, GEAR_TYPES and
+    the gear section's `type` options and variant keys, which every kind's study spec shares. A
+    built-in name is refused (ValueError); the same name again replaces the earlier run-time law."""
+    global GEAR_TYPES
+    if law.name in BUILT_IN_TYPES:
+        raise ValueError(f"{law.name!r} is a built-in gear type")
+    GEAR_LAWS[law.name] = law
+    GEAR_TYPES = tuple(GEAR_LAWS)
+    GEAR.fields["type"].options = GEAR_TYPES
+    GEAR.variants[law.name] = {p.name: _study_spec(p) for p in law.parameters}
+
+
+def remove_law(name: str) -> bool:
+    """Undo add_law (False if `name` is no run-time law); the built-in types stay as they were."""
+    global GEAR_TYPES
+    if name in BUILT_IN_TYPES or name not in GEAR_LAWS:
+        return False
+    del GEAR_LAWS[name]
+    GEAR.variants.pop(name, None)
+    GEAR_TYPES = tuple(GEAR_LAWS)
+    GEAR.fields["type"].options = GEAR_TYPES
+    return True
 
 
 @dataclass
