@@ -96,6 +96,18 @@ def signal_function(coupling: str = "consistent") -> ca.Function:
                        ["signals"])
 
 
+@lru_cache(maxsize=None)
+def signal_matrices(coupling: str = "consistent") -> ca.Function:
+    """p -> (S_x (27×12), S_w (27×3)): the signals are linear in the state and the runway (checked
+    here), signals = S_x x + S_w u_g, so a sampled law's measurement is two small matrix products."""
+    x, w, p = ca.SX.sym("x", N_STATES), ca.SX.sym("ug", 3), ca.SX.sym("p", len(PLANT_PARAMETER_NAMES))
+    s = _signals(x, w, p, coupling)
+    if not ca.is_linear(s, ca.vertcat(x, w)):
+        raise AssertionError("the signals must be linear in the state and the runway")
+    return ca.Function(f"user_signal_matrices_{coupling}", [p], [ca.densify(ca.jacobian(s, x)),
+                                                               ca.densify(ca.jacobian(s, w))])
+
+
 def system_parameter_names(parameters: tuple) -> tuple:
     """The System parameter entries of an expression law's options: `name`, or `name_<gear>`."""
     out = []
@@ -244,8 +256,8 @@ class UserSampledLaw:
     def __init__(self, name: str, make, control_dt: float, preview: str, coupling: str, plant_vector):
         self.name, self._make = name, make
         self.control_dt, self.preview = float(control_dt), preview
-        self._signals = signal_function(coupling)
-        self._p = np.asarray(plant_vector, dtype=float)[:len(PLANT_PARAMETER_NAMES)]
+        s_x, s_w = signal_matrices(coupling)(np.asarray(plant_vector, dtype=float)[:len(PLANT_PARAMETER_NAMES)])
+        self._s_x, self._s_w = np.array(s_x), np.array(s_w)
         self.user = make()
 
     def start(self, t0, x0, parameters) -> None:
@@ -254,8 +266,8 @@ class UserSampledLaw:
             self.user.reset()
 
     def measurement(self, x, runway) -> dict:
-        values = np.array(self._signals(np.asarray(x, float)[:N_STATES], np.asarray(runway, float)[:3], self._p)).ravel()
-        return dict(zip(SIGNAL_NAMES, map(float, values)))
+        values = self._s_x @ np.asarray(x, float)[:N_STATES] + self._s_w @ np.asarray(runway, float)[:3]
+        return dict(zip(SIGNAL_NAMES, values.tolist()))
 
     def __call__(self, t, x, preview) -> np.ndarray:
         measured = self.measurement(x, preview.measured)
@@ -328,5 +340,5 @@ def tunable(parameter: LawParameter, lower: float, upper: float) -> Tunable:
 
 
 __all__ = ["SIGNAL_NAMES", "SIGNAL_UNITS", "USER_FORMS", "UserLawError", "LawFailure", "UserSampledLaw",
-           "expression_law", "expression_system", "sampled_law", "signal_function", "system_parameter_names",
+           "expression_law", "expression_system", "sampled_law", "signal_function", "signal_matrices", "system_parameter_names",
            "tunable"]
