@@ -6,7 +6,9 @@ simulates a gear configuration (simulate, compare, zn_tune, …).
 and of the optimisation layer (optimize.laws: lqr, mpc), composed here without changing either
 module's own (importing the app changes nothing in models/). Each law's keys are its declared
 options (LawParameter), turned into study-key specs here by their form. Nothing in this module
-names a law: a new law needs no line here. No physics beyond resolving the servo gain's data.
+names a law: a new law needs no line here. A law registered at run time (activegear.user_laws) is
+added to GEAR_LAWS, GEAR_TYPES and the shared GEAR section by `add_law` and taken out by
+`remove_law`. No physics beyond resolving the servo gain's data.
 """
 from __future__ import annotations
 
