@@ -68,6 +68,11 @@ def _parameter(name, spec, kind: str):
         _fail("parameters", f"{short_repr(name)} is not a parameter name (letters, digits and _, a letter first)")
     if name in RESERVED:
         _fail(key, f"{name!r} is taken (every user law has: {', '.join(RESERVED)})")
+    from .models.parameters import SYMBOL_NAMES
+
+    clash = [n for n in (name, *(f"{name}_{g}" for g in ("nose", "left", "right"))) if n in SYMBOL_NAMES]
+    if clash:
+        _fail(key, f"{clash[0]!r} is an aircraft parameter's name (Table 1: {', '.join(SYMBOL_NAMES)}); choose another")
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         spec = {"default": spec}
     if isinstance(spec, LawParameter):

@@ -143,6 +143,8 @@ class Silent:
      "register_law: parameters.c.default: -1 is outside the parameter's range (>= 0)"),
     (lambda: activegear.register_law("taken", skyhook_law, parameters={"coupling": 1.0}),
      "register_law: parameters.coupling: 'coupling' is taken"),
+    (lambda: activegear.register_law("plant", skyhook_law, parameters={"ks1": 1.0}),
+     "register_law: parameters.ks1: 'ks1' is an aircraft parameter's name (Table 1: M, "),
     (lambda: activegear.register_law("tune", skyhook_law, parameters={"c": C}, tunables=["k"]),
      "register_law: tunables.k: not a parameter of the law (parameters: c)"),
     (lambda: activegear.register_law("tune2", skyhook_law, parameters={"c": C}, tunables=["cc"]),
