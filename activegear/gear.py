@@ -198,22 +198,24 @@ def _in_worker() -> bool:
     return False
 
 
-class GearType(Choice):
-    """gear.type: a registered law. A law registered at run time (activegear.register_law) lives in
-    the process that registered it and in the local workers forked from it, not in a spawned or
-    remote worker (a Dask cluster's): there an unknown type says so."""
+class GearSection(Section):
+    """The gear section. A law registered at run time (activegear.register_law) lives in the process
+    that registered it and in the local workers forked from it, not in a spawned or remote worker (a
+    Dask cluster's): there a type it does not know is one line that says so (not its keys too)."""
 
     def check(self, checker, key, value):
-        if isinstance(value, str) and value not in self.options and _in_worker():
-            checker.error(key, f"unknown value {short_repr(value)} in this worker process: a law registered with "
-                               "activegear.register_law exists only in the process that registered it and in local "
-                               "workers forked from it (use sweep.executor: local on Linux, not dask)")
+        chosen = value.get("type") if isinstance(value, dict) else None
+        if isinstance(chosen, str) and chosen not in self.fields["type"].options and _in_worker():
+            checker.error(f"{key}.type", f"unknown value {short_repr(chosen)} in this worker process: a law registered "
+                                         "with activegear.register_law exists only in the process that registered it "
+                                         "and in local workers forked from it (use sweep.executor: local on Linux, "
+                                         "not dask)")
             return None
         return super().check(checker, key, value)
 
 
-GEAR = Section(
-    fields={"type": GearType("passive", options=GEAR_TYPES)},
+GEAR = GearSection(
+    fields={"type": Choice("passive", options=GEAR_TYPES)},
     variant_key="type",
     variants={name: {p.name: _study_spec(p) for p in law.parameters} for name, law in GEAR_LAWS.items() if law.parameters},
 )

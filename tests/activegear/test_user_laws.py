@@ -190,6 +190,20 @@ def test_a_worker_without_the_law_says_why(monkeypatch):
     assert "exists only in the process that registered it" in one_line(exc)
 
 
+@pytest.mark.slow
+def test_a_dask_sweep_says_in_one_line_why_it_cannot_run_the_law():
+    """A LocalCluster's workers are spawned: they have no run-time law, and the sweep stops with the
+    worker's one line (StudyError), not the law's keys as unknown as well."""
+    pytest.importorskip("distributed")
+    activegear.register_law("my_sky", skyhook_law, parameters={"c": C})
+    study = activegear.load({"name": "sweep_user", "kind": "sweep", "base": simulate_study({"type": "my_sky"}, duration=1.0),
+                             "sweep": {"axes": [{"key": "gear.c", "values": [2e4, 4e4]}], "metrics": ["rms.bounce_acc"],
+                                       "executor": "dask", "workers": 1}})
+    with pytest.raises(StudyError) as exc:
+        activegear.run(study)
+    assert "gear.type: unknown value 'my_sky' in this worker process" in one_line(exc)
+
+
 def test_a_sweep_reaches_the_forked_workers():
     """Two worker processes (forked: they have the law), two cases, both finished."""
     activegear.register_law("my_sky", skyhook_law, parameters={"c": C})
