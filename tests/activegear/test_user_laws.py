@@ -5,6 +5,7 @@ gives its numbers (exact and fixed paths); a passive extra damper is the passive
 damping; a registered law's keys are validated as a built-in's; bad registrations are one line each;
 unregistering restores the registry; sweeps reach forked workers; optimize_gains takes an expression
 law's tunables and refuses a sampled law in one line; an unstable user law is rejected by the verdict."""
+import pickle
 from pathlib import Path
 
 import casadi as ca
@@ -68,6 +69,7 @@ def test_the_example_runs_in_compare_beside_builtin_laws_with_its_verdict(capsys
     assert rms["deadband"] < rms["passive"] and rms["skyhook"] < rms["passive"]
     printed = capsys.readouterr().out
     assert "deadband" in printed and "accepted: True" in printed
+    assert pickle.loads(pickle.dumps(result)) == result  # plain data, the user's law not in it
 
 
 @pytest.mark.parametrize("integrator", ["exact", pytest.param("fixed", marks=pytest.mark.slow)])
