@@ -249,7 +249,7 @@ def test_optimize_gains_refuses_a_sampled_law_in_one_line():
 def test_optimize_gains_tunes_an_expression_laws_tunables():
     """The extra damper's c per gear group by IPOPT through the fixed path (AD of the user's
     expression): the decisions are c_nose and c_main, and the optimum's re-simulated objective is
-    no worse than the study's start (on a bump, added strut damping transmits more of the runway)."""
+    no worse than the study's start; the optimum is at the lower bound, the passive gear."""
     activegear.register_law("extra_damper", lambda s, p: -p["c"] * ca.vertcat(*(s[f"strut_rate_{g}"] for g in GEARS)),
                             parameters={"c": {**C, "default": 1e4}}, tunables={"c": [0.0, 2e5]})
     study = activegear.load({"name": "o", "kind": "optimize_gains", "gear": {"type": "extra_damper"}, "runway": RUNWAY,
@@ -260,3 +260,6 @@ def test_optimize_gains_tunes_an_expression_laws_tunables():
     start = document["solver"]["starts"][0]
     assert set(start["start_values"]) == {"c_nose", "c_main"}
     assert start["resimulated_objective"] <= start["history"]["objective"][0]
+    # measured: IPOPT converges (Solve_Succeeded) to c = 0 on both groups, a_w_z 0.906 -> 0.894 m/s²:
+    # the Fokker's struts are damped already, and more damping passes more of the bump to the body
+    assert start["accepted"] and max(start["values"].values()) <= 1e-2 * 2e5
