@@ -190,6 +190,33 @@ def _probe(name: str, spec, parameters: tuple) -> None:
         _fail("law", str(exc).replace(f"gear law {name!r}: ", "") + " (called once at rest to check it)")
     except Exception as exc:
         _fail("law", f"reset raised {type(exc).__name__}: {' '.join(str(exc).split())[:200]}")
+    if hasattr(law, "linear_gain"):
+        _check_gain(law, closed)
+
+
+def _check_gain(law, closed) -> None:
+    """A law that states linear_gain() = K must be F = −K x: K is 3 × 12 and finite, and step at two
+    random states (flat runway) gives −K x to 1e-9 of the forces' size (round-off of a 12-term sum)."""
+    import numpy as np
+
+    from .models.controllers.sampled import RunwayPreview
+
+    try:
+        gain = law.linear_gain()
+    except Exception as exc:
+        _fail("law", f"linear_gain raised {type(exc).__name__}: {' '.join(str(exc).split())[:200]}")
+    if gain.shape != (3, 12) or not np.all(np.isfinite(gain)):
+        _fail("law", f"linear_gain() must be K of F = −K x, 3 × 12 finite numbers (N per state unit), got shape "
+                     f"{'×'.join(map(str, gain.shape))}")
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        x = rng.normal(scale=0.01, size=12)
+        law.start(0.0, x, closed.parameters)
+        forces = law(0.0, x, RunwayPreview("none", 0.0, np.zeros(3)))
+        expected = -gain @ x
+        if np.max(np.abs(forces - expected)) > 1e-9 * max(np.max(np.abs(expected)), np.max(np.abs(gain)) * 1e-2):
+            _fail("law", f"linear_gain() says F = −K x, but step gave {np.round(forces, 6).tolist()} N where −K x is "
+                         f"{np.round(expected, 6).tolist()} N (at a random state)")
 
 
 def register_law(name: str, law, parameters: dict | None = None, tunables=None, doc: str = "",

@@ -16,7 +16,9 @@ options, built once into the closed loop, judged by the stability verdict). Two 
   SIGNAL_NAMES -> float at t (the same signals, SI units), `preview` the RunwayPreview of
   models.controllers.sampled (`preview(times)` the runway under nose, left, right in m at times ≥ t,
   by the law's `preview` option; `preview.measured` the runway now). The forces are held over the
-  interval. An object's optional `reset()` is called at the start of every run.
+  interval. An object's optional `reset()` is called at the start of every run; its optional
+  `linear_gain()` states that it is F = −K x (K 3 × 12 on STATE_SIGNALS), and the verdict then
+  judges the exact discrete loop (registration checks the claim at two random states).
 
 Signals: only those that do not depend on the force (no accelerations, no force) nor on the
 runway's rate (no tyre force), so an expression law makes no algebraic loop and a sampled law's
@@ -290,6 +292,15 @@ class UserSampledLaw:
         return out
 
 
+class LinearUserSampledLaw(UserSampledLaw):
+    """A user's sampled law that states its gain: the object's linear_gain() is K (3 × 12, N per
+    state unit, rows nose, left, right; columns STATE_SIGNALS) of F = −K x, so the verdict forms the
+    exact discrete loop (models.stability.sampled_loop_eigenvalues) instead of the open plant's."""
+
+    def linear_gain(self) -> np.ndarray:
+        return np.asarray(self.user.linear_gain(), dtype=float)
+
+
 def _maker(law, values: dict):
     """A function giving the user's object for one run: a class instantiated with the options as
     keywords, or a deep copy of an object with the options set as its attributes."""
@@ -322,8 +333,9 @@ def sampled_law(name: str, law, parameters: tuple = (), doc: str = "",
     def build(aircraft, options: dict) -> ClosedLoop:
         coupling = options.get("coupling", "consistent")
         values = _option_values(parameters, options)
-        adapter = UserSampledLaw(name, _maker(law, values), options["control_interval"], options["preview"],
-                                 coupling, aircraft.vector())
+        kind = LinearUserSampledLaw if callable(getattr(law, "linear_gain", None)) else UserSampledLaw
+        adapter = kind(name, _maker(law, values), options["control_interval"], options["preview"], coupling,
+                       aircraft.vector())
         description = {**_describe(name, "sampled", parameters, values, coupling),
                        "control_interval": float(options["control_interval"]), "preview": options["preview"],
                        "linear": False}
@@ -339,6 +351,6 @@ def tunable(parameter: LawParameter, lower: float, upper: float) -> Tunable:
     return Tunable(f"{parameter.name}_{{gear}}", parameter.unit, float(lower), float(upper))
 
 
-__all__ = ["SIGNAL_NAMES", "SIGNAL_UNITS", "USER_FORMS", "UserLawError", "LawFailure", "UserSampledLaw",
+__all__ = ["SIGNAL_NAMES", "SIGNAL_UNITS", "USER_FORMS", "UserLawError", "LawFailure", "UserSampledLaw", "LinearUserSampledLaw",
            "expression_law", "expression_system", "sampled_law", "signal_function", "signal_matrices", "system_parameter_names",
            "tunable"]

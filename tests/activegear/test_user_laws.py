@@ -225,6 +225,46 @@ def test_an_unstable_user_law_is_rejected_by_the_verdict():
     assert not verdict["accepted"] and "unstable" in verdict["reason_codes"] and verdict["spectral_abscissa"] > 0
 
 
+class StatedSkyhook:
+    """A sampled sky-hook that states its gain: F = −K x with K the `skyhook` preset's (c T on the
+    body rates), so the verdict can form its exact discrete loop."""
+
+    def __init__(self, scale=1.0):
+        from activegear.models.controllers.state_feedback import skyhook_gain
+        from activegear.models.parameters import load_parameters
+
+        self.gain, self.scale = skyhook_gain(load_parameters()), scale
+
+    def step(self, t, measurement, preview):
+        from activegear.models.controllers.state_feedback import STATE_NAMES
+
+        return -self.scale * self.gain @ np.array([measurement[n] for n in STATE_NAMES])
+
+    def linear_gain(self):
+        return self.gain
+
+
+def test_a_sampled_law_that_states_its_gain_is_judged_on_its_exact_loop():
+    """The verdict's eigenvalues are those of the sampled state feedback with the same K (the
+    continuous-equivalent ln μ / Δt_c of the zero-order-hold loop), not the open plant's."""
+    from activegear.models.controllers.sampled import SampledStateFeedback, forced_plant_system
+    from activegear.models.stability import sampled_loop_eigenvalues
+
+    activegear.register_law("stated", StatedSkyhook, control_interval=0.005)
+    study = activegear.load(simulate_study({"type": "stated"}))
+    verdict = activegear.run(study).metrics["stability"]
+    reference = sampled_loop_eigenvalues(forced_plant_system(), study.parameters.vector(),
+                                         SampledStateFeedback(StatedSkyhook().gain, 0.005))
+    assert verdict["linearised"]["sampled_map"] is True and verdict["accepted"]
+    assert verdict["spectral_abscissa"] == pytest.approx(float(np.max(reference.real)), rel=1e-12)
+
+
+def test_a_wrong_stated_gain_is_refused_in_one_line():
+    with pytest.raises(StudyError) as exc:
+        activegear.register_law("overstated", StatedSkyhook, parameters={"scale": 2.0})
+    assert one_line(exc).startswith("register_law: law: linear_gain() says F = −K x, but step gave")
+
+
 def test_a_failing_sampled_law_is_a_run_failure_in_one_line():
     class Late:
         def step(self, t, measurement, preview):
