@@ -61,9 +61,10 @@ def _unit(name: str) -> str:
 
 
 SIGNAL_UNITS = {name: _unit(name) for name in SIGNAL_NAMES}
-"""Unit of each signal: deviations from static equilibrium (m, rad; + up, + nose up, + right wing up
-as the plant's coordinates), strut deflection (+ extended) and its rate, tyre compression, the
-fuselage's vertical velocity at each gear's attachment (T [u̇, θ̇, φ̇], m/s), the runway under each gear."""
+"""Unit of each signal: deviations from static equilibrium as the plant's coordinates (docs/model.md
+§1: u + up, θ + nose down, φ + right side up; m, rad), strut deflection (+ extended) and its rate,
+tyre compression (+ compressed), the fuselage's vertical velocity at each gear's attachment
+(T [u̇, θ̇, φ̇], m/s, + up), the runway under each gear (m)."""
 USER_FORMS = {"expression": ("number", "per_gear"), "sampled": ("number", "per_gear", "choice")}
 """The option forms each kind of user law takes (an expression law's options are symbols)."""
 DEFAULT_CONTROL_INTERVAL = 0.01  # s
