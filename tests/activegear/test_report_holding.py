@@ -43,9 +43,14 @@ def test_the_sentence_comes_from_the_record():
 
 def _metrics():
     per_gear = {g: 0.01 for g in GEARS}
-    return {"rms": {"bounce_acc": 0.3, "pitch_acc": 0.1, "roll_acc": 0.01, "bounce": 0.02, "strut": per_gear},
-            "peaks": {"strut_abs_max": per_gear, "tyre_force_min": {g: 1e4 for g in GEARS}},
-            "lift_off": {g: False for g in GEARS}}
+    power = {g: {"rms": 10.0, "peak": 30.0, "mean": 1.0} for g in GEARS}
+    # a whole record's metrics (models.records.RecordMetrics: every field, as a run writes them)
+    return {"rms": {"bounce_acc": 0.3, "pitch_acc": 0.1, "roll_acc": 0.01, "bounce": 0.02, "pitch": 0.001,
+                    "roll": 0.0, "strut": per_gear},
+            "mean": {"bounce": 0.0, "pitch": 0.0, "roll": 0.0},
+            "peaks": {"strut_abs_max": per_gear, "tyre_force_min": {g: 1e4 for g in GEARS},
+                      "force_abs_max": {g: 0.0 for g in GEARS}, "bounce_acc_abs_max": 0.9},
+            "lift_off": {g: False for g in GEARS}, "actuator_power_W": power}
 
 
 def _optimization(holding):
