@@ -57,8 +57,9 @@ def test_seed_spread_at_roundoff_has_no_coefficient_of_variation():
 
 def test_windows_table_prints_roundoff_roll_as_zero():
     w = _case(4.861e-11)["windows"]["nose"]
-    w.update({"t": [0.0, 2.6], "strut_p2p": {"nose": 4e-3, "left": 1e-3, "right": 1e-3},
-              "settling": {"signal": "bounce_acc", "band": 0.02}})
+    w.update({"t": [0.0, 2.6], "strut_p2p": {"nose": 4e-3, "left": 1e-3, "right": 1e-3}, "pitch_p2p": 1e-3,
+              "roll_p2p": 0.0, "wheel_p2p": {"nose": 2e-3, "left": 1e-3, "right": 1e-3},
+              "settling": {"signal": "bounce_acc", "band": 0.02, "from_s": 0.0}})  # a whole window record (models.records)
     text = "\n".join(windows_section({"windows": {"nose": w}}))
     row = next(line for line in text.splitlines() if line.startswith("| nose"))
     assert "e-11" not in row and "| 0 |" in row
