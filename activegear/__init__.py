@@ -48,6 +48,9 @@ def run(study, progress=None, jobs: int | None = None):
     """Run a loaded study in memory and return its StudyResult (nothing is written; `save` writes).
     `jobs`: worker processes for its independent runs (seeds, sweep curves; default
     ACTIVEGEAR_JOBS, else the cores available) — the numbers are the same for any value.
+    `progress`: None (default) shows progress where someone can see it — tqdm widgets in Jupyter,
+    lines and bars on a terminal's stderr — and nothing otherwise; False is silent; True, or an
+    activegear.progress.Progress, always reports (docs/study_format.md §1.2).
     Raises activegear.RunFailure when a run diverges or its solver fails. BLAS runs on one thread
     for the call, restored after (activegear.runner.run_in_memory says why)."""
     from .runner import run_in_memory
