@@ -49,7 +49,7 @@ def run(study, progress=None, jobs: int | None = None):
     `jobs`: worker processes for its independent runs (seeds, sweep curves; default
     ACTIVEGEAR_JOBS, else the cores available) — the numbers are the same for any value.
     `progress`: None (default) shows progress where someone can see it — tqdm widgets in Jupyter,
-    lines and bars on a terminal's stderr — and nothing otherwise; False is silent; True, or an
+    lines and bars on a terminal's stderr — and otherwise only why a run did not succeed; False is silent; True, or an
     activegear.progress.Progress, always reports (docs/study_format.md §1.2).
     Raises activegear.RunFailure when a run diverges or its solver fails. BLAS runs on one thread
     for the call, restored after (activegear.runner.run_in_memory says why)."""
