@@ -10,7 +10,7 @@ naming the argument and what is allowed (docs/state_space.md).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -22,28 +22,14 @@ INSTALL_HINT = "pip install 'activegear[control]'"
 
 
 @dataclass(frozen=True)
-class StateSpaceRecord:
+class StateSpaceRecord(LinearModel):
     """ẋ = A x + B u, y = C x + D u (deviations from `operating_point`), every state, input and output
-    named, with its unit: what `linearise` returns without python-control (or with as_record=True)."""
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    state_names: tuple
-    input_names: tuple
-    output_names: tuple
-    state_units: tuple
-    input_units: tuple
-    output_units: tuple
-    loop: str
-    gear: str | None = None
-    operating_point: dict = field(default_factory=dict)
-    notes: tuple = ()
+    named, with its unit (models.linearise.LinearModel's fields and frequency_response): what
+    `linearise` returns without python-control (or with as_record=True)."""
 
     @classmethod
     def of(cls, model: LinearModel) -> "StateSpaceRecord":
-        return cls(**{k: getattr(model, k) for k in cls.__dataclass_fields__})
+        return cls(**{f.name: getattr(model, f.name) for f in fields(LinearModel)})
 
     def to_statespace(self):
         """The control.StateSpace of this record (names kept). Raises ImportError saying how to install
@@ -55,14 +41,6 @@ class StateSpaceRecord:
         return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names), inputs=list(self.input_names),
                           outputs=list(self.output_names),
                           name=f"activegear_{self.loop}" + (f"_{self.gear}" if self.gear else ""))
-
-    def frequency_response(self, omega) -> np.ndarray:
-        """C (jωI − A)⁻¹ B + D at each ω (rad/s): (len(ω), outputs, inputs), complex."""
-        return _as_model(self).frequency_response(omega)
-
-
-def _as_model(record) -> LinearModel:
-    return LinearModel(**{k: getattr(record, k) for k in StateSpaceRecord.__dataclass_fields__})
 
 
 def _fail(key: str, message: str):
