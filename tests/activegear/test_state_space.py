@@ -98,7 +98,7 @@ def test_sampled_laws_only_as_their_plant():
 
 
 def test_margins_are_python_controls_on_the_independent_loop():
-    from activegear.report_margins import MARGIN_OMEGA, loop_margins
+    from activegear.models.margins import MARGIN_OMEGA, loop_margins
 
     params, settings, built = pid_loop()
     amplitude = np.array([0.05, 0.85, 0.6])
@@ -223,7 +223,7 @@ def test_the_gain_margin_puts_the_closed_loop_on_the_imaginary_axis_at_the_phase
     from activegear.models.actuator import ActuatorSettings, default_servo_gain
     from activegear.models.controllers import DEFAULT_DERIVATIVE_FILTER, DEFAULT_TRACKING_TIME, PidGains
     from activegear.models.controllers import pid as P
-    from activegear.report_margins import loop_margins
+    from activegear.models.margins import loop_margins
 
     params = load_parameters()
     settings = ActuatorSettings(servo_gain=tuple(default_servo_gain(params.static_state()["strut_load"])))
