@@ -66,18 +66,29 @@ class _SavedStudy:
         self.name, self.path, self.data = result.name, None, {"kind": result.kind}
 
 
-def save_result(result, out, figures: bool = True, force: bool = False) -> Path:
+def save_result(result, out, figures: bool = True, force: bool = False, progress=None) -> Path:
     """StudyResult.save: the result's files into `out` by the rules of `activegear run --out` (the
     module docstring): checked (OutputFolderError), written into a temporary folder beside it under
     its lock, marked finished and swapped in whole. A write that fails raises WriteFailure and
-    leaves `out` as it was. Returns the absolute folder."""
+    leaves `out` as it was. Returns the absolute folder. `progress`: as activegear.run's (None: shown
+    in a terminal or a notebook; False: silent): the writing is announced when it starts (drawing the
+    figures is the long part) and its end when it ends."""
+    from .progress import as_progress  # when used: keeps this module light
+
     target = check_out(out)
+    progress = as_progress(progress)
     with OutputFolder(target, _SavedStudy(result), force) as folder:
+        progress.show_path_as(folder.tmp, target)
+        progress.begin(f"writing {target}: report.md and the figures" if figures
+                       else f"writing {target} (no figures)", after=None if figures else 1.0)
         try:
             result.write_files(folder.tmp, figures)
         except OSError as exc:
+            progress.close()
             raise WriteFailure(folder.write_failure_message(exc)) from None
         folder.commit(result.exit_code)
+        progress.stage(f"wrote {target}")
+    progress.close()
     return target
 
 

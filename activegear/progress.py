@@ -415,3 +415,21 @@ class _Guarded:
 
     def fileno(self):
         return self._progress.stream.fileno()
+
+
+def as_progress(progress) -> Progress:
+    """The Progress a run reports to: None -> Progress.auto() (a notebook's widgets, a terminal's
+    lines, else only why a run did not succeed), False -> silent, True -> shown (on stderr, or widgets in a notebook), a
+    Progress as it is; anything else is a StudyError naming what is allowed."""
+    if progress is None:
+        return Progress.auto()
+    if isinstance(progress, Progress):
+        return progress
+    if progress is False:  # silent: not even why a run did not succeed (its exit_code and documents say it)
+        return Progress(quiet=True, always=False)
+    if progress is True:
+        return Progress(notebook=in_notebook())
+    from .schema import StudyError
+
+    raise StudyError([f"run: progress: expected True, False, None (shown in a terminal or a notebook) or an "
+                      f"activegear.progress.Progress, got {type(progress).__name__}"])

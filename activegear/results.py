@@ -226,7 +226,7 @@ class StudyResult:
         raise ValueError(f"result.table is for sweep and sensitivity studies; this is a {self.kind} study "
                          "(use result.to_dataframe())")
 
-    def save(self, out, figures: bool = True, force: bool = False) -> Path:
+    def save(self, out, figures: bool = True, force: bool = False, progress=None) -> Path:
         """Write the output folder into `out` under the same rules as `activegear run --out`
         (activegear.runner.save_result, one implementation for both): written into a temporary
         folder beside `out` that replaces it whole, so no earlier file stays beside the new ones;
@@ -235,10 +235,11 @@ class StudyResult:
         (OutputFolderError, a StudyError: one line, nothing written). Returns `out` (absolute).
         Files: study.yaml, metrics.json, each case's timeseries.csv (and metrics.json in its
         folder), further JSON documents, report.md and figures/ (`figures=False`: report.md without
-        them, nothing drawn), and the run marker."""
+        them, nothing drawn), and the run marker. `progress`: as activegear.run's (None: the writing
+        announced in a terminal or a notebook; False: silent)."""
         from .output_folder import save_result  # when used: keeps `import activegear.results` light
 
-        return save_result(self, out, figures=figures, force=force)
+        return save_result(self, out, figures=figures, force=force, progress=progress)
 
     def write_files(self, folder: Path, figures: bool = True) -> None:
         """Write the output folder's files into `folder` as it is, with no folder rules: the runner

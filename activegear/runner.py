@@ -15,7 +15,7 @@ from activegear.models.errors import RunFailure
 from .output_folder import (_WRITE_ERRNOS, RUN_MARKER, OutputFolder, OutputFolderError, WriteFailure,  # noqa: F401
                             _inside, check_out, close_open_folders, is_run_folder, save_result)
 from .parallel import set_jobs
-from .progress import Progress
+from .progress import Progress, as_progress  # noqa: F401 (as_progress: the runner's name for it before)
 from .results import StudyResult
 from .loader import load_study
 from .study import Study
@@ -64,26 +64,6 @@ def _figure_count(folder: Path) -> int:
     """The figures written under `folder`/figures."""
     figures = Path(folder) / "figures"
     return sum(1 for p in figures.rglob("*") if p.is_file()) if figures.is_dir() else 0
-
-
-def as_progress(progress) -> Progress:
-    """The Progress a run reports to: None -> Progress.auto() (a notebook's widgets, a terminal's
-    lines, else only why a run did not succeed), False -> silent, True -> shown (on stderr, or widgets in a notebook), a
-    Progress as it is; anything else is a StudyError naming what is allowed."""
-    if progress is None:
-        return Progress.auto()
-    if isinstance(progress, Progress):
-        return progress
-    if progress is False:  # silent: not even why a run did not succeed (its exit_code and documents say it)
-        return Progress(quiet=True, always=False)
-    if progress is True:
-        from .progress import in_notebook
-
-        return Progress(notebook=in_notebook())
-    from .schema import StudyError
-
-    raise StudyError([f"run: progress: expected True, False, None (shown in a terminal or a notebook) or an "
-                      f"activegear.progress.Progress, got {type(progress).__name__}"])
 
 
 def run_in_memory(study: Study, progress: Progress | bool | None = None, jobs: int | None = None) -> StudyResult:

@@ -391,6 +391,26 @@ def test_run_from_python_shows_progress_in_a_terminal_and_is_silent_with_false(m
     assert all(np.array_equal(quiet[c], shown[c]) for c in quiet.case.names)  # the same computation, bitwise
 
 
+
+def test_save_announces_its_writing_before_it_ends_and_is_silent_with_false(tmp_path, monkeypatch, capsys):
+    """StudyResult.save says `writing <folder>: report.md and the figures …` when it starts (drawing is
+    the long part) and `wrote <folder>` when it ends, in a terminal by default; progress=False is silent;
+    the files are the same either way."""
+    result = activegear.run(activegear.load(PASSIVE), progress=False)
+    capsys.readouterr()
+    result.save(tmp_path / "quiet", progress=False)
+    assert capsys.readouterr() == ("", "")
+    terminal = Terminal()
+    monkeypatch.setattr("sys.stderr", terminal)
+    result.save(tmp_path / "shown")
+    monkeypatch.undo()
+    lines = terminal.getvalue().replace("\r", "\n").splitlines()
+    start = next(i for i, line in enumerate(lines) if f"writing {tmp_path / 'shown'}: report.md and the figures" in line)
+    end = next(i for i, line in enumerate(lines) if f"] wrote {tmp_path / 'shown'}" in line)
+    assert start < end
+    assert "activegear-tmp" not in terminal.getvalue()  # the temporary folder is shown as the folder it becomes
+    assert (tmp_path / "quiet" / "metrics.json").read_bytes() == (tmp_path / "shown" / "metrics.json").read_bytes()
+
 OPTIMIZE = {
     "name": "progress_optimize", "kind": "optimize_gains", "gear": {"type": "pid", "gains": "zn_paper"},
     "runway": {"type": "paper_bumps", "bumps": [{"gear": "right", "height": 0.03, "start": 0.1, "duration": 0.3}]},
