@@ -254,10 +254,12 @@ def paper_case_lines(check: dict | None) -> list[str]:
             + "; ".join(f"`{n}`: {', '.join(d)}" for n, d in excluded.items()) + ".", ""]
 
 
-def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: dict, gears: dict, parameters) -> None:
+def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: dict, gears: dict, parameters,
+                         bode: dict | None = None) -> None:
     """report.md and figures of a compare study. study: the resolved study; scenarios: its Scenarios;
     results: (scenario name, case name) -> result; gears: case name -> gear description as built;
-    parameters: the study's aircraft."""
+    parameters: the study's aircraft; bode: (scenario name, case name) -> {gear: (ω, L(jω))}, the
+    active cases' Bode data (the result's context; None: no Bode figures)."""
     parts = [f"# {study['name']}", "", study.get("description") or "", "",
              f"Kind `compare`: {len(gears)} cases on {len(scenarios)} scenario(s). Reference case "
              f"`{study['reference_case']}`. Source of the paper's numbers: {SOURCE}.", ""]
@@ -287,7 +289,8 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
                       + "; ".join(f"{n}: {', '.join(g)}" for n, g in lifted.items() if g), ""]
         parts += stability_section(stabilities, level="###")
         from .report_margins import margins_section  # issue 23: loop margins and a Bode plot per active gear
-        parts += margins_section(out, study, scenario, case_metrics)
+        parts += margins_section(out, case_metrics, {n: b for (sc, n), b in (bode or {}).items() if sc == scenario.name},
+                                 f"{scenario.name}_", title_prefix=f"{scenario.name}: ")
         comforts = {n: m["comfort"] for n, m in case_metrics.items()}
         parts += comfort_section(comforts, level="###")
         parts += image(f"{scenario.name}: 1/3-octave", figures[(scenario.name, "third_octave")])

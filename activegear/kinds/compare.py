@@ -657,7 +657,7 @@ def _run(study: Study, progress) -> StudyResult:
     single = len(scenarios) == 1
     top = {"study": study.name, "kind": "compare", "cases": {}, "scenarios": {}}
     gears = {name: gear.description for name, _, gear in cases}
-    results = {}
+    results, bode = {}, {}
     for scenario in scenarios:
         per_case = {}
         for name, params, gear in cases:
@@ -667,6 +667,10 @@ def _run(study: Study, progress) -> StudyResult:
             result = run_case(scenario, gear)
             metrics = case_metrics(scenario, result, params, study.name, "simulate", gear)
             metrics.update({"case": name, "scenario": scenario.name, "part_of": "compare"})
+            if is_active(gear.description):  # issue 23: loop margins beside the verdict; Bode data to the context
+                from .simulate import loop_margins_entry
+
+                metrics["loop_margins"], bode[(scenario.name, name)] = loop_margins_entry(gear, metrics, scenario.runway)
             if scenario.variability["seeds"]:
                 build_stage(scenario, gear, progress, scenario.variability["integrator"])
                 metrics["variability"] = seed_spread(scenario, gear, progress, params)  # judged on the case's aircraft
@@ -709,13 +713,14 @@ def _run(study: Study, progress) -> StudyResult:
             entry["preview_effect"] = effect
     code = contact_outcome(top["cases"], study.data["simulation"]["require_contact"], progress)
     return StudyResult(study.data, "compare", code, top, results, write,
-                       context={"scenarios": scenarios, "gears": gears, "parameters": study.parameters})
+                       context={"scenarios": scenarios, "gears": gears, "parameters": study.parameters, "bode": bode})
 
 
 def write(out: Path, result: StudyResult) -> None:
     overlays = {(c.settings["scenario"], c.settings["case"]): c for c in result.cases.values()}
     report_compare.write_compare_report(out, result.study, result.context["scenarios"], overlays, result.metrics,
-                                        result.context["gears"], result.context["parameters"])
+                                        result.context["gears"], result.context["parameters"],
+                                        bode=result.context.get("bode"))
 
 
 def has_scenarios(data: dict) -> bool:

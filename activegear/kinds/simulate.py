@@ -27,7 +27,9 @@ def prepare(data: dict, parameters, checker) -> dict:
     return {"gear": gear} if gear is not None else {}
 
 
-def run(study: Study, progress) -> StudyResult:
+def run(study: Study, progress, margins: bool = True) -> StudyResult:
+    """`margins`: compute an active gear's loop margins (metrics.json `loop_margins`, the Bode data in
+    the context); run_metrics (a sweep's cases) passes False, so that no case of a sweep has them."""
     if report_covariance.requested(study.data):  # runway.analysis: covariance: no simulation
         return report_covariance.run(study, progress, report_covariance.write_report)
     scenario, gear = study.scenario(), study.built["gear"]
@@ -35,8 +37,25 @@ def run(study: Study, progress) -> StudyResult:
     progress.begin("metrics, comfort and the stability verdict", after=1.0)
     metrics = case_metrics(scenario, result, study.parameters, study.name, study.data["kind"], gear)
     code = _finish(study, scenario, gear, result, metrics, progress)
+    context = {"runway": study.runway}
+    if margins and is_active(gear.description):
+        progress.begin("loop margins at each gear's actuator", after=1.0)
+        metrics["loop_margins"], context["bode"] = loop_margins_entry(gear, metrics, scenario.runway)
     case = CaseResult.of(result, metrics, case_settings(study.data, gear), folder="")
-    return StudyResult(study.data, "simulate", code, metrics, {"main": case}, write, context={"runway": study.runway})
+    return StudyResult(study.data, "simulate", code, metrics, {"main": case}, write, context=context)
+
+
+def loop_margins_entry(gear, metrics: dict, runway) -> tuple[dict, dict | None]:
+    """(metrics.json `loop_margins`, Bode data {gear: (ω, L(jω))} or None) of an active case, its
+    servo at the valve amplitude its verdict took, linearised where activegear.linearise does (the
+    profile under the wheels at t = 0): models.margins.case_loop_margins."""
+    import numpy as np
+
+    from activegear.models.margins import case_loop_margins
+
+    ground0 = np.asarray(runway.elevation(np.zeros(1)), float)[0]
+    record, bode = case_loop_margins(gear, metrics.get("stability"), ground0)
+    return record.to_dict(), bode
 
 
 def _simulated(study: Study, scenario, gear, progress):
@@ -102,7 +121,7 @@ def run_metrics(studies: list, progress) -> list:
             groups.setdefault(_batch_key(study), []).append(i)
         else:
             try:
-                out[i] = run(study, progress).metrics
+                out[i] = run(study, progress, margins=False).metrics
             except RunFailure as exc:
                 out[i] = exc
     for members in groups.values():
@@ -127,7 +146,8 @@ def run_metrics(studies: list, progress) -> list:
 
 
 def write(out: Path, result: StudyResult) -> None:
-    report.write_simulate_report(out, result.study, result.context["runway"], result.case, result.metrics)
+    report.write_simulate_report(out, result.study, result.context["runway"], result.case, result.metrics,
+                                 bode=result.context.get("bode"))
 
 
 KIND = Kind("simulate", FIELDS, prepare, run, "one gear configuration on one runway")
