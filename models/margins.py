@@ -18,9 +18,9 @@ JSON-able: a non-finite number is null, as activegear.formats writes every non-f
 margin (gain_margin, gain_margin_db, phase_margin_deg) means ∞ (its crossover never occurs on the
 grid), a null crossover frequency means none; `from_dict` restores inf and nan. metrics.json
 `loop_margins` holds one of them (docs/study_format.md §7.4); the Bode data (ω, L(jω)) are not in it.
+(No `from __future__ import annotations` here: the fields' types must be classes for
+models.records.units_of to find the nested records.)
 """
-from __future__ import annotations
-
 import math
 import warnings
 from dataclasses import dataclass, fields
@@ -144,7 +144,7 @@ class CaseLoopMargins(Record):
     loop: str = quantity(NOT_A_QUANTITY, "which loop L is")
     convention: str = quantity(NOT_A_QUANTITY, "the sign convention of L")
     servo: str = quantity(NOT_A_QUANTITY, "how the servo entered the linear loop")
-    valve_amplitude: PerGear | None = quantity("valve unit", "the describing function's amplitude per gear "
+    valve_amplitude: PerGear = quantity("valve unit", "the describing function's amplitude per gear "
                                                              "(the record's valve peak; null: no quadratic servo)")
     frequency_grid: FrequencyGrid = quantity(NOT_A_QUANTITY)
     gears: GearsLoopMargins = quantity(NOT_A_QUANTITY)
