@@ -1,8 +1,10 @@
-"""activegear.linearise and the report's loop margins (activegear.report_margins): a control.StateSpace
-with names (or a StateSpaceRecord without python-control), one-line errors naming what is allowed,
-the margins against python-control's stability_margins of the open loop assembled independently in
-tests/models/test_linearise.py, and (slow) the verdict's eigenvalues of a run and the main job's Bode
-plots.
+"""activegear.linearise and the loop margins (models.margins, computed by the kinds into metrics.json
+`loop_margins`, rendered by activegear.report_margins): a control.StateSpace with names (or a
+StateSpaceRecord without python-control), one-line errors naming what is allowed, the margins against
+python-control's stability_margins of the open loop assembled independently in
+tests/models/test_linearise.py, the kinds' entry equal to loop_margins of activegear.linearise on the
+same study (the same computation: exact equality), and (slow) a simulate and a compare run's
+metrics.json and reports, the verdict's eigenvalues of a run and the main job's Bode plots.
 
 Margin tolerances (test_margins_are_python_controls_on_the_independent_loop): the two responses on
 the grid differ by at most δ (the first-order bound of tests/models/test_linearise.response_bound);
@@ -176,6 +178,8 @@ def test_main_jobs_report_has_margins_and_a_bode_plot_per_active_gear(tmp_path):
     out = result.save(tmp_path / "run")
     report = (out / "report.md").read_text()
     assert report.count("### Loop margins at each gear's actuator") == 2  # one per scenario
+    for folder, metrics in result.metrics["cases"].items():  # computed by the kind, stored per case
+        assert ("loop_margins" in metrics) == (metrics["gear"]["type"] != "passive"), folder
     for scenario in ("bump", "random"):  # one figure per active case: a curve per gear
         assert (out / "figures" / f"{scenario}_pid_zn_bode.png").stat().st_size > 1000
         assert f"figures/{scenario}_pid_zn_bode.png" in report
@@ -190,16 +194,149 @@ def test_main_jobs_report_has_margins_and_a_bode_plot_per_active_gear(tmp_path):
 
 
 def test_report_section_without_python_control_says_how_to_install(monkeypatch, tmp_path):
-    from types import SimpleNamespace
-
+    """Without python-control the kind writes the short entry naming the extra; the report shows it."""
+    from activegear.models.margins import case_loop_margins
     from activegear.report_margins import margins_section
 
+    study = activegear.load(COMPARE)
+    gear = dict((n, g) for n, _, g in study.built["cases"])["sky"]
     monkeypatch.setitem(sys.modules, "control", None)
-    metrics = {"pid_zn": {"gear": {"type": "pid"}}, "passive": {"gear": {"type": "passive"}}}
-    lines = margins_section(tmp_path, {"cases": COMPARE["cases"]}, SimpleNamespace(name="main"), metrics)
+    record, bode = case_loop_margins(gear, None)
+    assert bode is None and not record.linearised
+    metrics = {"sky": {"gear": {"type": "skyhook"}, "loop_margins": record.to_dict()},
+               "passive": {"gear": {"type": "passive"}}}
+    lines = margins_section(tmp_path, metrics)
     assert any("python-control is not installed" in line and "activegear[control]" in line for line in lines)
-    assert margins_section(tmp_path, {"cases": COMPARE["cases"]}, SimpleNamespace(name="main"),
-                           {"passive": metrics["passive"]}) == []  # no active case: no section
+    assert margins_section(tmp_path, {"passive": metrics["passive"]}) == []  # no active case: no section
+
+
+SIMULATE_PID = {"name": "pid_margins", "kind": "simulate", "aircraft": {"preset": "fokker_paper"},
+                "gear": {"type": "pid", "gains": "zn_paper"}, "runway": {"type": "random", "speed": 55.5},
+                "simulation": {"duration": 1.0, "output_dt": 0.001}}
+
+
+def test_the_kinds_entry_is_linearises_margins_and_the_report_renders_it(study, tmp_path):
+    """Fast: the entry the kinds store (kinds.simulate.loop_margins_entry, given a verdict's valve
+    amplitudes) is loop_margins of activegear.linearise on the same study and case, exactly; the
+    report renders it and draws the Bode figure from the context's data."""
+    from activegear.kinds.simulate import loop_margins_entry
+    from activegear.models.margins import GearLoopMargins, loop_margins
+    from activegear.report_margins import margins_section
+
+    gear = dict((n, g) for n, _, g in study.built["cases"])["pid_zn"]
+    amplitude = {"nose": 0.05, "left": 0.85, "right": 0.6}
+    metrics = {"gear": gear.description, "stability": {"describing_function": [{"at": "record peak", "amplitude": amplitude}]}}
+    entry, bode = loop_margins_entry(gear, metrics, study.built["scenarios"][0].runway)
+    for g in ("nose", "left", "right"):
+        record = activegear.linearise(study, case="pid_zn", loop="open", gear=g,
+                                      valve_amplitude=[amplitude[k] for k in ("nose", "left", "right")], as_record=True)
+        assert entry["gears"][g] == GearLoopMargins.of(loop_margins(record)).to_dict()
+    lines = margins_section(tmp_path, {"pid_zn": {**metrics, "loop_margins": entry}}, {"pid_zn": bode}, "main_")
+    left = GearLoopMargins.from_dict(entry["gears"]["left"])
+    assert (f"| pid_zn | left | describing function at A = 0.85 | ∞ | – | {left.phase_margin_deg:.1f} | "
+            f"{left.gain_crossover_rad_s:.3g} | {left.stability_margin:.3g} |") in lines[4].splitlines()
+    assert (tmp_path / "figures" / "main_pid_zn_bode.png").stat().st_size > 1000
+
+
+@pytest.fixture(scope="module")
+def pid_run(tmp_path_factory):
+    """A short simulate study with the paper's PID (random runway: the main gears' valves reach their
+    limit), run and saved once."""
+    study = activegear.load(SIMULATE_PID)
+    result = activegear.run(study)
+    return study, result, result.save(tmp_path_factory.mktemp("pid") / "run")
+
+
+@pytest.mark.slow  # a build and a run (≈ 5–9 s)
+def test_simulate_writes_the_margins_linearise_gives_on_the_same_study(pid_run):
+    """metrics.json `loop_margins` of a PID run are loop_margins of activegear.linearise's broken loop at
+    the valve amplitude the verdict took: the same computation, so equal exactly (null for ∞ and nan)."""
+    import json
+
+    from activegear.models.margins import GearLoopMargins, loop_margins, record_amplitude
+
+    study, result, out = pid_run
+    stored = json.loads((out / "metrics.json").read_text())["loop_margins"]
+    assert stored == result.metrics["loop_margins"] and stored["linearised"] is True
+    amplitude = record_amplitude(result.metrics["stability"])
+    assert amplitude is not None and stored["valve_amplitude"] == dict(zip(("nose", "left", "right"), amplitude))
+    for g in ("nose", "left", "right"):
+        record = activegear.linearise(study, loop="open", gear=g, valve_amplitude=amplitude, as_record=True)
+        assert stored["gears"][g] == GearLoopMargins.of(loop_margins(record)).to_dict()
+    left = stored["gears"]["left"]
+    assert left["gain_margin"] is None and 1.0 < left["gain_crossover_rad_s"] < 100.0  # relative degree 2: GM ∞
+    # the Bode data are in the result's context, not in the JSON
+    bode = result.context["bode"]
+    assert set(bode) == {"nose", "left", "right"} and bode["left"][1].dtype.kind == "c"
+    assert "omega" not in json.dumps(stored) and "response" not in json.dumps(stored)
+
+
+@pytest.mark.slow  # a build and a run (≈ 5–9 s)
+def test_simulate_report_shows_the_stored_margins_and_a_bode_figure(pid_run):
+    from activegear.models.margins import GearLoopMargins
+
+    _, result, out = pid_run
+    report = (out / "report.md").read_text()
+    assert "## Loop margins at each gear's actuator" in report
+    stored = result.metrics["loop_margins"]
+    for g in ("nose", "left", "right"):
+        m = GearLoopMargins.from_dict(stored["gears"][g])
+        a = stored["valve_amplitude"][g]
+        pm = "∞" if np.isinf(m.phase_margin_deg) else f"{m.phase_margin_deg:.1f}"
+        wgc = "–" if np.isnan(m.gain_crossover_rad_s) else f"{m.gain_crossover_rad_s:.3g}"
+        assert f"| pid | {g} | describing function at A = {a:.3g} | ∞ | – | {pm} | {wgc} | {m.stability_margin:.3g} |" in report
+    assert (out / "figures" / "pid_bode.png").stat().st_size > 1000 and "figures/pid_bode.png" in report
+
+
+@pytest.mark.slow  # a build and a run (≈ 5–9 s)
+def test_the_report_renders_from_the_metrics_without_linearising(pid_run, monkeypatch, tmp_path):
+    """margins_section rebuilds no gear and linearises nothing: with models.linearise's loop_model
+    broken it still renders the stored numbers (and, without the context's Bode data, no figure)."""
+    import activegear.models.linearise as L
+    import activegear.models.margins as M
+    from activegear.report_margins import margins_section
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the report linearised a loop")
+
+    monkeypatch.setattr(L, "loop_model", refuse)
+    monkeypatch.setattr(M, "loop_model", refuse)
+    _, result, out = pid_run
+    lines = margins_section(tmp_path, {"pid": result.metrics}, level="##")
+    rows = [line for line in "\n".join(lines).splitlines() if line.startswith("| pid |")]
+    report = (out / "report.md").read_text()
+    assert len(rows) == 3 and all(row in report for row in rows)  # the run's own report, from the same numbers
+    assert not (tmp_path / "figures").exists()
+
+
+@pytest.mark.slow  # a build and a run (≈ 5–9 s)
+def test_passive_has_no_key_and_compare_stores_every_active_case(tmp_path):
+    """compare: each active case's metrics carry `loop_margins` (a linear sky-hook: no servo amplitude;
+    a sampled LQR: the one short entry), the passive case none; a passive simulate has none either."""
+    data = {"name": "cmp_margins", "kind": "compare", "aircraft": {"preset": "fokker_paper"},
+            "cases": [{"name": "passive", "gear": {"type": "passive"}},
+                      {"name": "sky", "gear": {"type": "skyhook", "c_sky": {"nose": 7.6e4, "main": 8.4e4}}},
+                      {"name": "lqr", "gear": {"type": "lqr"}}],
+            "runway": {"type": "random", "speed": 55.5}, "simulation": {"duration": 1.0, "output_dt": 0.001}}
+    study = activegear.load(data)
+    result = activegear.run(study)
+    cases = result.metrics["cases"]
+    assert "loop_margins" not in cases["passive"]
+    assert cases["lqr"]["loop_margins"] == {"linearised": False,
+                                            "reason": "a sampled (discrete) law: its loop is discrete and is not linearised"}
+    sky = cases["sky"]["loop_margins"]
+    assert sky["linearised"] and sky["valve_amplitude"] is None and sky["servo"].startswith("linear law")
+    from activegear.models.margins import GearLoopMargins, loop_margins
+
+    record = activegear.linearise(study, case="sky", loop="open", gear="nose", as_record=True)
+    assert sky["gears"]["nose"] == GearLoopMargins.of(loop_margins(record)).to_dict()
+    assert set(result.context["bode"]) == {("main", "sky"), ("main", "lqr")} and result.context["bode"][("main", "lqr")] is None
+    out = result.save(tmp_path / "run")
+    report = (out / "report.md").read_text()
+    assert "| lqr | all | not linearised: a sampled (discrete) law" in report and "| sky | left | linear |" in report
+    assert (out / "figures" / "main_sky_bode.png").exists() and not (out / "figures" / "main_lqr_bode.png").exists()
+    passive = activegear.run(activegear.load({**SIMULATE_PID, "gear": {"type": "passive"}}))
+    assert "loop_margins" not in passive.metrics and "bode" not in passive.context
 
 
 def test_a_one_gear_study_takes_no_case_and_a_sweep_has_no_gear():
