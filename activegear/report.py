@@ -613,9 +613,9 @@ def stability_section(stabilities: dict, level: str = "##") -> list[str]:
     return parts
 
 
-def write_simulate_report(out: Path, study: dict, runway, result, metrics: dict, bode: dict | None = None) -> None:
+def write_simulate_report(out: Path, study: dict, runway, result, metrics: dict, margins: list = ()) -> None:
     """report.md and figures of a simulate study; `study`: the resolved study, `runway`: its runway object;
-    `bode`: an active gear's Bode data {gear: (ω, L(jω))} (the result's context; None: no Bode figure)."""
+    `margins`: an active gear's loop-margins lines (activegear.report_margins.margins_section), after the verdict."""
     figures = simulate_figures(out, result, study.get("windows"), runway)
     solver = metrics["solver"]
     parts = [f"# {study['name']}", "", study.get("description") or "", "",
@@ -630,8 +630,7 @@ def write_simulate_report(out: Path, study: dict, runway, result, metrics: dict,
     parts += record_section(metrics)
     if is_active(metrics.get("gear")):
         parts += stability_section({study["gear"]["type"]: metrics.get("stability")})
-        from .report_margins import margins_section  # issue 23: the loop margins metrics.json holds
-        parts += margins_section(out, {study["gear"]["type"]: metrics}, bode and {study["gear"]["type"]: bode}, level="##")
+        parts += list(margins)  # issue 23: the loop margins metrics.json holds
     parts += comfort_section({study["gear"]["type"]: metrics["comfort"]})
     figures["1/3-octave bounce acceleration against the exposure lines"] = third_octave_figure(
         out / "figures" / "third_octave.png", {study["gear"]["type"]: metrics["comfort"]},

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .. import formats, report, report_covariance
+from .. import formats, report, report_covariance, report_margins
 from ..gear import GEAR, build_gear, is_active
 from ..results import CaseResult, StudyResult
 from ..scenario import (build_stage, case_metrics, case_metrics_batch, case_settings, contact_outcome, paper_case,
@@ -146,8 +146,9 @@ def run_metrics(studies: list, progress) -> list:
 
 
 def write(out: Path, result: StudyResult) -> None:
-    report.write_simulate_report(out, result.study, result.context["runway"], result.case, result.metrics,
-                                 bode=result.context.get("bode"))
+    name, bode = result.study["gear"]["type"], result.context.get("bode")
+    margins = report_margins.margins_section(out, {name: result.metrics}, bode and {name: bode}, level="##")
+    report.write_simulate_report(out, result.study, result.context["runway"], result.case, result.metrics, margins)
 
 
 KIND = Kind("simulate", FIELDS, prepare, run, "one gear configuration on one runway")
