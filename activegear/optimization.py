@@ -17,7 +17,7 @@ from activegear.models.errors import DivergenceError, SolverError
 from activegear.models.simulation import input_cubics
 from activegear.models.stability import assess
 from activegear.optimize import nlp
-from activegear.optimize.holding import BOUND_TOL, CONSTRAINT_TOL, Holding, bound_limited
+from activegear.optimize.records import HOLDING_TOLERANCES, holding_records, optimization_result, start_record  # noqa: F401
 from activegear.optimize.objectives import CONSTRAINTS, METRICS, constraint_value, metric_values
 
 from .gear import GearModel
@@ -283,68 +283,12 @@ def random_starts(bounds: dict, scales: dict, count: int, seed: int) -> list:
     return out
 
 
-def holding_records(items) -> list | None:
-    """optimization.json's `holding`: one plain record per active bound or constraint
-    (optimize.holding.Holding); None where the start has no solution."""
-    return None if items is None else [h.record() if isinstance(h, Holding) else dict(h) for h in items]
-
-
-# What optimization.json says about how "active" and "flat" were decided (optimize.holding).
-HOLDING_TOLERANCES = {
-    "bound": f"within {BOUND_TOL:g} of the decision's scale (in z = value / scale)",
-    "constraint": {**CONSTRAINT_TOL},
-    "flat": "multiplier in z is at most IPOPT's stationarity tolerance (tol, or acceptable_tol when solved to the "
-            "acceptable level) over its obj_scaling_factor",
-    "where": "the NLP's solution (fixed-step path, smooth twin where the study solves on it)",
-}
-
-
-def start_record(run: dict) -> dict:
-    """A start as optimization.json lists it (no arrays)."""
-    keep = ("start", "start_values", "values", "objective", "resimulated_objective", "constraints", "status",
-            "success", "iterations", "wall_s", "accepted", "reasons", "rounds", "history")
-    out = {k: run[k] for k in keep if k in run}
-    if "holding" in run:
-        out["holding"] = holding_records(run["holding"])
-        out["bound_limited"] = bound_limited(run["holding"])
-    return out
-
-
 def document(study, decisions: tuple, outcome: dict, evaluated: dict, began: float) -> dict:
     """optimization.json of an optimisation kind (docs/study_format.md §7.6b), without the kind's
-    own `gains` / `parameters`: the optimum's decisions, every candidate's objective and verdict,
-    the NLP-versus-CVODES gap, the constraints on the re-simulation, the solver record per start."""
-    best, problem = outcome["best"], outcome["problem"]
-    decided = None
-    if best is not None:
-        decided = {d.name: {"value": best["values"][d.name], "start": best["start_values"][d.name], "lower": d.lower,
-                            "upper": d.upper, "unit": d.unit, "sets": list(d.parameters),
-                            "limit_reasons": {"lower": d.lower_reason, "upper": d.upper_reason}} for d in decisions}
-    gap = None
-    if best is not None and best["resimulated_objective"]:
-        gap = best["resimulated_objective"] / best["objective"] - 1.0
-    objective = {"optimized": None, "zn_paper": None, "zn_model": None, "passive": None}
-    objective.update({name: e["objective"] for name, e in evaluated.items()})
-    items = holding_records(best["holding"]) if best is not None and "holding" in best else None
-    return {
-        "decisions": decided,
-        "holding": items,
-        "bound_limited": None if items is None else bound_limited(items),
-        "holding_tolerances": HOLDING_TOLERANCES,
-        "objective": objective,
-        "objective_definition": {"weights": {m: float(w) for m, w in study.data["optimize"]["objective"].items()},
-                                 "runways": "mean over runways"},
-        "per_runway": {name: e["per_runway"] for name, e in evaluated.items()},
-        "runways": [label for label, _ in runways(study)],
-        "nlp_objective": best["objective"] if best else None,
-        "resimulated_objective": best["resimulated_objective"] if best else None,
-        "nlp_relative_gap": gap,
-        "constraints": best["check"]["constraints"] if best else {},
-        "candidate_stability": {name: {"accepted": bool(e.get("accepted", e["stable"])),
-                                       "reasons": e["reasons"] + e.get("violated", [])} for name, e in evaluated.items()},
-        "solver": {"status": best["status"] if best else "no accepted start",
-                   "iterations": best["iterations"] if best else 0, "wall_s": time.perf_counter() - began,
-                   "build_s": problem.build_s, "starts": [start_record(r) for r in outcome["runs"]],
-                   "hessian": "limited-memory (L-BFGS)", "transcription": "single shooting, fixed-step RK4",
-                   "smooth": bool(study.data["optimize"]["smooth"])},
-    }
+    own `gains` / `parameters`: the record optimize.records.optimization_result composes (the
+    optimum's decisions, every candidate's objective and verdict, the NLP-versus-CVODES gap, the
+    constraints on the re-simulation, the solver record per start) as its plain dict."""
+    settings = study.data["optimize"]
+    return optimization_result(decisions, outcome, evaluated, settings["objective"],
+                               [label for label, _ in runways(study)], settings["smooth"],
+                               time.perf_counter() - began).to_dict()

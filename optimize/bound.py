@@ -68,6 +68,7 @@ from activegear.models.sampled_simulation import control_steps, simulate_sampled
 from activegear.models.simulation import TimeGrid, input_cubics
 
 from . import exact_cost as X
+from . import records as R
 
 # The three comfort axes: (weight key, ISO weighting, plant output column, seated factor).
 AXES = (("bounce", "Wk", "bounce_acc", C.SEATED_FACTORS["z"]),
@@ -151,7 +152,13 @@ def objective_terms(columns, output_dt: float, weights: Weights, force_limit) ->
     """The objective of one record from its columns (bounce_acc, pitch_acc, roll_acc, strut_*,
     force_* over the N + 1 output samples; `columns[name]` arrays), every term by models.comfort's
     weighting and mean square: {"total", "terms": {bounce, pitch, roll, strut, force}, "unit"}.
-    What the QP minimises, evaluated the same way for any simulated record."""
+    What the QP minimises, evaluated the same way for any simulated record (objective_score's
+    record as its plain dict)."""
+    return objective_score(columns, output_dt, weights, force_limit).to_dict()
+
+
+def objective_score(columns, output_dt: float, weights: Weights, force_limit) -> R.BoundScore:
+    """objective_terms as its typed record (optimize.records.BoundScore, J and its terms in (m/s²)²)."""
     terms = {}
     for key, name, column, factor in AXES:
         a_w = C.weight_signal(name, np.asarray(columns[column], float), output_dt)
@@ -160,7 +167,8 @@ def objective_terms(columns, output_dt: float, weights: Weights, force_limit) ->
     limit = np.broadcast_to(np.asarray(force_limit, float), 3)
     terms["force"] = weights.force * sum(float(np.mean(np.square(np.asarray(columns[f"force_{g}"]) / limit[i])))
                                          for i, g in enumerate(GEARS))
-    return {"total": float(sum(terms.values())), "terms": {k: float(v) for k, v in terms.items()}, "unit": "(m/s²)²"}
+    return R.BoundScore(float(sum(terms.values())), R.ObjectiveTerms(**{k: float(v) for k, v in terms.items()}),
+                        R.J_UNIT)
 
 
 # The ISO 2631 values every case and the bound are compared in (models.comfort.comfort_metrics):
@@ -926,5 +934,5 @@ def constraint_report(columns, limits: Limits) -> dict:
 
 
 __all__ = ["AXES", "COMFORT_VALUES", "COSTS", "exact_step", "DEFAULT_FORCE_WEIGHT", "OUTPUT_ROWS", "SOLVERS", "BoundQP", "BoundSolution", "ForceHistory",
-           "Limits", "Weights", "augmented_step", "comfort_comparison", "constraint_report", "objective_terms", "predict",
+           "Limits", "Weights", "augmented_step", "comfort_comparison", "constraint_report", "objective_score", "objective_terms", "predict",
            "predicted_objective", "record_comfort", "resimulate", "runway_cubics", "sample_inputs", "solve", "transcribe"]

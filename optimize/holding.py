@@ -1,6 +1,6 @@
 """What holds an optimum: the decisions at a bound and the constraints at their limit after an
 IPOPT solve, each with its multiplier and the objective's derivative, in physical units. Typed
-records, no wording and no I/O (the app layer words them: activegear/optimization.py).
+records (models.records.Record, a unit per field), no wording and no I/O (the app layer words them: activegear/optimization.py).
 
 Conventions (CasADi's nlpsol, verified in tests/optimize/test_holding.py):
 - nlpsol's `lam_x`, `lam_g` are the multipliers of the problem as CasADi states it, i.e. of the
@@ -26,9 +26,11 @@ A constraint at its limit is "holding" when its term in the stationarity, max |�
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
+
+from activegear.models.records import NOT_A_QUANTITY, Record, quantity
 
 # In z (order one by construction: each decision's scale is its study value or a hundredth of its
 # range): IPOPT ends an interior-point distance mu/μ inside a bound (mu ≈ tol/10 at the end, and
@@ -42,30 +44,33 @@ DEFAULT_CONSTRAINT_TOL = 1e-4
 # The constraints' units (optimize.objectives.CONSTRAINTS, and nlp's spectral abscissa).
 CONSTRAINT_UNITS = {"stroke": "", "tyre_contact": "", "valve": "", "end_offset": "m", "stability": "1/s"}
 
+# A field in the unit the record's own `unit` field names (optimize.records.OWN_UNIT).
+OWN_UNIT = "unit of the record's `unit` field"
+
 PHYSICAL, LIMITING, FLAT, HOLDING, NOT_STATIONARY = "physical limit", "limiting", "flat", "holding", "not stationary"
 
 
 @dataclass(frozen=True)
-class Holding:
+class Holding(Record):
     """One active item. `kind` "bound" (a decision at its bound) or "constraint"; `name` the
     decision's or constraint's; `side` "lower" (value ≥ limit) or "upper" (value ≤ limit); `value`
     and `limit` in the decision's unit `unit` (a constraint: its own unit); `multiplier` μ (J's unit
     per unit of `limit`; ≥ 0 at a KKT point); `gradient` ∂J/∂value at the point (a bound; None for a
     constraint); `classification` (module docstring); `reason` the study's, for a physical limit."""
 
-    kind: str
-    name: str
-    side: str
-    value: float
-    limit: float
-    multiplier: float
-    gradient: float | None
-    classification: str
-    reason: str | None = None
-    unit: str = ""
+    kind: str = quantity(NOT_A_QUANTITY, "bound or constraint")
+    name: str = quantity(NOT_A_QUANTITY, "the decision's or constraint's name")
+    side: str = quantity(NOT_A_QUANTITY, "lower (value ≥ limit) or upper (value ≤ limit)")
+    value: float = quantity(OWN_UNIT, "in `unit`")
+    limit: float = quantity(OWN_UNIT, "in `unit`")
+    multiplier: float = quantity("J's unit per `unit`", "μ: the rate J falls per unit of the limit relaxed")
+    gradient: float | None = quantity("J's unit per `unit`", "∂J/∂value (a bound; None for a constraint)")
+    classification: str = quantity(NOT_A_QUANTITY, "physical limit, limiting, flat, holding, not stationary")
+    reason: str | None = quantity(NOT_A_QUANTITY, "the study's, for a physical limit", default=None)
+    unit: str = quantity(NOT_A_QUANTITY, "the unit of value and limit", default="")
 
     def record(self) -> dict:
-        return asdict(self)
+        return self.to_dict()
 
 
 def flat_threshold(tol: float, obj_scaling: float = 1.0) -> float:
