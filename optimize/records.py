@@ -23,6 +23,8 @@ models.*), read or write files, or import the app (activegear.*).
 # follows into nested records
 from dataclasses import dataclass
 
+import numpy as np
+
 from activegear.models.parameters import GEARS
 from activegear.models.records import DIMENSIONLESS, NOT_A_QUANTITY, Record, quantity
 
@@ -225,10 +227,6 @@ class BoundScore(Record):
     unit: str = quantity(NOT_A_QUANTITY, "J's unit")
 
 
-__all__ = ["BOUND_ROUNDOFF", "BoundComparison", "BoundScore", "BoundSolverSummary", "CandidateVerdict", "ConstraintValue", "HOLDING_TOLERANCES", "J_UNIT", "LimitReasons",
-           "ObjectiveDefinition", "ObjectiveTerms", "OptimizationResult", "OptimizationSolver", "OptimumDecision",
-           "OWN_UNIT", "constraint_unit", "holding_records", "bound_comparison", "optimization_result", "plain", "share_of_bound",
-           "start_record"]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -297,3 +295,111 @@ def bound_comparison(scenario: str, scores: dict, bound: BoundScore, comfort_com
         resimulation=resimulation, wall_s=wall_s,
         bound_not_above=all(j >= bound.total * (1 - BOUND_ROUNDOFF) for j in scores.values()),
         constraints=constraints, controllers=controllers, exact_objective=exact)
+
+
+# ------------------------------------------------------------------------------------------------
+# The optimal_control kind (optimization.json; its metrics.json `optimization`)
+
+OBJECTIVE_DEFINITION = ("w_z (k_z a_wz)² + w_pitch (k a_w,pitch)² + w_roll (k a_w,roll)² + w_s Σ mean s² "
+                        "+ w_F Σ mean (F/F_max)² over the record (optimize/bound.py)")
+AGREEMENT_MEANING = "the QP's optimal cost against the same forces re-simulated with CVODES"
+# |F| this close to its limit (relative) counts as at the limit.
+AT_LIMIT = 1e-6
+
+
+@dataclass
+class ForceHistorySummary(Record):
+    """The bound's optimum, a force history per gear, summarised (whole in timeseries.csv force_*)."""
+
+    control_interval_s: float = quantity("s", "the force is held over each")
+    intervals: int = quantity(DIMENSIONLESS, "control intervals")
+    force_abs_max: dict = quantity("N", "gear: largest |F|")
+    force_limit: dict = quantity("N", "gear: |F| limit")
+    at_limit_fraction: dict = quantity(DIMENSIONLESS, "gear: fraction of the intervals at the limit")
+
+
+@dataclass
+class Agreement(Record):
+    qp_vs_resimulated_relative: float = quantity(DIMENSIONLESS, "|J_QP − J_resimulated| / J_resimulated")
+    meaning: str = quantity(NOT_A_QUANTITY)
+
+
+@dataclass
+class BoundNotAbove(Record):
+    holds: bool = quantity(NOT_A_QUANTITY, "no controller's J is below the bound's")
+    controllers_below_bound: dict = quantity(J_UNIT, "controller: J, those below the bound")
+
+
+@dataclass
+class OptimalControlResult(DeepRecord):
+    """optimization.json of the optimal_control kind (../shared/spec/CONTRACT.md)."""
+
+    gains: None = quantity(NOT_A_QUANTITY, "None: the optimum is a force history, not gains")
+    force_history: ForceHistorySummary = quantity(NOT_A_QUANTITY)
+    objective: dict = quantity(J_UNIT, "name, unit, definition, weights, then case: J, optimized, terms")
+    comfort_comparison: dict = quantity(NOT_A_QUANTITY, "optimize.bound.comfort_comparison (its own `units`)")
+    resimulated_objective: float = quantity(J_UNIT, "the bound's forces re-simulated with CVODES, scored")
+    qp_objective: float = quantity(J_UNIT, "the QP's optimum")
+    predicted_objective: float = quantity(J_UNIT, "the QP's prediction of the same forces")
+    agreement: Agreement = quantity(NOT_A_QUANTITY)
+    bound_not_above: BoundNotAbove = quantity(NOT_A_QUANTITY)
+    exact_objective: dict = quantity(NOT_A_QUANTITY, "every record by the exact J (optimize.exact_cost)")
+    constraints: dict = quantity(NOT_A_QUANTITY, "optimize.bound.constraint_report on the re-simulation")
+    violations: dict = quantity(NOT_A_QUANTITY, "constraint: how far beyond its limit, in its unit")
+    stability: dict = quantity(NOT_A_QUANTITY, "the bound's verdict (models.stability), abridged")
+    controller_stability: dict = quantity(NOT_A_QUANTITY, "controller: its verdict, abridged")
+    solver: dict = quantity(NOT_A_QUANTITY, "the QP solver's record")
+    scenario: dict = quantity(NOT_A_QUANTITY, "the runway as described")
+
+    def summary(self) -> dict:
+        """The part the kind's metrics.json carries as `optimization`."""
+        return {k: plain(getattr(self, k)) for k in ("objective", "comfort_comparison", "resimulated_objective", "solver")}
+
+
+def force_history_summary(forces, force_limit, control_interval: float, intervals: int) -> ForceHistorySummary:
+    """The bound's force history (N, one column per gear, one row per control interval) summarised."""
+    forces = np.asarray(forces)
+    return ForceHistorySummary(
+        control_interval, int(intervals),
+        {g: float(np.max(np.abs(forces[:, i]))) for i, g in enumerate(GEARS)},
+        dict(zip(GEARS, map(float, force_limit))),
+        {g: float(np.mean(np.abs(forces[:, i]) >= force_limit[i] * (1 - AT_LIMIT))) for i, g in enumerate(GEARS)})
+
+
+def optimal_control_result(section: dict, qp, solution, objective: dict, terms: dict, comparison: dict,
+                           resimulated: float, predicted: float, exact: dict, constraints: dict, stability: dict,
+                           verdicts: dict, scenario: dict, force_limit) -> OptimalControlResult:
+    """The optimal_control kind's record: the `bound` section, the QP (optimize.bound.BoundQP) and its
+    solution, `objective` {controller: J, ..., "bound": J} and `terms` {name: terms} of every record
+    (the bound's re-simulation last), the comfort comparison, the re-simulated and predicted J,
+    the exact objective's record, the constraint report, the bound's and the controllers' abridged
+    verdicts, the runway's description and the force limits (N per gear)."""
+    s = solution.solver
+    above = {name: value for name, value in objective.items() if name != "bound" and value < resimulated}
+    return OptimalControlResult(
+        gains=None,
+        force_history=force_history_summary(solution.forces, force_limit, section["control_interval"], qp.n_intervals),
+        objective={"name": "comfort_quadratic", "unit": J_UNIT, "definition": OBJECTIVE_DEFINITION,
+                   "weights": dict(section["weights"]), **objective, "optimized": objective["bound"],
+                   "zn_model": objective.get("zn_model"), "terms": terms},
+        comfort_comparison=comparison,
+        resimulated_objective=resimulated,
+        qp_objective=solution.objective,
+        predicted_objective=predicted,
+        agreement=Agreement(abs(solution.objective - resimulated) / resimulated, AGREEMENT_MEANING),
+        bound_not_above=BoundNotAbove(not above, above),
+        exact_objective=exact,
+        constraints=constraints,
+        violations={k: c["violation"] for k, c in constraints.items() if c["violation"] > 0},
+        stability=stability,
+        controller_stability=verdicts,
+        solver={**{k: s[k] for k in ("name", "status", "iterations", "wall_s")}, "success": s["success"],
+                "details": s, "starts": [{"start": "qp", **s}]},
+        scenario=scenario)
+
+
+__all__ = ["Agreement", "BoundNotAbove", "ForceHistorySummary", "OptimalControlResult", "force_history_summary",
+           "optimal_control_result", "BOUND_ROUNDOFF", "BoundComparison", "BoundScore", "BoundSolverSummary", "CandidateVerdict", "ConstraintValue", "HOLDING_TOLERANCES", "J_UNIT", "LimitReasons",
+           "ObjectiveDefinition", "ObjectiveTerms", "OptimizationResult", "OptimizationSolver", "OptimumDecision",
+           "OWN_UNIT", "constraint_unit", "holding_records", "bound_comparison", "optimization_result", "plain", "share_of_bound",
+           "start_record"]

@@ -195,6 +195,7 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
     case each one reaches; and every case and the bound in a_v and a_w per axis with their changes
     (optimize.bound.comfort_comparison). The bound's force history is re-simulated on the forced plant."""
     from activegear.optimize import bound as B
+    from activegear.optimize import records as R
 
     section = study.data["optimal_control"]
     began = time.perf_counter()
@@ -205,7 +206,7 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
     scores, comforts, motions = {}, {}, {}
     for name, _, gear in study.built["cases"]:
         case = results[case_folder(scenario, name, single)]
-        scores[name] = B.objective_terms(case.columns, dt, weights, f_max)["total"]
+        scores[name] = B.objective_score(case.columns, dt, weights, f_max).total
         comforts[name] = case.metrics["comfort"]
         motions[name] = B.record_motion(case.columns)
     controllers, bound_records = {}, {}
@@ -213,7 +214,7 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
         build_stage(scenario, gear, progress)
         result = run_case(scenario, gear)
         metrics = case_metrics(scenario, result, study.parameters, study.name, "simulate", gear)
-        scores[name] = B.objective_terms(result.columns, dt, weights, f_max)["total"]
+        scores[name] = B.objective_score(result.columns, dt, weights, f_max).total
         comforts[name] = metrics["comfort"]
         motions[name] = B.record_motion(result.columns)
         bound_records[name] = result.columns
@@ -221,27 +222,18 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
                                                      "comfort", "lift_off", "solver") if k in metrics}
         progress.stage(f"{scenario.name}: {name} beside the bound, J = {scores[name]:.6g} (m/s²)² "
                        f"({result.solver['integrator']}, {result.solver['wall_s']:.2f} s)")
-    base = scores[reference]
-    reach = {name: ((base - j) / (base - bound["total"]) if base > bound["total"] else None) for name, j in scores.items()}
     comforts["bound"] = B.record_comfort(run.t, run.columns)
     motions["bound"] = B.record_motion(run.columns)
-    objective = {**scores, "bound": bound["total"]}
     # every record and the bound scored by the exact J with its tail, as the optimal_control kind does
     records = {name: (results[case_folder(scenario, name, single)].columns, scores[name])
                for name, _, _ in study.built["cases"]}
     records.update({name: (columns, scores[name]) for name, columns in bound_records.items()})
-    records["bound (sampled QP)"] = (run.columns, bound["total"])
+    records["bound (sampled QP)"] = (run.columns, bound.total)
     exact = exact_objective(section, study.parameters, scenario, computed, records, progress)
-    return {"scenario": scenario.name, "objective": objective, "unit": "(m/s²)²",
-            "comfort_comparison": B.comfort_comparison(comforts, objective, reference, motions),
-            "weights": dict(section["weights"]), "control_interval": section["control_interval"],
-            "force_limit": dict(zip(M.GEARS, map(float, f_max))), "reference_case": reference,
-            "share_of_bound_reached": reach, "qp_objective": solution.objective,
-            "solver": {k: solution.solver[k] for k in ("name", "status", "success", "iterations", "wall_s")},
-            "resimulation": run.solver["integrator"], "wall_s": time.perf_counter() - began,
-            "bound_not_above": all(j >= bound["total"] * (1 - 1e-9) for j in scores.values()),
-            "constraints": B.constraint_report(run.columns, limits), "controllers": controllers,
-            "exact_objective": exact}
+    comparison = B.comfort_comparison(comforts, {**scores, "bound": bound.total}, reference, motions)
+    return R.bound_comparison(scenario.name, scores, bound, comparison, section, f_max, reference, solution,
+                              run.solver["integrator"], time.perf_counter() - began,
+                              B.constraint_report(run.columns, limits), controllers, exact).to_dict()
 
 
 def preview_effect(gears: dict, comforts: dict, objective: dict | None) -> list[dict]:

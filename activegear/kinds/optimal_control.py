@@ -23,6 +23,7 @@ from activegear.models.simulation import TimeGrid
 from activegear.models.stability import assess
 from activegear.optimize import bound as B
 from activegear.optimize import exact_cost as X
+from activegear.optimize import records as R
 
 from ..report import _save, image, stability_section, subplots, table
 from ..report_bound import exact_section
@@ -129,7 +130,7 @@ def _x0(parameters, runway) -> np.ndarray:
 def compute_bound(section: dict, params, scenario, progress, integrator: str = "cvodes") -> dict:
     """The bound of one scenario from a `bound` section (this kind's, or compare's optimal_control):
     the QP built and solved, its forces re-simulated on the forced plant with `integrator`, and
-    that record scored. {weights, f_max, limits, qp, solution, run, score}."""
+    that record scored (score: optimize.records.BoundScore). {weights, f_max, limits, qp, solution, run, score}."""
     grid = scenario.grid
     weights = B.Weights(**section["weights"])
     f_max = force_limits(section, params)
@@ -148,7 +149,7 @@ def compute_bound(section: dict, params, scenario, progress, integrator: str = "
     run = B.resimulate(solution.forces, section["control_interval"], params.vector(), scenario.runway, grid, x0,
                        section["coupling"], integrator=integrator)
     return {"weights": weights, "f_max": f_max, "limits": limits, "qp": qp, "solution": solution, "run": run,
-            "score": B.objective_terms(run.columns, grid.output_dt, weights, f_max), "x0": x0,
+            "score": B.objective_score(run.columns, grid.output_dt, weights, f_max), "x0": x0,
             "coeffs": B.runway_cubics(grid, scenario.runway)}
 
 
@@ -196,21 +197,20 @@ def run(study: Study, progress) -> StudyResult:
     s = solution.solver
     predicted = B.predicted_objective(qp, solution.forces)
     constraints = B.constraint_report(bound_run.columns, limits)
-    violations = {k: c["violation"] for k, c in constraints.items() if c["violation"] > 0}
 
     objective, terms, verdicts, results = {}, {}, {}, {}
     for name, gear in study.built["controllers"]:
         result = run_case(scenario, gear, integrator="cvodes")
         metrics = case_metrics(scenario, result, params, study.name, "optimal_control", gear)
         metrics.update({"case": name, "part_of": "optimal_control"})
-        score = B.objective_terms(result.columns, dt, weights, f_max)
-        objective[name], terms[name] = score["total"], score["terms"]
+        score = B.objective_score(result.columns, dt, weights, f_max)
+        objective[name], terms[name] = score.total, score.terms.to_dict()
         verdicts[name] = {k: metrics["stability"][k] for k in ("stable", "reasons", "spectral_abscissa", "end_offset")}
-        metrics["objective"] = score
+        metrics["objective"] = score.to_dict()
         results[name] = CaseResult.of(result, metrics, {**case_settings(scenario, gear), "case": name},
                                       folder=f"cases/{name}")
-        progress.stage(f"{name}: J = {score['total']:.6g} (m/s²)² (CVODES, {result.solver['wall_s']:.2f} s)")
-    objective["bound"], terms["bound"] = resim["total"], resim["terms"]
+        progress.stage(f"{name}: J = {score.total:.6g} (m/s²)² (CVODES, {result.solver['wall_s']:.2f} s)")
+    objective["bound"], terms["bound"] = resim.total, resim.terms.to_dict()
 
     system = forced_plant_system(section["coupling"])
     metrics = case_metrics(scenario, bound_run, params, study.name, "optimal_control")
@@ -219,47 +219,17 @@ def run(study: Study, progress) -> StudyResult:
                                                        "drift_rate", "stroke_used")}
     exact = exact_objective(section, params, scenario, bound, {
         **{name: (case.columns, objective[name]) for name, case in results.items()},
-        "bound (sampled QP)": (bound_run.columns, resim["total"])}, progress)
-    above = {name: value for name, value in objective.items() if name != "bound" and value < resim["total"]}
+        "bound (sampled QP)": (bound_run.columns, resim.total)}, progress)
     comforts = {**{name: case.metrics["comfort"] for name, case in results.items()}, "bound": metrics["comfort"]}
     reference = "passive" if "passive" in comforts else next(iter(comforts))
     motions = {**{name: B.record_motion(case.columns) for name, case in results.items()},
                "bound": B.record_motion(bound_run.columns)}
     comparison = B.comfort_comparison(comforts, objective, reference, motions)
-    optimization = {
-        # the optimum is a force history, not gains: summarised here, whole in timeseries.csv (force_*)
-        "gains": None,
-        "force_history": {"control_interval_s": section["control_interval"], "intervals": int(qp.n_intervals),
-                          "force_abs_max": {g: float(np.max(np.abs(solution.forces[:, i]))) for i, g in enumerate(GEARS)},
-                          "force_limit": dict(zip(GEARS, map(float, f_max))),
-                          "at_limit_fraction": {g: float(np.mean(np.abs(solution.forces[:, i]) >= f_max[i] * (1 - 1e-6)))
-                                                for i, g in enumerate(GEARS)}},
-        "objective": {"name": "comfort_quadratic", "unit": "(m/s²)²",
-                      "definition": "w_z (k_z a_wz)² + w_pitch (k a_w,pitch)² + w_roll (k a_w,roll)² + w_s Σ mean s² "
-                                    "+ w_F Σ mean (F/F_max)² over the record (optimize/bound.py)",
-                      "weights": dict(section["weights"]),
-                      **objective, "optimized": objective["bound"], "zn_model": objective.get("zn_model"),
-                      "terms": terms},
-        # a_v and the weighted RMS per axis of every case and the bound, with their changes: the
-        # units the reductions are stated in (J beside them, a mean square)
-        "comfort_comparison": comparison,
-        "resimulated_objective": resim["total"],
-        "qp_objective": solution.objective,
-        "predicted_objective": predicted["total"],
-        "agreement": {"qp_vs_resimulated_relative": abs(solution.objective - resim["total"]) / resim["total"],
-                      "meaning": "the QP's optimal cost against the same forces re-simulated with CVODES"},
-        "bound_not_above": {"holds": not above, "controllers_below_bound": above},
-        "exact_objective": exact,
-        "constraints": constraints,
-        "violations": violations,
-        "stability": stability,
-        "controller_stability": verdicts,
-        "solver": {**{k: s[k] for k in ("name", "status", "iterations", "wall_s")}, "success": s["success"],
-                   "details": s, "starts": [{"start": "qp", **s}]},
-        "scenario": scenario.runway.describe(),
-    }
-    metrics["optimization"] = {k: optimization[k] for k in ("objective", "comfort_comparison", "resimulated_objective",
-                                                            "solver")}
+    record = R.optimal_control_result(section, qp, solution, objective, terms, comparison, resim.total,
+                                      predicted["total"], exact, constraints, stability, verdicts,
+                                      scenario.runway.describe(), f_max)
+    optimization = record.to_dict()
+    metrics["optimization"] = record.summary()
     code = 0
     if not s["success"]:
         progress.always(f"error: the QP solver did not succeed ({s['name']}: {s['status']}); see optimization.json")

@@ -113,3 +113,27 @@ def test_the_share_of_the_bound_is_its_closed_form():
 
 def test_bound_limited_reads_records_and_their_dicts_alike():
     assert bound_limited([BOUND]) is bound_limited([BOUND.to_dict()]) is True
+
+
+def test_the_force_history_summary_and_the_bound_not_above_are_their_closed_forms():
+    forces = np.array([[1.0, -2.0, 0.5], [-1.0, 2.0, 0.25], [0.5, 1.0, -0.5], [0.0, 0.0, 0.0]])
+    summary = R.force_history_summary(forces, [1.0, 2.0, 4.0], 0.005, 4).to_dict()
+    assert summary == {"control_interval_s": 0.005, "intervals": 4,
+                       "force_abs_max": {"nose": 1.0, "left": 2.0, "right": 0.5},
+                       "force_limit": {"nose": 1.0, "left": 2.0, "right": 4.0},
+                       "at_limit_fraction": {"nose": 0.5, "left": 0.5, "right": 0.0}}
+    solution = types.SimpleNamespace(forces=forces, objective=0.9, solver={
+        "name": "hpipm", "status": 0, "iterations": 3, "wall_s": 0.1, "success": True})
+    constraints = {"force_nose": {"value": 1.0, "limit": 1.0, "violation": 0.0},
+                   "force_left": {"value": 2.5, "limit": 2.0, "violation": 0.5}}
+    record = R.optimal_control_result({"control_interval": 0.005, "weights": {"bounce": 1.0}},
+                                      types.SimpleNamespace(n_intervals=4), solution,
+                                      {"passive": 2.0, "odd": 0.5, "bound": 1.0}, {}, {}, 1.0, 0.95, {}, constraints,
+                                      {}, {}, {}, [1.0, 2.0, 4.0])
+    doc = record.to_dict()
+    assert doc["bound_not_above"] == {"holds": False, "controllers_below_bound": {"odd": 0.5}}
+    assert doc["violations"] == {"force_left": 0.5}
+    assert doc["agreement"]["qp_vs_resimulated_relative"] == pytest.approx(0.1, rel=1e-12)
+    assert list(doc["objective"])[:4] == ["name", "unit", "definition", "weights"]
+    assert doc["objective"]["optimized"] == 1.0 and doc["objective"]["zn_model"] is None
+    assert list(record.summary()) == ["objective", "comfort_comparison", "resimulated_objective", "solver"]
