@@ -12,7 +12,9 @@ import numpy as np
 from activegear.models import analysis as A
 from activegear.models.parameters import GEARS
 from activegear.models.plant import COUPLINGS
+from activegear.models.records import GearPower, PeakMetrics, PerGear
 from activegear.models.reference import PAPER_CLAIMS, SOURCE, TABLE4, TABLE6
+from activegear.optimize.records import BoundComparison
 
 from .gear import is_active, law_spec
 from .report_bound import exact_section
@@ -283,7 +285,7 @@ def write_compare_report(out: Path, study: dict, scenarios, results: dict, top: 
             parts += demote(reproduction_section(passive) + variability_section(passive))
         parts += ["### Side by side", ""]
         parts += comparison_tables(entry)
-        lifted = {n: [g for g, v in m["lift_off"].items() if v] for n, m in case_metrics.items()}
+        lifted = {n: [g for g, v in zip(GEARS, PerGear.of(m["lift_off"]).values()) if v] for n, m in case_metrics.items()}
         if any(lifted.values()):
             parts += ["**Tyre lift-off** (total tyre force ≤ 0, outside what the linear model represents): "
                       + "; ".join(f"{n}: {', '.join(g)}" for n, g in lifted.items() if g), ""]
@@ -643,22 +645,23 @@ def replay_label(check: dict | None) -> str:
 def optimal_control_section(entry: dict) -> list[str]:
     """"What optimisation changes": every case and the optimal-control bound in a_v and the weighted
     RMS per axis (the headline: the bound's a_v reduction), J beside them as a mean square."""
-    w = entry["weights"]
-    limits = " / ".join(f"{entry['force_limit'][g] / 1e3:.1f}" for g in ("nose", "left", "right"))
+    bound = BoundComparison.from_dict(entry)
+    w, solver = bound.weights, bound.solver
+    limits = " / ".join(f"{bound.force_limit[g] / 1e3:.1f}" for g in GEARS)
     return ["### What optimisation changes", "",
-            f"The **optimal-control bound**: the force history per gear, held over {1e3 * entry['control_interval']:g} ms, "
+            f"The **optimal-control bound**: the force history per gear, held over {1e3 * bound.control_interval:g} ms, "
             "that minimises the comfort objective below over the whole record with full knowledge of the runway, "
             f"within the actuator's reach ({limits} kN nose / left / right), the struts' travel and tyre contact: one "
-            f"convex QP on the linear plant ({entry['solver']['name']}: "
-            + ("converged" if entry["solver"].get("success") else f"status {entry['solver']['status']}")
-            + f" in {entry['solver']['iterations']} iterations), its forces re-simulated ({entry['resimulation']} path). "
+            f"convex QP on the linear plant ({solver.name}: "
+            + ("converged" if solver.success else f"status {solver.status}")
+            + f" in {solver.iterations} iterations), its forces re-simulated ({bound.resimulation} path). "
             f"Objective J = {w['bounce']:g}·(a_w,z)² + {w['pitch']:g}·(0.40·a_w,pitch)² + {w['roll']:g}·(0.63·a_w,roll)² "
             f"+ {w['force']:g}·Σ mean (F/F_max)² (m/s²)², a mean square, each case scored by the same code. No "
             "controller can go below the bound on this runway in J; the share column is the share of the bound's "
-            f"a_v reduction below `{entry['reference_case']}` that a case reaches.", "",
-            *bound_section(entry["comfort_comparison"]),
+            f"a_v reduction below `{bound.reference_case}` that a case reaches.", "",
+            *bound_section(bound.comfort_comparison),
             *[line.replace("## Objective J scored exactly", "#### Objective J scored exactly")
-              for line in exact_section(entry.get("exact_objective"))],
+              for line in exact_section(bound.exact_objective)],
             "PID gains tuned for the same comfort measure (a_v, whose square is J without the force term at unit "
             "weights): `studies/optimize_gains_bump.yaml`; the passive strut redesigned: "
             "`studies/optimize_design.yaml`; the bound against more controllers: `studies/optimal_control_bump.yaml`.",
@@ -714,16 +717,17 @@ def controllers_section(case_metrics: dict, preview_effect: list, heading: bool 
         return []
     rows = []
     for name, m in active.items():
-        peaks, power = m["peaks"], m.get("actuator_power_W", {})
+        peaks = PeakMetrics.from_dict(m["peaks"])
+        power = GearPower.from_dict(m["actuator_power_W"]) if m.get("actuator_power_W") else None
         stroke = (m.get("stability") or {}).get("stroke", {})
         used = max((v.get("used", 0.0) for v in stroke.values()), default=None)
         record = m.get("controller") or {}
         interval = record.get("control_interval")
         rows.append([name, m["gear"]["type"],
-                     " / ".join(f"{peaks['force_abs_max'][g] / 1e3:.3g}" for g in GEARS),
-                     " / ".join(f"{power[g]['rms'] / 1e3:.3g}" for g in GEARS) if power else "–",
+                     " / ".join(f"{f / 1e3:.3g}" for f in peaks.force_abs_max.values()),
+                     " / ".join(f"{getattr(power, g).rms / 1e3:.3g}" for g in GEARS) if power else "–",
                      "–" if used is None else f"{100 * used:.0f} %",
-                     f"{min(peaks['tyre_force_min'].values()) / 1e3:.3g}",
+                     f"{min(peaks.tyre_force_min.values()) / 1e3:.3g}",
                      "continuous" if interval is None else f"{1e3 * interval:g}",
                      _ms(record, "median"), _ms(record, "p95"), _ms(record, "max"),
                      "–" if interval is None else str(record.get("slack_active_steps", 0)),

@@ -26,8 +26,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import comfort as C
+from . import roundoff
 from .metrics import peak_to_peak, rms
 from .parameters import GEARS
+from .records import ComfortTotal, RmsMetrics, WindowMetrics
 from .reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE4_WINDOWS, TABLE6
 
 
@@ -329,3 +331,67 @@ def largest_passive_difference(rows: list[dict], case: str) -> float:
     """The largest |% difference| of a case's model values from the paper's passive column over the
     rows of table4_side_by_side or table6_side_by_side."""
     return max(abs(percent_change(r["model"][case], r["paper_passive"])) for r in rows)
+
+
+# ------------------------------------------------------------------------------------------------
+# A compare study's cases side by side (metrics.json `scenarios.<s>.comparison`, `preview_effect`)
+
+WINDOW_QUANTITIES = ("bounce_acc_p2p", "bounce_p2p", "pitch_acc_p2p", "roll_acc_p2p", "settling_time")
+RMS_QUANTITIES = ("bounce_acc", "bounce", "pitch_acc", "roll_acc")
+
+
+def case_comparison(per_case: dict, reference: str) -> dict:
+    """Per window and for the record's RMS: each case's value and its change against the reference
+    (per_case: case -> its metrics, with `windows` {window: WindowMetrics' dict} where it has
+    windows and `rms` RmsMetrics' dict). A value at round-off against its family's scale (the
+    largest acceleration, or displacement, of the same table over every case) is zero, and a change
+    between round-off values is None (models.roundoff)."""
+    windows = {name: {w: WindowMetrics.from_dict(v) for w, v in m.get("windows", {}).items()}
+               for name, m in per_case.items()}
+    rms_of = {name: RmsMetrics.from_dict(m["rms"]) for name, m in per_case.items()}
+    out = {"reference": reference, "windows": {}, "rms": {}, "roundoff_relative": roundoff.RELATIVE}
+    window_scale = {}
+    for quantity in WINDOW_QUANTITIES:
+        fam = roundoff.family(quantity)
+        members = [q for q in WINDOW_QUANTITIES if fam and roundoff.family(q) == fam] or [quantity]
+        window_scale[quantity] = roundoff.scale_of(
+            getattr(w, q) for case in windows.values() for w in case.values() for q in members)
+    for window in windows[reference]:
+        out["windows"][window] = {}
+        for quantity in WINDOW_QUANTITIES:
+            scale = window_scale[quantity] if roundoff.family(quantity) else None
+            r = getattr(windows[reference][window], quantity)
+            out["windows"][window][quantity] = {
+                name: {"value": roundoff.clean(v, scale) if scale else v, "change_pct": roundoff.change_pct(v, r, scale)}
+                for name, v in ((name, getattr(case[window], quantity)) for name, case in windows.items())}
+    rms_values = {q: {name: getattr(r, q) for name, r in rms_of.items()} for q in RMS_QUANTITIES}
+    rms_values["strut_mean"] = {name: strut_mean(r.strut.to_dict()) for name, r in rms_of.items()}
+    for quantity, values in rms_values.items():
+        fam = roundoff.family(quantity)
+        scale = roundoff.scale_of(v for q, vals in rms_values.items() if roundoff.family(q) == fam for v in vals.values())
+        out["rms"][quantity] = {name: {"value": roundoff.clean(v, scale),
+                                       "change_pct": roundoff.change_pct(v, values[reference], scale)}
+                                for name, v in values.items()}
+    return out
+
+
+def preview_effect(gears: dict, comforts: dict, objective: dict | None) -> list[dict]:
+    """For each case with a runway preview (an MPC, `preview` wheelbase or full) whose settings are
+    another case's but for `preview: none`: the a_v (m/s², comforts: case -> ComfortSummary's dict)
+    and, with the bound, J ((m/s²)², objective: case -> J) of both and the change (%)."""
+    out = []
+    for name, gear in gears.items():
+        if gear.get("preview", "none") == "none":
+            continue
+        twin = next((other for other, g in gears.items() if g.get("preview") == "none"
+                     and {**g, "preview": gear["preview"]} == gear), None)
+        if twin is None:
+            continue
+        a_v = (ComfortTotal.from_dict(comforts[twin]["total"]).a_v, ComfortTotal.from_dict(comforts[name]["total"]).a_v)
+        entry = {"with": name, "without": twin, "preview": gear["preview"], "a_v": list(a_v),
+                 "a_v_change_pct": 100.0 * (a_v[1] - a_v[0]) / a_v[0]}
+        if objective:
+            entry["J"] = [objective[twin], objective[name]]
+            entry["J_change_pct"] = 100.0 * (objective[name] - objective[twin]) / objective[twin]
+        out.append(entry)
+    return out

@@ -20,14 +20,15 @@ from activegear.models import coupling_audit as CA
 from activegear.models import metrics as M
 from activegear.models.errors import RunFailure
 from activegear.models.plant import COUPLINGS
-from activegear.models.analysis import (best_point, bump_claims, curve_end, displacement_score,  # noqa: F401
-                                        mean_window_change, point_score, random_claims, strut_mean,
+from activegear.models.analysis import (RMS_QUANTITIES, WINDOW_QUANTITIES, best_point, bump_claims,  # noqa: F401
+                                        case_comparison as comparison, curve_end, displacement_score,
+                                        mean_window_change, point_score, preview_effect, random_claims, strut_mean,
                                         table4_side_by_side, table6_side_by_side)
 from activegear.models.reference import PAPER_CLAIMS
 from activegear.models.simulation import INTEGRATORS
 from activegear.models.stability import assess
 
-from .. import report_compare, roundoff
+from .. import report_compare
 from ..results import CaseResult, StudyResult
 from ..gear import GEAR, GEAR_LAWS, build_gear, check_control_interval, check_preview, is_active
 from ..scenario import (Scenario, build_stage, case_settings, initial_state, case_metrics, contact_outcome,
@@ -236,71 +237,8 @@ def optimal_control_entry(study: Study, scenario: Scenario, results: dict, singl
                               B.constraint_report(run.columns, limits), controllers, exact).to_dict()
 
 
-def preview_effect(gears: dict, comforts: dict, objective: dict | None) -> list[dict]:
-    """For each case with a runway preview (an MPC, `preview` wheelbase or full) whose settings are
-    another case's but for `preview: none`: the a_v (and J, with the bound) of both and the change."""
-    out = []
-    for name, gear in gears.items():
-        if gear.get("preview", "none") == "none":
-            continue
-        twin = next((other for other, g in gears.items() if g.get("preview") == "none"
-                     and {**g, "preview": gear["preview"]} == gear), None)
-        if twin is None:
-            continue
-        a_v = (comforts[twin]["total"]["a_v"], comforts[name]["total"]["a_v"])
-        entry = {"with": name, "without": twin, "preview": gear["preview"], "a_v": list(a_v),
-                 "a_v_change_pct": 100.0 * (a_v[1] - a_v[0]) / a_v[0]}
-        if objective:
-            entry["J"] = [objective[twin], objective[name]]
-            entry["J_change_pct"] = 100.0 * (objective[name] - objective[twin]) / objective[twin]
-        out.append(entry)
-    return out
-
-
 def case_folder(scenario: Scenario, case: str, single: bool) -> str:
     return case if single else f"{scenario.name}-{case}"
-
-
-def _change_pct(value, reference, scale=None):
-    """% change of value against reference, round-off values taken as zero (activegear.roundoff)."""
-    return roundoff.change_pct(value, reference, scale)
-
-
-WINDOW_QUANTITIES = ("bounce_acc_p2p", "bounce_p2p", "pitch_acc_p2p", "roll_acc_p2p", "settling_time")
-RMS_QUANTITIES = ("bounce_acc", "bounce", "pitch_acc", "roll_acc")
-
-
-def comparison(per_case: dict, reference: str) -> dict:
-    """Per window and for the record's RMS: each case's value and its change against the reference.
-    A value at round-off against its family's scale (the largest acceleration, or displacement, of
-    the same table over every case) is zero, and a change between round-off values is None."""
-    ref = per_case[reference]
-    out = {"reference": reference, "windows": {}, "rms": {}, "roundoff_relative": roundoff.RELATIVE}
-    window_scale = {}
-    for quantity in WINDOW_QUANTITIES:
-        fam = roundoff.family(quantity)
-        members = [q for q in WINDOW_QUANTITIES if fam and roundoff.family(q) == fam] or [quantity]
-        window_scale[quantity] = roundoff.scale_of(
-            m["windows"][w][q] for m in per_case.values() for w in m.get("windows", {}) for q in members)
-    for window in ref.get("windows", {}):
-        out["windows"][window] = {}
-        for quantity in WINDOW_QUANTITIES:
-            scale = window_scale[quantity] if roundoff.family(quantity) else None
-            r = ref["windows"][window][quantity]
-            out["windows"][window][quantity] = {
-                name: {"value": roundoff.clean(m["windows"][window][quantity], scale) if scale else m["windows"][window][quantity],
-                       "change_pct": _change_pct(m["windows"][window][quantity], r, scale)}
-                for name, m in per_case.items()}
-    strut = {name: strut_mean(m["rms"]["strut"]) for name, m in per_case.items()}
-    rms_values = {q: {name: m["rms"][q] for name, m in per_case.items()} for q in RMS_QUANTITIES}
-    rms_values["strut_mean"] = strut
-    for quantity, values in rms_values.items():
-        fam = roundoff.family(quantity)
-        scale = roundoff.scale_of(v for q, vals in rms_values.items() if roundoff.family(q) == fam for v in vals.values())
-        out["rms"][quantity] = {name: {"value": roundoff.clean(v, scale),
-                                       "change_pct": _change_pct(v, values[reference], scale)}
-                                for name, v in values.items()}
-    return out
 
 
 # The paper's claims (models.reference.PAPER_CLAIMS) are set against the model's on the paper's own

@@ -73,7 +73,11 @@ def test_j_is_never_called_the_reduction():
 
 
 def entry(c):
-    return {"weights": {"bounce": 1.0, "pitch": 1.0, "roll": 1.0, "strut": 0.0, "force": 1e-6},
-            "force_limit": {"nose": 1.08e4, "left": 2.16e4, "right": 2.16e4}, "control_interval": 0.005,
-            "solver": {"name": "hpipm", "success": True, "status": "SUCCESS", "iterations": 20},
-            "resimulation": "cvodes", "reference_case": "passive", "comfort_comparison": c}
+    """A compare study's bound entry (optimize.records.BoundComparison, every key) around comparison c."""
+    return {"scenario": "main", "objective": {}, "unit": "(m/s²)²", "comfort_comparison": c,
+            "weights": {"bounce": 1.0, "pitch": 1.0, "roll": 1.0, "strut": 0.0, "force": 1e-6},
+            "control_interval": 0.005, "force_limit": {"nose": 1.08e4, "left": 2.16e4, "right": 2.16e4},
+            "reference_case": "passive", "share_of_bound_reached": {}, "qp_objective": 0.0146,
+            "solver": {"name": "hpipm", "status": "SUCCESS", "success": True, "iterations": 20, "wall_s": 0.1},
+            "resimulation": "cvodes", "wall_s": 1.0, "bound_not_above": True, "constraints": {}, "controllers": {},
+            "exact_objective": None}

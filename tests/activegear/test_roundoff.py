@@ -1,4 +1,4 @@
-"""Round-off is zero, printed as such, and gives no % change (activegear.roundoff)."""
+"""Round-off is zero, printed as such, and gives no % change (models.roundoff, imported as activegear.roundoff)."""
 import pytest
 
 from activegear import roundoff
@@ -26,10 +26,14 @@ def test_change_between_roundoff_values_is_undefined():
 
 
 def _case(roll, bounce_acc=0.88):
-    return {"windows": {"nose": {"bounce_acc_p2p": bounce_acc, "bounce_p2p": 0.012, "pitch_acc_p2p": 0.34,
-                                 "roll_acc_p2p": roll, "settling_time": 2.3}},
-            "rms": {"bounce_acc": 0.5, "bounce": 0.01, "pitch_acc": 0.06, "roll_acc": roll / 10,
-                    "strut": {"nose": 1e-3, "left": 1e-3, "right": 1e-3}}}
+    """A case's windows and RMS with every key of their records (models.records WindowMetrics, RmsMetrics)."""
+    gears = {"nose": 1e-3, "left": 1e-3, "right": 1e-3}
+    return {"windows": {"nose": {"t": [0.0, 2.6], "bounce_acc_p2p": bounce_acc, "bounce_p2p": 0.012,
+                                 "pitch_acc_p2p": 0.34, "roll_acc_p2p": roll, "pitch_p2p": 1e-3, "roll_p2p": roll / 100,
+                                 "strut_p2p": dict(gears), "wheel_p2p": dict(gears), "settling_time": 2.3,
+                                 "settling": {"signal": "bounce_acc", "band": 0.02, "from_s": 0.0}}},
+            "rms": {"bounce_acc": 0.5, "pitch_acc": 0.06, "roll_acc": roll / 10, "bounce": 0.01, "pitch": 1e-3,
+                    "roll": roll / 100, "strut": dict(gears)}}
 
 
 def test_comparison_prints_roundoff_roll_as_zero_without_a_change():
@@ -57,9 +61,7 @@ def test_seed_spread_at_roundoff_has_no_coefficient_of_variation():
 
 def test_windows_table_prints_roundoff_roll_as_zero():
     w = _case(4.861e-11)["windows"]["nose"]
-    w.update({"t": [0.0, 2.6], "strut_p2p": {"nose": 4e-3, "left": 1e-3, "right": 1e-3}, "pitch_p2p": 1e-3,
-              "roll_p2p": 0.0, "wheel_p2p": {"nose": 2e-3, "left": 1e-3, "right": 1e-3},
-              "settling": {"signal": "bounce_acc", "band": 0.02, "from_s": 0.0}})  # a whole window record (models.records)
+    w.update({"strut_p2p": {"nose": 4e-3, "left": 1e-3, "right": 1e-3}})
     text = "\n".join(windows_section({"windows": {"nose": w}}))
     row = next(line for line in text.splitlines() if line.startswith("| nose"))
     assert "e-11" not in row and "| 0 |" in row

@@ -334,3 +334,17 @@ def test_the_analysis_imports_no_app_module():
             " and not m.startswith(('activegear.models', 'activegear.optimize', 'activegear._version'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_preview_effect_pairs_each_preview_case_with_its_twin_and_states_the_change():
+    gears = {"mpc": {"type": "mpc", "horizon": 0.1, "preview": "none"},
+             "mpc_full": {"type": "mpc", "horizon": 0.1, "preview": "full"},
+             "other": {"type": "mpc", "horizon": 0.2, "preview": "wheelbase"},  # no twin: other horizon
+             "passive": {"type": "passive"}}
+    comforts = {n: {"total": {"a_v": a_v, "comfort_reaction": []}} for n, a_v in
+                (("mpc", 0.50), ("mpc_full", 0.40), ("other", 0.45), ("passive", 0.60))}
+    effect = A.preview_effect(gears, comforts, {"mpc": 0.25, "mpc_full": 0.16})
+    assert effect == [{"with": "mpc_full", "without": "mpc", "preview": "full", "a_v": [0.50, 0.40],
+                       "a_v_change_pct": pytest.approx(-20.0, rel=1e-12), "J": [0.25, 0.16],
+                       "J_change_pct": pytest.approx(-36.0, rel=1e-12)}]
+    assert "J" not in A.preview_effect(gears, comforts, None)[0]
