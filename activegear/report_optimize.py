@@ -9,6 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 
 
+from activegear.optimize.records import OptimizationResult
+
 from .report import _save, image, record_section, simulate_figures, stability_section, subplots, table
 from .report_holding import point_word, section as holding_section
 
@@ -19,7 +21,9 @@ def _fmt(value, digits: int = 5) -> str:
 
 def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization: dict, what: str) -> None:
     """`candidates`: {name: CaseResult} of the first runway, re-simulated with CVODES; `what`: one
-    sentence on what was optimised."""
+    sentence on what was optimised; `optimization` optimization.json's content (read as
+    optimize.records.OptimizationResult)."""
+    result = OptimizationResult.from_dict(optimization)
     fig, ax = subplots(figsize=(8, 3.4))
     for name, case in candidates.items():
         ax.plot(case.t, case["bounce_acc"], lw=0.9, label=name)
@@ -27,50 +31,49 @@ def write(out: Path, study: dict, candidates: dict, metrics: dict, optimization:
     ax.legend(fontsize=8)
     overlay = _save(fig, out / "figures" / "candidates_bounce_acc.png")
     fig, ax = subplots(figsize=(6, 3.2))
-    for start in optimization["solver"]["starts"]:
+    for start in result.solver.starts:
         history = start.get("history", {}).get("objective") or []
         if history:
             ax.semilogy(range(len(history)), history, marker=".", lw=0.9, label=start["start"])
     ax.set(xlabel="IPOPT iteration", ylabel="objective (NLP)", title="Convergence per start")
     ax.legend(fontsize=8)
     convergence = _save(fig, out / "figures" / "convergence.png")
-    objective, verdicts = optimization["objective"], optimization["candidate_stability"]
-    holding = optimization.get("holding")
+    objective, verdicts = result.objective, result.candidate_stability
+    holding = result.holding
     point = point_word(holding)  # "optimum", or "bound-limited point": a bound-limited point is no optimum
-    weights = optimization["objective_definition"]["weights"]
+    weights = result.objective_definition.weights
     rows = []
     for name, value in objective.items():
         v = verdicts.get(name)
-        state = "–" if v is None else ("accepted" if v["accepted"] else "**rejected**: " + "; ".join(v["reasons"]))
+        state = "–" if v is None else ("accepted" if v.accepted else "**rejected**: " + "; ".join(v.reasons))
         rows.append([name, _fmt(value), state])
     definition = " + ".join(f"{w:g}·{m}" for m, w in weights.items() if w)
     parts = [f"# {study['name']}", "", study.get("description") or "", "", what, "",
              f"Objective: {definition} (optimize.objectives; ISO 2631 weightings as filter states), the mean over "
-             f"{len(optimization['runways'])} runway(s): {', '.join(optimization['runways'])}. Every value below is "
+             f"{len(result.runways)} runway(s): {', '.join(result.runways)}. Every value below is "
              "a CVODES re-simulation with the hard limits.", "",
              "## Objective of every candidate", "", table(["candidate", "objective", "verdict"], rows), "",
              "A rejected candidate's number is not a result: its loop is unstable, latches, drifts, over-strokes or "
              "breaks a constraint (docs/model.md §11, §14).", "",
-             f"NLP objective at the {point}: {_fmt(optimization['nlp_objective'])}; CVODES re-simulation: "
-             f"{_fmt(optimization['resimulated_objective'])}"
-             + (f" ({100 * optimization['nlp_relative_gap']:+.3f} %)." if optimization.get("nlp_relative_gap") is not None
-                else "."), ""]
-    best = optimization.get("decisions")
+             f"NLP objective at the {point}: {_fmt(result.nlp_objective)}; CVODES re-simulation: "
+             f"{_fmt(result.resimulated_objective)}"
+             + (f" ({100 * result.nlp_relative_gap:+.3f} %)." if result.nlp_relative_gap is not None else "."), ""]
+    best = result.decisions
     if best:
-        rows = [[name, _fmt(d["value"]), _fmt(d["start"]), f"[{d['lower']:g}, {d['upper']:g}]", ", ".join(d["sets"])]
+        rows = [[name, _fmt(d.value), _fmt(d.start), f"[{d.lower:g}, {d.upper:g}]", ", ".join(d.sets)]
                 for name, d in best.items()]
         parts += [f"## {point[0].upper() + point[1:]}", "",
                   table(["decision", point, "its start", "bounds", "sets"], rows), ""]
     if holding is not None:
-        parts += holding_section(holding, table, optimization.get("holding_tolerances"),
-                                 (optimization.get("holding_tolerances") or {}).get("where", "the NLP's solution"))
+        parts += holding_section(holding, table, result.holding_tolerances,
+                                 (result.holding_tolerances or {}).get("where", "the NLP's solution"))
     rows = [[s["start"], s["status"], s["iterations"], _fmt(s.get("objective")), _fmt(s.get("resimulated_objective")),
              f"{s['wall_s']:.1f}", "yes" if s.get("accepted") else "no: " + "; ".join(s.get("reasons", []))]
-            for s in optimization["solver"]["starts"]]
+            for s in result.solver.starts]
     parts += ["## Starts", "", table(["start", "IPOPT status", "iterations", "NLP objective", "CVODES objective",
                                       "wall (s)", "accepted"], rows), ""]
-    rows = [[name, _fmt(c["value"]), _fmt(c["limit"]), "yes" if c["value"] <= c["limit"] else "**no**"]
-            for name, c in optimization["constraints"].items()]
+    rows = [[name, _fmt(c.value), _fmt(c.limit), "yes" if c.value <= c.limit else "**no**"]
+            for name, c in result.constraints.items()]
     parts += [f"## Constraints on the CVODES re-simulation of the {point}", "",
               table(["constraint", "value", "limit", "satisfied"], rows), "",
               "value ≤ limit is satisfied. The NLP held each as one log-sum-exp aggregate over every sample, which "

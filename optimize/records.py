@@ -131,6 +131,17 @@ class OptimizationResult(DeepRecord):
     candidate_stability: dict = quantity(NOT_A_QUANTITY, "{candidate: CandidateVerdict}")
     solver: OptimizationSolver = quantity(NOT_A_QUANTITY)
 
+    @classmethod
+    def from_dict(cls, data: dict) -> "OptimizationResult":
+        """From optimization.json's content: the decisions, constraints and verdicts as their records
+        too (the holding items and the starts stay the plain dicts report_holding words)."""
+        record = super().from_dict(data)
+        if record.decisions is not None:
+            record.decisions = {n: OptimumDecision.from_dict(d) for n, d in record.decisions.items()}
+        record.constraints = {n: ConstraintValue.from_dict(c) for n, c in record.constraints.items()}
+        record.candidate_stability = {n: CandidateVerdict.from_dict(v) for n, v in record.candidate_stability.items()}
+        return record
+
 
 # What optimization.json says about how "active" and "flat" were decided (optimize.holding).
 HOLDING_TOLERANCES = {

@@ -251,11 +251,11 @@ def write(out: Path, result: StudyResult) -> None:
     case by the same objective, CVODES), the bound's
     solver record and agreement, the constraints on its re-simulation (each violation with its
     size), the verdicts, and overlaid bounce acceleration and force per gear."""
-    opt = result.documents["optimization.json"]
+    opt = R.OptimalControlResult.from_dict(result.documents["optimization.json"])
     study = result.study
     cases = {name: case for name, case in result.cases.items() if name != "bound"}
     bound = result.cases["bound"]
-    objective, terms = opt["objective"], opt["objective"]["terms"]
+    objective, terms = opt.objective, opt.objective["terms"]
     reference = objective.get("passive")
     names = [*cases, "bound"]
 
@@ -271,7 +271,7 @@ def write(out: Path, result: StudyResult) -> None:
         for name in names:
             case = result.cases[name]
             ax.plot(case.t, 1e-3 * case[f"force_{g}"], lw=1.2 if name == "bound" else 0.8, label=name)
-        limit = opt["force_history"]["force_limit"][g]
+        limit = opt.force_history.force_limit[g]
         ax.axhline(1e-3 * limit, color="k", lw=0.6, ls=":")
         ax.axhline(-1e-3 * limit, color="k", lw=0.6, ls=":")
         ax.set(ylabel=f"F {g} (kN)")
@@ -280,38 +280,38 @@ def write(out: Path, result: StudyResult) -> None:
     axes[0].set(title="Actuator force per gear (dotted: the force limit)")
     force = _save(fig, out / "figures" / "force.png")
 
-    verdicts = opt["controller_stability"]
+    verdicts = opt.controller_stability
 
     def verdict(name):
-        v = opt["stability"] if name == "bound" else verdicts.get(name)
+        v = opt.stability if name == "bound" else verdicts.get(name)
         return "–" if v is None else ("accepted" if v["stable"] else "**rejected**: " + "; ".join(v["reasons"]))
 
     rows = [[name, objective[name], *(terms[name][k] for k in ("bounce", "pitch", "roll", "strut", "force")),
              _percent(objective[name], reference), verdict(name)] for name in names]
-    s = opt["solver"]
+    s = opt.solver
     parts = [f"# {study['name']}", "", study.get("description") or "", "",
              "The optimal-control bound: the force history per gear (held over each control interval of "
-             f"{1e3 * opt['force_history']['control_interval_s']:g} ms) that minimises the objective below over the "
+             f"{1e3 * opt.force_history.control_interval_s:g} ms) that minimises the objective below over the "
              "whole record with full knowledge of the runway, within the force, stroke and tyre-contact limits: "
              "one convex QP on the linear plant, transcribed exactly (docs/optimal_control.md). Every row is "
              "simulated with CVODES on the same scenario and scored by the same code (models.comfort).", "",
-             f"Objective ({opt['objective']['unit']}): {opt['objective']['definition']}; weights "
-             + ", ".join(f"{k} {v:g}" for k, v in opt["objective"]["weights"].items()) + ".", "",
+             f"Objective ({objective['unit']}): {objective['definition']}; weights "
+             + ", ".join(f"{k} {v:g}" for k, v in objective["weights"].items()) + ".", "",
              "## Comfort: a_v and the weighted RMS per axis", "",
-             *comfort_comparison_section(opt["comfort_comparison"]),
+             *comfort_comparison_section(opt.comfort_comparison),
              "## Objective J (mean square, (m/s²)²)", "",
              "J term by term (each a mean square), the QP's objective; its change is not the comfort reduction "
              "(that is a_v's, above).", "",
              table(["case", "J (mean square)", "bounce", "pitch", "roll", "strut", "force", "J (mean square) vs passive",
                     "stability verdict"], rows), "",
-             ("The bound's J is below every controller's (the objective the QP minimises)." if opt["bound_not_above"]["holds"] else
+             ("The bound's J is below every controller's (the objective the QP minimises)." if opt.bound_not_above.holds else
               "**Controllers below the bound** (the bound is over forces held per control interval): "
-              + ", ".join(f"{k} {v:.6g}" for k, v in opt["bound_not_above"]["controllers_below_bound"].items())), "",
-             *exact_section(opt.get("exact_objective")),
+              + ", ".join(f"{k} {v:.6g}" for k, v in opt.bound_not_above.controllers_below_bound.items())), "",
+             *exact_section(opt.exact_objective),
              "## The QP", "",
              table(["solver", "status", "iterations", "wall (s)", "QP objective", "re-simulated (CVODES)", "relative difference"],
-                   [[s["name"], s["status"], s["iterations"], s["wall_s"], opt["qp_objective"], opt["resimulated_objective"],
-                     opt["agreement"]["qp_vs_resimulated_relative"]]]), "",
+                   [[s["name"], s["status"], s["iterations"], s["wall_s"], opt.qp_objective, opt.resimulated_objective,
+                     opt.agreement.qp_vs_resimulated_relative]]), "",
              f"{s['details']['n_variables']} variables in {s['details']['n_stages']} stages of "
              f"{s['details']['stage_intervals']} control intervals; {s['details']['constraint_rows']} of "
              f"{s['details']['constraint_rows_total']} stroke and tyre rows brought in by constraint generation "
@@ -319,9 +319,9 @@ def write(out: Path, result: StudyResult) -> None:
              "## Constraints on the CVODES re-simulation of the bound", "",
              table(["constraint", "value", "limit", "satisfied", "violation", "meaning"],
                    [[name, c["value"], c["limit"], "yes" if c["violation"] == 0 else "**no**", c["violation"], c["meaning"]]
-                    for name, c in opt["constraints"].items()]), ""]
-    if opt["violations"]:
-        parts += ["**Violations**: " + ", ".join(f"{k} by {v:.3g}" for k, v in opt["violations"].items()), ""]
+                    for name, c in opt.constraints.items()]), ""]
+    if opt.violations:
+        parts += ["**Violations**: " + ", ".join(f"{k} by {v:.3g}" for k, v in opt.violations.items()), ""]
     parts += stability_section({"bound": result.metrics.get("stability"),
                                 **{name: case.metrics.get("stability") for name, case in cases.items()}})
     parts += image("bounce acceleration", acc) + image("force per gear", force)

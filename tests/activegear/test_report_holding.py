@@ -11,6 +11,7 @@ import pytest
 
 from activegear import report_holding, report_optimize
 from activegear.optimization import HOLDING_TOLERANCES, check_limit_reasons
+from activegear.optimize.holding import bound_limited
 from activegear.report import drawing, table
 from activegear.schema import Checker
 
@@ -54,18 +55,26 @@ def _metrics():
 
 
 def _optimization(holding):
+    """optimization.json's shared part with every key of optimize.records.OptimizationResult (the
+    report reads it as one)."""
+    reasons = {"lower": None, "upper": None}
     decisions = {"kp_main": {"value": 0.0, "start": 0.6, "lower": 0.0, "upper": 100.0, "unit": "", "sets":
-                             ["kp_left", "kp_right"]},
+                             ["kp_left", "kp_right"], "limit_reasons": reasons},
                  "kd_main": {"value": 2.26, "start": 1e-4, "lower": 0.0, "upper": 10.0, "unit": "s", "sets":
-                             ["kd_left", "kd_right"]}}
+                             ["kd_left", "kd_right"], "limit_reasons": reasons}}
     start = {"start": "zn_paper", "status": "Solve_Succeeded", "iterations": 20, "objective": 0.2873,
              "resimulated_objective": 0.2873, "wall_s": 1.0, "accepted": True, "reasons": [], "history": {}}
-    return {"decisions": decisions, "holding": holding, "holding_tolerances": HOLDING_TOLERANCES,
+    return {"decisions": decisions, "holding": holding, "bound_limited": None if holding is None else bound_limited(holding),
+            "holding_tolerances": HOLDING_TOLERANCES,
             "objective": {"optimized": 0.2873, "zn_paper": 0.3312, "passive": 0.3068},
-            "candidate_stability": {"optimized": {"accepted": True, "reasons": []}},
-            "objective_definition": {"weights": {"a_v": 1.0}}, "runways": ["runway"], "nlp_objective": 0.2873,
+            "objective_definition": {"weights": {"a_v": 1.0}, "runways": "mean over runways"},
+            "per_runway": {}, "runways": ["runway"], "nlp_objective": 0.2873,
             "resimulated_objective": 0.2873, "nlp_relative_gap": 1e-5,
-            "constraints": {"stroke": {"value": 0.43, "limit": 1.0}}, "solver": {"starts": [start]}}
+            "constraints": {"stroke": {"value": 0.43, "limit": 1.0}},
+            "candidate_stability": {"optimized": {"accepted": True, "reasons": []}},
+            "solver": {"status": "Solve_Succeeded", "iterations": 20, "wall_s": 1.0, "build_s": 0.5, "starts": [start],
+                       "hessian": "limited-memory (L-BFGS)", "transcription": "single shooting, fixed-step RK4",
+                       "smooth": True}}
 
 
 def _report(tmp_path, holding) -> str:
