@@ -409,7 +409,75 @@ def optimal_control_result(section: dict, qp, solution, objective: dict, terms: 
         scenario=scenario)
 
 
-__all__ = ["Agreement", "BoundNotAbove", "ForceHistorySummary", "OptimalControlResult", "force_history_summary",
+
+# ------------------------------------------------------------------------------------------------
+# The optimize_pid kind (optimization.json; its metrics.json `optimization`)
+
+PID_HOLDING_WHERE = ("the NLP's solution (fixed-step path); the derivative is of what IPOPT minimised, the mean "
+                     "square bounce acceleration plus the end penalty, (m/s²)²")
+PID_CONSTRAINT_MEANINGS = {
+    "tyre_contact": "minus the smallest total tyre force (N): satisfied while every tyre carries load",
+    "valve_stroke": "largest |l| / l_max, to 1e-9 (integration error): held by the model's saturation",
+}
+
+
+@dataclass
+class MeasuredConstraint(Record):
+    """A constraint measured on a re-simulation (value ≤ limit is satisfied), with what it means."""
+
+    value: float = quantity(OWN_UNIT, "in the unit its meaning states")
+    limit: float = quantity(OWN_UNIT, "same unit")
+    meaning: str = quantity(NOT_A_QUANTITY)
+
+
+@dataclass
+class PidOptimizationResult(DeepRecord):
+    """optimization.json of optimize_pid without the optimum's `stability` (added after)."""
+
+    gains: dict | None = quantity(NOT_A_QUANTITY, "{nose, main: {kp, ki, kd}} (optimize.pid.gains_table); None: "
+                                                  "no stable optimum")
+    upper_bounds: dict = quantity(NOT_A_QUANTITY, "gain: upper bound, in the gain's unit")
+    rejected_starts: list = quantity(NOT_A_QUANTITY, "[{start, reasons}] of the starts the verdict rejected")
+    objective: dict = quantity("m/s²", "name, unit, then candidate: RMS bounce acceleration (None: not run)")
+    candidate_stability: dict = quantity(NOT_A_QUANTITY, "candidate: {stable, reasons}")
+    resimulated_objective: float | None = quantity("m/s²", "the optimum's on CVODES")
+    nlp_objective: float | None = quantity("m/s²", "the NLP's RMS at the optimum")
+    constraints: dict = quantity(NOT_A_QUANTITY, "{constraint: MeasuredConstraint} on the final re-simulation")
+    holding: list | None = quantity(NOT_A_QUANTITY, "optimize.holding.Holding of the optimum")
+    bound_limited: bool | None = quantity(NOT_A_QUANTITY)
+    holding_tolerances: dict = quantity(NOT_A_QUANTITY)
+    solver: dict = quantity(NOT_A_QUANTITY, "status, iterations, wall_s (s), starts")
+    scenario: dict = quantity(NOT_A_QUANTITY, "the runway as described")
+
+
+def pid_optimization_result(best: dict | None, runs: list, gain_order, upper, evaluated: dict, verdicts: dict,
+                            constraints: dict, gains_table, wall_s: float, scenario: dict) -> PidOptimizationResult:
+    """The optimize_pid record: the best start's run (None: no stable optimum) among `runs` (each
+    start's solve with its abridged verdict), the gains' names and upper bounds, `evaluated`
+    {candidate: RMS bounce acceleration (m/s²) or None}, the candidates' verdicts, the measured
+    constraints {name: (value, limit)}, optimize.pid.gains_table, the wall time (s) and the runway."""
+    return PidOptimizationResult(
+        gains=gains_table(best["gains"]) if best else None,
+        upper_bounds=dict(zip(gain_order, map(float, upper))),
+        rejected_starts=[{"start": r["start"], "reasons": r["stability"]["reasons"]} for r in runs
+                         if not r["stability"]["stable"]],
+        objective={"name": "rms_bounce_acc", "unit": "m/s²", **evaluated},
+        candidate_stability=verdicts,
+        resimulated_objective=evaluated["optimized"],
+        nlp_objective=best["objective_rms"] if best else None,
+        constraints={n: MeasuredConstraint(value, limit, PID_CONSTRAINT_MEANINGS[n])
+                     for n, (value, limit) in constraints.items()},
+        holding=holding_records(best["holding"]) if best else None,
+        bound_limited=bound_limited(best["holding"]) if best else None,
+        holding_tolerances={**HOLDING_TOLERANCES, "where": PID_HOLDING_WHERE},
+        solver={"status": best["status"] if best else "no start", "iterations": best["iterations"] if best else 0,
+                "wall_s": wall_s,
+                "starts": [{k: (gains_table(v) if k == "gains" else holding_records(v) if k == "holding" else v)
+                            for k, v in r.items()} for r in runs]},
+        scenario=scenario)
+
+
+__all__ = ["MeasuredConstraint", "PidOptimizationResult", "pid_optimization_result", "Agreement", "BoundNotAbove", "ForceHistorySummary", "OptimalControlResult", "force_history_summary",
            "optimal_control_result", "BOUND_ROUNDOFF", "BoundComparison", "BoundScore", "BoundSolverSummary", "CandidateVerdict", "ConstraintValue", "HOLDING_TOLERANCES", "J_UNIT", "LimitReasons",
            "ObjectiveDefinition", "ObjectiveTerms", "OptimizationResult", "OptimizationSolver", "OptimumDecision",
            "OWN_UNIT", "constraint_unit", "holding_records", "bound_comparison", "optimization_result", "plain", "share_of_bound",

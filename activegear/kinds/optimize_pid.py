@@ -18,7 +18,7 @@ from activegear.models.controllers import GAIN_PRESETS
 from activegear.models.simulation import input_cubics, passive_system
 from activegear.models.stability import assess
 from activegear.models.tuning import zn_gains
-from activegear.optimize.holding import bound_limited
+from activegear.optimize import records as R
 from activegear.optimize.pid import (END_LIMIT, GAIN_ORDER, NEGATIVE_SPRING_MARGIN, build_problem, gains_table,
                                      sign_minus_caps, solve, with_gains)
 
@@ -159,33 +159,10 @@ def run(study: Study, progress) -> StudyResult:
 
     final = results.get("optimized", results["zn_paper"])
     limits = np.array(list(gear.description["valve_stroke_limit"].values()))
-    constraints = {
-        "tyre_contact": {"value": -min(np.min(final[f"tyre_force_{g}"]) for g in M.GEARS), "limit": 0.0,
-                         "meaning": "minus the smallest total tyre force (N): satisfied while every tyre carries load"},
-        "valve_stroke": {"value": round(float(np.max(np.abs(final.gear("valve")) / limits)), 9), "limit": 1.0,
-                         "meaning": "largest |l| / l_max, to 1e-9 (integration error): held by the model's saturation"},
-    }
-    optimization = {
-        "gains": gains_table(best["gains"]) if best else None,
-        "upper_bounds": dict(zip(GAIN_ORDER, map(float, upper))),
-        "rejected_starts": [{"start": r["start"], "reasons": r["stability"]["reasons"]} for r in runs
-                            if not r["stability"]["stable"]],
-        "objective": {"name": "rms_bounce_acc", "unit": "m/s²", **evaluated},
-        "candidate_stability": verdicts,
-        "resimulated_objective": evaluated["optimized"],
-        "nlp_objective": best["objective_rms"] if best else None,
-        "constraints": constraints,
-        "holding": O.holding_records(best["holding"]) if best else None,
-        "bound_limited": bound_limited(best["holding"]) if best else None,
-        "holding_tolerances": {**O.HOLDING_TOLERANCES, "where": "the NLP's solution (fixed-step path); the derivative "
-                                                               "is of what IPOPT minimised, the mean square bounce "
-                                                               "acceleration plus the end penalty, (m/s²)²"},
-        "solver": {"status": best["status"] if best else "no start", "iterations": best["iterations"] if best else 0,
-                   "wall_s": time.perf_counter() - began,
-                   "starts": [{k: (gains_table(v) if k == "gains" else O.holding_records(v) if k == "holding" else v)
-                               for k, v in r.items()} for r in runs]},
-        "scenario": scenario.runway.describe(),
-    }
+    constraints = {"tyre_contact": (-min(np.min(final[f"tyre_force_{g}"]) for g in M.GEARS), 0.0),
+                   "valve_stroke": (round(float(np.max(np.abs(final.gear("valve")) / limits)), 9), 1.0)}
+    optimization = R.pid_optimization_result(best, runs, GAIN_ORDER, upper, evaluated, verdicts, constraints, gains_table,
+                                             time.perf_counter() - began, scenario.runway.describe()).to_dict()
     if best:
         table = gains_table(best["gains"])
         final_gear = GearModel(gear.system, with_gains(gear.parameters, best["gains"], gear.system),

@@ -137,3 +137,24 @@ def test_the_force_history_summary_and_the_bound_not_above_are_their_closed_form
     assert list(doc["objective"])[:4] == ["name", "unit", "definition", "weights"]
     assert doc["objective"]["optimized"] == 1.0 and doc["objective"]["zn_model"] is None
     assert list(record.summary()) == ["objective", "comfort_comparison", "resimulated_objective", "solver"]
+
+
+def test_the_pid_record_is_optimization_json_key_for_key():
+    from activegear.optimize.pid import GAIN_ORDER, gains_table
+
+    gains = np.arange(1.0, 7.0)
+    best = {"start": "zn_paper", "gains": gains, "objective_rms": 0.27, "status": "Solve_Succeeded", "iterations": 9,
+            "holding": (BOUND,), "stability": {"stable": True, "reasons": []}, "success": True}
+    bad = {"start": "zn_model", "gains": gains, "status": "Solve_Succeeded", "iterations": 3, "holding": (),
+           "stability": {"stable": False, "reasons": ["no_return"]}, "success": True}
+    doc = R.pid_optimization_result(best, [best, bad], GAIN_ORDER, 10 * gains, {"optimized": 0.28, "passive": 0.3},
+                                    {}, {"tyre_contact": (-5.0, 0.0)}, gains_table, 2.0, {"type": "paper_bumps"}).to_dict()
+    assert list(doc) == ["gains", "upper_bounds", "rejected_starts", "objective", "candidate_stability",
+                         "resimulated_objective", "nlp_objective", "constraints", "holding", "bound_limited",
+                         "holding_tolerances", "solver", "scenario"]
+    assert doc["gains"] == gains_table(gains) and doc["upper_bounds"] == dict(zip(GAIN_ORDER, 10 * gains))
+    assert doc["rejected_starts"] == [{"start": "zn_model", "reasons": ["no_return"]}]
+    assert doc["objective"] == {"name": "rms_bounce_acc", "unit": "m/s²", "optimized": 0.28, "passive": 0.3}
+    assert doc["constraints"]["tyre_contact"]["value"] == -5.0 and doc["constraints"]["tyre_contact"]["limit"] == 0.0
+    assert doc["holding"] == [dataclasses.asdict(BOUND)] and doc["bound_limited"] is True
+    assert doc["solver"]["starts"][0]["gains"] == gains_table(gains) and doc["solver"]["starts"][1]["holding"] == []
