@@ -30,7 +30,7 @@ from . import roundoff
 from .metrics import peak_to_peak, rms
 from .parameters import GEARS
 from .records import ComfortTotal, RmsMetrics, WindowMetrics
-from .reference import BUMPED_GEAR, TABLE4, TABLE4_ROUNDING, TABLE4_WINDOWS, TABLE6
+from .reference import BUMPED_GEAR, PAPER_CLAIMS, TABLE4, TABLE4_ROUNDING, TABLE4_WINDOWS, TABLE6
 
 
 def percent_change(value, reference) -> float | None:
@@ -395,3 +395,43 @@ def preview_effect(gears: dict, comforts: dict, objective: dict | None) -> list[
             entry["J_change_pct"] = 100.0 * (objective[name] - objective[twin]) / objective[twin]
         out.append(entry)
     return out
+
+
+# ------------------------------------------------------------------------------------------------
+# The paper's Tables 4 and 6 beside a compare study's cases (metrics.json `scenarios.<s>.reproduction`)
+
+# The paper's claims (models.reference.PAPER_CLAIMS) are set against the model's on the paper's own
+# definition of its bump-case claims: the mean over the three windows of each window's % change
+# (mean_window_change); the change of the mean peak-to-peak is a different average and is not used.
+BUMP_METRIC = "mean over the windows of the per-window % change of peak-to-peak {quantity} (the paper's definition)"
+RANDOM_METRIC = "% change of the RMS {quantity} over the record"
+BUMP_SHORT = "mean of the per-window % changes, the paper's definition"
+RANDOM_SHORT = "% change of the record's RMS"
+
+
+def sweep_metric(windowed: bool) -> str:
+    """What a servo-gain sweep point's score is, in words."""
+    return ((BUMP_METRIC if windowed else RANDOM_METRIC).format(quantity="bounce acceleration")
+            + ", against G = 0 (the passive gear)")
+
+
+def paper_side_by_side(kind: str, per_case: dict, base: str, active: list) -> dict:
+    """The paper's Table 4 (`kind` "table4": per window) or Table 6 ("table6": RMS over the record)
+    beside the passive case `base` and the `active` cases (per_case: case -> its metrics, `windows`
+    or `rms`), with each active case's claims on the paper's own metric (bump_claims, random_claims)
+    and the paper's claims beside them (models.reference.PAPER_CLAIMS)."""
+    if kind == "table4":
+        rows = table4_side_by_side({n: per_case[n]["windows"] for n in [base] + active})
+        claims = {name: bump_claims(per_case[name]["windows"], per_case[base]["windows"]) for name in active}
+        metrics = {"acceleration_p2p_change_pct": BUMP_METRIC.format(quantity="bounce acceleration"),
+                   "displacement_p2p_change_pct": BUMP_METRIC.format(quantity="bounce"),
+                   "settling_time_change_pct": "mean over the windows of the per-window % change of the settling time"}
+        return {"kind": "table4", "table": "Table 4", "passive_case": base, "active_cases": active, "rows": rows,
+                "claims": claims, "metrics": metrics, "metric_short": BUMP_SHORT,
+                "paper_claims": {k: v for k, v in PAPER_CLAIMS.items() if k.startswith(("bump", "settling"))}}
+    rows = table6_side_by_side({n: per_case[n]["rms"] for n in [base] + active})
+    claims = {n: random_claims(per_case[n]["rms"], per_case[base]["rms"]) for n in active}
+    return {"kind": "table6", "table": "Table 6", "passive_case": base, "active_cases": active, "rows": rows,
+            "claims": claims, "metrics": {"acceleration_rms_change_pct": RANDOM_METRIC.format(quantity="bounce acceleration")},
+            "metric_short": RANDOM_SHORT,
+            "paper_claims": {"random_acceleration_rms_change_pct": PAPER_CLAIMS["random_acceleration_rms_change_pct"]}}

@@ -23,8 +23,8 @@ from activegear.models.plant import COUPLINGS
 from activegear.models.analysis import (RMS_QUANTITIES, WINDOW_QUANTITIES, best_point, bump_claims,  # noqa: F401
                                         case_comparison as comparison, curve_end, displacement_score,
                                         mean_window_change, point_score, preview_effect, random_claims, strut_mean,
-                                        table4_side_by_side, table6_side_by_side)
-from activegear.models.reference import PAPER_CLAIMS
+                                        table4_side_by_side, table6_side_by_side, paper_side_by_side,
+                                        BUMP_SHORT, RANDOM_SHORT, sweep_metric)
 from activegear.models.simulation import INTEGRATORS
 from activegear.models.stability import assess
 
@@ -241,39 +241,15 @@ def case_folder(scenario: Scenario, case: str, single: bool) -> str:
     return case if single else f"{scenario.name}-{case}"
 
 
-# The paper's claims (models.reference.PAPER_CLAIMS) are set against the model's on the paper's own
-# definition of its bump-case claims: the mean over the three windows of each window's % change
-# (models.analysis.mean_window_change); the change of the mean peak-to-peak is a different average
-# and is not used.
-BUMP_METRIC = "mean over the windows of the per-window % change of peak-to-peak {quantity} (the paper's definition)"
-RANDOM_METRIC = "% change of the RMS {quantity} over the record"
-BUMP_SHORT = "mean of the per-window % changes, the paper's definition"
-RANDOM_SHORT = "% change of the record's RMS"
-
-
 def reproduction_side_by_side(scenario: Scenario, per_case: dict, gears: dict, reference: str) -> dict | None:
     """Paper passive | model passive | paper active | each active case (any law but the passive
-    gear), for Tables 4 or 6."""
+    gear), for Tables 4 or 6 (the record: models.analysis.paper_side_by_side)."""
     passive = [n for n, g in gears.items() if not is_active(g)]
     active = [n for n, g in gears.items() if is_active(g)]
     if not passive or not (scenario.is_paper_bumps() or scenario.is_paper_random()):
         return None
     base = passive[0] if reference not in passive else reference
-    if scenario.is_paper_bumps():
-        rows = table4_side_by_side({n: per_case[n]["windows"] for n in [base] + active})
-        claims = {name: bump_claims(per_case[name]["windows"], per_case[base]["windows"]) for name in active}
-        metrics = {"acceleration_p2p_change_pct": BUMP_METRIC.format(quantity="bounce acceleration"),
-                   "displacement_p2p_change_pct": BUMP_METRIC.format(quantity="bounce"),
-                   "settling_time_change_pct": "mean over the windows of the per-window % change of the settling time"}
-        return {"kind": "table4", "table": "Table 4", "passive_case": base, "active_cases": active, "rows": rows,
-                "claims": claims, "metrics": metrics, "metric_short": BUMP_SHORT,
-                "paper_claims": {k: v for k, v in PAPER_CLAIMS.items() if k.startswith(("bump", "settling"))}}
-    rows = table6_side_by_side({n: per_case[n]["rms"] for n in [base] + active})
-    claims = {n: random_claims(per_case[n]["rms"], per_case[base]["rms"]) for n in active}
-    return {"kind": "table6", "table": "Table 6", "passive_case": base, "active_cases": active, "rows": rows,
-            "claims": claims, "metrics": {"acceleration_rms_change_pct": RANDOM_METRIC.format(quantity="bounce acceleration")},
-            "metric_short": RANDOM_SHORT,
-            "paper_claims": {"random_acceleration_rms_change_pct": PAPER_CLAIMS["random_acceleration_rms_change_pct"]}}
+    return paper_side_by_side("table4" if scenario.is_paper_bumps() else "table6", per_case, base, active)
 
 
 def paper_case_of_cases(scenario: Scenario, cases: list, gears: dict, reference: str) -> dict | None:
@@ -299,11 +275,6 @@ def paper_case_of_cases(scenario: Scenario, cases: list, gears: dict, reference:
             "paper_case": not differences, "differences": differences,
             "cases": eligible if not differences else [],
             "excluded_cases": {n: d for n, d in aircraft.items() if d}}
-
-
-def sweep_metric(windowed: bool) -> str:
-    return ((BUMP_METRIC if windowed else RANDOM_METRIC).format(quantity="bounce acceleration")
-            + ", against G = 0 (the passive gear)")
 
 
 def passive_reproduction(scenario: Scenario, metrics: dict, result) -> None:
