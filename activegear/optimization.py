@@ -3,8 +3,9 @@
 runway, other seeds, other speeds), the multi-start over one NLP (activegear.optimize.nlp), the
 CVODES re-simulation of every start's optimum and of every candidate with the hard limits, the
 stability verdict, and optimization.json with what holds each start's point (`holding`, the
-study's `limit_reasons`). No physics here: the NLP, the metrics and the constraints
-are activegear.optimize's; the verdict is activegear.models.stability's.
+study's `limit_reasons`), its record composed by activegear.optimize.records. No physics here:
+the NLP, the metrics, the constraints and the result's record are activegear.optimize's; the
+verdict is activegear.models.stability's.
 """
 from __future__ import annotations
 
