@@ -5,6 +5,8 @@ as the mean square it is. The headline reduction is a_v's, never J's. The number
 optimize.bound.comfort_comparison (in optimization.json / metrics.json); no computation here."""
 from __future__ import annotations
 
+from activegear.optimize.records import ExactObjective
+
 from .report import table
 
 
@@ -82,13 +84,13 @@ def exact_section(exact: dict | None) -> list[str]:
     """The exact J (issue 20 item 4) of the exact bound and of every record, with the tail's share."""
     if not exact:
         return []
-    b = exact["bound"]
-    rows = [["bound (exact QP)", b["J"], b["J_record"], f"{100 * b['tail_share']:.2g} %", "–"]]
-    rows += [[name, c["J"], c["J_record"], f"{100 * c['tail_share']:.2g} %", c["J_sampled"]]
-             for name, c in exact["cases"].items()]
+    record = ExactObjective.from_dict(exact)
+    b = record.bound
+    rows = [["bound (exact QP)", b.J, b.J_record, f"{100 * b.tail_share:.2g} %", "–"]]
+    rows += [[name, c.J, c.J_record, f"{100 * c.tail_share:.2g} %", c.J_sampled] for name, c in record.cases.items()]
     return ["## Objective J scored exactly ((m/s²)²)", "",
-            f"{exact['definition']}. The bound solved for this J (the exact QP) beside every record scored by it; "
+            f"{record.definition}. The bound solved for this J (the exact QP) beside every record scored by it; "
             "J over the record alone and the tail's share of J; J (sampled) the table above's.", "",
             table(["case", "J (exact, with tail)", "J (record only)", "tail share", "J (sampled)"], rows), "",
-            ("The exact bound's J is below every record's." if exact["bound_not_above"] else
+            ("The exact bound's J is below every record's." if record.bound_not_above else
              "**A record is below the exact bound's J.**"), ""]

@@ -22,6 +22,7 @@ models.*), read or write files, or import the app (activegear.*).
 # no `from __future__ import annotations`: the fields' types stay classes, which models.records.units_of
 # follows into nested records
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -477,7 +478,66 @@ def pid_optimization_result(best: dict | None, runs: list, gain_order, upper, ev
         scenario=scenario)
 
 
-__all__ = ["MeasuredConstraint", "PidOptimizationResult", "pid_optimization_result", "Agreement", "BoundNotAbove", "ForceHistorySummary", "OptimalControlResult", "force_history_summary",
+
+# ------------------------------------------------------------------------------------------------
+# The exact objective beside the sampled J (optimize.exact_cost; `exact_objective` of both kinds)
+
+EXACT_DEFINITION = ("J = (∫₀ᵀ cost dt + tail) / T: the continuous cost (analogue Wk/We filters of the true "
+                    "accelerations, strut and force terms) integrated exactly over every held output interval, "
+                    "the tail the free response's cost after the record (a Lyapunov equation); "
+                    "optimize/exact_cost.py")
+
+
+@dataclass
+class ExactBound(Record):
+    """The bound solved again for the exact J."""
+
+    J: float = quantity(J_UNIT, "the exact J with its tail")
+    J_record: float = quantity(J_UNIT, "J over the record alone")
+    tail_share: float = quantity(DIMENSIONLESS, "the tail's share of J")
+    status: Any = quantity(NOT_A_QUANTITY, "the QP solver's status")
+    success: bool = quantity(NOT_A_QUANTITY)
+
+
+@dataclass
+class ExactCase(Record):
+    """One record scored by the exact J."""
+
+    J: float = quantity(J_UNIT, "the exact J with its tail")
+    J_record: float = quantity(J_UNIT, "J over the record alone")
+    tail_share: float = quantity(DIMENSIONLESS, "the tail's share of J")
+    J_sampled: float = quantity(J_UNIT, "the sampled J (optimize.bound.objective_terms)")
+
+
+@dataclass
+class ExactObjective(DeepRecord):
+    definition: str = quantity(NOT_A_QUANTITY)
+    unit: str = quantity(NOT_A_QUANTITY, "J's unit")
+    bound: ExactBound = quantity(NOT_A_QUANTITY)
+    cases: dict = quantity(NOT_A_QUANTITY, "record: ExactCase")
+    bound_not_above: bool = quantity(NOT_A_QUANTITY, "no record's exact J is below the exact bound's (1e-9 relative)")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "ExactObjective":
+        record = super().from_dict(data)
+        record.cases = {n: ExactCase.from_dict(c) for n, c in record.cases.items()}
+        return record
+
+
+def exact_objective(solution, scored: dict) -> ExactObjective:
+    """The exact objective's record: the exact QP's `solution` (optimize.bound.BoundSolution, its
+    `detail` J_record and tail_share) and `scored` {record: (optimize.exact_cost.score_record's
+    dict, its sampled J)}."""
+    detail = solution.detail
+    cases = {name: ExactCase(s["J"], s["J_record"], s["tail_share"], j_sampled) for name, (s, j_sampled) in scored.items()}
+    return ExactObjective(
+        EXACT_DEFINITION, J_UNIT,
+        ExactBound(solution.objective, detail["J_record"], detail["tail_share"], solution.solver["status"],
+                   solution.solver["success"]),
+        cases, all(c.J >= solution.objective * (1 - BOUND_ROUNDOFF) for c in cases.values()))
+
+
+__all__ = ["EXACT_DEFINITION", "ExactBound", "ExactCase", "ExactObjective", "exact_objective", "MeasuredConstraint", "PidOptimizationResult", "pid_optimization_result", "Agreement", "BoundNotAbove", "ForceHistorySummary", "OptimalControlResult", "force_history_summary",
            "optimal_control_result", "BOUND_ROUNDOFF", "BoundComparison", "BoundScore", "BoundSolverSummary", "CandidateVerdict", "ConstraintValue", "HOLDING_TOLERANCES", "J_UNIT", "LimitReasons",
            "ObjectiveDefinition", "ObjectiveTerms", "OptimizationResult", "OptimizationSolver", "OptimumDecision",
            "OWN_UNIT", "constraint_unit", "holding_records", "bound_comparison", "optimization_result", "plain", "share_of_bound",

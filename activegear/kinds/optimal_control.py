@@ -171,20 +171,9 @@ def exact_objective(section: dict, params, scenario, computed: dict, records: di
     progress.stage(f"exact bound: {solution.solver['status']}, J = {solution.objective:.6g} (m/s²)², "
                    f"tail {100 * detail['tail_share']:.2g} % of it")
     progress.begin("scoring every record by the exact objective", after=1.0)
-    cases = {}
-    for name, (columns, j_sampled) in records.items():
-        scored = X.score_record(params.vector(), weights, f_max, grid, coeffs, columns, x0, section["coupling"])
-        cases[name] = {"J": scored["J"], "J_record": scored["J_record"], "tail_share": scored["tail_share"],
-                       "J_sampled": j_sampled}
-    return {"definition": "J = (∫₀ᵀ cost dt + tail) / T: the continuous cost (analogue Wk/We filters of the true "
-                          "accelerations, strut and force terms) integrated exactly over every held output interval, "
-                          "the tail the free response's cost after the record (a Lyapunov equation); "
-                          "optimize/exact_cost.py",
-            "unit": "(m/s²)²",
-            "bound": {"J": solution.objective, "J_record": detail["J_record"], "tail_share": detail["tail_share"],
-                      "status": solution.solver["status"], "success": solution.solver["success"]},
-            "cases": cases,
-            "bound_not_above": all(c["J"] >= solution.objective * (1 - 1e-9) for c in cases.values())}
+    scored = {name: (X.score_record(params.vector(), weights, f_max, grid, coeffs, columns, x0, section["coupling"]),
+                     j_sampled) for name, (columns, j_sampled) in records.items()}
+    return R.exact_objective(solution, scored).to_dict()
 
 
 def run(study: Study, progress) -> StudyResult:

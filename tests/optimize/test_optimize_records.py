@@ -158,3 +158,18 @@ def test_the_pid_record_is_optimization_json_key_for_key():
     assert doc["constraints"]["tyre_contact"]["value"] == -5.0 and doc["constraints"]["tyre_contact"]["limit"] == 0.0
     assert doc["holding"] == [dataclasses.asdict(BOUND)] and doc["bound_limited"] is True
     assert doc["solver"]["starts"][0]["gains"] == gains_table(gains) and doc["solver"]["starts"][1]["holding"] == []
+
+
+def test_the_exact_objective_record_keeps_the_keys_and_says_when_a_record_is_below_the_bound():
+    solution = types.SimpleNamespace(objective=1.0, detail={"J_record": 0.9, "tail_share": 0.1},
+                                     solver={"status": 0, "success": True})
+    scored = {"passive": ({"J": 2.0, "J_record": 1.8, "tail_share": 0.1, "terms": {}}, 1.9),
+              "bound (sampled QP)": ({"J": 1.0 + 1e-12, "J_record": 0.9, "tail_share": 0.1}, 1.05)}
+    doc = R.exact_objective(solution, scored).to_dict()
+    assert list(doc) == ["definition", "unit", "bound", "cases", "bound_not_above"]
+    assert doc["bound"] == {"J": 1.0, "J_record": 0.9, "tail_share": 0.1, "status": 0, "success": True}
+    assert doc["cases"]["passive"] == {"J": 2.0, "J_record": 1.8, "tail_share": 0.1, "J_sampled": 1.9}
+    assert doc["bound_not_above"] is True and doc["unit"] == "(m/s²)²"
+    below = R.exact_objective(solution, {"odd": ({"J": 0.99, "J_record": 0.9, "tail_share": 0.1}, 1.0)})
+    assert below.bound_not_above is False
+    assert R.ExactObjective.from_dict(doc).cases["passive"].J_sampled == 1.9
