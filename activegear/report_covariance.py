@@ -1,7 +1,8 @@
 """`runway.analysis: covariance` of the simulate kind: the checks of the study, the metrics (the
 stationary RMS of models.covariance instead of a simulated record), report.md and the
-transmissibility figure. Physics stays in models.covariance; this module only calls it, shapes
-metrics.json (docs/covariance.md) and draws. Nothing is simulated.
+transmissibility figure. Physics and metrics.json's `covariance` entry stay in models.covariance
+(covariance_summary); this module only calls it, adds what the app knows (static state, modes,
+runway, gear) and draws. Nothing is simulated.
 """
 from __future__ import annotations
 
@@ -49,24 +50,8 @@ def check(data: dict, gear, checker) -> None:
                                                     "check for lift-off); use runway.analysis: simulation")
 
 
-def covariance_metrics(system, parameters, runway, pade_order: int = C.DEFAULT_PADE_ORDER) -> dict:
-    """metrics.json's `covariance` entry for one linear System on a ShapingFilterRunway: the shaping
-    filter's stationary RMS (`rms`, null where infinite; `infinite` names them), a_w, k·a_w and a_v;
-    and `interpolated`: the RMS of the profile as the simulation reads it (knots `spacing_m` apart,
-    linearly interpolated), or the reason it is not available."""
-    speed = runway.track.speed
-    cov = C.stationary_rms(system, parameters, speed, runway.sigma, runway.alpha, runway.mapping, pade_order)
-    out = {"method": cov["method"], "mapping": runway.mapping, "pade_order": cov["pade_order"], "speed_m_s": speed,
-           "sigma_m": runway.sigma, "alpha_rad_m": runway.alpha,
-           "rms": {k: (v if np.isfinite(v) else None) for k, v in cov["rms"].items()}, "infinite": cov["infinite"],
-           "a_w": cov["a_w"], "k_a_w": cov["k_a_w"], "a_v": cov["a_v"]}
-    try:
-        knots = C.interpolated_rms(system, parameters, speed, runway.sigma, runway.alpha, runway.spacing,
-                                   runway.mapping)
-        out["interpolated"] = {"method": knots["method"], "spacing_m": knots["spacing_m"], "rms": knots["rms"]}
-    except ValueError as exc:
-        out["interpolated"] = {"spacing_m": runway.spacing, "rms": None, "reason": str(exc)}
-    return out
+# metrics.json's `covariance` entry: composed with the numbers, in models.covariance.
+covariance_metrics = C.covariance_summary
 
 
 def run(study, progress, writer) -> StudyResult:

@@ -775,3 +775,23 @@ def weighting_magnitude_check(name: str, f) -> float:
     h = np.array([(c_f @ np.linalg.solve(2j * np.pi * fi * np.eye(a_f.shape[0]) - a_f, b_f) + d_f)[0, 0] for fi in f])
     ref = weighting_response(name, f)
     return float(np.max(np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)))
+
+
+def covariance_summary(system, parameters, runway, pade_order: int = DEFAULT_PADE_ORDER) -> dict:
+    """metrics.json's `covariance` entry for one linear System on a ShapingFilterRunway: the shaping
+    filter's stationary RMS (each output in its timeseries column's unit) (`rms`, null where infinite; `infinite` names them), a_w, k·a_w and a_v;
+    and `interpolated`: the RMS of the profile as the simulation reads it (knots `spacing_m` apart,
+    linearly interpolated), or the reason it is not available."""
+    speed = runway.track.speed
+    cov = stationary_rms(system, parameters, speed, runway.sigma, runway.alpha, runway.mapping, pade_order)
+    out = {"method": cov["method"], "mapping": runway.mapping, "pade_order": cov["pade_order"], "speed_m_s": speed,
+           "sigma_m": runway.sigma, "alpha_rad_m": runway.alpha,
+           "rms": {k: (v if np.isfinite(v) else None) for k, v in cov["rms"].items()}, "infinite": cov["infinite"],
+           "a_w": cov["a_w"], "k_a_w": cov["k_a_w"], "a_v": cov["a_v"]}
+    try:
+        knots = interpolated_rms(system, parameters, speed, runway.sigma, runway.alpha, runway.spacing,
+                                   runway.mapping)
+        out["interpolated"] = {"method": knots["method"], "spacing_m": knots["spacing_m"], "rms": knots["rms"]}
+    except ValueError as exc:
+        out["interpolated"] = {"spacing_m": runway.spacing, "rms": None, "reason": str(exc)}
+    return out
