@@ -435,3 +435,26 @@ def paper_side_by_side(kind: str, per_case: dict, base: str, active: list) -> di
             "claims": claims, "metrics": {"acceleration_rms_change_pct": RANDOM_METRIC.format(quantity="bounce acceleration")},
             "metric_short": RANDOM_SHORT,
             "paper_claims": {"random_acceleration_rms_change_pct": PAPER_CLAIMS["random_acceleration_rms_change_pct"]}}
+
+
+# ------------------------------------------------------------------------------------------------
+# A servo-gain sweep point's verdict (metrics.json `servo_gain_sweep.curves[].points[]`)
+
+STABILITY_KEYS = ("accepted", "stable", "reasons", "warnings", "spectral_abscissa", "end_offset", "drift_rate",
+                  "valve_at_limit_fraction", "stroke_used")
+
+
+def sweep_point_verdict(record, verdict: dict) -> dict:
+    """What a sweep point carries beside its scored quantities: lift-off (any gear), the largest
+    |force| per gear (N), the verdict's keys (STABILITY_KEYS), and accepted / reasons / reason codes
+    — the verdict's, and tyre lift-off, which the linear model does not represent. `record`: the
+    point's models.records.RecordMetrics; `verdict`: models.stability.assess's dict."""
+    lifted = [g for g, v in zip(GEARS, record.lift_off.values()) if v]
+    reasons, codes = list(verdict["reasons"]), list(verdict["reason_codes"])
+    if lifted:
+        reasons.append(f"tyre lift-off ({', '.join(lifted)}): total tyre force ≤ 0, outside what the linear model "
+                       "represents")
+        codes.append("lift_off")
+    return {"lift_off": bool(lifted), "force_abs_max": record.peaks.force_abs_max.to_dict(),
+            "stability": {k: verdict.get(k) for k in STABILITY_KEYS if k in verdict},
+            "accepted": not reasons, "reasons": reasons, "reason_codes": codes}

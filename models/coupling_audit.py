@@ -142,3 +142,21 @@ def replay_agreement(closed_loop: dict, replay_full: dict, replay_halved: dict) 
     return {"reproduces": reproduces, "unit": "percentage points", "scores": scores,
             "rule": "each score within |s(2h) − s(h)| (three times the interpolation error estimate) of the "
                     "closed loop's"}
+
+
+def curve_verdicts(curve: dict) -> dict:
+    """One `paper`-coupling curve of the servo-gain sweep in the audit's words: its valve sign and
+    best point, the factors accepted and rejected (G = 0 left out), the first rejected one with its
+    reasons, and the rejected factors whose loop is unstable or diverged."""
+    rejected = [p for p in curve["points"] if p["factor"] > 0 and not p["accepted"]]
+    accepted = [p for p in curve["points"] if p["factor"] > 0 and p["accepted"]]
+    return {"valve_sign": curve["valve_sign"], "best": curve["best"],
+            "accepted_factors": [p["factor"] for p in accepted], "rejected_factors": [p["factor"] for p in rejected],
+            "first_rejected": (None if not rejected else {"factor": rejected[0]["factor"], "reasons": rejected[0]["reasons"]}),
+            "unstable_factors": [p["factor"] for p in rejected if {"unstable", "diverged"} & set(p["reason_codes"])]}
+
+
+def missing_reaction(closed_loop_score, consistent_score):
+    """How much of the closed loop's score (% points) the missing actuator reaction gives: the
+    consistent-coupling replay's score minus the closed loop's (None if either is missing)."""
+    return None if closed_loop_score is None or consistent_score is None else consistent_score - closed_loop_score

@@ -24,7 +24,8 @@ from activegear.models.analysis import (RMS_QUANTITIES, WINDOW_QUANTITIES, best_
                                         case_comparison as comparison, curve_end, displacement_score,
                                         mean_window_change, point_score, preview_effect, random_claims, strut_mean,
                                         table4_side_by_side, table6_side_by_side, paper_side_by_side,
-                                        BUMP_SHORT, RANDOM_SHORT, sweep_metric)
+                                        BUMP_SHORT, RANDOM_SHORT, STABILITY_KEYS, sweep_metric, sweep_point_verdict)
+from activegear.models.records import RecordMetrics
 from activegear.models.simulation import INTEGRATORS
 from activegear.models.stability import assess
 
@@ -291,8 +292,6 @@ def passive_reproduction(scenario: Scenario, metrics: dict, result) -> None:
     metrics["reproduction"] = reproduction
 
 
-STABILITY_KEYS = ("accepted", "stable", "reasons", "warnings", "spectral_abscissa", "end_offset", "drift_rate",
-                  "valve_at_limit_fraction", "stroke_used")
 
 
 def _finite(result) -> float | None:
@@ -337,19 +336,8 @@ def sweep_point(scenario: Scenario, model, params, factor: float, integrator: st
         return point, None
     rec = M.record_metrics(result)
     point.update(scored_quantities(scenario, result, rec))
-    lifted = [g for g, v in rec["lift_off"].items() if v]
-    point["lift_off"] = bool(lifted)
-    point["force_abs_max"] = rec["peaks"]["force_abs_max"]
     verdict = assess(model.system, model.parameters, result, params, model.sampled)
-    point["stability"] = {k: verdict.get(k) for k in STABILITY_KEYS if k in verdict}
-    reasons, codes = list(verdict["reasons"]), list(verdict["reason_codes"])
-    if lifted:
-        reasons.append(f"tyre lift-off ({', '.join(lifted)}): total tyre force ≤ 0, outside what the linear model "
-                       "represents")
-        codes.append("lift_off")
-    point["accepted"] = not reasons
-    point["reasons"] = reasons
-    point["reason_codes"] = codes
+    point.update(sweep_point_verdict(RecordMetrics.from_dict(rec), verdict))
     return point, result
 
 
@@ -443,14 +431,7 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
     name, params, gear = next(c for c in study.built["cases"] if c[0] == sweep["case"])
     out = {"metric": sweep["metric"], "signs": {}}
     for curve in paper_curves:
-        rejected = [p for p in curve["points"] if p["factor"] > 0 and not p["accepted"]]
-        accepted = [p for p in curve["points"] if p["factor"] > 0 and p["accepted"]]
-        out["signs"][f"{curve['valve_sign']:+d}"] = {
-            "valve_sign": curve["valve_sign"], "best": curve["best"],
-            "accepted_factors": [p["factor"] for p in accepted], "rejected_factors": [p["factor"] for p in rejected],
-            "first_rejected": (None if not rejected else {"factor": rejected[0]["factor"], "reasons": rejected[0]["reasons"]}),
-            "unstable_factors": [p["factor"] for p in rejected
-                                 if {"unstable", "diverged"} & set(p["reason_codes"])]}
+        out["signs"][f"{curve['valve_sign']:+d}"] = CA.curve_verdicts(curve)
     chosen = [c for c in paper_curves if c["best"] is not None]
     if not chosen:
         out["audited"] = None
@@ -494,9 +475,8 @@ def coupling_audit(study: Study, scenario: Scenario, sweep: dict) -> dict | None
     audited["replay_check"] = CA.replay_agreement(replayed_record, audited["replay_paper"],
                                                   audited["replay_paper"]["halved_samples"])
     audited["replay_check"]["closed_loop_integrator"] = result.solver["integrator"]
-    closed_score, physical = audited["closed_loop_score"], audited["replay_consistent"]["score"]
-    audited["reduction_from_missing_reaction_pct_points"] = (None if closed_score is None or physical is None
-                                                            else physical - closed_score)
+    audited["reduction_from_missing_reaction_pct_points"] = CA.missing_reaction(audited["closed_loop_score"],
+                                                                               audited["replay_consistent"]["score"])
     out["audited"] = audited
     return out
 

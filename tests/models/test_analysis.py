@@ -348,3 +348,25 @@ def test_preview_effect_pairs_each_preview_case_with_its_twin_and_states_the_cha
                        "a_v_change_pct": pytest.approx(-20.0, rel=1e-12), "J": [0.25, 0.16],
                        "J_change_pct": pytest.approx(-36.0, rel=1e-12)}]
     assert "J" not in A.preview_effect(gears, comforts, None)[0]
+
+
+def test_a_sweep_point_with_lift_off_is_rejected_with_the_gear_named_beside_the_verdict():
+    from activegear.models.records import RecordMetrics
+
+    per = {"nose": 0.0, "left": 0.0, "right": 0.0}
+    rec = RecordMetrics.from_dict({
+        "rms": {"bounce_acc": 1.0, "pitch_acc": 0.1, "roll_acc": 0.0, "bounce": 0.01, "pitch": 0.0, "roll": 0.0,
+                "strut": per},
+        "mean": {"bounce": 0.0, "pitch": 0.0, "roll": 0.0},
+        "peaks": {"tyre_force_min": {"nose": 5e3, "left": -1.0, "right": 2e3}, "strut_abs_max": per,
+                  "force_abs_max": {"nose": 1e3, "left": 2e3, "right": 3e3}, "bounce_acc_abs_max": 2.0},
+        "lift_off": {"nose": False, "left": True, "right": False},
+        "actuator_power_W": {g: {"rms": 0.0, "peak": 0.0, "mean": 0.0} for g in ("nose", "left", "right")}})
+    verdict = {"stable": True, "accepted": True, "reasons": [], "reason_codes": [], "spectral_abscissa": -1.0,
+               "linearised": {}}
+    out = A.sweep_point_verdict(rec, verdict)
+    assert list(out) == ["lift_off", "force_abs_max", "stability", "accepted", "reasons", "reason_codes"]
+    assert out["lift_off"] is True and out["accepted"] is False and out["reason_codes"] == ["lift_off"]
+    assert "(left)" in out["reasons"][0] and out["force_abs_max"] == {"nose": 1e3, "left": 2e3, "right": 3e3}
+    assert out["stability"] == {"accepted": True, "stable": True, "reasons": [], "spectral_abscissa": -1.0}
+    assert verdict["reasons"] == []  # the verdict itself is left as it was
