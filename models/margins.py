@@ -13,23 +13,23 @@ do file I/O.
 
 Records. `GearLoopMargins` (one gear's loop) and `CaseLoopMargins` (every gear of a case, the servo,
 the frequency grid, notes) are models.records Records, a unit per field; `LoopNotLinearised` is the
-short entry of a case whose loop is not linearised (a sampled law: a discrete loop). `to_dict()` is
+short entry of a case whose loop is not linearised (a sampled law: a discrete loop); they are
+defined in models.records beside every other metric record (so unit_of knows their paths) and
+re-exported here. `to_dict()` is
 JSON-able: a non-finite number is null, as activegear.formats writes every non-finite float; a null
 margin (gain_margin, gain_margin_db, phase_margin_deg) means ∞ (its crossover never occurs on the
 grid), a null crossover frequency means none; `from_dict` restores inf and nan. metrics.json
 `loop_margins` holds one of them (docs/study_format.md §7.4); the Bode data (ω, L(jω)) are not in it.
-(No `from __future__ import annotations` here: the fields' types must be classes for
-models.records.units_of to find the nested records.)
 """
-import math
 import warnings
-from dataclasses import dataclass, fields
 
 import numpy as np
 
 from .linearise import LinearisationError, loop_model
 from .parameters import GEARS
-from .records import DIMENSIONLESS, NOT_A_QUANTITY, PerGear, Record, quantity
+from .records import (CONVENTION, INFINITE_WHEN_NULL, LOOP, NO_CONTROL_REASON, SAMPLED_REASON,  # noqa: F401
+                      CaseLoopMargins, FrequencyGrid, GearLoopMargins, GearsLoopMargins, LoopNotLinearised,
+                      PerGear, loop_margins_from_dict)
 
 # 500 log-spaced frequencies over 1e-2 to 1e5 rad/s (below the slowest body mode, above the valve's
 # and the derivative filter's poles at 250 and 500 rad/s and the wheel-hop modes). Measured on the main
@@ -71,104 +71,8 @@ def record_amplitude(stability: dict | None):
     return None
 
 
-# ------------------------------------------------------------------------------------------------
-# Records (metrics.json `loop_margins`)
-
-INFINITE_WHEN_NULL = ("gain_margin", "gain_margin_db", "phase_margin_deg")
-"""Fields whose null in to_dict() is +∞ (no crossover on the grid: an infinite margin); every other
-float field's null is nan (no such frequency)."""
-
-LOOP = "open at each gear's actuator force, the other gears closed (models.linearise loop 'open')"
-CONVENTION = "L = loop_return/force_in, negative feedback (closing force_in = -loop_return restores the loop)"
-SAMPLED_REASON = "a sampled (discrete) law: its loop is discrete and is not linearised"
-NO_CONTROL_REASON = "python-control is not installed (pip install 'activegear[control]'): no margins"
-
-
-def _finite_or_none(value):
-    return value if not isinstance(value, float) or math.isfinite(value) else None
-
-
-@dataclass
-class GearLoopMargins(Record):
-    """The margins of one gear's broken loop L (loop_margins)."""
-
-    gain_margin: float = quantity(DIMENSIONLESS, "gain margin, a ratio (∞: the phase never crosses −180° on the grid)")
-    gain_margin_db: float = quantity("dB", "20·log10 of the gain margin")
-    phase_crossover_rad_s: float = quantity("rad/s", "where the phase of L crosses −180° (nan: nowhere)")
-    phase_margin_deg: float = quantity("deg", "phase margin (∞: |L| never crosses 1 on the grid)")
-    gain_crossover_rad_s: float = quantity("rad/s", "where |L| crosses 1 (nan: nowhere)")
-    stability_margin: float = quantity(DIMENSIONLESS, "min |1 + L(jω)| over the grid")
-    stability_margin_rad_s: float = quantity("rad/s", "where min |1 + L(jω)| is reached")
-    open_loop_unstable_poles: int = quantity(DIMENSIONLESS, "L's own poles in the right half plane (> 0: the "
-                                                            "margins alone certify nothing)")
-
-    @classmethod
-    def of(cls, margins: dict) -> "GearLoopMargins":
-        """From loop_margins' dict (its omega, response and notes are left out)."""
-        return cls(**{f.name: margins[f.name] for f in fields(cls)})
-
-    def to_dict(self) -> dict:
-        return {name: _finite_or_none(value) for name, value in super().to_dict().items()}
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "GearLoopMargins":
-        values = {}
-        for f in fields(cls):
-            value = data[f.name]
-            if value is None:
-                value = math.inf if f.name in INFINITE_WHEN_NULL else math.nan
-            values[f.name] = int(value) if f.name == "open_loop_unstable_poles" else float(value)
-        return cls(**values)
-
-
-@dataclass
-class GearsLoopMargins(Record):
-    nose: GearLoopMargins = quantity(NOT_A_QUANTITY)
-    left: GearLoopMargins = quantity(NOT_A_QUANTITY)
-    right: GearLoopMargins = quantity(NOT_A_QUANTITY)
-
-
-@dataclass
-class FrequencyGrid(Record):
-    min_rad_s: float = quantity("rad/s", "lowest frequency of the grid L(jω) is evaluated on")
-    max_rad_s: float = quantity("rad/s", "highest frequency")
-    points: int = quantity(DIMENSIONLESS, "number of log-spaced frequencies")
-
-
-@dataclass
-class CaseLoopMargins(Record):
-    """metrics.json `loop_margins` of an active continuous case: every gear's loop broken at its
-    actuator force (the other gears closed), the servo as it entered, the grid, notes."""
-
-    linearised: bool = quantity(NOT_A_QUANTITY, "True: the loop was linearised and its margins computed")
-    loop: str = quantity(NOT_A_QUANTITY, "which loop L is")
-    convention: str = quantity(NOT_A_QUANTITY, "the sign convention of L")
-    servo: str = quantity(NOT_A_QUANTITY, "how the servo entered the linear loop")
-    valve_amplitude: PerGear = quantity("valve unit", "the describing function's amplitude per gear "
-                                                             "(the record's valve peak; null: no quadratic servo)")
-    frequency_grid: FrequencyGrid = quantity(NOT_A_QUANTITY)
-    gears: GearsLoopMargins = quantity(NOT_A_QUANTITY)
-    notes: list = quantity(NOT_A_QUANTITY, "sentences the reader must know")
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "CaseLoopMargins":
-        amplitude = data["valve_amplitude"]
-        return cls(data["linearised"], data["loop"], data["convention"], data["servo"],
-                   None if amplitude is None else PerGear.of(amplitude), FrequencyGrid.from_dict(data["frequency_grid"]),
-                   GearsLoopMargins(*(GearLoopMargins.from_dict(data["gears"][g]) for g in GEARS)), list(data["notes"]))
-
-
-@dataclass
-class LoopNotLinearised(Record):
-    """metrics.json `loop_margins` of an active case whose loop is not linearised (one short entry)."""
-
-    linearised: bool = quantity(NOT_A_QUANTITY, "False")
-    reason: str = quantity(NOT_A_QUANTITY, "why not")
-
-
-def loop_margins_from_dict(data: dict):
-    """The record of a metrics.json `loop_margins` entry (CaseLoopMargins or LoopNotLinearised)."""
-    return (CaseLoopMargins if data.get("linearised") else LoopNotLinearised).from_dict(data)
+# The records of metrics.json `loop_margins` are models.records' (CaseLoopMargins, GearLoopMargins,
+# LoopNotLinearised): every metric record in one place, so unit_of knows their paths.
 
 
 def case_loop_margins(gear, stability: dict | None, ground0=(0.0, 0.0, 0.0), omega=MARGIN_OMEGA):

@@ -19,6 +19,7 @@ or import the app (activegear.*): it is the data model the app reads.
 from __future__ import annotations
 
 import fnmatch
+import math
 from functools import lru_cache
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
@@ -511,7 +512,7 @@ PATTERN_UNITS = {
     "modes.*.eigenvalue": "1/s", "modes.*.shape.*": DIMENSIONLESS, "modes.*.kind": NOT_A_QUANTITY,
     "solver.wall_s": "s", "solver.build_s": "s", "solver.reltol": DIMENSIONLESS, "solver.abstol": DIMENSIONLESS,
     "solver.restarts": DIMENSIONLESS, "solver.integrator": NOT_A_QUANTITY, "solver.max_step": "s",
-    "study": NOT_A_QUANTITY, "kind": NOT_A_QUANTITY,
+    "study": NOT_A_QUANTITY, "kind": NOT_A_QUANTITY, "loop_margins.reason": NOT_A_QUANTITY,
     "stability.linearised.spectral_abscissa": "1/s", "stability.linearised.eigenvalues": "1/s",
     "stability.linearised.neutral_integral_modes": DIMENSIONLESS,
     "stability.return_to_equilibrium.signals.*.offset": "m",
@@ -540,12 +541,117 @@ PATTERN_UNITS = {
 }
 
 
+# ------------------------------------------------------------------------------------------------
+# Loop margins (metrics.json `loop_margins`; computed in models.margins)
+
+INFINITE_WHEN_NULL = ("gain_margin", "gain_margin_db", "phase_margin_deg")
+"""Fields whose null in to_dict() is +∞ (no crossover on the grid: an infinite margin); every other
+float field's null is nan (no such frequency)."""
+
+LOOP = "open at each gear's actuator force, the other gears closed (models.linearise loop 'open')"
+CONVENTION = "L = loop_return/force_in, negative feedback (closing force_in = -loop_return restores the loop)"
+SAMPLED_REASON = "a sampled (discrete) law: its loop is discrete and is not linearised"
+NO_CONTROL_REASON = "python-control is not installed (pip install 'activegear[control]'): no margins"
+
+
+def _finite_or_none(value):
+    return value if not isinstance(value, float) or math.isfinite(value) else None
+
+
+@dataclass
+class GearLoopMargins(Record):
+    """The margins of one gear's broken loop L (loop_margins)."""
+
+    gain_margin: float = quantity(DIMENSIONLESS, "gain margin, a ratio (∞: the phase never crosses −180° on the grid)")
+    gain_margin_db: float = quantity("dB", "20·log10 of the gain margin")
+    phase_crossover_rad_s: float = quantity("rad/s", "where the phase of L crosses −180° (nan: nowhere)")
+    phase_margin_deg: float = quantity("deg", "phase margin (∞: |L| never crosses 1 on the grid)")
+    gain_crossover_rad_s: float = quantity("rad/s", "where |L| crosses 1 (nan: nowhere)")
+    stability_margin: float = quantity(DIMENSIONLESS, "min |1 + L(jω)| over the grid")
+    stability_margin_rad_s: float = quantity("rad/s", "where min |1 + L(jω)| is reached")
+    open_loop_unstable_poles: int = quantity(DIMENSIONLESS, "L's own poles in the right half plane (> 0: the "
+                                                            "margins alone certify nothing)")
+
+    @classmethod
+    def of(cls, margins: dict) -> "GearLoopMargins":
+        """From loop_margins' dict (its omega, response and notes are left out)."""
+        return cls(**{f.name: margins[f.name] for f in fields(cls)})
+
+    def to_dict(self) -> dict:
+        return {name: _finite_or_none(value) for name, value in super().to_dict().items()}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "GearLoopMargins":
+        values = {}
+        for f in fields(cls):
+            value = data[f.name]
+            if value is None:
+                value = math.inf if f.name in INFINITE_WHEN_NULL else math.nan
+            values[f.name] = int(value) if f.name == "open_loop_unstable_poles" else float(value)
+        return cls(**values)
+
+
+@dataclass
+class GearsLoopMargins(Record):
+    nose: GearLoopMargins = quantity(NOT_A_QUANTITY)
+    left: GearLoopMargins = quantity(NOT_A_QUANTITY)
+    right: GearLoopMargins = quantity(NOT_A_QUANTITY)
+
+
+@dataclass
+class FrequencyGrid(Record):
+    min_rad_s: float = quantity("rad/s", "lowest frequency of the grid L(jω) is evaluated on")
+    max_rad_s: float = quantity("rad/s", "highest frequency")
+    points: int = quantity(DIMENSIONLESS, "number of log-spaced frequencies")
+
+
+@dataclass
+class CaseLoopMargins(Record):
+    """metrics.json `loop_margins` of an active continuous case: every gear's loop broken at its
+    actuator force (the other gears closed), the servo as it entered, the grid, notes."""
+
+    linearised: bool = quantity(NOT_A_QUANTITY, "True: the loop was linearised and its margins computed")
+    loop: str = quantity(NOT_A_QUANTITY, "which loop L is")
+    convention: str = quantity(NOT_A_QUANTITY, "the sign convention of L")
+    servo: str = quantity(NOT_A_QUANTITY, "how the servo entered the linear loop")
+    valve_amplitude: PerGear = quantity("valve unit", "the describing function's amplitude per gear "
+                                                             "(the record's valve peak; null: no quadratic servo)")
+    frequency_grid: FrequencyGrid = quantity(NOT_A_QUANTITY)
+    gears: GearsLoopMargins = quantity(NOT_A_QUANTITY)
+    notes: list = quantity(NOT_A_QUANTITY, "sentences the reader must know")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "CaseLoopMargins":
+        amplitude = data["valve_amplitude"]
+        return cls(data["linearised"], data["loop"], data["convention"], data["servo"],
+                   None if amplitude is None else PerGear.of(amplitude), FrequencyGrid.from_dict(data["frequency_grid"]),
+                   GearsLoopMargins(*(GearLoopMargins.from_dict(data["gears"][g]) for g in GEARS)), list(data["notes"]))
+
+
+@dataclass
+class LoopNotLinearised(Record):
+    """metrics.json `loop_margins` of an active case whose loop is not linearised (one short entry)."""
+
+    linearised: bool = quantity(NOT_A_QUANTITY, "False")
+    reason: str = quantity(NOT_A_QUANTITY, "why not")
+
+
+def loop_margins_from_dict(data: dict):
+    """The record of a metrics.json `loop_margins` entry (CaseLoopMargins or LoopNotLinearised)."""
+    return (CaseLoopMargins if data.get("linearised") else LoopNotLinearised).from_dict(data)
+
+
+_TYPES.update({cls.__name__: cls for cls in (GearLoopMargins, GearsLoopMargins, FrequencyGrid, CaseLoopMargins,
+                                             LoopNotLinearised)})
+
+
 def _typed_units() -> dict:
     out = {"windows.*." + k: u for k, u in units_of(WindowMetrics).items()}
     out.update(units_of(RecordMetrics))
     out.update(units_of(StaticState, "static."))
     out.update(units_of(ComfortSummary, "comfort."))
     out.update(units_of(Verdict, "stability."))
+    out.update(units_of(CaseLoopMargins, "loop_margins."))
     return out
 
 
@@ -577,7 +683,7 @@ def unit_of(path: str) -> str | None:
 # A key named with its unit (`height_m`, `valve_lag_s`, `wall_s`, `sigma_m`, `frequency_hz`): the
 # project's rule for keys outside the records ("Units in names").
 SUFFIX_UNITS = {"_m": "m", "_s": "s", "_hz": "Hz", "_pct": "%", "_ms": "ms", "_W": "W", "_N": "N", "_h": "h",
-                "_rad": "rad", "_m_s": "m/s"}
+                "_rad": "rad", "_m_s": "m/s", "_rad_s": "rad/s", "_deg": "deg", "_db": "dB"}
 
 
 def _by_suffix(name: str) -> str | None:

@@ -101,3 +101,17 @@ def test_sampled_law_and_missing_python_control_give_the_short_entry(pid_gear, m
     monkeypatch.setitem(sys.modules, "control", None)
     record, bode = case_loop_margins(pid_gear, None)
     assert record.reason == NO_CONTROL_REASON and "activegear[control]" in record.reason and bode is None
+
+
+def test_every_path_of_a_loop_margins_entry_has_its_unit():
+    """unit_of knows the loop_margins records (models.records): a frequency in rad/s (not the `_s` of
+    a time), a margin in deg or dB, a ratio dimensionless, the short entry's reason not a quantity."""
+    from activegear.models.records import DIMENSIONLESS, NOT_A_QUANTITY, unit_of
+
+    assert unit_of("loop_margins.gears.left.gain_crossover_rad_s") == "rad/s"
+    assert unit_of("loop_margins.gears.left.phase_margin_deg") == "deg"
+    assert unit_of("loop_margins.gears.nose.gain_margin_db") == "dB"
+    assert unit_of("loop_margins.gears.right.stability_margin") == DIMENSIONLESS
+    assert unit_of("loop_margins.valve_amplitude.left") == "valve unit"
+    assert unit_of("loop_margins.frequency_grid.max_rad_s") == "rad/s"
+    assert unit_of("loop_margins.reason") == NOT_A_QUANTITY
