@@ -458,6 +458,30 @@ def build_gear(section: dict, parameters, checker, key: str = "gear") -> GearMod
                      getattr(closed, "sampled", None))
 
 
+def continuous_types() -> tuple:
+    """The gear types that act continuously (no control interval of their own): the laws whose
+    options have no default control_interval, a registered expression law among them."""
+    return tuple(n for n, law in GEAR_LAWS.items() if law.defaults().get("control_interval") is None)
+
+
+def refuse_sampled(section: dict, gear, checker, why: str, key: str = "gear") -> bool:
+    """Refuse a sampled gear at load in a kind that differentiates a continuous loop (an NLP or AD
+    through the fixed path): one line. A law sampled only because a control_interval was given
+    (state_feedback) names that key; one sampled by its nature (lqr, mpc, a registered Python law)
+    names `type` and the continuous types allowed. `why`: what the kind cannot do with it. True if refused."""
+    if gear is None or gear.sampled is None:
+        return False
+    law = section["type"]
+    if law_spec(section).defaults().get("control_interval") is None:
+        checker.error(f"{key}.control_interval", f"a sampled law ({law} with control_interval) has no "
+                                                 f"differentiable fixed path {why}; remove control_interval")
+    else:
+        checker.error(f"{key}.type", f"{law} is a sampled law (it acts at a control interval): it has no "
+                                     f"differentiable fixed path {why}; use a continuous law (allowed: "
+                                     f"{', '.join(continuous_types())})")
+    return True
+
+
 def control_interval(section: dict) -> float | None:
     """The control interval (s) of a resolved gear section whose law is sampled, else None."""
     value = (section or {}).get("control_interval")

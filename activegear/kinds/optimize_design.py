@@ -19,7 +19,7 @@ from activegear.optimize import nlp
 
 from .. import optimization as O
 from .. import report_optimize
-from ..gear import GEAR, GearModel, build_gear
+from ..gear import GEAR, GearModel, build_gear, refuse_sampled
 from ..results import CaseResult, StudyResult
 from ..scenario import case_metrics, case_settings
 from ..study import Study
@@ -87,7 +87,7 @@ def prepare(data: dict, parameters, checker) -> dict:
                                   f"{strut_load[i] / stroke:.4g} N/m")
                     break
     reasons = O.check_limit_reasons(settings, chosen, checker)
-    if gear is None:
+    if gear is None or refuse_sampled(data["gear"], gear, checker, "for the design NLP"):
         return {}
     return {"gear": gear, "bounds": chosen, "limit_reasons": reasons}
 

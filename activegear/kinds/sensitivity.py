@@ -28,7 +28,7 @@ from activegear.optimize import sensitivity as S
 from activegear.optimize.objectives import METRICS, metric_values
 
 from .. import report_sensitivity
-from ..gear import GEAR, build_gear, law_spec
+from ..gear import GEAR, build_gear, refuse_sampled
 from ..results import CaseResult, StudyResult
 from ..scenario import build_stage, case_metrics, case_settings, run_case
 from ..schema import Choice, Free, Integer, ListOf, Number, Section, Text
@@ -87,16 +87,7 @@ def prepare(data: dict, parameters, checker) -> dict:
     method = settings["method"]
     if gear is None:
         return {}
-    if gear.sampled is not None:
-        law = data["gear"]["type"]
-        # state_feedback is continuous unless given a control_interval; lqr and mpc always have one
-        if law_spec(data["gear"]).defaults().get("control_interval") is None:
-            checker.error("gear.control_interval", f"a sampled law ({law} with control_interval) has no "
-                                                   f"differentiable fixed path here; remove control_interval")
-        else:  # a law that is sampled by its nature (lqr, mpc): nothing the user set can be removed
-            checker.error("gear.type", f"{law} is a sampled law (it acts at a control interval): it has no "
-                                       f"differentiable fixed path for the sensitivity; use a continuous law "
-                                       f"(passive, pid, skyhook, state_feedback)")
+    if refuse_sampled(data["gear"], gear, checker, "for the sensitivity"):
         return {}
     if data["variability"]["seeds"]:
         checker.error("variability.seeds", "has no effect in a sensitivity study (it reruns no seeds): remove it, "
