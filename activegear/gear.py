@@ -464,6 +464,11 @@ def continuous_types() -> tuple:
     return tuple(n for n, law in GEAR_LAWS.items() if law.defaults().get("control_interval") is None)
 
 
+def tunable_types() -> tuple:
+    """The gear types with tunable parameters (optimize_gains): built-in, and registered expression laws with tunables."""
+    return tuple(n for n, law in GEAR_LAWS.items() if law.tunable)
+
+
 def refuse_sampled(section: dict, gear, checker, why: str, key: str = "gear") -> bool:
     """Refuse a sampled gear at load in a kind that differentiates a continuous loop (an NLP or AD
     through the fixed path): one line. A law sampled only because a control_interval was given

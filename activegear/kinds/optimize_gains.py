@@ -21,7 +21,7 @@ from activegear.optimize import nlp
 
 from .. import optimization as O
 from .. import report_optimize
-from ..gear import GEAR, GearModel, build_gear
+from ..gear import GEAR, GearModel, build_gear, tunable_types
 from ..results import CaseResult, StudyResult
 from ..scenario import case_metrics, case_settings
 from ..schema import Choice
@@ -71,7 +71,7 @@ def prepare(data: dict, parameters, checker) -> dict:
         return {}
     if not gear.law.tunable:
         checker.error("gear.type", f"gear type {data['gear']['type']!r} has no tunable parameters "
-                                   f"(laws with some: pid, skyhook, state_feedback)")
+                                   f"(laws with some: {', '.join(tunable_types())})")
         return {}
     if gear.sampled is not None:
         checker.error("gear.control_interval", "optimize_gains tunes continuous laws (no control_interval)")

@@ -80,17 +80,21 @@ def test_simulate(law):
 
 @pytest.mark.parametrize("law", LAWS)
 def test_compare_with_the_bound(law):
-    """Every case is scored by the bound's own objective code and none is below the bound."""
+    """A user law as a case and the other as a controller beside the bound (optimal_control.controllers):
+    each is scored by the bound's own objective code, none is below the bound, both carry the verdict."""
     from activegear.optimize import bound as B
 
+    other = "sampled" if law == "expression" else "expression"
     study = {"name": "user_bound", "kind": "compare", "runway": RUNWAY, "simulation": dict(SIM),
              "cases": [{"name": "passive", "gear": {"type": "passive"}}, {"name": "user", "gear": {"type": law}}],
-             "optimal_control": {"enabled": True}}
+             "optimal_control": {"enabled": True, "controllers": [{"name": "beside", "gear": {"type": other}}]}}
     result = activegear.run(activegear.load(study), progress=False)
     assert assert_verdict(result.cases["user"].metrics)["accepted"]
     entry = result.metrics["scenarios"]["main"]["optimal_control"]
     objective = entry["objective"]
-    assert entry["bound_not_above"] and objective["user"] > objective["bound"]
+    assert entry["bound_not_above"] and min(objective["user"], objective["beside"]) > objective["bound"]
+    assert assert_verdict(entry["controllers"]["beside"])["accepted"]
+    assert entry["controllers"]["beside"]["gear"]["user_law"] == other
     limits = [entry["force_limit"][g] for g in GEARS]
     rescored = B.objective_terms(result.cases["user"].columns, 0.001, B.Weights(**entry["weights"]), limits)["total"]
     assert rescored == pytest.approx(objective["user"], rel=1e-12)  # the same record, the same code
@@ -107,6 +111,7 @@ def test_optimal_control_beside_a_user_law(law):
     assert result.cases["user"].metrics["gear"]["type"] == law
 
 
+@pytest.mark.slow  # 4.5 s, 6 s: the fixed path and its adjoint built uncompiled
 def test_sensitivity_of_an_expression_law_against_differences_of_the_exact_path():
     """The AD elasticity of a_w_z to the law's own c_main (c_left and c_right tied) and to cs_main,
     against central differences (h = 1e-4 relative: truncation ~1e-8, round-off ~1e-12 of the
@@ -118,6 +123,7 @@ def test_sensitivity_of_an_expression_law_against_differences_of_the_exact_path(
     from activegear.scenario import initial_state
 
     study = activegear.load({**simulate_study({"type": "expression"}), "kind": "sensitivity",
+                             "simulation": {**SIM, "jit": False},  # no compiling: a test's cache starts empty
                              "sensitivity": {"method": "local", "parameters": ["c_main", "cs_main"],
                                              "metrics": ["a_w_z"]}})
     result = activegear.run(study, progress=False)
@@ -141,9 +147,11 @@ def test_sensitivity_of_an_expression_law_against_differences_of_the_exact_path(
         assert abs(fd / ad - 1) < 1e-5, (name, fd, ad)
 
 
+@pytest.mark.slow  # 4.5 s, 6 s: the fixed path and its adjoint built uncompiled
 def test_a_sobol_design_over_the_laws_own_parameter():
     """N = 4, 2 factors (the law's c_main and ks_main, ±20 %): 16 cases, each judged."""
     study = activegear.load({**simulate_study({"type": "expression"}), "kind": "sensitivity",
+                             "simulation": {**SIM, "jit": False},
                              "sensitivity": {"method": "sobol", "parameters": ["c_main", "ks_main"],
                                              "metrics": ["a_w_z"], "samples": 4, "relative": 0.2, "seed": 1}})
     result = activegear.run(study, progress=False)
@@ -224,4 +232,5 @@ def test_optimize_gains_refuses_a_sampled_law_in_one_line():
     """(The expression law's tunables are optimised in tests/activegear/test_user_laws.py.)"""
     with pytest.raises(StudyError) as exc:
         activegear.load({**simulate_study({"type": "sampled"}), "kind": "optimize_gains"})
-    assert "gear.type: gear type 'sampled' has no tunable parameters" in one_line(exc)
+    assert one_line(exc).endswith("gear.type: gear type 'sampled' has no tunable parameters "
+                                  "(laws with some: pid, skyhook, state_feedback, expression)")
