@@ -12,8 +12,9 @@ expression law, built once into the closed-loop System) or an object or class wi
 activegear.models.controllers.user for both, the signals and their units; docs/own_controller.md.
 What is given is checked here, once, and every problem is one line (StudyError, "register_law:
 <key>: <problem>"). Its options become study keys validated as a built-in law's (ranges, unknown
-keys listed); its cases carry the stability verdict; every kind takes it (compare, sweep on local
-forked workers, optimize_gains with an expression law's tunables).
+keys listed); its cases carry the stability verdict; every kind takes it or refuses it at load in
+one line (docs/own_controller.md's table: a sampled law has no differentiable path for sensitivity,
+optimize_design, optimize_gains; zn_tune and optimize_pid tune a pid only).
 
 A registered law lives in this process (and the local workers forked from it): not in a spawned or
 remote worker (a Dask cluster), nor in a later `activegear run` command. No physics here (that is
