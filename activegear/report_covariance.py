@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from activegear.models import covariance as C
+from activegear.models.errors import RunFailure
 from activegear.models.plant import modal_analysis
 from activegear.models.simulation import passive_system
 
@@ -73,7 +74,10 @@ def run(study, progress, writer) -> StudyResult:
     """The covariance analysis of a simulate study (no simulation): metrics and the figure data."""
     gear, runway = study.built["gear"], study.runway
     metrics = {"study": study.name, "kind": study.data["kind"], "analysis": "covariance"}
-    metrics["covariance"] = covariance_metrics(gear.system, gear.parameters, runway)
+    try:
+        metrics["covariance"] = covariance_metrics(gear.system, gear.parameters, runway)
+    except C.UnstableLoop as exc:  # an unstable loop is not a result: a run failure (exit 1), one line
+        raise RunFailure(f"runway.analysis: covariance: the {gear.description.get('type')} gear: {exc}") from None
     progress.stage(f"stationary covariance ({runway.mapping}) of the {gear.description.get('type')} gear")
     curves = {gear.description.get("type", "gear"): C.transmissibility(
         gear.system, gear.parameters, FREQUENCIES_HZ, runway.track.speed, runway.mapping, TRANSMISSIBILITY_OUTPUTS)}

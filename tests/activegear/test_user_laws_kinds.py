@@ -78,6 +78,31 @@ def test_simulate(law):
     assert "no_return" in assert_verdict(low.metrics)["reason_codes"]
 
 
+def test_covariance_of_a_linear_user_law_and_of_an_unstable_one():
+    """runway.analysis: covariance (simulate, a random runway) takes a linear expression law; an
+    unstable one (the anti-sky-hook, F = +c v: Re λ = +4.1 1/s) is a run failure in one line,
+    not a number (was a bare ValueError, "internal error" at the command line)."""
+    activegear.register_law("anti", lambda s, p: -skyhook(s, p), parameters={"c": C})
+    runway = {"type": "random", "speed": 30.0, "seed": 1, "analysis": "covariance"}
+    result = activegear.run(activegear.load(simulate_study({"type": "expression"}, runway=runway)), progress=False)
+    assert result.metrics["gear"]["type"] == "expression"
+    # the built-in sky-hook without lag is the same loop (its Jacobians agree to round-off,
+    # tests/models/test_user_law.py): the stationary RMS agree to that round-off times the Lyapunov
+    # equation's conditioning, bound 1e-10 relative (measured: 0)
+    builtin = activegear.run(activegear.load(simulate_study({"type": "skyhook", "c_sky": 2e5, "tau_v": 0},
+                                                            runway=runway)), progress=False)
+    user, reference = result.metrics["covariance"]["rms"], builtin.metrics["covariance"]["rms"]
+    finite = [n for n in reference if n in user and reference[n] is not None]
+    assert {"bounce", "pitch", "bounce_acc", "strut_left"} <= set(finite)
+    assert [n for n in reference if n in user and user[n] is None] == [n for n in reference if n in user and n not in finite]
+    for name in finite:
+        assert abs(user[name] - reference[name]) <= 1e-10 * abs(reference[name]), name
+    with pytest.raises(activegear.RunFailure) as exc:
+        activegear.run(activegear.load(simulate_study({"type": "anti", "c": 1.6e5}, runway=runway)), progress=False)
+    assert str(exc.value).startswith("runway.analysis: covariance: the anti gear: the loop has a mode with Re λ = 4.1")
+    assert "\n" not in str(exc.value)
+
+
 @pytest.mark.parametrize("law", LAWS)
 def test_compare_with_the_bound(law):
     """A user law as a case and the other as a controller beside the bound (optimal_control.controllers):
