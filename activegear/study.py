@@ -211,7 +211,9 @@ def exact_refusal(model, key: str = "gear") -> str | None:
     """Why the exact path cannot run this GearModel (a sentence naming its key), or None: it needs
     a continuous linear loop (GearModel.linear, no sampled law)."""
     if model.sampled is not None:
-        return f"{key}.control_interval makes the {model.description.get('type')} law sampled"
+        if model.law.defaults().get("control_interval") is None:  # sampled only because an interval was given
+            return f"{key}.control_interval makes the {model.description.get('type')} law sampled"
+        return f"{key}.type {model.law.name} is a sampled law (it acts at a control interval)"
     if not model.linear:
         law = model.law
         return (f"{key}.type {law.name} is not linear"

@@ -103,6 +103,17 @@ def test_covariance_of_a_linear_user_law_and_of_an_unstable_one():
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.parametrize("analysis, key, text", [
+    ({"simulation": {**SIM, "integrator": "exact"}}, "simulation.integrator",
+     "exact needs a linear loop; gear.type sampled is a sampled law (it acts at a control interval); use auto, fixed or cvodes"),
+    ({"runway": {"type": "random", "speed": 30.0, "analysis": "covariance"}}, "runway.analysis",
+     "covariance needs a linear continuous loop; gear.type sampled is a sampled law (it acts at a control interval)")])
+def test_the_exact_path_and_the_covariance_refuse_a_sampled_law_in_one_line(analysis, key, text):
+    with pytest.raises(StudyError) as exc:
+        activegear.load(simulate_study({"type": "sampled"}, **analysis))
+    assert f"{key}: {text}" in one_line(exc)
+
+
 @pytest.mark.parametrize("law", LAWS)
 def test_compare_with_the_bound(law):
     """A user law as a case and the other as a controller beside the bound (optimal_control.controllers):
