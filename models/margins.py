@@ -31,12 +31,14 @@ from .records import (CONVENTION, INFINITE_WHEN_NULL, LOOP, NO_CONTROL_REASON, S
                       CaseLoopMargins, FrequencyGrid, GearLoopMargins, GearsLoopMargins, LoopNotLinearised,
                       PerGear, loop_margins_from_dict)
 
-# 500 log-spaced frequencies over 1e-2 to 1e5 rad/s (below the slowest body mode, above the valve's
+# 200 log-spaced frequencies over 1e-2 to 1e5 rad/s (below the slowest body mode, above the valve's
 # and the derivative filter's poles at 250 and 500 rad/s and the wheel-hop modes). Measured on the main
-# job's PID at full valve (left gear): the phase margin 93.549744 deg and its crossover 5.5504019 rad/s
-# at 500 points agree with 2000 points to 2e-9 and 5e-8 relative (1000 points: 1e-8 and 1e-9); each
-# loop's margins cost ≈ 0.1 s at 500 points, 0.2 s at 1000.
-MARGIN_OMEGA = np.logspace(-2, 5, 500)
+# job's PID at the bump's valve amplitude (left gear, A = 0.85): the phase margin 95.336745 deg and its
+# crossover 4.7083342 rad/s at 200 points agree with 2000 points to 8e-9 and 2e-8 relative; min |1 + L|
+# is the grid's least value (0.9811 against 0.9809 at 2000: 3e-4). A loop's margins cost 0.03 s at 200
+# points against 0.1 s at 500 (python-control's interpolating FRD), and every active simulate and compare
+# case computes them for three gears: 500 points cost 40 % of a 10-s PID run.
+MARGIN_OMEGA = np.logspace(-2, 5, 200)
 
 
 def loop_margins(model, omega=MARGIN_OMEGA) -> dict:

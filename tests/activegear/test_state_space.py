@@ -352,7 +352,7 @@ def test_a_one_gear_study_takes_no_case_and_a_sweep_has_no_gear():
 def test_the_gain_margin_puts_the_closed_loop_on_the_imaginary_axis_at_the_phase_crossover():
     """What a gain margin means: the left gear's servo gain times the margin gives a closed loop with a
     pole at ±j·ω_pc. An integral-only PID (kp = kd = 0: relative degree 3, so the phase crosses −180°).
-    Tolerance: the margin's interpolation error (500 against 2000 frequencies) times the pole's
+    Tolerance: the margin's interpolation error (200 against 2000 frequencies) times the pole's
     sensitivity to ln G (central difference), plus the crossover's own interpolation error and the
     pole's rounding (κ·2nε‖A‖), × 10. And the phase margin against the exact L(jω_gc)."""
     from scipy import linalg

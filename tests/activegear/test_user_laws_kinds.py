@@ -208,6 +208,7 @@ def test_sensitivity_refuses_a_sampled_law_in_one_line(method):
     assert line.endswith("(allowed: passive, pid, skyhook, state_feedback, expression)")
 
 
+@pytest.mark.slow  # builds and compiles the strut NLP over the user's loop: ≈ 60 s on 2 cores
 def test_optimize_design_with_an_expression_law_as_the_gear():
     """The main struts' cs under the user's sky-hook: the NLP runs the user's loop (its start
     objective is not the passive gear's), and its optimum is re-simulated and judged."""
