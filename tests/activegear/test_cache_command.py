@@ -48,6 +48,7 @@ def test_an_unknown_action_is_invalid_input(capsys, folder):
     assert exit_.value.code == 2 and out == "" and err.startswith("error: argument action: invalid choice")
 
 
+@pytest.mark.slow  # runs interpreted, without the cache (≈ 6 s)
 def test_a_run_without_a_c_compiler_says_so_once_and_still_runs(tmp_path, folder):
     """No compiler on PATH (and CC unset): the fixed path runs interpreted, one progress line says so,
     and nothing is written into the cache."""
@@ -109,6 +110,7 @@ def test_a_killed_compiles_folder_is_removed_by_the_next_compile(folder):
     assert left == [live.name]
 
 
+@pytest.mark.slow  # runs interpreted, without the cache (≈ 6 s)
 def test_progress_never_says_loaded_from_the_cache_when_compiling_failed(tmp_path):
     """Issue 21 item 8: a cache folder that cannot be used (here a file) made the stage say "compiled
     (loaded from the cache)" and then "compiling … failed". The stage now says what happened."""

@@ -233,6 +233,7 @@ def simulated(tmp_path_factory):
     return outs
 
 
+@pytest.mark.slow  # its fixture runs and reports every active law (≈ 14 s)
 def test_every_active_law_runs_in_simulate_and_its_report_renders(simulated):
     assert set(simulated) == {name for name, law in LAWS.items() if law.active}
     for name, out in simulated.items():

@@ -63,6 +63,7 @@ def test_a_killed_worker_is_a_named_run_failure_not_an_internal_error():
     assert isinstance(caught.value, RunFailure) and "\n" not in str(caught.value)
 
 
+@pytest.mark.slow  # the seeds twice, serial and on the pool (≈ 8 s)
 def test_seed_reruns_in_parallel_are_bit_identical_to_serial():
     study = activegear.load(RANDOM)
     serial = activegear.run(study, jobs=1).metrics["variability"]

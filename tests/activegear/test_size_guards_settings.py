@@ -104,7 +104,9 @@ SIZE_KEYS = {"simulation.duration": "1e9", "simulation.output_dt": "1e-9", "vari
 SHIPPED = sorted((Path(__file__).resolve().parents[2] / "studies").glob("*.yaml"))
 
 
-@pytest.mark.parametrize("study", SHIPPED, ids=[p.stem for p in SHIPPED])
+# The MPC studies build their laws once per size key (1–2 s a load): 7–18 s each, so slow.
+@pytest.mark.parametrize("study", [pytest.param(p, marks=pytest.mark.slow) if p.stem.startswith("mpc_") else p
+                                   for p in SHIPPED], ids=[p.stem for p in SHIPPED])
 def test_every_size_key_of_every_shipped_study_is_bounded(study):
     data = yaml.safe_load(study.read_text())
     tried = 0
