@@ -244,6 +244,7 @@ def test_every_active_law_runs_in_simulate_and_its_report_renders(simulated):
         assert check_report(report) >= 5
 
 
+@pytest.mark.slow  # the same fixture as the test above
 def test_skyhook_simulate_record_and_verdict(simulated):
     out = simulated["skyhook"]
     metrics = json.loads((out / "metrics.json").read_text())
