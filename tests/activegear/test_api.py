@@ -140,6 +140,7 @@ def test_api_and_cli_write_the_same_files(stem, shipped_run, tmp_path):
     assert compare_folders(tmp_path / "api", cli_out) == []
 
 
+@pytest.mark.slow  # ≈ 5 s on 2 cores: the fast tier stays under 5 min
 def test_comparison_notices_a_changed_number(tmp_path):
     """The folder comparison above is not vacuous: one number in the last digit it keeps fails it."""
     result = activegear.run(activegear.load(TINY))
@@ -196,6 +197,7 @@ def _run_in_worker(source):
     return activegear.run(activegear.load(source))
 
 
+@pytest.mark.slow  # ≈ 5 s on 2 cores: the fast tier stays under 5 min
 def test_a_process_pool_returns_the_same_numbers(tiny):
     with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
         remote = pool.submit(_run_in_worker, TINY).result()

@@ -96,6 +96,7 @@ def test_fixed_path_matches_cvodes_for_the_closed_loop(fokker, grid, runway_name
     assert np.max(np.abs(ref.gear("force"))) > 1e3  # the actuator really acts
 
 
+@pytest.mark.slow  # ≈ 7 s on 2 cores: the fast tier stays under 5 min
 def test_limits_hold(fokker, grid):
     act = actuator(fokker, valve_limit=(0.2, 0.2, 0.2), force_limit=(np.inf, 500.0, 500.0))
     result = run(fokker, grid, act, integrator="fixed")
