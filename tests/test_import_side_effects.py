@@ -8,6 +8,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -18,6 +20,7 @@ def run_python(code: str, tmp_path) -> str:
     return done.stdout.strip()
 
 
+@pytest.mark.slow  # a fresh process, ≈ 5 s on 2 cores: the fast tier stays under 5 min
 def test_a_study_run_from_python_keeps_the_users_matplotlib_backend(tmp_path):
     out = run_python(f"""
         import matplotlib

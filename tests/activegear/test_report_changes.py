@@ -163,6 +163,7 @@ servo_gain_sweep: {enabled: true, factors: [0, 16], valve_signs: [-1], couplings
 """
 
 
+@pytest.mark.slow  # ≈ 5 s on 2 cores: the fast tier stays under 5 min
 def test_the_random_runway_replay_reproduces_the_closed_loop_and_says_so(cli, tmp_path):
     """The issue's "+31.9 % against −3.1 %": the replay's bounce score was the plain RMS against the
     sweep's RMS about the mean. Scored as the sweep scores, the `paper` replay reproduces the closed

@@ -267,6 +267,7 @@ def numpy_objective(z, x0=(0.05, 0.0)):
     return sum(w * values[m] for m, w in DFO_WEIGHTS.items())
 
 
+@pytest.mark.slow  # ≈ 5 s on 2 cores: the fast tier stays under 5 min
 def test_nelder_mead_reaches_no_better_objective_than_the_nlp(record_property):
     """Two decisions (spring k and damper c of the quarter-car released from 50 mm), objective
     rms_bounce_acc + 300·strut_travel_rms (a trade-off: ∫ẍ² = x0²k²/(2cm) grows with k and falls
