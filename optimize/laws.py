@@ -190,6 +190,18 @@ class GearMpc(MpcLaw):
         return _eigenvalues(cost["A"], cost["B"], receding_gain(self), self.control_dt)
 
 
+def _exact_model_option(options: dict, key: str, parse, lifted_message: str):
+    """An MPC design list (`objective`, `output_bounds`) parsed by `parse`; its ValueError and a
+    non-empty list on the lifted model are the study key's LawOptionError."""
+    try:
+        value = parse(options.get(key) or ())
+    except ValueError as exc:
+        raise LawOptionError(key, str(exc).split(": ", 1)[-1]) from None
+    if value and options.get("model", "exact") != "exact":
+        raise LawOptionError(key, lifted_message)
+    return value
+
+
 def build_mpc(aircraft, options: dict) -> ClosedLoop:
     """The MPC of the options (LAW_MPC's parameters, every default filled in)."""
     control_dt = float(options["control_interval"])
@@ -202,22 +214,12 @@ def build_mpc(aircraft, options: dict) -> ClosedLoop:
     if options.get("weight_strut") is None:
         options = {**options, "weight_strut": bryson_strut_weight(aircraft)}
     rate = options.get("force_rate_limit")
-    try:
-        bounds = as_bounds(options.get("output_bounds") or ())
-    except ValueError as exc:
-        raise LawOptionError("output_bounds", str(exc).split(": ", 1)[-1]) from None
-    if bounds and options.get("model", "exact") != "exact":
-        raise LawOptionError("output_bounds", "need model: exact (the lifted model has rows for the strut and tyre "
-                                              "outputs only)")
+    bounds = _exact_model_option(options, "output_bounds", as_bounds, "need model: exact (the lifted model has rows "
+                                                                      "for the strut and tyre outputs only)")
     limits = MpcLimits.of(aircraft, force_limit, np.inf if rate is None else rate, float(options["tyre_force_min"]),
                           bounds)
-    try:
-        terms = as_terms(options.get("objective") or ())
-    except ValueError as exc:
-        raise LawOptionError("objective", str(exc).split(": ", 1)[-1]) from None
-    if terms and options.get("model", "exact") != "exact":
-        raise LawOptionError("objective", "output terms need model: exact (the lifted model's sampled cost has no "
-                                          "row for most outputs)")
+    terms = _exact_model_option(options, "objective", as_terms, "output terms need model: exact (the lifted model's "
+                                                                "sampled cost has no row for most outputs)")
     law = GearMpc(aircraft.vector(), control_dt, horizon, _weights(options), limits, sample_dt=float(options["sample_dt"]),
                   preview=options["preview"], solver=options["solver"], terminal=options["terminal"],
                   slack_penalty=float(options["slack_penalty"]), coupling=options["coupling"],
